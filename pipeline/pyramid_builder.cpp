@@ -178,6 +178,10 @@ void PyramidBuilder::feed_rgb(ConstRgbView strip, const RgbTransform& transform)
                      [&](int x, int w, GrayView out) { transform(strip.sub(x, 0, w, strip.height()), out); });
 }
 
+void PyramidBuilder::feed_produced(const ColumnProducer& produce) {
+    feed_start_level(level_size(0).width, next_strip_height(), [&](int x, int, GrayView out) { produce(x, out); });
+}
+
 RgbPyramidBuilder::RgbPyramidBuilder(const PyramidBuilderOptions& options, RgbTileSink& sink, ThreadPool& pool,
                                      Rgb8 padding)
     : PyramidCascade(options, sink, pool, &mean_subsample_2x2, padding) {}

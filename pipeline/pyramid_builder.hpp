@@ -142,6 +142,14 @@ public:
     // As feed(), but computes the importance map from an RGB strip with `transform`, which runs in parallel
     // on disjoint tile-column slices of the strip and so must be thread-safe; what it throws propagates.
     void feed_rgb(ConstRgbView strip, const RgbTransform& transform);
+
+    // As feed(), but the strip is made in place: `produce(x, out)` writes columns [x, x + out.width()) of
+    // the next strip (next_strip_height() rows) into `out`. It runs in parallel on disjoint tile-aligned
+    // column chunks, several per thread, so a caller can read and deconvolve a chunk while its pixels are
+    // still in cache, and uneven chunks (glass beside tissue) balance out. It must be thread-safe; what it
+    // throws propagates.
+    using ColumnProducer = std::function<void(int x, GrayView out)>;
+    void feed_produced(const ColumnProducer& produce);
 };
 
 // A scanner-style RGB pyramid: mean_subsample_2x2 level after level, tiles padded with `padding` (white:

@@ -154,6 +154,54 @@ private:
     std::mutex mutex_;
 };
 
+// One FrameSource per pool thread, lent to whichever thread runs a column chunk: a source caches open files
+// and decoders, so two chunks must not share one at a time, but any thread may use any idle one.
+class FrameSourcePool {
+public:
+    FrameSourcePool(std::size_t count, NoteSink& note) {
+        sources_.reserve(count);
+        for (std::size_t i = 0; i < count; ++i) sources_.emplace_back([&note](const std::string& m) { note(m); });
+        for (FrameSource& s : sources_) idle_.push_back(&s);
+    }
+
+    class Lease {
+    public:
+        explicit Lease(FrameSourcePool& pool) : pool_(pool), source_(pool.take()) {}
+        ~Lease() { pool_.give_back(source_); }
+        Lease(const Lease&) = delete;
+        Lease& operator=(const Lease&) = delete;
+        FrameSource& operator*() const { return *source_; }
+        FrameSource* operator->() const { return source_; }
+
+    private:
+        FrameSourcePool& pool_;
+        FrameSource* source_;
+    };
+
+    // Closes the files of every source; call between levels, while no lease is out.
+    void close_all() {
+        for (FrameSource& s : sources_) s.close_all();
+    }
+
+private:
+    // The pool's threads never hold more leases than there are sources, so one is always idle.
+    FrameSource* take() {
+        const std::lock_guard lock(mutex_);
+        if (idle_.empty()) throw Error(ErrorCode::Internal, "more concurrent column chunks than frame sources");
+        FrameSource* s = idle_.back();
+        idle_.pop_back();
+        return s;
+    }
+    void give_back(FrameSource* s) {
+        const std::lock_guard lock(mutex_);
+        idle_.push_back(s);
+    }
+
+    std::vector<FrameSource> sources_;  // never resized after construction: idle_ points into it
+    std::vector<FrameSource*> idle_;
+    std::mutex mutex_;
+};
+
 // Spacing of a start level in mm (row, column): the file's, else the plan's inferred value, else 0.25 um
 // (40x), which keeps the derived instance valid; the note says so.
 std::pair<double, double> start_spacing_mm(const WsiLevel& level, const StartLevelPlan& plan, NoteSink& note) {
@@ -233,8 +281,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
     result.base_pixels = std::uint64_t(base.total_columns) * std::uint64_t(base.total_rows);
 
     ThreadPool pool(options.threads);
-    std::vector<FrameSource> sources;
-    for (unsigned i = 0; i < pool.size(); ++i) sources.emplace_back([&note](const std::string& m) { note(m); });
+    FrameSourcePool sources(pool.size(), note);
 
     ConversionProgress progress;
     progress.pyramids = int(plan.start_levels.size());
@@ -312,11 +359,9 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         bo.level_count = int(start.levels.size());
         PyramidBuilder builder(bo, preview ? preview->tee(sink) : sink, pool);
 
-        // Each strip is read in column chunks, one per thread, each with its own FrameSource; chunks start
-        // on source tile boundaries so no source tile is decoded by two chunks.
-        const int tiles_across = level.tiles_across();
-        const int source_tile_w = level.tile_columns > 0 ? level.tile_columns : tile_w;
-        const std::size_t chunks = std::min<std::size_t>(pool.size(), std::size_t(std::max(1, tiles_across)));
+        // Each strip is made in column chunks (PyramidBuilder::feed_produced), each decoded and deconvolved
+        // by one thread while its pixels are in cache. Chunks start on derived tile boundaries, which are
+        // the source's when its tile width is even, so no source tile is decoded by two chunks.
         RgbImage strip;
         int y = 0;
         while (!builder.complete()) {
@@ -324,17 +369,16 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
             const int h = builder.next_strip_height();
             if (strip.width() != level.total_columns || strip.height() != h)
                 strip = RgbImage(level.total_columns, h);
-            std::vector<int> broken(chunks, 0);
-            pool.parallel_for(chunks, [&](std::size_t c) {
-                const int col0 = int(std::size_t(tiles_across) * c / chunks);
-                const int col1 = int(std::size_t(tiles_across) * (c + 1) / chunks);
-                const int x0 = col0 * source_tile_w;
-                const int x1 = std::min(level.total_columns, col1 * source_tile_w);
-                if (x1 <= x0) return;
-                broken[c] = sources[c].read_region(level, x0, y, strip.view().sub(x0, 0, x1 - x0, h));
+            std::atomic<int> broken{0};
+            builder.feed_produced([&](int x, GrayView map) {
+                const RgbView rgb = strip.view().sub(x, 0, map.width(), h);
+                {
+                    const FrameSourcePool::Lease source(sources);
+                    broken += source->read_region(level, x, y, rgb);
+                }
+                deconvolver.run(rgb, map);
             });
-            for (int b : broken) result.broken_frames += b;
-            builder.feed_rgb(strip.view(), [&deconvolver](ConstRgbView in, GrayView map) { deconvolver.run(in, map); });
+            result.broken_frames += broken.load();
             if (preview) preview->feed(strip.view());
             result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);
             y += h;
@@ -350,7 +394,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         }
         result.tiles_written += sink.tiles;
         result.pyramids.push_back(std::move(out));
-        for (FrameSource& s : sources) s.close_all();
+        sources.close_all();
     }
     result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return result;

@@ -3,6 +3,7 @@
 // equality; plus tile geometry, ordering, the width-proportional memory bound and input validation.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <random>
 #include <stdexcept>
 #include <tuple>
@@ -82,6 +83,37 @@ TEST(PyramidBuilder, FeedsRgbThroughTheTransform) {
         builder.feed_rgb(rgb.view().sub(0, y, rgb.width(), std::min(16, rgb.height() - y)), green);
     }
     EXPECT_TRUE(builder.complete());
+    for (std::size_t l = 0; l < reference.size(); ++l)
+        EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
+}
+
+TEST(PyramidBuilder, ProducedStripsEqualFedOnes) {
+    // A producer that writes each column chunk from a known image gives the same pyramid as feed(), and
+    // its chunks tile every strip exactly once (counted per pixel).
+    std::mt19937 rng(11);
+    GrayImage image(203, 70);
+    for (int i = 0; i < image.width() * image.height(); ++i) image.data()[i] = std::uint8_t(rng() % 7 == 0 ? rng() : 0);
+    const auto reference = testing::naive_max_pyramid(image, 5);  // 203, 102, 51, 26, 13 fits 16
+
+    ThreadPool pool(3);
+    testing::AssemblingSink sink(testing::sizes_of(reference), 16, 16);
+    PyramidBuilder builder({image.width(), image.height(), 16, 16}, sink, pool);
+    ASSERT_EQ(builder.level_count(), 5);
+    std::vector<std::atomic<int>> written(std::size_t(image.width() * image.height()));
+    for (int y = 0; !builder.complete(); y += 16) {
+        const int h = builder.next_strip_height();
+        builder.feed_produced([&](int x, GrayView out) {
+            ASSERT_EQ(x % 16, 0);
+            ASSERT_EQ(out.height(), h);
+            ASSERT_LE(x + out.width(), image.width());
+            for (int r = 0; r < h; ++r)
+                for (int c = 0; c < out.width(); ++c) {
+                    out.at(c, r) = image.at(x + c, y + r);
+                    ++written[std::size_t((y + r) * image.width() + x + c)];
+                }
+        });
+    }
+    for (const auto& n : written) ASSERT_EQ(n.load(), 1);
     for (std::size_t l = 0; l < reference.size(); ++l)
         EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
 }
