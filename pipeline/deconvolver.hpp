@@ -8,12 +8,19 @@
 // finite (the ImageJ plugin uses I + 1 instead; scikit-image clamps I/255 at 1e-6 and divides the OD by 6;
 // neither changes the rank order of c).
 //
-// od_background is a concentration below which the map is 0: glass, and faint bleed-through of the other
-// stains. od_full is the concentration mapped to 255. The defaults were chosen on scikit-image's real
-// H-DAB IHC image (skimage_ihc.png): with c in OD units along the unit stain vector, 0.05 maps neutral
-// grey glass down to RGB ~210 to 0 (with the H-DAB preset), and 1.2 saturates 0.3 % of its pixels; the
-// Spearman correlation of 16x16 block means with scikit-image's separate_stains DAB channel is 0.9955
-// (tests/scripts/test_deconvolve_vs_skimage.py checks this).
+// od_background is a concentration below which the map is 0: glass, and the faint bleed-through of the
+// counterstain that source compression leaves (JPEG chroma errors at the edges of hematoxylin nuclei
+// deconvolve into a little of every other stain). The default 0.15 is where the DAB histogram of real H-DAB
+// scans has come down from that unstained mode to the floor of the valley before the stained pixels: at
+// 1.0x the floor in skimage_ihc.png (floor at 0.14) and 2.1x in the Ki-67 scan qupath_OS-2-ndpi (a flat
+// stained plateau), against 6x and 20x at 0.05 (tests/scripts/test_background_cutoff.py). The cut-off
+// matters more than it seems, because max-subsampling keeps the upper tail of that noise: on an 8192^2
+// synthetic slide, 64 % of the overview of the base sensitivity was non-zero at 0.05, 2.7 % (the DAB
+// objects) at 0.15, and the noise had taken most of the derived bytes. 0.15 OD of DAB transmits 76-91 %
+// (B, G, R), a pale tan. od_full is the concentration mapped to 255: 1.2 saturates 0.3 % of the pixels of
+// skimage_ihc.png. With c in OD units along the unit stain vector, the Spearman correlation of 16x16 block
+// means with scikit-image's separate_stains DAB channel is 0.983 (0.9955 at 0.05; the zeros tie)
+// (tests/scripts/test_deconvolve_vs_skimage.py).
 #pragma once
 
 #include <algorithm>
@@ -28,7 +35,7 @@
 namespace scalestain {
 
 struct ImportanceRange {
-    double od_background = 0.05;
+    double od_background = 0.15;
     double od_full = 1.2;
 };
 

@@ -66,7 +66,7 @@ struct ProcessingConfig {
     FrameCodec codec = FrameCodec::RleLossless;  // the fastest lossless codec: see dicom/frame_encoder.hpp
     int jpeg_quality = 90;  // for codec "jpeg" only
     bool skip_he = true;    // H&E slides carry no target stain: do not convert them
-    bool omit_start_level = false;  // derived series without their start level (ConversionOptions)
+    bool omit_start_level = true;  // derived series without their start level (ConversionOptions)
     std::vector<ProcessingRule> rules;
 
     bool operator==(const ProcessingConfig&) const = default;

@@ -33,7 +33,7 @@ struct JobWorkerOptions {
     std::string default_channel = "dab";
     FrameCodec codec = FrameCodec::RleLossless;
     int jpeg_quality = 90;
-    bool omit_start_level = false;  // processing.omit_start_level
+    bool omit_start_level = true;  // processing.omit_start_level
     std::vector<std::string> destinations;  // names the outbox sends each derived instance to
     std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()
     // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can

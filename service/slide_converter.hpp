@@ -36,10 +36,11 @@ struct ConversionOptions {
     std::string output_directory;  // each pyramid goes into a folder "sensitivity-<label>" inside it
     std::string content_datetime;  // "YYYYMMDDHHMMSS"; empty: now (tests fix it for byte-identical output)
     std::uint64_t max_instance_bytes = std::uint64_t(1) << 30;
-    // Leave each pyramid's start level out of its derived series (the paper's storage saving: the start
-    // level holds three quarters of a pyramid's pixels, and a viewer never blends it, since the blending
-    // fades to nothing there). The series then starts at the first max-subsampled level.
-    bool omit_start_level = false;
+    // Leave each pyramid's start level out of its derived series (the paper's storage saving, on by
+    // default: the start level holds three quarters of a pyramid's pixels, and a viewer never blends it,
+    // since the blending fades to nothing there; its map is one deconvolution of the source's own tiles
+    // away). The series then starts at the first max-subsampled level.
+    bool omit_start_level = true;
     // Also write the blended RGB preview (preview_series.hpp) of the pyramid with this sensitivity label,
     // into a folder "preview-<label>" next to the pyramid's.
     std::optional<PreviewOptions> preview;

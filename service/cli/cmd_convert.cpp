@@ -91,7 +91,7 @@ int run_convert(const Args& args) {
     spec.with_value.insert(
         {"out", "codec", "threads", "jpeg-quality", "optical-path", "focal-plane", "content-datetime", "preview",
          "preview-quality"});
-    spec.flags.insert({"quiet", "omit-start-level"});
+    spec.flags.insert({"quiet", "keep-start-level"});
     const CommandLine cl(args, spec);
     if (cl.help()) {
         std::printf(
@@ -114,8 +114,9 @@ int run_convert(const Args& args) {
             "                         blending factor BLEND (0..1) at the overview, fading to the original\n"
             "                         at the start level, in DIR/<series UID>/preview-<S>/\n"
             "  --preview-quality Q    JPEG quality of the preview, 1..100 (default 90)\n"
-            "  --omit-start-level     leave each pyramid's start level out (a quarter of the bytes; viewers\n"
-            "                         never blend the start level, where the blending has faded out)\n"
+            "  --keep-start-level     also write each pyramid's start level, the full-resolution map (four\n"
+            "                         times the bytes; by default it is left out, as viewers never blend\n"
+            "                         it: the blending has faded out there)\n"
             "  --quiet                no progress bar and no per-series lines, only the summary\n"
             "  --content-datetime T   Content Date/Time of the derived instances, YYYYMMDDHHMMSS (default:\n"
             "                         now); fixed, the same input gives byte-identical files\n",
@@ -136,7 +137,7 @@ int run_convert(const Args& args) {
     options.preview = preview_from(cl);
     const std::filesystem::path out_root = cl.required("out");
     const bool quiet = cl.flag("quiet");
-    options.omit_start_level = cl.flag("omit-start-level");
+    options.omit_start_level = !cl.flag("keep-start-level");
 
     ScanOptions scan;
     scan.optical_path = cl.value_or("optical-path", "");

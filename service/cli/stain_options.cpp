@@ -11,7 +11,8 @@ void add_stain_options(OptionSpec& spec) {
 const char* const kStainOptionsHelp =
     "  --stain NAME|VECTORS   a preset (see 'scalestain stains') or 'name:r,g,b;name:r,g,b[;name:r,g,b]'\n"
     "  --channel NAME         the target stain's channel, e.g. dab\n"
-    "  --od-background C      concentration mapped to 0 (default 0.05: glass and faint counterstain)\n"
+    "  --od-background C      concentration mapped to 0 (default 0.15: glass, and the\n"
+    "                         counterstain's faint bleed-through)\n"
     "  --od-full C            concentration mapped to 255 (default 1.2)\n";
 
 Deconvolver deconvolver_from(const CommandLine& cl) {

@@ -16,6 +16,10 @@ const StainMatrix& h_dab() {
     return m;
 }
 
+// The range the hand-computed values below were worked out with (a cut-off lower than the default 0.15,
+// so that faint pixels give non-zero values to check).
+constexpr ImportanceRange kLowCutOff{0.05, 1.2};
+
 // The pixel a concentration `c` of a unit OD vector transmits: 255 * 10^(-c * od).
 Rgb8 transmitted(const Vec3& od, double c) {
     auto t = [&](double x) { return std::uint8_t(std::lround(255.0 * std::pow(10.0, -c * x))); };
@@ -31,7 +35,7 @@ TEST(Deconvolver, WhiteIsZero) {
 }
 
 TEST(Deconvolver, PureDabIsHighAndPureHematoxylinIsZero) {
-    const Deconvolver dab(h_dab(), "dab");
+    const Deconvolver dab(h_dab(), "dab", kLowCutOff);
     // Unit DAB pixel (138,69,43): c = 0.99601 (numpy) -> 255 * (0.99601 - 0.05) / 1.15 = 209.77 -> 210.
     const Rgb8 dab_pixel = transmitted(h_dab().rows()[1], 1.0);
     EXPECT_EQ(dab_pixel, (Rgb8{138, 69, 43}));
@@ -64,10 +68,26 @@ TEST(Deconvolver, HandComputedIdentityMatrix) {
 
 TEST(Deconvolver, HandComputedHDabPixels) {
     // numpy: od = -log10(max(I,1)/255) @ inv(unit-row H-DAB matrix, squares-completed)[:, 1].
-    const Deconvolver dab(h_dab(), "dab");
+    const Deconvolver dab(h_dab(), "dab", kLowCutOff);
     EXPECT_EQ(dab.importance({120, 80, 60}), 141);   // c 0.688041, value 141.48
     EXPECT_EQ(dab.importance({200, 150, 120}), 83);  // c 0.423957, value 82.92
     EXPECT_EQ(dab.importance({90, 60, 140}), 30);    // c 0.187064, value 30.39
+}
+
+TEST(Deconvolver, DefaultCutOffDropsFaintBleedThrough) {
+    // Identity matrix: the concentration of channel 1 is od(G). Default range 0.15 .. 1.2.
+    const StainMatrix rgb({{"r", {1, 0, 0}}, {"g", {0, 1, 0}}, {"b", {0, 0, 1}}});
+    const Deconvolver g(rgb, 1);
+    EXPECT_DOUBLE_EQ(g.range().od_background, 0.15);
+    EXPECT_DOUBLE_EQ(g.range().od_full, 1.2);
+    // od(190) = 0.127795: bleed-through, 0 (the cut-off 0.05 gave 17).
+    EXPECT_EQ(g.importance({0, 190, 0}), 0);
+    EXPECT_EQ(Deconvolver(rgb, 1, kLowCutOff).importance({0, 190, 0}), 17);
+    // od(180) = 0.151268: 255 * 0.001268 / 1.05 = 0.31 -> 0; od(170) = 0.176091: 6.34 -> 6.
+    EXPECT_EQ(g.importance({0, 180, 0}), 0);
+    EXPECT_EQ(g.importance({0, 170, 0}), 6);
+    // od(100) = 0.406540: 255 * 0.256540 / 1.05 = 62.30 -> 62.
+    EXPECT_EQ(g.importance({0, 100, 0}), 62);
 }
 
 TEST(Deconvolver, TablesFollowTheFormulaForEveryColour) {
@@ -106,7 +126,7 @@ TEST(Deconvolver, MonotoneInDabDensity) {
         Vec3 od = h_dab().rows()[0];
         for (int k = 0; k < 3; ++k) od[k] = 0.3 * od[k] + c * d[k];
         const int v = dab.importance(transmitted(od, 1.0));
-        if (previous < 255 && c > 0.05) {
+        if (previous > 0 && previous < 255) {
             EXPECT_GT(v, previous) << "DAB OD " << c;
         }
         EXPECT_GE(v, previous) << "DAB OD " << c;
@@ -121,7 +141,7 @@ TEST(Deconvolver, MonotoneInDabDensity) {
 }
 
 TEST(Deconvolver, RunWritesEveryPixelOfStridedViews) {
-    const Deconvolver dab(h_dab(), "dab");
+    const Deconvolver dab(h_dab(), "dab", kLowCutOff);
     RgbImage in(5, 4, Rgb8{255, 255, 255});
     in.at(1, 1) = {120, 80, 60};
     in.at(3, 2) = {200, 150, 120};

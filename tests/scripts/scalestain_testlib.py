@@ -290,24 +290,29 @@ def maxpool2(a):
 
 def check_derived_pyramid(fail, name, levels, sources):
     """The pixel checks of one derived pyramid (levels as derived_pyramids gives them) against the source
-    levels (source_levels): start level = importance_map of the source level of its size, within +-1 (for
-    a JPEG source at most JPEG_MAX_OFF_BY_2 of the pixels off by 2, as libjpeg builds may decode slightly
-    differently), each next level = maxpool2 of the previous one exactly, the last level the first that fits
-    in one tile, every pixel covered by a frame. Returns the start level's map, or None."""
+    levels (source_levels). The reference start level is importance_map of the source level the private
+    block names; the series' first level is that map (--keep-start-level) or, by default, its maxpool2, within
+    +-1 (for a JPEG source at most JPEG_MAX_OFF_BY_2 of the pixels off by 2, as libjpeg builds may decode
+    slightly differently); each next level = maxpool2 of the previous one exactly, the last level the first
+    that fits in one tile, every pixel covered by a frame. Returns the start level's map when the series holds
+    it, else None (also on failure)."""
     import numpy as np
     start = levels[0][0]
     block = private_block(start)
     if not fail.check(block is not None, f"{name}: no {PRIVATE_CREATOR} private block"):
         return None
-    start_size = (int(start.TotalPixelMatrixColumns), int(start.TotalPixelMatrixRows))
-    matches = [i for i, lv in enumerate(sources)
-               if (int(lv[0].TotalPixelMatrixColumns), int(lv[0].TotalPixelMatrixRows)) == start_size]
-    if not fail.check(len(matches) == 1, f"{name}: start level {start_size} matches source levels {matches}"):
+    source_index = int(block[0x07])
+    if not fail.check(0 <= source_index < len(sources),
+                      f"{name}: private block start level {source_index}, the source has {len(sources)} levels"):
         return None
-    source_index = matches[0]
-    fail.check(int(block[0x07]) == source_index,
-               f"{name}: private block start level {block[0x07]}, the source level of that size is {source_index}")
-
+    first_size = (int(start.TotalPixelMatrixColumns), int(start.TotalPixelMatrixRows))
+    source_size = (int(sources[source_index][0].TotalPixelMatrixColumns),
+                   int(sources[source_index][0].TotalPixelMatrixRows))
+    half = tuple((v + 1) // 2 for v in source_size)
+    if not fail.check(first_size in (source_size, half),
+                      f"{name}: first level {first_size}, start level {source_index} is {source_size}"):
+        return None
+    holds_start = first_size == source_size
     maps = []
     for lv in levels:
         pixels, filled = assemble(lv)
@@ -316,18 +321,23 @@ def check_derived_pyramid(fail, name, levels, sources):
 
     rgb = _assembled_source(sources[source_index])
     expected = importance_map(rgb, as_list(block[0x03]), int(block[0x04]), float(block[0x05]), float(block[0x06]))
+    fail.check(bool(expected.max() > 0), f"{name}: the reference map is all zero, the check proves nothing")
+    if not holds_start:
+        expected = maxpool2(expected)  # max over 2x2 keeps the +-1 and +-2 bounds of the start level
+    if not fail.check(expected.shape == maps[0].shape, f"{name}: first level {maps[0].shape} vs {expected.shape}"):
+        return None
     diff = np.abs(maps[0].astype(int) - expected.astype(int))
     jpeg = str(sources[source_index][0].file_meta.TransferSyntaxUID).startswith(JPEG_TS_PREFIX)
     off2 = float(np.mean(diff == 2))
-    print(f"{name}: start level {maps[0].shape[1]}x{maps[0].shape[0]}, max |diff| {diff.max()}, "
+    print(f"{name}: {'start level' if holds_start else 'start level left out, first level'} "
+          f"{maps[0].shape[1]}x{maps[0].shape[0]}, max |diff| {diff.max()}, "
           f"off by 1 {100 * np.mean(diff == 1):.3f} %, off by 2 {100 * off2:.4f} %, nonzero "
           f"{100 * np.mean(maps[0] > 0):.1f} %, {len(maps)} levels")
     if jpeg:
         fail.check(diff.max() <= 2 and off2 <= JPEG_MAX_OFF_BY_2,
-                   f"{name}: start level vs numpy (JPEG source): max diff {diff.max()}, {100 * off2:.3f} % off by 2")
+                   f"{name}: first level vs numpy (JPEG source): max diff {diff.max()}, {100 * off2:.3f} % off by 2")
     else:
-        fail.check(diff.max() <= 1, f"{name}: start level vs numpy: max diff {diff.max()}")
-    fail.check(bool(expected.max() > 0), f"{name}: the reference map is all zero, the check proves nothing")
+        fail.check(diff.max() <= 1, f"{name}: first level vs numpy: max diff {diff.max()}")
 
     for k in range(1, len(maps)):
         want = maxpool2(maps[k - 1])
@@ -337,4 +347,4 @@ def check_derived_pyramid(fail, name, levels, sources):
     fits = [m.shape[0] <= tile_h and m.shape[1] <= tile_w for m in maps]
     fail.check(fits[-1] and not any(fits[:-1]),
                f"{name}: levels {[m.shape for m in maps]} do not stop at the first fitting one {tile_w}x{tile_h} tile")
-    return maps[0]
+    return maps[0] if holds_start else None

@@ -72,7 +72,8 @@ def main():
         source_errors = sum(len(dciodvfy_errors(f)) for f in lib.dicom_files(source))
         print(f"OrthancWSIDicomizer output: {len(lib.dicom_files(source))} files, {source_errors} dciodvfy errors")
         out = os.path.join(args.work, "orthanc-derived")
-        lib.convert(args.cli, [source], out)
+        # With the start levels, whose DAB map is checked below.
+        lib.convert(args.cli, [source], out, "--keep-start-level")
         check_all(fail, "Ki-67 via OrthancWSIDicomizer", out)
         sources = lib.source_levels([source])
         pyramids = lib.derived_pyramids(out)

@@ -60,7 +60,8 @@ def main():
     fail.check(bad_copy in r.stderr and "MONOCHROME2" in r.stderr,
                f"mixed folder: the grayscale file is not reported: {r.stderr.strip()!r}")
     written = lib.dicom_files(out)
-    fail.check(len(written) == 3, f"mixed folder: {len(written)} derived files, expected the 3 levels of w2d_raw")
+    fail.check(len(written) == 2,
+               f"mixed folder: {len(written)} derived files, expected the 2 levels of w2d_raw below its start level")
 
     both_bad = lib.fresh_dir(os.path.join(args.work, "bad-in"))
     shutil.copy(wrong_class, both_bad)

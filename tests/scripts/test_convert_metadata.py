@@ -4,12 +4,13 @@ Converted with a non-default optical density range so that "what was asked" diff
   - every derived instance carries the SCALESTAIN 1.0 private block (dicom/PRIVATE_TAGS.md), found through
     its creator, with the preset, the channel names, OD vectors equal to `scalestain stains` and to Ruifrok &
     Johnston's published H and DAB vectors, the target channel, the asked OD range, the start level (the
-    source level of the start level's size), its pixel spacing and nominal magnification (10 um / spacing
+    source level twice the size of the series' first level, as the start level is left out by default), its
+    pixel spacing and nominal magnification (10 um / spacing
     rounded to 40x * 2^k) and the sensitivity label;
   - Study Instance UID equals the source's, the Frame of Reference UID is the source base level's, the
     Source Image Sequence names exactly the instances of the source level the map was computed from (with
     their SOP class);
-  - Pixel Spacing is the start level's times 2^k at level k; Series Description is
+  - Pixel Spacing is the start level's times 2^(k+1) at level k; Series Description is
     "Scale Stain DAB, sensitivity <label>"; the series UIDs are new and one per pyramid;
   - `scalestain info` on the output prints each pyramid's stain line.
 """
@@ -110,9 +111,14 @@ def main():
         for folder, levels in derived.items():
             name = f"{label} {folder}"
             start = levels[0][0]
+            # The first level is half the start level (left out by default), whose source level the private
+            # block names; check_block checks that name against the size found here.
             size = (int(start.TotalPixelMatrixColumns), int(start.TotalPixelMatrixRows))
-            index = next(i for i, lv in enumerate(source_levels)
-                         if (int(lv[0].TotalPixelMatrixColumns), int(lv[0].TotalPixelMatrixRows)) == size)
+            halves = [i for i, lv in enumerate(source_levels)
+                      if ((int(lv[0].TotalPixelMatrixColumns) + 1) // 2, (int(lv[0].TotalPixelMatrixRows) + 1) // 2) == size]
+            if not fail.check(len(halves) == 1, f"{name}: first level {size} is half of source levels {halves}"):
+                continue
+            index = halves[0]
             source_spacing = spacing_of(source_levels[index][0])
             pyramid_label = check_block(fail, name, start, stains, index, source_spacing)
             labels.append(pyramid_label)
@@ -135,7 +141,7 @@ def main():
                     deconvolved = sorted(str(d.SOPInstanceUID) for d in source_levels[index])
                     fail.check(named == deconvolved, f"{where}: Source Image Sequence names {named}, "
                                                      f"the start level's instances are {deconvolved}")
-                    want = [s * 2 ** k for s in source_spacing]
+                    want = [s * 2 ** (k + 1) for s in source_spacing]
                     got = spacing_of(ds)
                     fail.check(all(abs(a - b) <= 1e-6 * b for a, b in zip(got, want)),
                                f"{where}: Pixel Spacing {got}, expected {want}")

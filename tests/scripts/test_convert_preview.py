@@ -3,7 +3,7 @@
 On tests/data/dicom/w2d_raw.dicom (uncompressed, so the reference original is exact):
   - An unknown sensitivity label: non-zero exit, one stderr line naming it and listing the available labels
     (the first listed is the one previewed below).
-  - --preview LABEL,0.5: a preview series with the derived pyramid's level sizes; each level, decoded from
+  - --preview LABEL,0.5 (with --keep-start-level): a preview series with the derived pyramid's level sizes; each level, decoded from
     JPEG, equals within JPEG tolerance (mean |diff| < 3, max < 40 from the expected pixels put through
     pillow's JPEG encoder at the same quality and tiling, and no further from the exact expected pixels
     than pillow's JPEG is, + 0.5 on the mean) the blend computed here in numpy from
@@ -95,7 +95,9 @@ def blend(original, importance, colour, factor):
 
 
 def convert(cli, src, out, preview):
-    return lib.convert(cli, [src], out, "--preview", preview, "--content-datetime", DATETIME)
+    # With the start levels, so that every preview level has the importance level it blends in the output
+    # (the preview itself always holds its start level).
+    return lib.convert(cli, [src], out, "--preview", preview, "--keep-start-level", "--content-datetime", DATETIME)
 
 
 def preview_levels(out, label):

@@ -2,7 +2,7 @@
 
 `scalestain synth` writes a 2048x1536 H-DAB slide as a DICOM WSI series plus ground_truth.json
 (dab_objects with id, x, y, radius, peak_concentration, in base-level pixels). After `scalestain convert`, for every
-sensitivity (derived pyramid) and every ground-truth object whose centre pixel on the derived start level
+sensitivity (derived pyramid, written with --keep-start-level) and every ground-truth object whose centre pixel on the derived start level
 is > 0, the pixel covering it on every lower level, down to the overview, is >= that value: stain visible
 at the start level is never lost. At the base sensitivity every object of peak concentration >= twice the
 background cut-off is > 0 at its centre. The same slide written TILED_SPARSE (--sparse) gives identical derived
@@ -19,7 +19,7 @@ import scalestain_testlib as lib  # noqa: E402
 
 WIDTH, HEIGHT, SEED, DENSITY = 2048, 1536, 11, 60
 MIN_VISIBLE_OBJECTS = 10
-OD_BACKGROUND = 0.05  # the default --od-background
+OD_BACKGROUND = 0.15  # the default --od-background
 
 
 def ground_truth(folder):
@@ -63,7 +63,7 @@ def main():
     results = {}
     for label, slide in (("TILED_FULL", full_slide), ("TILED_SPARSE", sparse_slide)):
         out = os.path.join(args.work, f"derived-{label}")
-        lib.convert(args.cli, [slide], out, codec=lib.native_lossless_codecs(args.cli)[-1])
+        lib.convert(args.cli, [slide], out, "--keep-start-level", codec=lib.native_lossless_codecs(args.cli)[-1])
         pyramids = lib.derived_pyramids(out)
         fail.check(len(pyramids) > 0, f"{label}: no derived pyramid")
         results[label] = {name: [lib.assemble(lv)[0] for lv in levels] for name, levels in pyramids.items()}

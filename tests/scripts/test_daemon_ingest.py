@@ -165,8 +165,13 @@ def main():
                     fail.check(ds.SOPClassUID == lib.WSI_SOP_CLASS and ds.ImageType[0] == "DERIVED",
                                f"{ds.SOPInstanceUID} is not a DERIVED VL WSI instance")
                     fail.check(ds.SeriesInstanceUID == uid, f"{ds.SOPInstanceUID} filed under the wrong series")
-                # The conversion deconvolves the start level, the largest level of the derived series.
-                start_pixels += max(int(ds.TotalPixelMatrixColumns) * int(ds.TotalPixelMatrixRows) for ds in levels)
+                # The conversion deconvolves the start level: the source instances the Source Image Sequence
+                # names (the derived series itself leaves that level out by default).
+                referenced = {str(i.ReferencedSOPInstanceUID) for i in levels[0].get("SourceImageSequence", [])}
+                start = [src for src in sources.values() if str(src.SOPInstanceUID) in referenced]
+                fail.check(len(start) >= 1, f"derived series {uid}: Source Image Sequence names no sent instance")
+                if start:
+                    start_pixels += int(start[0].TotalPixelMatrixColumns) * int(start[0].TotalPixelMatrixRows)
                 derived_files += files
         for f in derived_files:
             r = subprocess.run(["dciodvfy", f], capture_output=True, text=True)

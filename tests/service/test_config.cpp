@@ -63,7 +63,7 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.processing.default_stain, "H-DAB");
     EXPECT_EQ(c.processing.default_channel, "dab");
     EXPECT_TRUE(c.processing.skip_he);
-    EXPECT_FALSE(c.processing.omit_start_level);
+    EXPECT_TRUE(c.processing.omit_start_level);
     EXPECT_TRUE(c.processing.rules.empty());
     EXPECT_TRUE(c.destinations.empty());
     EXPECT_EQ(c.log.level, LogLevel::Info);
@@ -194,7 +194,7 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.processing.codec = FrameCodec::JpegBaseline;
     c.processing.jpeg_quality = 75;
     c.processing.skip_he = false;
-    c.processing.omit_start_level = true;
+    c.processing.omit_start_level = false;
     c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
     c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
     c.destinations["pacs"] = Destination{"PACS", "10.1.2.3", 11113};

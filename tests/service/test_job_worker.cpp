@@ -89,9 +89,9 @@ TEST_F(JobWorkerTest, ConvertsStoresAsDerivedAndQueuesForEveryDestination) {
     ASSERT_TRUE(series.has_value());
     EXPECT_EQ(series->provenance.origin, Origin::Derived);
     EXPECT_EQ(series->provenance.derived_from_series, kSeries);
-    // 957x715, 479x358 and 240x179: one instance per level.
+    // 957x715, 479x358 and 240x179: one instance per level, the start level (957x715) left out.
     const std::vector<StoredInstance> instances = catalog.instances_of_series(derived);
-    ASSERT_EQ(instances.size(), 3u);
+    ASSERT_EQ(instances.size(), 2u);  // the levels below the start level (left out by default)
     for (const StoredInstance& inst : instances) {
         const InstanceHeader h = read_instance_header(inst.path, kVlWsi);
         EXPECT_EQ(h.series_uid, derived);
@@ -99,7 +99,7 @@ TEST_F(JobWorkerTest, ConvertsStoresAsDerivedAndQueuesForEveryDestination) {
         EXPECT_EQ(h.image_type.front(), "DERIVED");
         EXPECT_TRUE(inst.path.starts_with(root + "/instances/")) << inst.path;
     }
-    EXPECT_EQ(outbox.depth(), 6);  // 3 instances x 2 destinations
+    EXPECT_EQ(outbox.depth(), 4);  // 2 instances x 2 destinations
     EXPECT_EQ(staging_folders(), 0u);
 
     EXPECT_DOUBLE_EQ(metrics.megapixels_processed.value(), 957.0 * 715.0 / 1e6);
@@ -115,9 +115,9 @@ TEST_F(JobWorkerTest, ConvertsStoresAsDerivedAndQueuesForEveryDestination) {
     ASSERT_TRUE(rerun.has_value());
     EXPECT_EQ(rerun->state, JobState::Done) << rerun->error;
     EXPECT_EQ(rerun->derived_series, job->derived_series);
-    EXPECT_EQ(catalog.instances_of_series(derived).size(), 3u);
+    EXPECT_EQ(catalog.instances_of_series(derived).size(), 2u);
     EXPECT_EQ(catalog.conflict_count(), 0);
-    EXPECT_EQ(outbox.depth(), 6);
+    EXPECT_EQ(outbox.depth(), 4);
 }
 
 TEST_F(JobWorkerTest, TheBackgroundThreadsRunQueuedJobs) {

@@ -62,14 +62,15 @@ TEST(ConvertSeries, WritesThePlannedPyramidAndReportsProgress) {
     o.on_progress = [&seen](const ConversionProgress& p) { seen.push_back(p); };
     const ConversionResult r = convert_series(series, o);
 
-    // 957x715 halves (ceil) to 479x358 and 240x179, the first that fits in a 256 px tile: 12 + 4 + 1 tiles.
+    // 957x715 halves (ceil) to 479x358 and 240x179, the first that fits in a 256 px tile: 12 + 4 + 1 tiles,
+    // of which the start level's 12 are left out by default.
     ASSERT_EQ(r.pyramids.size(), 1u);
     const ConvertedPyramid& p = r.pyramids.front();
     EXPECT_EQ(p.start_level, 0);
     // 0.016783 mm/px is 0.596x, the nearest 40x * 2^k being 0.625x.
     EXPECT_EQ(p.sensitivity_label, "0.625x");
-    ASSERT_EQ(p.instances.size(), 3u);
-    EXPECT_EQ(r.tiles_written, 17u);
+    ASSERT_EQ(p.instances.size(), 2u);
+    EXPECT_EQ(r.tiles_written, 5u);
     EXPECT_EQ(r.base_pixels, 957u * 715u);
     EXPECT_EQ(r.pixels_deconvolved, 957u * 715u);
     EXPECT_EQ(r.broken_frames, 0);

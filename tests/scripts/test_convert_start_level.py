@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""`convert --omit-start-level`: each derived series starts at its first max-subsampled level, and those
-levels are exactly the ones the full series holds (same pixels, sizes and spacing), valid per dciodvfy.
+"""Each pyramid's start level: `convert` leaves it out by default, so each derived series starts at its first
+max-subsampled level, and those levels are exactly the ones that `--keep-start-level` writes below the start
+level (same pixels, sizes and spacing); both are valid per dciodvfy.
 
 Pixels are decoded with pydicom (uncompressed frames) and compared as numpy arrays."""
 import os
@@ -20,8 +21,8 @@ def main():
         lib.skip(f"{source} is absent")
     full_out = os.path.join(args.work, "full")
     omit_out = os.path.join(args.work, "omit")
-    lib.convert(args.cli, [source], full_out, "--content-datetime", "20260101120000")
-    lib.convert(args.cli, [source], omit_out, "--omit-start-level", "--content-datetime", "20260101120000")
+    lib.convert(args.cli, [source], full_out, "--keep-start-level", "--content-datetime", "20260101120000")
+    lib.convert(args.cli, [source], omit_out, "--content-datetime", "20260101120000")
     full = lib.derived_pyramids(full_out)
     omit = lib.derived_pyramids(omit_out)
     fail = lib.Failures()
@@ -42,7 +43,7 @@ def main():
             fail.check(list(first.ImageType)[3] == "RESAMPLED",
                        f"{name}: the first level left is not RESAMPLED: {list(first.ImageType)}")
     if shutil.which("dciodvfy"):
-        for path in lib.dicom_files(omit_out):
+        for path in lib.dicom_files(omit_out) + lib.dicom_files(full_out):
             out = subprocess.run(["dciodvfy", path], capture_output=True, text=True)
             errors = [l for l in (out.stdout + out.stderr).splitlines() if l.startswith("Error")]
             fail.check(not errors, f"dciodvfy on {path}: {errors}")
