@@ -37,6 +37,8 @@ namespace scalestain {
 struct ImportanceRange {
     double od_background = 0.15;
     double od_full = 1.2;
+
+    bool operator==(const ImportanceRange&) const = default;
 };
 
 // Immutable after construction; const members are safe to call concurrently from any number of threads.

@@ -1,5 +1,6 @@
 #include "service/config.hpp"
 
+#include <cmath>
 #include <filesystem>
 #include <limits>
 #include <optional>
@@ -119,6 +120,21 @@ public:
                  "expected an integer from " + std::to_string(min) + " to " + std::to_string(max) + ", got " +
                      describe(*n));
         return i->get();
+    }
+
+    // A finite number (an integer is taken as one: od_full = 1) within [min, max].
+    double real(std::string_view name, double fallback, double min, double max) const {
+        const auto* n = node(name);
+        if (!n) return fallback;
+        std::optional<double> v;
+        if (const auto* f = n->as_floating_point()) v = f->get();
+        if (const auto* i = n->as_integer()) v = double(i->get());
+        if (!v || !std::isfinite(*v) || *v < min || *v > max) {
+            std::ostringstream range;
+            range << "expected a number from " << min << " to " << max << ", got " << describe(*n);
+            fail(origin_, key(name), n, range.str());
+        }
+        return *v;
     }
 
     bool boolean(std::string_view name, bool fallback) const {
@@ -247,7 +263,8 @@ ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
 }
 
 ProcessingConfig read_processing(const Section& s) {
-    s.expect_only({"default_stain", "default_channel", "codec", "jpeg_quality", "skip_he", "omit_start_level", "rules"});
+    s.expect_only({"default_stain", "default_channel", "codec", "jpeg_quality", "skip_he", "omit_start_level",
+                   "od_background", "od_full", "rules"});
     ProcessingConfig c;
     c.default_stain = s.string("default_stain", c.default_stain);
     c.default_channel = s.string("default_channel", c.default_channel);
@@ -263,6 +280,11 @@ ProcessingConfig read_processing(const Section& s) {
     c.jpeg_quality = int(s.integer("jpeg_quality", c.jpeg_quality, 1, 100));
     c.skip_he = s.boolean("skip_he", c.skip_he);
     c.omit_start_level = s.boolean("omit_start_level", c.omit_start_level);
+    c.range.od_background = s.real("od_background", c.range.od_background, -10.0, 10.0);
+    c.range.od_full = s.real("od_full", c.range.od_full, -10.0, 10.0);
+    if (!(c.range.od_full > c.range.od_background))
+        fail(s.origin(), s.key("od_full"), s.node("od_full") ? s.node("od_full") : s.node("od_background"),
+             "must exceed od_background (" + (std::ostringstream() << c.range.od_background).str() + ")");
     if (const auto* n = s.node("rules")) {
         const auto* rules = n->as_array();
         if (!rules) fail(s.origin(), s.key("rules"), n, "expected an array of tables ([[processing.rules]]), got " + describe(*n));
@@ -447,6 +469,8 @@ std::string to_toml(const Config& c) {
                                    {"jpeg_quality", c.processing.jpeg_quality},
                                    {"skip_he", c.processing.skip_he},
                                    {"omit_start_level", c.processing.omit_start_level},
+                                   {"od_background", c.processing.range.od_background},
+                                   {"od_full", c.processing.range.od_full},
                                    {"rules", std::move(rules)}}},
         {"destinations", std::move(destinations)},
         {"outbox", toml::table{{"retry_initial_seconds", c.outbox.retry_initial_seconds},

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "dicom/frame_encoder.hpp"
+#include "pipeline/deconvolver.hpp"
 #include "service/log.hpp"
 
 namespace scalestain {
@@ -67,6 +68,7 @@ struct ProcessingConfig {
     int jpeg_quality = 90;  // for codec "jpeg" only
     bool skip_he = true;    // H&E slides carry no target stain: do not convert them
     bool omit_start_level = true;  // derived series without their start level (ConversionOptions)
+    ImportanceRange range{};       // od_background, od_full: the mapping of concentrations to 8 bits
     std::vector<ProcessingRule> rules;
 
     bool operator==(const ProcessingConfig&) const = default;

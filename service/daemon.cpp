@@ -120,6 +120,7 @@ void Daemon::start_processing() {
     w.codec = config_.processing.codec;
     w.jpeg_quality = config_.processing.jpeg_quality;
     w.omit_start_level = config_.processing.omit_start_level;
+    w.range = config_.processing.range;
     for (const auto& [name, destination] : config_.destinations) w.destinations.push_back(name);
     w.on_outbox_enqueued = [forwarder = forwarder_.get()] { forwarder->wake(); };
     workers_ = std::make_unique<JobWorkers>(*store_, *catalog_, *queue_, *outbox_, metrics_, std::move(w));

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "dicom/frame_encoder.hpp"
+#include "pipeline/deconvolver.hpp"
 #include "service/job_queue.hpp"
 
 namespace scalestain {
@@ -34,6 +35,7 @@ struct JobWorkerOptions {
     FrameCodec codec = FrameCodec::RleLossless;
     int jpeg_quality = 90;
     bool omit_start_level = true;  // processing.omit_start_level
+    ImportanceRange range{};       // processing.od_background, od_full
     std::vector<std::string> destinations;  // names the outbox sends each derived instance to
     std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()
     // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can

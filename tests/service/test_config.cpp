@@ -64,6 +64,8 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.processing.default_channel, "dab");
     EXPECT_TRUE(c.processing.skip_he);
     EXPECT_TRUE(c.processing.omit_start_level);
+    EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.15);
+    EXPECT_DOUBLE_EQ(c.processing.range.od_full, 1.2);
     EXPECT_TRUE(c.processing.rules.empty());
     EXPECT_TRUE(c.destinations.empty());
     EXPECT_EQ(c.log.level, LogLevel::Info);
@@ -165,6 +167,21 @@ TEST_F(ConfigTest, StainCodecAndDestinationErrors) {
               "integer from 1 to 65535, got 0");
 }
 
+TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
+    const Config c = load_config(write("[processing]\nod_background = 0.08\nod_full = 2\n"));
+    EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.08);
+    EXPECT_DOUBLE_EQ(c.processing.range.od_full, 2.0);  // an integer is a number too
+    EXPECT_DOUBLE_EQ(load_config("", {"processing.od_background=0.3"}).processing.range.od_background, 0.3);
+    EXPECT_EQ(error_of("", {"processing.od_background=1.5"}),
+              "--set processing.od_background=1.5: processing.od_full: must exceed od_background (1.5)");
+    EXPECT_EQ(error_of("", {"processing.od_full=0.1"}),
+              "--set processing.od_full=0.1: processing.od_full: must exceed od_background (0.15)");
+    EXPECT_EQ(error_of("", {"processing.od_full=\"high\""}),
+              "--set processing.od_full=\"high\": processing.od_full: expected a number from -10 to 10, got \"high\"");
+    EXPECT_EQ(error_of("", {"processing.od_full=nan"}),
+              "--set processing.od_full=nan: processing.od_full: expected a number from -10 to 10, got nan");
+}
+
 TEST_F(ConfigTest, RuleErrorsPointAtTheRule) {
     const auto path = write("[[processing.rules]]\ncalling_ae = \"A\"\nskip = true\n\n[[processing.rules]]\nskip = true\nstain = \"H-E\"\n");
     EXPECT_EQ(error_of(path), path + ":6: processing.rules[1].skip: a rule either skips or sets stain/channel, not both");
@@ -195,6 +212,7 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.processing.jpeg_quality = 75;
     c.processing.skip_he = false;
     c.processing.omit_start_level = false;
+    c.processing.range = {0.07, 1.75};
     c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
     c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
     c.destinations["pacs"] = Destination{"PACS", "10.1.2.3", 11113};

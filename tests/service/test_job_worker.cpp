@@ -11,6 +11,7 @@
 #include <thread>
 
 #include "dicom/instance_header.hpp"
+#include "dicom/stain_metadata.hpp"
 #include "pipeline/error.hpp"
 #include "service/instance_catalog.hpp"
 #include "service/instance_intake.hpp"
@@ -118,6 +119,26 @@ TEST_F(JobWorkerTest, ConvertsStoresAsDerivedAndQueuesForEveryDestination) {
     EXPECT_EQ(catalog.instances_of_series(derived).size(), 2u);
     EXPECT_EQ(catalog.conflict_count(), 0);
     EXPECT_EQ(outbox.depth(), 4);
+}
+
+TEST_F(JobWorkerTest, TheConfiguredImportanceRangeAndStartLevelReachTheDerivedSeries) {
+    receive("w2d_raw.dicom");
+    queue.enqueue_or_requeue(kSeries);
+    JobWorkerOptions o = options();
+    o.range = {0.3, 1.7};
+    o.omit_start_level = false;
+    JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    ASSERT_EQ(job->state, JobState::Done) << job->error;
+    ASSERT_EQ(job->derived_series.size(), 1u);
+    const std::vector<StoredInstance> instances = catalog.instances_of_series(job->derived_series.front());
+    ASSERT_EQ(instances.size(), 3u);  // 957x715 kept, 479x358 and 240x179
+    for (const StoredInstance& inst : instances) {
+        const StainMetadata m = read_stain_metadata(inst.path);
+        EXPECT_DOUBLE_EQ(m.od_background, 0.3) << inst.path;
+        EXPECT_DOUBLE_EQ(m.od_full, 1.7) << inst.path;
+    }
 }
 
 TEST_F(JobWorkerTest, TheBackgroundThreadsRunQueuedJobs) {
