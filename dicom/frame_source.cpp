@@ -24,7 +24,9 @@
 namespace scalestain {
 namespace {
 
-constexpr Uint32 kMaxReadLength = 4096;  // larger values (pixel fragments) stay in the file until read
+// Larger values stay in the file until read: every pixel fragment (glass tiles compress below 4 KB, and
+// holding those would grow with the level) and the odd large attribute, such as an ICC profile.
+constexpr Uint32 kMaxReadLength = 256;
 
 struct OpenInstance {
     DcmFileFormat file;

@@ -70,7 +70,10 @@ std::unique_ptr<DcmFileFormat> load_source_header(const std::string& path) {
     if (!std::filesystem::is_regular_file(path, ec))
         throw Error(ErrorCode::NotFound, "representative source instance not found: " + path);
     auto file = std::make_unique<DcmFileFormat>();
-    const OFCondition cond = file->loadFile(path.c_str(), EXS_Unknown, EGL_noChange, 64 * 1024);
+    // Up to Pixel Data only: every module copied lies before it, and loading the pixel items (each one
+    // smaller than any read limit) would read the whole level into memory, once per derived series.
+    const OFCondition cond = file->loadFileUntilTag(path.c_str(), EXS_Unknown, EGL_noChange, 64 * 1024,
+                                                    ERM_autoDetect, DCM_PixelData);
     if (cond.bad())
         throw Error(ErrorCode::CorruptData, "cannot read representative source " + path + ": " + cond.text());
     return file;

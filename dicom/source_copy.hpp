@@ -17,8 +17,8 @@
 
 namespace scalestain {
 
-// The header of the representative source instance (large values are not loaded). Throws
-// Error(NotFound) when the file does not exist, Error(CorruptData) when it is not DICOM.
+// The header of the representative source instance: the data set up to Pixel Data, large values left on
+// disk. Throws Error(NotFound) when the file does not exist, Error(CorruptData) when it is not DICOM.
 std::unique_ptr<DcmFileFormat> load_source_header(const std::string& path);
 
 // Copies the source's Patient, Clinical Trial (group 0012), General Study, Patient Study, Specimen,
