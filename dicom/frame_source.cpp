@@ -1,6 +1,7 @@
 #include "dicom/frame_source.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <unordered_map>
 #include <vector>
 
@@ -15,6 +16,7 @@
 
 #include "dicom/dcmtk_util.hpp"
 #include "dicom/fragment_index.hpp"
+#include "dicom/fragment_reader.hpp"
 #include "dicom/frame_decode.hpp"
 #include "dicom/jpeg_colour_rule.hpp"
 #include "dicom/transfer_syntax.hpp"
@@ -35,6 +37,7 @@ struct OpenInstance {
     DcmPixelSequence* fragments = nullptr;  // encapsulated transfer syntaxes only
     PixelEncoding encoding = PixelEncoding::Unsupported;
     FragmentIndex index;                    // encapsulated transfer syntaxes only
+    std::optional<FragmentReader> reader;   // reads index's fragments with one pread, when it can place them
     std::string error;                      // why the file cannot be read, if it cannot
 };
 
@@ -55,6 +58,7 @@ std::unique_ptr<OpenInstance> open_instance(const WsiInstance& desc) {
             dcmtk::check(inst->pixel_data->getEncapsulatedRepresentation(xfer, nullptr, inst->fragments),
                          "pixel data is not encapsulated as " + desc.transfer_syntax_uid);
             inst->index = index_fragments(*inst->fragments, ds, desc.number_of_frames, inst->encoding, inst->cache);
+            inst->reader = FragmentReader::open(desc.path, inst->index);
         }
     } catch (const Error& e) {
         inst->error = e.what();
@@ -80,6 +84,10 @@ struct FrameSource::State {
     // Copies the encoded bytes of `frame` (0-based) into `bytes`.
     void load_fragments(OpenInstance& inst, int frame) {
         const FragmentRange range = inst.index.frames.at(std::size_t(frame));
+        if (inst.reader) {
+            inst.reader->read(range, bytes);
+            return;
+        }
         bytes.clear();
         for (Uint32 i = range.first_item; i < range.first_item + range.item_count; ++i) {
             DcmPixelItem* item = inst.index.items.at(i);
