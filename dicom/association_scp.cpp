@@ -54,15 +54,17 @@ std::optional<Refusal> check_received(const std::string& path, const T_DIMSE_C_S
         file.loadFile(path.c_str(), EXS_Unknown, EGL_noChange, kCheckMaxReadLength, ERM_fileOnly);
     if (loaded.bad()) {
         const DimseStatus status = store_failure_status(ErrorCode::CorruptData);
-        return Refusal{status.code, "data set of " + command_instance + " cannot be parsed: " + loaded.text()};
+        // The reason first: the Error Comment keeps 64 characters, the log line has the instance anyway.
+        return Refusal{status.code, std::string("data set cannot be parsed: ") + loaded.text() + " (instance " +
+                                        command_instance + ")"};
     }
     DcmDataset& ds = *file.getDataset();
     const std::string data_class = dcmtk::get_string(ds, DCM_SOPClassUID);
     const std::string data_instance = dcmtk::get_string(ds, DCM_SOPInstanceUID);
     if (data_class != command_class || data_instance != command_instance) {
-        return Refusal{dimse::kDataSetMismatch, "data set has SOP class '" + data_class + "' and instance '" +
-                                                    data_instance + "' but the C-STORE command names " +
-                                                    command_class + " / " + command_instance};
+        return Refusal{dimse::kDataSetMismatch, "data set does not match the C-STORE command: it has SOP class '" +
+                                                    data_class + "' and instance '" + data_instance +
+                                                    "', the command " + command_class + " / " + command_instance};
     }
     return std::nullopt;
 }
