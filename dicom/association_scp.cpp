@@ -30,8 +30,9 @@ namespace {
 namespace fs = std::filesystem;
 
 // Values larger than this stay on disk while a received file is parsed: the check walks the whole data
-// set (a truncated stream fails) without reading Pixel Data into memory.
-constexpr Uint32 kCheckMaxReadLength = 4096;
+// set (a truncated stream fails) without reading Pixel Data into memory, not even the fragments of glass
+// tiles, which compress below 4 KB and would add up with the slide's size.
+constexpr Uint32 kCheckMaxReadLength = 256;
 // (0000,0902) Error Comment is LO: at most 64 characters.
 constexpr std::size_t kErrorCommentLength = 64;
 

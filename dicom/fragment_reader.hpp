@@ -17,8 +17,10 @@ class FragmentReader {
 public:
     // Locates the items of `index` in the file at `path`, placed as they are when Pixel Data is the data
     // set's last element (true of the files slide converters write): the items, then the sequence
-    // delimiter at the end of the file. Nullopt when the bytes there are not those items (another element
-    // follows, the file changed), so that the caller reads through DCMTK instead.
+    // delimiter at the end of the file. Item lengths come from the file's own item headers where DCMTK's
+    // differ (it pads a loaded odd-length item by one byte, which would corrupt the frame). Nullopt when the
+    // bytes there are not those items (another element follows, the file changed) or cannot be read, so
+    // that the caller reads through DCMTK instead.
     static std::optional<FragmentReader> open(const std::string& path, const FragmentIndex& index);
 
     FragmentReader(FragmentReader&& other) noexcept;
@@ -38,8 +40,7 @@ private:
     int fd_ = -1;
     std::string path_;
     std::vector<std::uint64_t> offsets_;  // per item: file offset of its 8-byte header
-    std::vector<std::uint32_t> lengths_;  // per item: value length
-    std::vector<std::uint8_t> scratch_;   // the headers and values of one range
+    std::vector<std::uint32_t> lengths_;  // per item: value length, as the file's item header states it
 };
 
 }  // namespace scalestain

@@ -1,6 +1,7 @@
 #include "pipeline/pyramid_builder.hpp"
 
 #include <algorithm>
+#include <numeric>
 #include <string>
 
 #include "pipeline/error.hpp"
@@ -93,11 +94,16 @@ void PyramidCascade<Pixel>::check_strip(int width, int height) const {
 }
 
 template <typename Pixel>
-void PyramidCascade<Pixel>::for_column_chunks(int level, const std::function<void(int x, int w)>& fn) {
+void PyramidCascade<Pixel>::for_column_chunks(int level, const std::function<void(int x, int w)>& fn, int alignment) {
     const Level& l = levels_[std::size_t(level)];
-    const int chunks = std::min<int>(l.tiles_across, int(pool_.size()) * kChunksPerThread);
-    const int tiles_per_chunk = ceil_div(l.tiles_across, chunks);
-    const int chunk_width = tiles_per_chunk * options_.tile_width;
+    int unit = options_.tile_width;  // every chunk but the last is a multiple of it
+    if (alignment > 0) {
+        const long long both = std::lcm<long long>(unit, alignment);
+        if (both * 2 * (long long)pool_.size() <= l.size.width) unit = int(both);
+    }
+    const int units = ceil_div(l.size.width, unit);
+    const int chunks = std::min<int>(units, int(pool_.size()) * kChunksPerThread);
+    const int chunk_width = ceil_div(units, chunks) * unit;
     pool_.parallel_for(std::size_t(ceil_div(l.size.width, chunk_width)), [&](std::size_t i) {
         const int x = int(i) * chunk_width;
         fn(x, std::min(chunk_width, l.size.width - x));
@@ -106,11 +112,11 @@ void PyramidCascade<Pixel>::for_column_chunks(int level, const std::function<voi
 
 template <typename Pixel>
 template <typename Fill>
-void PyramidCascade<Pixel>::feed_start_level(int width, int height, const Fill& fill) {
+void PyramidCascade<Pixel>::feed_start_level(int width, int height, const Fill& fill, int column_alignment) {
     check_strip(width, height);
     broken_ = true;
     View strip = levels_.front().strip.view();
-    for_column_chunks(0, [&](int x, int w) { fill(x, w, strip.sub(x, 0, w, height)); });
+    for_column_chunks(0, [&](int x, int w) { fill(x, w, strip.sub(x, 0, w, height)); }, column_alignment);
     levels_.front().rows_pending = height;
     finish_strip(0, height);
     broken_ = false;
@@ -178,8 +184,9 @@ void PyramidBuilder::feed_rgb(ConstRgbView strip, const RgbTransform& transform)
                      [&](int x, int w, GrayView out) { transform(strip.sub(x, 0, w, strip.height()), out); });
 }
 
-void PyramidBuilder::feed_produced(const ColumnProducer& produce) {
-    feed_start_level(level_size(0).width, next_strip_height(), [&](int x, int, GrayView out) { produce(x, out); });
+void PyramidBuilder::feed_produced(const ColumnProducer& produce, int column_alignment) {
+    feed_start_level(level_size(0).width, next_strip_height(), [&](int x, int, GrayView out) { produce(x, out); },
+                     column_alignment);
 }
 
 RgbPyramidBuilder::RgbPyramidBuilder(const PyramidBuilderOptions& options, RgbTileSink& sink, ThreadPool& pool,

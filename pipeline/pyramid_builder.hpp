@@ -99,7 +99,7 @@ protected:
     // Checks a width x height strip, has fill(x, w, out) write its columns [x, x + w) into `out` (in
     // parallel over tile-aligned column chunks), then sends the strip on as feed() does.
     template <typename Fill>
-    void feed_start_level(int width, int height, const Fill& fill);
+    void feed_start_level(int width, int height, const Fill& fill, int column_alignment = 0);
 
 private:
     struct Level {
@@ -111,8 +111,9 @@ private:
     };
 
     void check_strip(int width, int height) const;
-    // Runs fn(x, w) over column ranges that cover [0, width) in tile-aligned chunks, on the pool.
-    void for_column_chunks(int level, const std::function<void(int x, int w)>& fn);
+    // Runs fn(x, w) over column ranges that cover [0, width) in tile-aligned chunks, on the pool; see
+    // feed_produced for `alignment`.
+    void for_column_chunks(int level, const std::function<void(int x, int w)>& fn, int alignment = 0);
     // Sends on the `rows` rows held in level's strip: tiles to the sink, pixels to the next level.
     void finish_strip(int level, int rows);
     void emit_tiles(int level, int rows);
@@ -147,9 +148,11 @@ public:
     // the next strip (next_strip_height() rows) into `out`. It runs in parallel on disjoint tile-aligned
     // column chunks, several per thread, so a caller can read and deconvolve a chunk while its pixels are
     // still in cache, and uneven chunks (glass beside tissue) balance out. It must be thread-safe; what it
-    // throws propagates.
+    // throws propagates. With `column_alignment` > 0 (the source's tile width, when it differs from the
+    // pyramid's), chunks also start on its multiples, so that no source tile is read by two chunks, as
+    // long as that leaves two chunks per thread; else they start on tile boundaries only.
     using ColumnProducer = std::function<void(int x, GrayView out)>;
-    void feed_produced(const ColumnProducer& produce);
+    void feed_produced(const ColumnProducer& produce, int column_alignment = 0);
 };
 
 // A scanner-style RGB pyramid: mean_subsample_2x2 level after level, tiles padded with `padding` (white:

@@ -282,9 +282,18 @@ ProcessingConfig read_processing(const Section& s) {
     c.omit_start_level = s.boolean("omit_start_level", c.omit_start_level);
     c.range.od_background = s.real("od_background", c.range.od_background, -10.0, 10.0);
     c.range.od_full = s.real("od_full", c.range.od_full, -10.0, 10.0);
+    // The message names a key that was given: od_full when it was, else od_background.
+    const bool full_given = s.node("od_full") != nullptr;
+    const std::string range_key = full_given ? "od_full" : "od_background";
     if (!(c.range.od_full > c.range.od_background))
-        fail(s.origin(), s.key("od_full"), s.node("od_full") ? s.node("od_full") : s.node("od_background"),
-             "must exceed od_background (" + (std::ostringstream() << c.range.od_background).str() + ")");
+        fail(s.origin(), s.key(range_key), s.node(range_key),
+             full_given ? "must exceed od_background (" + (std::ostringstream() << c.range.od_background).str() + ")"
+                        : "must be below od_full (" + (std::ostringstream() << c.range.od_full).str() + ")");
+    try {  // what else the deconvolver refuses (a range too narrow for its tables) stops start-up too
+        Deconvolver(stain_matrix_from_spec(c.default_stain), c.default_channel, c.range);
+    } catch (const Error& e) {
+        fail(s.origin(), s.key(range_key), s.node(range_key), e.what());
+    }
     if (const auto* n = s.node("rules")) {
         const auto* rules = n->as_array();
         if (!rules) fail(s.origin(), s.key("rules"), n, "expected an array of tables ([[processing.rules]]), got " + describe(*n));

@@ -10,6 +10,7 @@
 
 #include "dicom/frame_encoder.hpp"
 #include "pipeline/deconvolver.hpp"
+#include "service/slide_converter.hpp"
 #include "service/log.hpp"
 
 namespace scalestain {
@@ -64,10 +65,10 @@ struct ProcessingRule {
 struct ProcessingConfig {
     std::string default_stain = "H-DAB";  // preset name or custom vectors (stain_matrix_from_spec)
     std::string default_channel = "dab";
-    FrameCodec codec = FrameCodec::RleLossless;  // the fastest lossless codec: see dicom/frame_encoder.hpp
+    FrameCodec codec = ConversionOptions{}.codec;  // the fastest lossless codec: see dicom/frame_encoder.hpp
     int jpeg_quality = 90;  // for codec "jpeg" only
     bool skip_he = true;    // H&E slides carry no target stain: do not convert them
-    bool omit_start_level = true;  // derived series without their start level (ConversionOptions)
+    bool omit_start_level = ConversionOptions{}.omit_start_level;  // derived series without their start level
     ImportanceRange range{};       // od_background, od_full: the mapping of concentrations to 8 bits
     std::vector<ProcessingRule> rules;
 

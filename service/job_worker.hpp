@@ -18,6 +18,7 @@
 
 #include "dicom/frame_encoder.hpp"
 #include "pipeline/deconvolver.hpp"
+#include "service/slide_converter.hpp"
 #include "service/job_queue.hpp"
 
 namespace scalestain {
@@ -32,9 +33,9 @@ struct JobWorkerOptions {
     unsigned threads_per_job = 0;  // pixel threads of each conversion; 0: one per core
     std::string default_stain = "H-DAB";  // for jobs whose plan names none
     std::string default_channel = "dab";
-    FrameCodec codec = FrameCodec::RleLossless;
+    FrameCodec codec = ConversionOptions{}.codec;
     int jpeg_quality = 90;
-    bool omit_start_level = true;  // processing.omit_start_level
+    bool omit_start_level = ConversionOptions{}.omit_start_level;  // processing.omit_start_level
     ImportanceRange range{};       // processing.od_background, od_full
     std::vector<std::string> destinations;  // names the outbox sends each derived instance to
     std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()

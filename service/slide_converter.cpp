@@ -360,8 +360,9 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         PyramidBuilder builder(bo, preview ? preview->tee(sink) : sink, pool);
 
         // Each strip is made in column chunks (PyramidBuilder::feed_produced), each decoded and deconvolved
-        // by one thread while its pixels are in cache. Chunks start on derived tile boundaries, which are
-        // the source's when its tile width is even, so no source tile is decoded by two chunks.
+        // by one thread while its pixels are in cache. Chunks start on the source level's tile boundaries
+        // too (the derived tiles take the base level's width, or 256 when it is odd), so no source tile is
+        // decoded by two chunks, unless the two widths have too large a common multiple for the strip.
         RgbImage strip;
         int y = 0;
         while (!builder.complete()) {
@@ -377,7 +378,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
                     broken += source->read_region(level, x, y, rgb);
                 }
                 deconvolver.run(rgb, map);
-            });
+            }, level.tile_columns);
             result.broken_frames += broken.load();
             if (preview) preview->feed(strip.view());
             result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);

@@ -115,12 +115,12 @@ int run_convert(const Args& args) {
             "                         at the start level, in DIR/<series UID>/preview-<S>/\n"
             "  --preview-quality Q    JPEG quality of the preview, 1..100 (default 90)\n"
             "  --keep-start-level     also write each pyramid's start level, the full-resolution map (four\n"
-            "                         times the bytes; by default it is left out, as viewers never blend\n"
-            "                         it: the blending has faded out there)\n"
+            "                         times the pixels, about three times the bytes; by default it is left\n"
+            "                         out, as viewers never blend it: the blending has faded out there)\n"
             "  --quiet                no progress bar and no per-series lines, only the summary\n"
             "  --content-datetime T   Content Date/Time of the derived instances, YYYYMMDDHHMMSS (default:\n"
             "                         now); fixed, the same input gives byte-identical files\n",
-            kUsage, kStainOptionsHelp);
+            kUsage, stain_options_help().c_str());
         return 0;
     }
     if (cl.positionals().empty()) throw Error(ErrorCode::InvalidArgument, std::string("no input given (usage: ") + kUsage + ")");

@@ -19,7 +19,7 @@ int run_deconvolve(const Args& args) {
             "Writes the 8-bit importance map of one stain channel of IN (PNG or JPEG): colour\n"
             "deconvolution (Ruifrok & Johnston) to the channel's concentration, mapped linearly from\n"
             "--od-background (0) to --od-full (255).\n\noptions:\n%s",
-            kStainOptionsHelp);
+            stain_options_help().c_str());
         return 0;
     }
     cl.expect_positionals(2, "scalestain deconvolve --stain NAME --channel NAME IN OUT.png");

@@ -25,7 +25,7 @@ int run_pyramid(const Args& args) {
             "level-2.png ... each keeping the maximum of every 2x2 block of the level above (odd edges keep\n"
             "the maximum of the pixels that exist), down to a 1x1 level. OUTDIR is created if needed.\n\n"
             "options:\n%s",
-            kStainOptionsHelp);
+            stain_options_help().c_str());
         return 0;
     }
     cl.expect_positionals(2, "scalestain pyramid --stain NAME --channel NAME IN OUTDIR");

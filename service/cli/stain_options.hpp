@@ -12,8 +12,8 @@ namespace scalestain::cli {
 // Option names to add to a command's OptionSpec.
 void add_stain_options(OptionSpec& spec);
 
-// Help text lines describing those options.
-extern const char* const kStainOptionsHelp;
+// Help text lines describing those options, with the defaults of ImportanceRange.
+std::string stain_options_help();
 
 // Builds the deconvolver the options ask for (--stain and --channel are required). Throws Error
 // (NotFound for an unknown preset or channel, InvalidArgument for bad vectors or ranges).

@@ -1,6 +1,7 @@
 // FragmentReader against DCMTK's own item reads: the same bytes for every frame of real encapsulated files,
-// a refusal to place items when another element follows Pixel Data (the frame source then reads through
-// DCMTK and decodes the same pixels), and a changed file reported as corrupt rather than read wrongly.
+// odd-length items read as the file holds them (DCMTK pads those it loads), a refusal to place items when
+// another element follows Pixel Data (the frame source then reads through DCMTK and decodes the same
+// pixels), and a changed file reported as corrupt rather than read wrongly.
 #include "dicom/fragment_reader.hpp"
 
 #include <filesystem>
@@ -58,6 +59,22 @@ struct Indexed {
     }
 };
 
+// The base level of the slide at `path` through a FrameSource; every frame must decode.
+RgbImage whole(const std::string& path) {
+    const WsiSeries series = read_single_series({path});
+    const WsiLevel& level = series.levels.front();
+    FrameSource source;
+    RgbImage image(level.total_columns, level.total_rows);
+    EXPECT_EQ(source.read_region(level, 0, 0, image.view()), 0) << path;
+    return image;
+}
+
+bool same_pixels(const RgbImage& a, const RgbImage& b) {
+    return a.width() == b.width() && a.height() == b.height() &&
+           std::equal(a.data(), a.data() + std::size_t(a.width()) * std::size_t(a.height()), b.data(),
+                      [](Rgb8 p, Rgb8 q) { return p.r == q.r && p.g == q.g && p.b == q.b; });
+}
+
 TEST(FragmentReader, ReadsEveryFrameAsDcmtkDoes) {
     struct Case {
         const char* file;
@@ -82,6 +99,59 @@ TEST(FragmentReader, ReadsEveryFrameAsDcmtkDoes) {
     }
 }
 
+// gmi_camelyon_jpeg.dcm rewritten byte by byte with every frame split into two odd-length items, 201
+// bytes (small enough for DCMTK to load, which pads it to 202) and the rest, after an empty offset table.
+// Returns the frames' codestreams as the original holds them.
+std::vector<std::vector<std::uint8_t>> write_odd_split(const std::string& target) {
+    const std::string source = data_file("gmi_camelyon_jpeg.dcm");
+    Indexed original(source, EXS_JPEGProcess1, PixelEncoding::JpegBaseline);
+    std::ifstream in(source, std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::uint64_t items = 8;  // the sequence delimiter
+    for (DcmPixelItem* item : original.index.items) items += 8 + item->getLength();
+    const std::size_t start = bytes.size() - std::size_t(items);  // the first item, after the element header
+    std::vector<std::vector<std::uint8_t>> frames;
+    std::vector<std::uint8_t> out(bytes.begin(), bytes.begin() + std::ptrdiff_t(start));
+    auto item = [&out](const std::uint8_t* value, std::uint32_t length) {
+        const std::uint8_t header[8] = {0xFE, 0xFF, 0x00, 0xE0, std::uint8_t(length), std::uint8_t(length >> 8),
+                                        std::uint8_t(length >> 16), std::uint8_t(length >> 24)};
+        out.insert(out.end(), header, header + 8);
+        out.insert(out.end(), value, value + length);
+    };
+    item(nullptr, 0);
+    for (const FragmentRange& range : original.index.frames) {
+        frames.push_back(original.dcmtk_bytes(range));
+        const std::vector<std::uint8_t>& f = frames.back();
+        slide_files::require(f.size() > 400 && f.size() % 2 == 0);
+        item(f.data(), 201);
+        item(f.data() + 201, std::uint32_t(f.size() - 201));
+    }
+    const std::uint8_t delimiter[8] = {0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0};
+    out.insert(out.end(), delimiter, delimiter + 8);
+    std::ofstream(target, std::ios::binary).write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size()));
+    return frames;
+}
+
+TEST(FragmentReader, OddLengthItemsAreReadAsTheFileHoldsThem) {
+    TempDir dir;
+    const std::string odd = dir.file("odd.dcm");
+    const std::vector<std::vector<std::uint8_t>> frames = write_odd_split(odd);
+    Indexed indexed(odd, EXS_JPEGProcess1, PixelEncoding::JpegBaseline);
+    ASSERT_EQ(indexed.index.frames.size(), frames.size());
+    // DCMTK padded the loaded 201-byte items: its lengths are not the file's.
+    ASSERT_EQ(indexed.index.items.at(1)->getLength(), 202u);
+    std::optional<FragmentReader> reader = FragmentReader::open(odd, indexed.index);
+    ASSERT_TRUE(reader.has_value()) << "odd items not placed";
+    std::vector<std::uint8_t> bytes;
+    for (std::size_t f = 0; f < frames.size(); ++f) {
+        ASSERT_EQ(indexed.index.frames[f].item_count, 2u) << "frame " << f;
+        reader->read(indexed.index.frames[f], bytes);
+        EXPECT_EQ(bytes, frames[f]) << "frame " << f;
+    }
+    // And through the frame source: the pixels of the original, no frame broken.
+    EXPECT_TRUE(same_pixels(whole(data_file("gmi_camelyon_jpeg.dcm")), whole(odd)));
+}
+
 TEST(FragmentReader, AnElementAfterPixelDataLeavesTheReadingToDcmtk) {
     TempDir dir;
     const std::string padded = dir.file("padded.dcm");
@@ -96,20 +166,7 @@ TEST(FragmentReader, AnElementAfterPixelDataLeavesTheReadingToDcmtk) {
     EXPECT_FALSE(FragmentReader::open(padded, indexed.index).has_value());
 
     // The frame source falls back to DCMTK's reads: the same pixels as from the unpadded file.
-    auto whole = [](const std::string& path) {
-        const WsiSeries series = read_single_series({path});
-        const WsiLevel& level = series.levels.front();
-        FrameSource source;
-        RgbImage image(level.total_columns, level.total_rows);
-        EXPECT_EQ(source.read_region(level, 0, 0, image.view()), 0) << path;
-        return image;
-    };
-    const RgbImage a = whole(data_file("gmi_camelyon_jpeg.dcm"));
-    const RgbImage b = whole(padded);
-    ASSERT_EQ(a.width(), b.width());
-    ASSERT_EQ(a.height(), b.height());
-    EXPECT_TRUE(std::equal(a.data(), a.data() + std::size_t(a.width()) * std::size_t(a.height()), b.data(),
-                           [](Rgb8 p, Rgb8 q) { return p.r == q.r && p.g == q.g && p.b == q.b; }));
+    EXPECT_TRUE(same_pixels(whole(data_file("gmi_camelyon_jpeg.dcm")), whole(padded)));
 }
 
 TEST(FragmentReader, AFileChangedUnderneathIsCorruptNotMisread) {

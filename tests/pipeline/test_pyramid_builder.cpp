@@ -118,6 +118,36 @@ TEST(PyramidBuilder, ProducedStripsEqualFedOnes) {
         EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
 }
 
+TEST(PyramidBuilder, ProducedChunksFollowTheSourceTilesWhenTheyCan) {
+    // 16 px pyramid tiles over 40 px source tiles: chunks start on multiples of 80 (both), which leave
+    // two chunks per thread on a 700 px strip; with 17 px source tiles the common multiple (272) would
+    // not, so chunks start on 16 px tiles only. The pyramid is the same either way.
+    std::mt19937 rng(5);
+    GrayImage image(700, 40);
+    for (int i = 0; i < image.width() * image.height(); ++i) image.data()[i] = std::uint8_t(rng());
+    const auto reference = testing::naive_max_pyramid(image, 7);  // 700 .. 11 fits 16
+    for (const auto& [alignment, step] : {std::pair{40, 80}, std::pair{17, 16}, std::pair{0, 16}}) {
+        ThreadPool pool(2);
+        testing::AssemblingSink sink(testing::sizes_of(reference), 16, 16);
+        PyramidBuilder builder({image.width(), image.height(), 16, 16}, sink, pool);
+        ASSERT_EQ(builder.level_count(), 7);
+        std::atomic<int> misaligned{0}, chunks{0};
+        for (int y = 0; !builder.complete(); y += 16) {
+            const int h = builder.next_strip_height();
+            builder.feed_produced([&](int x, GrayView out) {
+                ++chunks;
+                if (x % step != 0) ++misaligned;
+                for (int r = 0; r < h; ++r)
+                    for (int c = 0; c < out.width(); ++c) out.at(c, r) = image.at(x + c, y + r);
+            }, alignment);
+        }
+        EXPECT_EQ(misaligned.load(), 0) << "alignment " << alignment;
+        EXPECT_GE(chunks.load(), 3 * 4) << "alignment " << alignment;  // three strips, two chunks per thread
+        for (std::size_t l = 0; l < reference.size(); ++l)
+            EXPECT_TRUE(sink.levels[l] == reference[l]) << "alignment " << alignment << ", level " << l;
+    }
+}
+
 TEST(PyramidBuilder, TilesOfALevelFollowTheTilesTheyCover) {
     ThreadPool pool(2);
     CountingSink sink;

@@ -4,7 +4,7 @@ H-DAB scans, and not in the stained range.
 
 For each real image, the DAB concentration of every pixel is computed here in numpy (Beer-Lambert OD
 projected on the DAB column of the inverse of the H-DAB rows `scalestain stains` prints) and binned at
-0.01 OD. The default, read from `scalestain convert --help`, must be where the density has come down from
+0.01 OD. The default (the OD range a conversion with the defaults records in its private block) must be where the density has come down from
 the unstained mode (glass, and the counterstain's compression noise) to within 3x of the floor of the
 valley before the stained pixels (the lowest bin between 0.05 and 0.4 OD), and at most 0.2 OD (DAB of 0.2 OD
 is a tan anyone sees). The old default 0.05 fails the first check on both images, so the check can fail.
@@ -14,7 +14,6 @@ Images:
     and decoded by pydicom (checked when OrthancWSIDicomizer is installed).
 """
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -68,13 +67,17 @@ def main():
     args = lib.parse_args()
     lib.require_modules()
     import numpy as np
+    import pydicom
     from PIL import Image
     fail = lib.Failures()
-    help_text = lib.run_cli(args.cli, "convert", "--help").stdout
-    m = re.search(r"--od-background C\s+concentration mapped to 0 \(default ([0-9.]+)", help_text)
-    if not fail.check(m is not None, "`convert --help` does not state the default --od-background"):
+    # The cut-off a conversion with the defaults uses, from the private block of what it wrote.
+    out = os.path.join(args.work, "defaults")
+    lib.convert(args.cli, [os.path.join(args.data, "dicom", "w2d_raw.dicom")], out)
+    derived = [f for f in lib.dicom_files(out) if f.endswith(".dcm")]
+    block = lib.private_block(pydicom.dcmread(derived[0], stop_before_pixels=True)) if derived else None
+    if not fail.check(block is not None and 0x05 in block, f"no private block with the OD range in {derived[:1]}"):
         fail.finish()
-    cutoff = float(m.group(1))
+    cutoff = float(block[0x05])
     fail.check(0 < cutoff <= MAX_CUTOFF, f"the default cut-off {cutoff} is beyond {MAX_CUTOFF} OD")
     rows = lib.stain_preset_rows(args.cli)
 

@@ -13,6 +13,7 @@ On tests/data/dicom/w2d_raw.dicom (uncompressed, so the reference original is ex
     is shown to matter: the overview does not pass it against the plain original, nor level 1 against
     the blend without the zoom fade.
   - --preview LABEL,0: every level is the mean-subsampled original.
+  - Without --keep-start-level (the default) the preview files are byte-identical to those above.
   - Metadata: VL WSI, TILED_FULL, JPEG baseline, Image Type DERIVED\\PRIMARY\\VOLUME\\NONE at the start
     level, the documented Series Description, the source's study, patient and Frame of Reference, Source
     Image Sequence and Referenced Series Sequence naming the source instances.
@@ -260,6 +261,18 @@ def main():
     if fail.check(zero is not None and len(zero) == len(originals), f"blend 0: preview levels {zero and len(zero)}"):
         for k, lv in enumerate(zero):
             compare(fail, f"blend 0, level {k}", lib.assemble(lv)[0], originals[k], tile_rows, tile_columns)
+
+    # With the default settings (the pyramid without its start level) the preview is the same, byte for byte:
+    # it always holds its start level, and blends the same maps.
+    out_default = os.path.join(args.work, "blend-half-default")
+    lib.convert(args.cli, [src], out_default, "--preview", f"{label},0.5", "--content-datetime", DATETIME)
+    default = preview_levels(out_default, label)
+    kept_files = sorted(lib.dicom_files(os.path.dirname(preview[0][0].filename)))
+    default_files = sorted(lib.dicom_files(os.path.dirname(default[0][0].filename))) if default else []
+    same = len(kept_files) == len(default_files) and all(
+        os.path.basename(a) == os.path.basename(b) and open(a, "rb").read() == open(b, "rb").read()
+        for a, b in zip(kept_files, default_files))
+    fail.check(same, f"the preview differs without --keep-start-level: {len(default_files)} files vs {len(kept_files)}")
     fail.finish()
 
 

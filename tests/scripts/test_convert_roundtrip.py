@@ -3,13 +3,17 @@
 For each real input (an uncompressed, a JPEG 2000 lossless and, when ../shared is present, a 12-level JPEG
 series) and each lossless output codec pydicom decodes itself (uncompressed, RLE), every derived pyramid is
 reassembled from its frames and checked:
-  - the start level equals the importance map computed here from the SOURCE pixels (decoded by pydicom and
-    pillow, not by the product) with pipeline/deconvolver.hpp's formula and the OD vectors of the private
-    block, within +-1 grey level (rounding of the product's lookup tables); for a JPEG source, whose decode
+  - the first level (with the default settings the start level is left out, so the first is half of it)
+    equals the max-pool 2x2 of the importance map computed here from the SOURCE pixels of the start level
+    (decoded by pydicom and pillow, not by the product) with pipeline/deconvolver.hpp's formula and the OD
+    vectors of the private block, within +-1 grey level (rounding of the product's lookup tables); for a JPEG source, whose decode
     may differ slightly between libjpeg builds, at most 0.5 % of the pixels may differ by 2 and none by more;
   - each next level equals max-pool 2x2 (ceil, odd edges from the pixels that exist) of the previous one,
     exactly, and the last level fits in one tile while the one before does not;
-  - every frame position is covered and the start level's source level is the one the private block names.
+  - every frame position is covered and the first level is half the size of the source level the private
+    block names.
+The first codec runs once more with --keep-start-level: then the first level is the start level itself,
+checked against the importance map directly.
 """
 import os
 import sys
@@ -32,15 +36,21 @@ def main():
 
     fail = lib.Failures()
     pyramids_checked = 0
-    for codec in lib.native_lossless_codecs(args.cli):
+    # Every codec with the default settings, and the first with the start levels kept as well.
+    runs = [(codec, []) for codec in lib.native_lossless_codecs(args.cli)]
+    runs.append((runs[0][0], ["--keep-start-level"]))
+    for codec, extra in runs:
         for label, paths in inputs:
-            out = os.path.join(args.work, f"{label}-{codec}")
-            lib.convert(args.cli, paths, out, codec=codec)
+            name = f"{label}-{codec}" + ("-keep" if extra else "")
+            out = os.path.join(args.work, name)
+            lib.convert(args.cli, paths, out, *extra, codec=codec)
             sources = lib.source_levels(paths)
             pyramids = lib.derived_pyramids(out)
-            fail.check(len(pyramids) > 0, f"{label} ({codec}): no derived pyramid written")
+            fail.check(len(pyramids) > 0, f"{name}: no derived pyramid written")
             for folder, levels in pyramids.items():
-                lib.check_derived_pyramid(fail, f"{label} {codec} {folder}", levels, sources)
+                start = lib.check_derived_pyramid(fail, f"{name} {folder}", levels, sources)
+                fail.check((start is not None) == bool(extra),
+                           f"{name} {folder}: the series {'lacks' if extra else 'holds'} its start level")
                 pyramids_checked += 1
     expected_cmu = 3  # levels 0-2 of the 12 are larger than one 500 px tile
     if os.path.isdir(cmu):

@@ -19,7 +19,6 @@ import scalestain_testlib as lib  # noqa: E402
 
 WIDTH, HEIGHT, SEED, DENSITY = 2048, 1536, 11, 60
 MIN_VISIBLE_OBJECTS = 10
-OD_BACKGROUND = 0.15  # the default --od-background
 
 
 def ground_truth(folder):
@@ -61,12 +60,15 @@ def main():
     fail.check(organisations == {"TILED_SPARSE"}, f"synth --sparse wrote {organisations}, not TILED_SPARSE")
 
     results = {}
+    od_background = None
     for label, slide in (("TILED_FULL", full_slide), ("TILED_SPARSE", sparse_slide)):
         out = os.path.join(args.work, f"derived-{label}")
         lib.convert(args.cli, [slide], out, "--keep-start-level", codec=lib.native_lossless_codecs(args.cli)[-1])
         pyramids = lib.derived_pyramids(out)
         fail.check(len(pyramids) > 0, f"{label}: no derived pyramid")
         results[label] = {name: [lib.assemble(lv)[0] for lv in levels] for name, levels in pyramids.items()}
+        if pyramids:  # the default cut-off, as the conversion recorded it (private block, dicom/PRIVATE_TAGS.md)
+            od_background = float(lib.private_block(next(iter(pyramids.values()))[0][0])[0x05])
 
     base_width = WIDTH
     for name, maps in results["TILED_FULL"].items():
@@ -91,10 +93,10 @@ def main():
               f"(1/{factor} of the base), {len(maps)} levels, overview {maps[-1].shape[1]}x{maps[-1].shape[0]}")
         if factor == 1:
             # At the base, every object at least twice as strong as the background cut-off shows.
-            strong = [o for o in objects if float(o["peak_concentration"]) >= 2 * OD_BACKGROUND]
+            strong = [o for o in objects if float(o["peak_concentration"]) >= 2 * od_background]
             missed = [o["id"] for o in strong if start[int(o["y"]), int(o["x"])] == 0]
             fail.check(len(strong) >= MIN_VISIBLE_OBJECTS and not missed,
-                       f"{name}: {len(missed)} of {len(strong)} objects of peak >= {2 * OD_BACKGROUND} are 0 at "
+                       f"{name}: {len(missed)} of {len(strong)} objects of peak >= {2 * od_background} are 0 at "
                        f"their centre on the base level: {missed[:10]}")
 
     full, sparse = results["TILED_FULL"], results["TILED_SPARSE"]

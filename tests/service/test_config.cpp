@@ -173,7 +173,10 @@ TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
     EXPECT_DOUBLE_EQ(c.processing.range.od_full, 2.0);  // an integer is a number too
     EXPECT_DOUBLE_EQ(load_config("", {"processing.od_background=0.3"}).processing.range.od_background, 0.3);
     EXPECT_EQ(error_of("", {"processing.od_background=1.5"}),
-              "--set processing.od_background=1.5: processing.od_full: must exceed od_background (1.5)");
+              "--set processing.od_background=1.5: processing.od_background: must be below od_full (1.2)");
+    const std::string narrow = error_of("", {"processing.od_background=0.1", "processing.od_full=0.1000000001"});
+    EXPECT_EQ(narrow.rfind("--set processing.od_full=0.1000000001: processing.od_full: importance range", 0), 0u)
+        << narrow;
     EXPECT_EQ(error_of("", {"processing.od_full=0.1"}),
               "--set processing.od_full=0.1: processing.od_full: must exceed od_background (0.15)");
     EXPECT_EQ(error_of("", {"processing.od_full=\"high\""}),
