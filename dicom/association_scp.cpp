@@ -251,8 +251,7 @@ OFCondition AssociationScp::handle_store(T_DIMSE_C_StoreRQ& request, const DcmPr
     if (received.bad()) {
         // The DIMSE stream itself broke: no response can be sent and the association ends.
         remove_quietly(instance.temp_path);
-        handlers_.on_store_refused(instance, dimse::kProcessingFailure,
-                                   std::string("receiving the data set failed: ") + received.text());
+        handlers_.on_store_aborted(instance, std::string("receiving the data set failed: ") + received.text());
         return received;
     }
 

@@ -94,6 +94,9 @@ public:
     virtual void on_association_rejected(const AssociationInfo&, const std::string& /*reason*/) {}
     // A C-STORE answered with a failure status: the status and why, for logs and metrics.
     virtual void on_store_refused(const IncomingInstance&, std::uint16_t /*status*/, const std::string& /*why*/) {}
+    // A C-STORE whose data set never arrived whole because the DIMSE stream broke (the peer vanished, or
+    // broke the protocol, as with an odd-length fragment): no status can be sent, the association ends.
+    virtual void on_store_aborted(const IncomingInstance&, const std::string& /*why*/) {}
 
     // Study Root C-FIND. When supports_find() is false the FIND SOP class is not negotiated.
     virtual bool supports_find() const { return false; }

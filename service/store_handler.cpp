@@ -69,6 +69,15 @@ void StoreHandler::on_store_refused(const IncomingInstance& instance, std::uint1
                                   {"message", why}});
 }
 
+void StoreHandler::on_store_aborted(const IncomingInstance& instance, const std::string& why) {
+    metrics_.instances_refused.with({"stream_broken"}).inc();
+    log_warn("instance_aborted", {{"sop", instance.sop_instance_uid},
+                                  {"sop_class", instance.sop_class_uid},
+                                  {"calling_ae", instance.calling_ae},
+                                  {"association", instance.association_id},
+                                  {"message", why}});
+}
+
 bool StoreHandler::supports_find() const { return queries_ && queries_->supports_find(); }
 
 void StoreHandler::on_find(const Query& query, const MatchSink& sink) {

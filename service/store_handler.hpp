@@ -34,6 +34,8 @@ public:
     void on_association_rejected(const AssociationInfo& info, const std::string& reason) override;
     // Logs event=instance_refused (warn) with the SOP Instance UID, status and why, and counts it.
     void on_store_refused(const IncomingInstance& instance, std::uint16_t status, const std::string& why) override;
+    // Counted as refused with reason stream_broken, logged as event=instance_aborted (no status was sent).
+    void on_store_aborted(const IncomingInstance& instance, const std::string& why) override;
 
     // Forwarded to the query handler; without one, FIND and retrieve are not negotiated.
     bool supports_find() const override;

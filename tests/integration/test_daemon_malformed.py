@@ -12,6 +12,9 @@ the UID's value is replaced in place by one of the same length, so every other b
 4. a valid data set whose C-STORE names CT Image Storage as Affected
    SOP Class on the presentation context of VL WSI:                     0x0122 SOP Class not supported
 5. the intact data set:                                                 0x0000 Success
+6. then, on a second association, a data set sent with an odd-length PDV fragment: the DIMSE stream is
+   broken, so no status can be sent; the daemon aborts the association, logs event=instance_aborted
+   (not instance_refused) naming the instance, and counts it under reason stream_broken.
 The statuses are the values of dimse::kCannotUnderstand, kDataSetMismatch and kSopClassNotSupported in
 dicom/dimse_status.hpp, which dicom/association_scp.cpp (check_received) answers; they are written here as
 numbers, so that a change of the daemon's answer fails the test.
@@ -259,6 +262,30 @@ class UpperLayerClient:
             lib.fail(f"the C-STORE-RSP names instance {text_of(rsp, 0x1000)}, not {sop_instance}")
         return us_of(rsp, 0x0900), text_of(rsp, 0x0902)
 
+    def c_store_odd_fragment(self, context_syntax, sop_class, sop_instance, message_id, data_set):
+        """Sends a C-STORE-RQ whose data set starts with an odd-length PDV fragment, which breaks the DIMSE
+        stream (fragments are even, PS3.8 E.2: data elements have even lengths); the daemon can only abort.
+        Returns how the association ended: "A-ABORT" or "closed"."""
+        pc_id = self.accepted[context_syntax]
+        self._send_pdvs(pc_id, True, c_store_rq(sop_class, sop_instance, message_id))
+        head, rest = data_set[:101], data_set[101:]
+        self._send_pdu(P_DATA_TF, struct.pack(">IBB", len(head) + 2, pc_id, 0x00) + head)
+        try:
+            self._send_pdvs(pc_id, False, rest)
+        except lib.TestFailed:
+            pass  # the daemon may have closed the socket already
+        self.sock.settimeout(SOCKET_TIMEOUT)
+        try:
+            header = self.sock.recv(6)
+        except OSError:
+            return "closed"
+        if not header:
+            return "closed"
+        if header[0] == A_ABORT:
+            return "A-ABORT"
+        lib.fail(f"PDU type {header[0]} from the daemon after an odd-length fragment, expected an abort"
+                 f"{self.context()}")
+
     # A-RELEASE-RQ / -RP (PS3.8 9.3.6, 9.3.7)
     def release(self):
         self._send_pdu(A_RELEASE_RQ, bytes(4))
@@ -443,7 +470,24 @@ def body(args, procs):
         lib.fail(f"the association ended {ended[0].get('how')!r}, expected 'released'")
     lib.wait_until(lambda: daemon.metrics().get("scalestain_associations_active", -1) == 0, 10,
                    "scalestain_associations_active to return to 0", log=daemon)
-    expected_counts = {"cannot_understand": 2, "data_set_mismatch": 1, "sop_class_not_supported": 1}
+    # 6. On a second association: an odd-length PDV fragment. No status can be sent: the daemon aborts,
+    # logs event=instance_aborted and counts the instance under reason stream_broken.
+    broken_uid = new_uid()
+    refused_uids.append(broken_uid)
+    second = UpperLayerClient(daemon.dicom_port, CALLING_AE, daemon.ae_title, [lib.WSI_SOP_CLASS], context=log_tail)
+    how = second.c_store_odd_fragment(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, broken_uid, 1,
+                                      with_instance_uid(raw, original_uid, broken_uid))
+    aborted = lib.wait_until(lambda: [e for e in events(daemon, "instance_aborted") if e.get("sop") == broken_uid],
+                             10, f"event=instance_aborted sop={broken_uid}", log=daemon)
+    if len(aborted) != 1 or not aborted[0].get("message") or aborted[0].get("calling_ae") != CALLING_AE:
+        lib.fail(f"case odd fragment: the instance_aborted lines are {aborted}")
+    if [e for e in events(daemon, "instance_refused") if e.get("sop") == broken_uid]:
+        lib.fail("case odd fragment: logged as refused, though no status was sent")
+    print(f"case odd fragment: association ended by {how}; logged {aborted[0].get('message')!r}")
+    lib.wait_until(lambda: daemon.metrics().get("scalestain_associations_active", -1) == 0, 10,
+                   "scalestain_associations_active to return to 0 after the abort", log=daemon)
+    expected_counts = {"cannot_understand": 2, "data_set_mismatch": 1, "sop_class_not_supported": 1,
+                       "stream_broken": 1}
     if refused_counts(daemon) != expected_counts:
         lib.fail(f"scalestain_instances_refused_total is {refused_counts(daemon)}, expected {expected_counts}")
 
