@@ -238,8 +238,25 @@ JobsConfig read_jobs(const Section& s) {
     return c;
 }
 
+// Checks an importance mapping (od_background, od_full) given in section `s` for `stain` and `channel`: the
+// message names a key that was given there, od_full when it was, else od_background.
+void check_range(const Section& s, const ImportanceRange& range, const std::string& stain, const std::string& channel) {
+    const bool full_given = s.node("od_full") != nullptr;
+    const std::string key = full_given ? "od_full" : "od_background";
+    if (!(range.od_full > range.od_background))
+        fail(s.origin(), s.key(key), s.node(key),
+             full_given ? "must exceed od_background (" + (std::ostringstream() << range.od_background).str() + ")"
+                        : "must be below od_full (" + (std::ostringstream() << range.od_full).str() + ")");
+    try {  // what else the deconvolver refuses (a range too narrow for its tables) stops start-up too
+        Deconvolver(stain_matrix_from_spec(stain), channel, range);
+    } catch (const Error& e) {
+        fail(s.origin(), s.key(key), s.node(key), e.what());
+    }
+}
+
 ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
-    s.expect_only({"coded_stain", "series_description", "study_description", "calling_ae", "stain", "channel", "skip"});
+    s.expect_only({"coded_stain", "series_description", "study_description", "calling_ae", "stain", "channel", "skip",
+                   "od_background", "od_full"});
     ProcessingRule r;
     r.match_coded_stain = s.string("coded_stain", "");
     r.match_series_description = s.string("series_description", "");
@@ -249,15 +266,24 @@ ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
     r.skip = s.boolean("skip", false);
     r.stain = s.string("stain", "");
     r.channel = s.string("channel", "");
-    const bool has_action = !r.stain.empty() || !r.channel.empty();
+    if (s.node("od_background")) r.od_background = s.real("od_background", 0.0, -10.0, 10.0);
+    if (s.node("od_full")) r.od_full = s.real("od_full", 0.0, -10.0, 10.0);
+    const bool has_range = r.od_background || r.od_full;
+    const bool has_action = !r.stain.empty() || !r.channel.empty() || has_range;
     if (r.skip && has_action)
-        fail(s.origin(), s.key("skip"), s.node("skip"), "a rule either skips or sets stain/channel, not both");
+        fail(s.origin(), s.key("skip"), s.node("skip"),
+             "a rule either skips or sets stain, channel, od_background or od_full, not both");
     if (!r.skip && !has_action)
-        fail(s.origin(), s.prefix(), s.raw(), "a rule needs an action: skip = true, stain or channel");
+        fail(s.origin(), s.prefix(), s.raw(), "a rule needs an action: skip = true, stain, channel, od_background or od_full");
     if (!r.skip) {
-        // What the rule leaves out comes from the defaults, so the pair must fit together.
-        check_stain(s, "stain", r.stain.empty() ? processing.default_stain : r.stain, "channel",
-                    r.channel.empty() ? processing.default_channel : r.channel);
+        // What the rule leaves out comes from the defaults, so the whole must fit together.
+        const std::string stain = r.stain.empty() ? processing.default_stain : r.stain;
+        const std::string channel = r.channel.empty() ? processing.default_channel : r.channel;
+        check_stain(s, "stain", stain, "channel", channel);
+        if (has_range)
+            check_range(s, {r.od_background.value_or(processing.range.od_background),
+                            r.od_full.value_or(processing.range.od_full)},
+                        stain, channel);
     }
     return r;
 }
@@ -282,18 +308,7 @@ ProcessingConfig read_processing(const Section& s) {
     c.omit_start_level = s.boolean("omit_start_level", c.omit_start_level);
     c.range.od_background = s.real("od_background", c.range.od_background, -10.0, 10.0);
     c.range.od_full = s.real("od_full", c.range.od_full, -10.0, 10.0);
-    // The message names a key that was given: od_full when it was, else od_background.
-    const bool full_given = s.node("od_full") != nullptr;
-    const std::string range_key = full_given ? "od_full" : "od_background";
-    if (!(c.range.od_full > c.range.od_background))
-        fail(s.origin(), s.key(range_key), s.node(range_key),
-             full_given ? "must exceed od_background (" + (std::ostringstream() << c.range.od_background).str() + ")"
-                        : "must be below od_full (" + (std::ostringstream() << c.range.od_full).str() + ")");
-    try {  // what else the deconvolver refuses (a range too narrow for its tables) stops start-up too
-        Deconvolver(stain_matrix_from_spec(c.default_stain), c.default_channel, c.range);
-    } catch (const Error& e) {
-        fail(s.origin(), s.key(range_key), s.node(range_key), e.what());
-    }
+    check_range(s, c.range, c.default_stain, c.default_channel);
     if (const auto* n = s.node("rules")) {
         const auto* rules = n->as_array();
         if (!rules) fail(s.origin(), s.key("rules"), n, "expected an array of tables ([[processing.rules]]), got " + describe(*n));
@@ -453,6 +468,8 @@ std::string to_toml(const Config& c) {
         if (r.skip) t.insert("skip", true);
         put("stain", r.stain);
         put("channel", r.channel);
+        if (r.od_background) t.insert("od_background", *r.od_background);
+        if (r.od_full) t.insert("od_full", *r.od_full);
         rules.push_back(std::move(t));
     }
     toml::table destinations;

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,7 +50,8 @@ struct JobsConfig {
 };
 
 // A processing rule: every given `match_*` must match (globs compare case-insensitively); the first
-// matching rule decides. The action is either skip or a stain and/or channel replacing the defaults.
+// matching rule decides. The action is either skip, or a stain, channel and/or importance mapping replacing
+// the defaults.
 struct ProcessingRule {
     std::string match_coded_stain;        // empty: any
     std::string match_series_description; // glob; empty: any
@@ -58,6 +60,10 @@ struct ProcessingRule {
     bool skip = false;
     std::string stain;    // empty: processing.default_stain
     std::string channel;  // empty: processing.default_channel
+    // The importance mapping for this rule's slides (a stain fainter or stronger than H-DAB's DAB); unset:
+    // processing.od_background / od_full.
+    std::optional<double> od_background;
+    std::optional<double> od_full;
 
     bool operator==(const ProcessingRule&) const = default;
 };

@@ -110,6 +110,11 @@ CREATE TABLE outbox (
 CREATE UNIQUE INDEX outbox_one_pending ON outbox(sop_instance_uid, destination) WHERE state = 'pending';
 CREATE INDEX outbox_due ON outbox(state, next_attempt_at, id);
 )sql",
+    // 1 -> 2: a job's importance mapping, from a processing rule that sets one; NULL: the workers' default.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN od_background REAL;
+ALTER TABLE jobs ADD COLUMN od_full REAL;
+)sql",
 };
 
 int read_version(Database& db) {

@@ -14,6 +14,15 @@ std::int64_t now() { return to_index_time(WallClock::now()); }
 
 std::string not_found(std::int64_t id) { return "no job " + std::to_string(id); }
 
+// Binds a plan's importance mapping to parameters `first` and `first + 1`: NULL, NULL when unset.
+void bind_range(Statement& statement, int first, const std::optional<ImportanceRange>& range) {
+    if (range) {
+        statement.bind(first, range->od_background).bind(first + 1, range->od_full);
+    } else {
+        statement.bind_null(first).bind_null(first + 1);
+    }
+}
+
 }  // namespace
 
 const char* to_string(JobState state) noexcept { return kStateNames[std::size_t(state)]; }
@@ -59,7 +68,7 @@ std::optional<std::int64_t> JobQueue::queued_job_of(const std::string& series_in
 Job JobQueue::load(std::int64_t id) {
     Statement row = db_.prepare(
         "SELECT id, series_instance_uid, state, attempts, progress, error, created_at, started_at, finished_at,"
-        " stain, channel, rule FROM jobs WHERE id = ?");
+        " stain, channel, rule, od_background, od_full FROM jobs WHERE id = ?");
     row.bind(1, id);
     if (!row.step()) throw Error(ErrorCode::NotFound, not_found(id));
     Job job;
@@ -72,7 +81,9 @@ Job JobQueue::load(std::int64_t id) {
     job.created_at = from_index_time(row.column_int64(6));
     if (auto t = row.column_optional_int64(7)) job.started_at = from_index_time(*t);
     if (auto t = row.column_optional_int64(8)) job.finished_at = from_index_time(*t);
-    job.plan = {row.column_text(9), row.column_text(10), row.column_text(11)};
+    job.plan = {row.column_text(9), row.column_text(10), row.column_text(11), std::nullopt};
+    if (!row.column_is_null(12) && !row.column_is_null(13))
+        job.plan.range = ImportanceRange{row.column_double(12), row.column_double(13)};
     Statement derived =
         db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY rowid");
     derived.bind(1, id);
@@ -86,24 +97,20 @@ std::int64_t JobQueue::enqueue_or_requeue(const std::string& series_instance_uid
     std::int64_t id = 0;
     if (auto queued = queued_job_of(series_instance_uid)) {
         id = *queued;
-        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty()) {
-            db_.prepare("UPDATE jobs SET stain = ?, channel = ?, rule = ? WHERE id = ?")
-                .bind(1, plan.stain)
-                .bind(2, plan.channel)
-                .bind(3, plan.rule)
-                .bind(4, id)
-                .run();
+        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty() || plan.range) {
+            Statement update = db_.prepare(
+                "UPDATE jobs SET stain = ?, channel = ?, rule = ?, od_background = ?, od_full = ? WHERE id = ?");
+            update.bind(1, plan.stain).bind(2, plan.channel).bind(3, plan.rule);
+            bind_range(update, 4, plan.range);
+            update.bind(6, id).run();
         }
     } else {
-        db_.prepare(
-               "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule)"
-               " VALUES (?, 'queued', ?, ?, ?, ?)")
-            .bind(1, series_instance_uid)
-            .bind(2, now())
-            .bind(3, plan.stain)
-            .bind(4, plan.channel)
-            .bind(5, plan.rule)
-            .run();
+        Statement insert = db_.prepare(
+            "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule, od_background, od_full)"
+            " VALUES (?, 'queued', ?, ?, ?, ?, ?, ?)");
+        insert.bind(1, series_instance_uid).bind(2, now()).bind(3, plan.stain).bind(4, plan.channel).bind(5, plan.rule);
+        bind_range(insert, 6, plan.range);
+        insert.run();
         id = db_.last_insert_rowid();
     }
     tx.commit();

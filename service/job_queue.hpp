@@ -18,6 +18,7 @@
 #include <string_view>
 #include <vector>
 
+#include "pipeline/deconvolver.hpp"
 #include "service/index_time.hpp"
 #include "service/sqlite.hpp"
 
@@ -35,6 +36,7 @@ struct JobPlan {
     std::string stain;
     std::string channel;
     std::string rule;
+    std::optional<ImportanceRange> range;  // the rule's importance mapping; unset: the workers' default
 };
 
 struct Job {

@@ -66,7 +66,10 @@ std::string job_json(const Job& job) {
     for (std::size_t i = 0; i < job.derived_series.size(); ++i)
         out += (i ? "," : "") + json_quote(job.derived_series[i]);
     out += "],\"plan\":{\"stain\":" + json_quote(job.plan.stain) + ",\"channel\":" + json_quote(job.plan.channel) +
-           ",\"rule\":" + json_quote(job.plan.rule) + "}";
+           ",\"rule\":" + json_quote(job.plan.rule);
+    // The rule's importance mapping, null when the job takes the workers' processing.od_background/od_full.
+    out += ",\"od_background\":" + (job.plan.range ? number_text(job.plan.range->od_background) : std::string("null"));
+    out += ",\"od_full\":" + (job.plan.range ? number_text(job.plan.range->od_full) : std::string("null")) + "}";
     out += ",\"created_at_ms\":" + time_json(job.created_at);
     out += ",\"started_at_ms\":" + time_json(job.started_at);
     out += ",\"finished_at_ms\":" + time_json(job.finished_at) + "}";

@@ -161,7 +161,7 @@ void JobWorkers::run(const Job& job) {
         o.codec = options_.codec;
         o.jpeg_quality = options_.jpeg_quality;
         o.omit_start_level = options_.omit_start_level;
-        o.range = options_.range;
+        o.range = job.plan.range.value_or(options_.range);
         o.threads = options_.threads_per_job;
         o.output_directory = staging.path().string();
         o.content_datetime = derived_content_datetime(first_received);

@@ -92,6 +92,9 @@ ProcessingDecision ProcessingRules::decide(const SeriesFacts& facts) const {
         if (!rule.skip) {
             d.stain = rule.stain.empty() ? config_.default_stain : rule.stain;
             d.channel = rule.channel.empty() ? config_.default_channel : rule.channel;
+            if (rule.od_background || rule.od_full)
+                d.range = ImportanceRange{rule.od_background.value_or(config_.range.od_background),
+                                          rule.od_full.value_or(config_.range.od_full)};
         }
         return d;
     }

@@ -3,6 +3,7 @@
 // A rule that matches decides, also for an H&E slide: that is how a rule "asks for" H&E slides.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -29,6 +30,9 @@ struct ProcessingDecision {
     bool skip = false;
     std::string stain;    // set when !skip
     std::string channel;  // set when !skip
+    // Set when the deciding rule sets od_background or od_full (the other from processing.*); unset: the
+    // workers' processing.od_background / od_full.
+    std::optional<ImportanceRange> range;
     // Who decided, for logs and the job record: "processing.rules[N]" (N from 0, as in the TOML array),
     // "processing.skip_he", or "" for the defaults.
     std::string rule;

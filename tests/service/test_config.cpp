@@ -185,11 +185,27 @@ TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
               "--set processing.od_full=nan: processing.od_full: expected a number from -10 to 10, got nan");
 }
 
+TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
+    const Config c = load_config(write(
+        "[processing]\nod_full = 1.5\n[[processing.rules]]\ncoded_stain = \"C1*\"\nod_background = 0.08\n"));
+    ASSERT_EQ(c.processing.rules.size(), 1u);
+    EXPECT_EQ(c.processing.rules[0].od_background, 0.08);  // the rule's only action
+    EXPECT_FALSE(c.processing.rules[0].od_full.has_value());
+    // Checked against the value it leaves to processing: 2.0 is above processing.od_full (1.2).
+    const auto high = write("[[processing.rules]]\nstain = \"H-DAB\"\nod_background = 2\n");
+    EXPECT_EQ(error_of(high), high + ":3: processing.rules[0].od_background: must be below od_full (1.2)");
+    const auto both = write("[[processing.rules]]\nskip = true\nod_full = 2\n");
+    EXPECT_EQ(error_of(both), both + ":2: processing.rules[0].skip: a rule either skips or sets stain, channel, "
+                                     "od_background or od_full, not both");
+}
+
 TEST_F(ConfigTest, RuleErrorsPointAtTheRule) {
     const auto path = write("[[processing.rules]]\ncalling_ae = \"A\"\nskip = true\n\n[[processing.rules]]\nskip = true\nstain = \"H-E\"\n");
-    EXPECT_EQ(error_of(path), path + ":6: processing.rules[1].skip: a rule either skips or sets stain/channel, not both");
+    EXPECT_EQ(error_of(path), path + ":6: processing.rules[1].skip: a rule either skips or sets stain, channel, "
+                                     "od_background or od_full, not both");
     const auto no_action = write("[[processing.rules]]\ncalling_ae = \"A\"\n");
-    EXPECT_EQ(error_of(no_action), no_action + ":1: processing.rules[0]: a rule needs an action: skip = true, stain or channel");
+    EXPECT_EQ(error_of(no_action), no_action + ":1: processing.rules[0]: a rule needs an action: skip = true, stain, "
+                                               "channel, od_background or od_full");
     // H-E has no dab channel, and the rule leaves the channel at the default "dab".
     const auto mismatch = write("[[processing.rules]]\nstain = \"H-E\"\n");
     const std::string message = error_of(mismatch);
@@ -218,6 +234,7 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.processing.range = {0.07, 1.75};
     c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
     c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
+    c.processing.rules.push_back(ProcessingRule{"ZN*", "", "", "", false, "", "", 0.3, std::nullopt});
     c.destinations["pacs"] = Destination{"PACS", "10.1.2.3", 11113};
     c.destinations["with space"] = Destination{"X", "h", 1};
     c.outbox.retry_initial_seconds = 5;
@@ -232,7 +249,8 @@ TEST_F(ConfigTest, TheShippedExampleLoads) {
     EXPECT_EQ(c.dicom.port, 11112);
     ASSERT_EQ(c.destinations.count("pacs"), 1u);
     EXPECT_EQ(c.destinations.at("pacs").ae_title, "PACS");
-    EXPECT_EQ(c.processing.rules.size(), 2u);
+    ASSERT_EQ(c.processing.rules.size(), 3u);
+    EXPECT_EQ(c.processing.rules[1].od_background, 0.08);
 }
 
 }  // namespace

@@ -71,6 +71,24 @@ TEST(JobQueue, QueuedRunningDoneWithProgressAndDerivedSeries) {
     EXPECT_EQ(q.get(again).state, JobState::Queued);
 }
 
+TEST(JobQueue, APlanKeepsItsImportanceRange) {
+    TempDir dir;
+    {
+        JobQueue q(dir.path(), 3);
+        const std::int64_t with = q.enqueue_or_requeue("1.2", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.07, 1.6}});
+        const std::int64_t without = q.enqueue_or_requeue("1.3", {"H-DAB", "dab", ""});
+        EXPECT_EQ(q.get(with).plan.range, (ImportanceRange{0.07, 1.6}));
+        EXPECT_FALSE(q.get(without).plan.range.has_value());
+        // A later plan for the queued job replaces it, range included.
+        q.enqueue_or_requeue("1.3", {"H-DAB", "dab", "processing.rules[1]", ImportanceRange{0.2, 1.0}});
+        EXPECT_EQ(q.get(without).plan.range, (ImportanceRange{0.2, 1.0}));
+    }
+    JobQueue reopened(dir.path(), 3);  // and it is in the index, not in memory
+    const std::vector<Job> jobs = reopened.list({std::nullopt, "1.2"});
+    ASSERT_EQ(jobs.size(), 1u);
+    EXPECT_EQ(jobs.front().plan.range, (ImportanceRange{0.07, 1.6}));
+}
+
 TEST(JobQueue, FailRequeuesUntilMaxAttemptsThenFails) {
     TempDir dir;
     JobQueue q(dir.path(), 2);

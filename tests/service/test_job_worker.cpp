@@ -141,6 +141,23 @@ TEST_F(JobWorkerTest, TheConfiguredImportanceRangeAndStartLevelReachTheDerivedSe
     }
 }
 
+TEST_F(JobWorkerTest, ARulesImportanceRangeWinsOverTheWorkersDefault) {
+    receive("w2d_raw.dicom");
+    queue.enqueue_or_requeue(kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.25, 1.4}});
+    JobWorkerOptions o = options();
+    o.range = {0.3, 1.7};
+    JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    ASSERT_EQ(job->state, JobState::Done) << job->error;
+    ASSERT_EQ(job->derived_series.size(), 1u);
+    for (const StoredInstance& inst : catalog.instances_of_series(job->derived_series.front())) {
+        const StainMetadata m = read_stain_metadata(inst.path);
+        EXPECT_DOUBLE_EQ(m.od_background, 0.25) << inst.path;
+        EXPECT_DOUBLE_EQ(m.od_full, 1.4) << inst.path;
+    }
+}
+
 TEST_F(JobWorkerTest, TheBackgroundThreadsRunQueuedJobs) {
     receive("w2d_raw.dicom");
     const std::int64_t id = queue.enqueue_or_requeue(kSeries);

@@ -115,6 +115,22 @@ TEST(ProcessingRules, FirstMatchWinsAndEveryGivenKeyMustMatch) {
     EXPECT_EQ(rules.decide({{}, {}, "", "", "testscanner"}).rule, "");
 }
 
+TEST(ProcessingRules, ARuleCanSetTheImportanceRangeTheRestComesFromTheDefaults) {
+    ProcessingRule faint = convert_rule("H-DAB");
+    faint.match_series_description = "*faint*";
+    faint.od_background = 0.07;
+    ProcessingConfig config = config_with({faint});
+    config.range = {0.15, 1.6};
+    const ProcessingRules rules(config);
+    const ProcessingDecision d = rules.decide({{}, {}, "a faint stain", "", "A"});
+    EXPECT_EQ(d.rule, "processing.rules[0]");
+    ASSERT_TRUE(d.range.has_value());
+    EXPECT_DOUBLE_EQ(d.range->od_background, 0.07);
+    EXPECT_DOUBLE_EQ(d.range->od_full, 1.6);  // not set by the rule: processing.od_full
+    // Another series takes the defaults, and no range: the workers apply processing.od_*.
+    EXPECT_FALSE(rules.decide({{}, {}, "strong", "", "A"}).range.has_value());
+}
+
 TEST(ProcessingRules, CodedStainMatchesCodeValueAndTextStains) {
     ProcessingRule r = convert_rule("H-DAB");
     r.match_coded_stain = "C1234";

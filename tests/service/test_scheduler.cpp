@@ -54,6 +54,7 @@ TEST_F(SchedulerTest, AStableSeriesIsQueuedOnceWithItsRulesPlan) {
     ProcessingRule r;
     r.match_series_description = "TEST1?";
     r.channel = "hematoxylin";
+    r.od_full = 1.6;
     int woken = 0;
     Scheduler s = scheduler({r}, &woken);
 
@@ -65,6 +66,8 @@ TEST_F(SchedulerTest, AStableSeriesIsQueuedOnceWithItsRulesPlan) {
     EXPECT_EQ(jobs[0].plan.stain, "H-DAB");
     EXPECT_EQ(jobs[0].plan.channel, "hematoxylin");
     EXPECT_EQ(jobs[0].plan.rule, "processing.rules[0]");
+    // The rule's od_full with processing's od_background (the default 0.15).
+    EXPECT_EQ(jobs[0].plan.range, (ImportanceRange{0.15, 1.6}));
     EXPECT_EQ(woken, 1);
     EXPECT_EQ(metrics.jobs.with({"queued"}).value(), 1.0);
 
