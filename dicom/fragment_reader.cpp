@@ -64,13 +64,19 @@ struct Placement {
     std::vector<std::uint32_t> lengths;
 };
 
+// Bytes from the first item header to the end of the sequence delimiter, for items of these lengths.
+std::uint64_t items_span(const std::vector<std::uint32_t>& lengths) {
+    std::uint64_t total = kSequenceDelimiter.size();
+    for (std::uint32_t length : lengths) total += kItemHeader + length;
+    return total;
+}
+
 // The items where `lengths` put them, back from the end of the file, if the bytes there agree: the element
 // header before the first item, the first and last item headers and the delimiter at the end (read()
 // checks every other header it reads).
 std::optional<Placement> place_from_end(int fd, std::uint64_t size, const std::vector<std::uint32_t>& lengths,
                                         const std::string& path) {
-    std::uint64_t total = kSequenceDelimiter.size();
-    for (std::uint32_t length : lengths) total += kItemHeader + length;
+    const std::uint64_t total = items_span(lengths);
     if (total + kPixelDataHeader.size() > size) return std::nullopt;
     Placement p{{}, lengths};
     p.offsets.reserve(lengths.size());
@@ -96,8 +102,7 @@ std::optional<Placement> place_from_end(int fd, std::uint64_t size, const std::v
 // which must state DCMTK's length or one less, up to the delimiter at the end of the file.
 std::optional<Placement> walk_from_element(int fd, std::uint64_t size, const std::vector<std::uint32_t>& dcmtk_lengths,
                                            const std::string& path) {
-    std::uint64_t total = kSequenceDelimiter.size();
-    for (std::uint32_t length : dcmtk_lengths) total += kItemHeader + length;
+    const std::uint64_t total = items_span(dcmtk_lengths);
     if (total + kPixelDataHeader.size() > size) return std::nullopt;
     const std::uint64_t earliest = size - total - kPixelDataHeader.size();
     std::vector<std::uint8_t> window(std::size_t(std::min<std::uint64_t>(
