@@ -74,6 +74,15 @@ class Failures:
         sys.exit(0)
 
 
+def daemon_path(cli):
+    """scalestaind, built beside the CLI; fails the test at once when it was not built."""
+    path = os.path.join(os.path.dirname(os.path.abspath(cli)), "scalestaind")
+    if not os.access(path, os.X_OK):
+        print(f"FAIL: the daemon {path} was not built")
+        sys.exit(1)
+    return path
+
+
 def run_cli(cli, *args, expect_ok=True):
     """Runs `scalestain ARGS`; with expect_ok a non-zero exit fails the test at once."""
     result = subprocess.run([cli, *args], capture_output=True, text=True)

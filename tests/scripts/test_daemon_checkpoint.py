@@ -64,10 +64,7 @@ def derived_datasets(storage, job):
 def main():
     args = lib.parse_args()
     lib.require_modules()
-    daemon_path = os.path.join(os.path.dirname(args.cli), "scalestaind")
-    if not os.path.exists(daemon_path):
-        print(f"FAIL: the daemon {daemon_path} was not built")
-        sys.exit(1)
+    daemon_path = lib.daemon_path(args.cli)
     if not shutil.which("storescu"):
         lib.skip("storescu not installed (dcmtk)")
     work = lib.fresh_dir(args.work)

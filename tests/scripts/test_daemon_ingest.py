@@ -105,10 +105,7 @@ def main():
     args = lib.parse_args()
     lib.require_modules()
     import pydicom
-    daemon_path = os.path.join(os.path.dirname(args.cli), "scalestaind")
-    if not os.path.exists(daemon_path):
-        print(f"FAIL: the daemon {daemon_path} was not built")
-        sys.exit(1)
+    daemon_path = lib.daemon_path(args.cli)
     for tool in ("storescu", "dciodvfy"):
         if not shutil.which(tool):
             lib.skip(f"{tool} not installed (dcmtk, dicom3tools)")

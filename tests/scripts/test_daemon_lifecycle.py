@@ -6,7 +6,6 @@ exit 0 with event=stopping and event=stopped logged. Also: --print-config prints
 reads back, a bad --set exits 64 with one line naming the key, and /readyz fails for a missing storage
 folder.
 """
-import argparse
 import os
 import re
 import signal
@@ -15,6 +14,10 @@ import sys
 import threading
 import urllib.error
 import urllib.request
+
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import scalestain_testlib as lib  # noqa: E402
 
 START_TIMEOUT = 20
 STOP_TIMEOUT = 20
@@ -143,16 +146,8 @@ def check_bad_set(daemon):
 
 
 def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--cli", required=True)
-    parser.add_argument("--data", required=True)
-    parser.add_argument("--shared", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
-
-    daemon = os.path.join(os.path.dirname(os.path.abspath(args.cli)), "scalestaind")
-    if not os.access(daemon, os.X_OK):
-        fail(f"the daemon {daemon} was not built")
+    args = lib.parse_args()
+    daemon = lib.daemon_path(args.cli)
     os.makedirs(args.work, exist_ok=True)
     check_bad_set(daemon)
     check_print_config(daemon, args.work)

@@ -6,20 +6,16 @@ at most 10 % of the map may be saturated at 255, and white glass must map to 0. 
 the completed third vector (squares rule vs cross product) and in the clamping, not in the rank order of
 stain density that the pyramid must keep (R2).
 """
-import argparse
 import os
-import subprocess
 import sys
 
-SKIP = 77
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import scalestain_testlib as lib  # noqa: E402
+
 MIN_SPEARMAN = 0.98
 MAX_SATURATED = 0.10
 BLOCK = 16
-
-
-def skip(reason):
-    print(f"SKIP: {reason}")
-    sys.exit(SKIP)
 
 
 def block_means(a, block):
@@ -28,24 +24,12 @@ def block_means(a, block):
     return a.reshape(h // block, block, w // block, block).mean(axis=(1, 3)).ravel()
 
 
-def run_cli(cli, src, dst):
-    if not os.path.exists(cli):
-        print(f"FAIL: the CLI {cli} was not built")
-        sys.exit(1)
-    result = subprocess.run([cli, "deconvolve", "--stain", "H-DAB", "--channel", "dab", src, dst],
-                            capture_output=True, text=True)
-    if result.returncode != 0:
-        print(f"FAIL: {' '.join(result.args)} exited {result.returncode}: {result.stderr.strip()}")
-        sys.exit(1)
+def deconvolve(cli, src, dst):
+    lib.run_cli(cli, "deconvolve", "--stain", "H-DAB", "--channel", "dab", src, dst)
 
 
 def main():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--cli", required=True)
-    parser.add_argument("--data", required=True)
-    parser.add_argument("--shared", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+    args = lib.parse_args()
 
     try:
         import numpy as np
@@ -53,18 +37,18 @@ def main():
         import skimage.io
         from scipy.stats import spearmanr
     except ImportError as e:
-        skip(f"scikit-image, scipy or numpy missing ({e}); install python3-skimage")
+        lib.skip(f"scikit-image, scipy or numpy missing ({e}); install python3-skimage")
 
     src = os.path.join(args.data, "skimage_ihc.png")
     if not os.path.exists(src):
         src = os.path.join(args.shared, "ihc", "skimage_ihc.png")
     if not os.path.exists(src):
-        skip("skimage_ihc.png is neither in --data nor in --shared/ihc")
+        lib.skip("skimage_ihc.png is neither in --data nor in --shared/ihc")
     os.makedirs(args.work, exist_ok=True)
 
     rgb = skimage.io.imread(src)[..., :3]
     dst = os.path.join(args.work, "ihc_dab.png")
-    run_cli(args.cli, src, dst)
+    deconvolve(args.cli, src, dst)
     ours = skimage.io.imread(dst)
     failures = []
     if ours.shape != rgb.shape[:2] or ours.dtype != np.uint8:
@@ -88,7 +72,7 @@ def main():
     glass_src = os.path.join(args.work, "glass.png")
     glass_dst = os.path.join(args.work, "glass_dab.png")
     skimage.io.imsave(glass_src, glass, check_contrast=False)
-    run_cli(args.cli, glass_src, glass_dst)
+    deconvolve(args.cli, glass_src, glass_dst)
     glass_max = int(skimage.io.imread(glass_dst).max())
     print(f"glass (255 and 228 grey) maximum importance: {glass_max}")
     if glass_max != 0:
