@@ -1,5 +1,5 @@
-// Helpers for the store tests: a temporary folder, instance files with a tiny text header that a fake
-// header reader parses, and byte comparison.
+// Helpers for the store tests: the code of a thrown Error, a temporary folder, instance files with a tiny
+// text header that a fake header reader parses, and byte comparison.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -17,6 +17,18 @@
 #include "service/instance_records.hpp"
 
 namespace scalestain::test {
+
+// The code of the scalestain::Error that fn() throws; fails the test when it throws none.
+template <typename Fn>
+ErrorCode code_of(Fn&& fn) {
+    try {
+        fn();
+    } catch (const Error& e) {
+        return e.code();
+    }
+    ADD_FAILURE() << "no Error thrown";
+    return ErrorCode::Internal;
+}
 
 class TempDir {
 public:

@@ -6,16 +6,18 @@
 #include <gtest/gtest.h>
 
 #include <map>
-#include <mutex>
 
 #include "../dicom/storescp_process.hpp"
 #include "catalog_test_support.hpp"
 #include "service/log.hpp"
 #include "service/metrics.hpp"
+#include "log_capture.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
 namespace {
+
+using test::LogCapture;
 
 using namespace std::chrono_literals;
 
@@ -28,29 +30,6 @@ OutboxPolicy fast_policy() {
     p.lease = 600s;
     return p;
 }
-
-// Captures the log lines of the events it is interested in.
-class LogCapture {
-public:
-    LogCapture() {
-        set_log_sink([this](std::string_view line) {
-            std::lock_guard lock(mutex_);
-            lines_.emplace_back(line);
-        });
-    }
-    ~LogCapture() { set_log_sink(nullptr); }
-    std::vector<std::string> with(const std::string& text) const {
-        std::lock_guard lock(mutex_);
-        std::vector<std::string> out;
-        for (const std::string& l : lines_)
-            if (l.find(text) != std::string::npos) out.push_back(l);
-        return out;
-    }
-
-private:
-    mutable std::mutex mutex_;
-    std::vector<std::string> lines_;
-};
 
 class ForwarderTest : public ::testing::Test {
 protected:

@@ -9,19 +9,10 @@ namespace scalestain {
 namespace {
 
 using namespace std::chrono_literals;
+using test::code_of;
 using test::TempDir;
 
 const WallTime t0 = from_index_time(1'700'000'000'000);
-
-ErrorCode code_of(const std::function<void()>& fn) {
-    try {
-        fn();
-    } catch (const Error& e) {
-        return e.code();
-    }
-    ADD_FAILURE() << "no Error thrown";
-    return ErrorCode::Internal;
-}
 
 TEST(JobQueue, RejectsMaxAttemptsBelowOne) {
     TempDir dir;

@@ -8,18 +8,8 @@
 namespace scalestain {
 namespace {
 
+using test::code_of;
 using test::TempDir;
-
-template <typename Fn>
-ErrorCode code_of(Fn&& fn) {
-    try {
-        fn();
-    } catch (const Error& e) {
-        return e.code();
-    }
-    ADD_FAILURE() << "no Error thrown";
-    return ErrorCode::Internal;
-}
 
 std::int64_t scalar(Database& db, const char* sql) {
     Statement s = db.prepare(sql);

@@ -3,9 +3,7 @@
 // each one gets on the wire, where it is filed, and the metrics, logs and series activity it leaves.
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <filesystem>
-#include <mutex>
 #include <string>
 #include <vector>
 
@@ -16,10 +14,13 @@
 #include "service/job_queue.hpp"
 #include "service/log.hpp"
 #include "service/store_handler.hpp"
+#include "log_capture.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
 namespace {
+
+using test::LogCapture;
 
 using test::read_bytes;
 using test::TempDir;
@@ -30,29 +31,6 @@ const std::string kJpegSop = "1.2.276.0.7230010.3.1.4.296485632.4444.1646683084.
 const std::string kJpegSeries = "1.2.276.0.7230010.3.1.3.296485632.4444.1646683084.97878";
 const std::string kRaw = std::string(SCALESTAIN_TEST_DATA) + "/dicom/w2d_raw.dicom";
 const std::string kRawSop = "1.2.276.0.7230010.3.1.4.296485376.51.1646689308.999332";
-
-// Collects the log lines while alive.
-class LogCapture {
-public:
-    LogCapture() {
-        set_log_sink([this](std::string_view line) {
-            std::lock_guard lock(mutex_);
-            lines_.emplace_back(line);
-        });
-    }
-    ~LogCapture() { set_log_sink(nullptr); }
-    bool has(const std::vector<std::string>& parts) {
-        std::lock_guard lock(mutex_);
-        return std::any_of(lines_.begin(), lines_.end(), [&](const std::string& line) {
-            return std::all_of(parts.begin(), parts.end(),
-                               [&](const std::string& p) { return line.find(p) != std::string::npos; });
-        });
-    }
-
-private:
-    std::mutex mutex_;
-    std::vector<std::string> lines_;
-};
 
 Config daemon_config(const std::string& storage) {
     Config c;
