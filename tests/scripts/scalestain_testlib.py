@@ -253,25 +253,43 @@ def as_list(value):
     return [value]
 
 
-def stain_preset_rows(cli, preset="H-DAB"):
-    """The normalised OD rows of a preset as `scalestain stains` prints them: {channel name: (r, g, b)}.
-    Lines look like 'name  od r g b'; the preset's block starts with its name."""
-    out = run_cli(cli, "stains").stdout.splitlines()
-    rows, inside = {}, False
-    for line in out:
+def stain_preset_lines(cli, preset="H-DAB"):
+    """The words of each channel line of a preset's block in `scalestain stains` (the block starts with the
+    preset's name at the line start; its channel lines are indented)."""
+    out, inside = [], False
+    for line in run_cli(cli, "stains").stdout.splitlines():
         words = line.split()
         if not words:
             continue
         if not line.startswith(" "):
             inside = words[0] == preset
-            continue
-        if inside and "od" in words:
+        elif inside:
+            out.append(words)
+    return out
+
+
+def stain_preset_rows(cli, preset="H-DAB"):
+    """The normalised OD rows of a preset as `scalestain stains` prints them: {channel name: (r, g, b)}.
+    Lines look like 'name  od r g b'."""
+    rows = {}
+    for words in stain_preset_lines(cli, preset):
+        if "od" in words:
             i = words.index("od")
             try:
                 rows[words[0]] = tuple(float(x) for x in words[i + 1:i + 4])
             except ValueError:
                 pass
     return rows
+
+
+def stain_colour(cli, preset="H-DAB", channel="dab"):
+    """The display colour `scalestain stains` prints for a channel: a line 'name od r g b  colour #rrggbb'."""
+    for words in stain_preset_lines(cli, preset):
+        if words[0].lower() == channel and "colour" in words:
+            text = words[words.index("colour") + 1].lstrip("#")
+            if len(text) == 6:
+                return tuple(int(text[i:i + 2], 16) for i in (0, 2, 4))
+    return None
 
 
 # --- reference computations ----------------------------------------------------------------------------

@@ -37,24 +37,6 @@ PEAK_MAX = 40
 EXCESS_MAX = 0.5
 
 
-def stain_colour(cli, preset="H-DAB", channel="dab"):
-    """The display colour `scalestain stains` prints for a channel: a line 'name od r g b  colour #rrggbb'."""
-    out = lib.run_cli(cli, "stains").stdout.splitlines()
-    inside = False
-    for line in out:
-        words = line.split()
-        if not words:
-            continue
-        if not line.startswith(" "):
-            inside = words[0] == preset
-            continue
-        if inside and words[0].lower() == channel and "colour" in words:
-            text = words[words.index("colour") + 1].lstrip("#")
-            if len(text) == 6:
-                return tuple(int(text[i:i + 2], 16) for i in (0, 2, 4))
-    return None
-
-
 def meanpool2(a):
     """pipeline/subsample.hpp mean_subsample_2x2: round-half-up mean of the 4, 2 or 1 pixels that exist."""
     import numpy as np
@@ -157,7 +139,7 @@ def main():
     import numpy as np
     fail = lib.Failures()
     src = os.path.join(args.data, "dicom", "w2d_raw.dicom")
-    colour = stain_colour(args.cli)
+    colour = lib.stain_colour(args.cli)
     if colour is None:
         lib.skip("`scalestain stains` prints no display colour for H-DAB dab")
 
