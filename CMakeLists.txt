@@ -11,9 +11,19 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 add_compile_options(-Wall -Wextra)
+# The version every derived instance records (private block) and every program reports.
+add_compile_definitions(SCALESTAIN_VERSION="${PROJECT_VERSION}")
 
 option(SCALESTAIN_BUILD_TESTS "Build the test suite" ON)
 option(SCALESTAIN_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+# Link-time optimisation with GCC's One Definition Rule check: two different definitions of one name in one
+# namespace (a struct defined in two .cpp files outside an anonymous namespace) become an error. tests/run.sh
+# builds the programs this way once (build-odr/), since only whole-program linking can see such a clash.
+option(SCALESTAIN_ODR_CHECK "Build with -flto and -Wodr as errors" OFF)
+if(SCALESTAIN_ODR_CHECK)
+  add_compile_options(-flto=auto -Wodr -Werror=odr -Wlto-type-mismatch -Werror=lto-type-mismatch)
+  add_link_options(-flto=auto -Wodr -Werror=odr -Wlto-type-mismatch -Werror=lto-type-mismatch)
+endif()
 
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
@@ -23,8 +33,26 @@ pkg_check_modules(OPENJPEG REQUIRED IMPORTED_TARGET libopenjp2)
 find_package(PNG REQUIRED)
 find_package(DCMTK REQUIRED CONFIG)
 
+# One static library per folder: scalestain_module(NAME FOLDER [PUBLIC deps...] [PRIVATE deps...]) builds
+# FOLDER/*.cpp and FOLDER/detail/*.cpp (detail/ holds the headers only the module itself includes). Every target puts the repository root on the include path, so headers are included by their
+# path from the root ("dicom/read/wsi_series_reader.hpp"); which of them another module may include is
+# checked by tests/scripts/check_module_boundaries.sh.
+function(scalestain_module name folder)
+  cmake_parse_arguments(ARG "" "" "PUBLIC;PRIVATE" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS
+    ${PROJECT_SOURCE_DIR}/${folder}/*.cpp ${PROJECT_SOURCE_DIR}/${folder}/detail/*.cpp)
+  list(FILTER sources EXCLUDE REGEX "/main\\.cpp$")  # a program's entry point is not library code
+  add_library(${name} STATIC ${sources})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PUBLIC ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE})
+endfunction()
+
+# Dependencies point one way: service -> convert -> dicom -> platform -> pipeline (platform: files and
+# digests; pipeline: pixels and the error type every layer throws).
 add_subdirectory(pipeline)
+add_subdirectory(platform)
 add_subdirectory(dicom)
+add_subdirectory(convert)
 add_subdirectory(service)
 
 if(SCALESTAIN_BUILD_TESTS)

@@ -9,7 +9,7 @@ packages=(
   # pipeline codecs
   libturbojpeg0-dev libjpeg62-turbo-dev libopenjp2-7-dev libpng-dev
   # DICOM, network, storage
-  libdcmtk-dev dcmtk libboost-dev libboost-system-dev libsqlite3-dev sqlite3 libtomlplusplus-dev
+  libdcmtk-dev dcmtk libssl-dev libboost-dev libboost-system-dev libsqlite3-dev sqlite3 libtomlplusplus-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # independent checks: scikit-image for colour deconvolution, pydicom for DICOM, dciodvfy for validation

@@ -1,8 +1,18 @@
 # The DCMTK adapter: the only module that includes DCMTK headers. Its public headers speak in plain types
-# (levels, tiles, UIDs); DcmDataset and OFCondition stay inside its .cpp files.
-file(GLOB DICOM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(scalestain_dicom STATIC ${DICOM_SOURCES})
-target_include_directories(scalestain_dicom PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(scalestain_dicom
-  PUBLIC scalestain_pipeline
-  PRIVATE DCMTK::dcmdata DCMTK::dcmjpeg DCMTK::dcmjpls DCMTK::dcmimgle DCMTK::dcmnet DCMTK::ofstd DCMTK::oflog)
+# (levels, tiles, UIDs); DcmDataset and OFCondition stay inside its .cpp files and dicom/core/dcmtk_util.hpp.
+#   core/   what reading, writing and the network share: UIDs, transfer syntaxes, headers, stain metadata
+#   read/   a series as a pyramid of levels, frame sources and decoders
+#   write/  derived and source series writers, frame encoders
+#   net/    the DICOM server (C-ECHO, C-STORE, C-FIND, C-MOVE, C-GET), the store SCU, DIMSE statuses
+set(DCMTK_LIBS DCMTK::dcmdata DCMTK::dcmjpeg DCMTK::dcmjpls DCMTK::dcmimgle DCMTK::dcmnet DCMTK::ofstd
+  DCMTK::oflog)
+scalestain_module(scalestain_dicom_core dicom/core PUBLIC scalestain_pipeline scalestain_platform
+  PRIVATE ${DCMTK_LIBS})
+scalestain_module(scalestain_dicom_read dicom/read PUBLIC scalestain_dicom_core
+  PRIVATE ${DCMTK_LIBS})
+scalestain_module(scalestain_dicom_write dicom/write PUBLIC scalestain_dicom_core PRIVATE ${DCMTK_LIBS})
+scalestain_module(scalestain_dicom_net dicom/net PUBLIC scalestain_dicom_core PRIVATE ${DCMTK_LIBS})
+# Everything DICOM, for the programs and tests that use all of it.
+add_library(scalestain_dicom INTERFACE)
+target_link_libraries(scalestain_dicom INTERFACE
+  scalestain_dicom_read scalestain_dicom_write scalestain_dicom_net scalestain_dicom_core)

@@ -1,23 +1,36 @@
-# Daemon and CLI wiring. The shared wiring (files, options, storage, jobs, HTTP) is a library; each main()
-# stays thin: the CLI's commands live in cli/, the daemon's entry point in daemon/.
+# Daemon and CLI wiring, one library per stage of the daemon's flow:
+#   common/   errors to statuses, logging, metrics, JSON text, SQLite and the index database
+#   store/    the durable instance store, its layout on disk, recovery and the catalog of what it holds
+#   jobs/     intake (store, then schedule), the job queue, the scheduler, processing rules, the workers
+#   forward/  the outbox and the forwarder that sends derived series to the destinations
+#   dimse/    the daemon's answers to DICOM traffic: C-STORE into the intake, C-FIND/C-MOVE/C-GET from the
+#             catalog
+#   http/     the HTTP server and its routes (health, job API)
+#   daemon/   configuration and the Daemon that wires the stages; main() stays thin
+#   cli/      the scalestain command line
 find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 
-file(GLOB SERVICE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(scalestain_service STATIC ${SERVICE_SOURCES})
-target_include_directories(scalestain_service PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(scalestain_service
-  PUBLIC scalestain_dicom scalestain_pipeline Boost::boost Threads::Threads
-  PRIVATE SQLite::SQLite3 PkgConfig::TOMLPLUSPLUS)
-target_compile_definitions(scalestain_service PUBLIC SCALESTAIN_VERSION="${PROJECT_VERSION}")
+scalestain_module(scalestain_service_common service/common
+  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3)
+scalestain_module(scalestain_service_store service/store
+  PUBLIC scalestain_service_common scalestain_platform scalestain_dicom_core)
+scalestain_module(scalestain_service_forward service/forward
+  PUBLIC scalestain_service_common scalestain_dicom_net)
+scalestain_module(scalestain_service_jobs service/jobs
+  PUBLIC scalestain_service_store scalestain_service_forward scalestain_convert)
+scalestain_module(scalestain_service_dimse service/dimse
+  PUBLIC scalestain_service_jobs scalestain_dicom_net)
+scalestain_module(scalestain_service_http service/http
+  PUBLIC scalestain_service_jobs Boost::boost)
+scalestain_module(scalestain_service_daemon service/daemon
+  PUBLIC scalestain_service_dimse scalestain_service_http scalestain_service_forward scalestain_service_jobs
+  PRIVATE PkgConfig::TOMLPLUSPLUS)
 
-file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.cpp)
+file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/cli/*.cpp)
 add_executable(scalestain ${CLI_SOURCES})
-target_link_libraries(scalestain PRIVATE scalestain_service)
+target_link_libraries(scalestain PRIVATE scalestain_convert scalestain_service_common)
 
-file(GLOB DAEMON_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/daemon/*.cpp)
-if(DAEMON_SOURCES)
-  add_executable(scalestaind ${DAEMON_SOURCES})
-  target_link_libraries(scalestaind PRIVATE scalestain_service)
-endif()
+add_executable(scalestaind ${PROJECT_SOURCE_DIR}/service/daemon/main.cpp)
+target_link_libraries(scalestaind PRIVATE scalestain_service_daemon)

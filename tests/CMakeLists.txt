@@ -8,28 +8,43 @@ set(SCALESTAIN_TEST_DATA ${CMAKE_CURRENT_SOURCE_DIR}/data)
 set(SCALESTAIN_SHARED_DATA ${PROJECT_SOURCE_DIR}/../shared/data/real)
 
 function(scalestain_add_gtests dir library)
-  # Extra libraries (ARGN) are for tests that build unusual inputs with a codec library directly.
+  # `dir` is a module's test folder (dicom/read); its tests are named dicom.read.Suite.Test and labelled with
+  # the layer (dicom). Extra libraries (ARGN) are for tests that build unusual inputs with a codec library
+  # directly.
   file(GLOB tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/test_*.cpp)
+  string(REPLACE "/" "_" stem ${dir})
+  string(REPLACE "/" "." prefix ${dir})
+  string(REGEX REPLACE "/.*" "" layer ${dir})
   foreach(src ${tests})
     get_filename_component(name ${src} NAME_WE)
-    set(target ${dir}_${name})
+    set(target ${stem}_${name})
     add_executable(${target} ${src})
     target_link_libraries(${target} PRIVATE ${library} ${ARGN} GTest::gtest GTest::gtest_main)
+    # Test support headers (tests/<layer>/*_support.hpp) are shared by the layer's module folders.
+    target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/${layer})
     target_compile_definitions(${target} PRIVATE
       SCALESTAIN_TEST_DATA="${SCALESTAIN_TEST_DATA}"
       SCALESTAIN_SHARED_DATA="${SCALESTAIN_SHARED_DATA}")
-    gtest_discover_tests(${target} TEST_PREFIX "${dir}." DISCOVERY_MODE PRE_TEST
-      PROPERTIES LABELS ${dir})
+    gtest_discover_tests(${target} TEST_PREFIX "${prefix}." DISCOVERY_MODE PRE_TEST
+      PROPERTIES LABELS ${layer})
   endforeach()
 endfunction()
 
 scalestain_add_gtests(pipeline scalestain_pipeline PkgConfig::OPENJPEG PkgConfig::TURBOJPEG)
-scalestain_add_gtests(dicom scalestain_dicom)
-scalestain_add_gtests(service scalestain_service)
+foreach(module core read write net)
+  scalestain_add_gtests(dicom/${module} scalestain_dicom)
+endforeach()
+scalestain_add_gtests(platform scalestain_platform)
+scalestain_add_gtests(convert scalestain_convert)
+foreach(module common store jobs forward dimse http daemon)
+  scalestain_add_gtests(service/${module} scalestain_service_daemon)
+endforeach()
 
-# pipeline/ must stay free of DCMTK and network code.
-add_test(NAME pipeline.boundary
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_pipeline_boundary.sh ${PROJECT_SOURCE_DIR}/pipeline)
+# Each module includes only the modules below it, no other module's detail/ headers, and only its own
+# third-party libraries (DCMTK in dicom/, SQLite in service/common/, ...); pipeline/ stays free of them all.
+add_test(NAME layout.module_boundaries
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_module_boundaries.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(layout.module_boundaries PROPERTIES LABELS layout)
 
 # Script tests: each receives the CLI's path and the data folders; exit 77 means "skipped" (with a reason).
 find_program(DEBIAN_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)

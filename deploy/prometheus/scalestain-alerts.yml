@@ -1,4 +1,4 @@
-# Alerts on scalestaind's metrics (service/metrics.hpp lists them). The job label is the scrape job of
+# Alerts on scalestaind's metrics (service/common/metrics.hpp lists them). The job label is the scrape job of
 # scalestain-scrape.yml.
 groups:
   - name: scalestain

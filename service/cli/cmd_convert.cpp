@@ -5,12 +5,12 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include "dicom/frame_encoder.hpp"
-#include "dicom/wsi_series_reader.hpp"
+#include "dicom/write/frame_encoder.hpp"
+#include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
 #include "service/cli/commands.hpp"
 #include "service/cli/stain_options.hpp"
-#include "service/slide_converter.hpp"
+#include "convert/slide_converter.hpp"
 
 namespace scalestain::cli {
 namespace {

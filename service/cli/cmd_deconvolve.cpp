@@ -5,7 +5,7 @@
 #include "pipeline/image_codec.hpp"
 #include "service/cli/commands.hpp"
 #include "service/cli/stain_options.hpp"
-#include "service/file_io.hpp"
+#include "platform/file_io.hpp"
 
 namespace scalestain::cli {
 

@@ -7,8 +7,8 @@
 #include <optional>
 #include <vector>
 
-#include "dicom/stain_metadata.hpp"
-#include "dicom/wsi_series_reader.hpp"
+#include "dicom/core/stain_metadata.hpp"
+#include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
 #include "service/cli/command_line.hpp"
 #include "service/cli/commands.hpp"

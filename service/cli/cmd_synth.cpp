@@ -3,11 +3,11 @@
 #include <chrono>
 #include <cstdio>
 
-#include "dicom/frame_encoder.hpp"
+#include "dicom/write/frame_encoder.hpp"
 #include "pipeline/error.hpp"
 #include "service/cli/command_line.hpp"
 #include "service/cli/commands.hpp"
-#include "service/synthetic_series.hpp"
+#include "convert/synthetic_series.hpp"
 
 namespace scalestain::cli {
 namespace {

@@ -6,7 +6,7 @@
 
 #include "pipeline/error.hpp"
 #include "service/cli/commands.hpp"
-#include "service/error_status.hpp"
+#include "service/common/error_status.hpp"
 
 namespace {
 

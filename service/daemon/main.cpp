@@ -1,5 +1,5 @@
 // scalestaind: the Scale Stain DICOM daemon. This only reads the command line and the configuration and
-// runs service/daemon.hpp's Daemon until SIGTERM/SIGINT; errors become one line on stderr and an exit code.
+// runs service/daemon/daemon.hpp's Daemon until SIGTERM/SIGINT; errors become one line on stderr and an exit code.
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -7,10 +7,10 @@
 #include <vector>
 
 #include "pipeline/error.hpp"
-#include "service/config.hpp"
-#include "service/daemon.hpp"
-#include "service/error_status.hpp"
-#include "service/log.hpp"
+#include "service/daemon/config.hpp"
+#include "service/daemon/daemon.hpp"
+#include "service/common/error_status.hpp"
+#include "service/common/log.hpp"
 
 namespace {
 

@@ -1,7 +1,7 @@
 """Helpers of the scalestaind end-to-end tests: starting real processes (the daemon, DCMTK's storescp,
 Orthanc) on free loopback ports, talking to them with DCMTK's command-line tools and HTTP, and reading what
 they stored with pydicom. Nothing here shares code with the daemon: the checks go through its public
-interfaces (DICOM, HTTP, the files and the SQLite index it documents in service/instance_store.hpp).
+interfaces (DICOM, HTTP, the files and the SQLite index it documents in service/store/instance_store.hpp).
 
 Every test runs under Debian's /usr/bin/python3 with ctest's arguments (--cli --data --shared --work) and
 exits 0 (pass), 1 (fail) or 77 (skipped, with the reason printed). Every process a test starts is

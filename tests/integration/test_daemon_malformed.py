@@ -16,7 +16,7 @@ the UID's value is replaced in place by one of the same length, so every other b
    broken, so no status can be sent; the daemon aborts the association, logs event=instance_aborted
    (not instance_refused) naming the instance, and counts it under reason stream_broken.
 The statuses are the values of dimse::kCannotUnderstand, kDataSetMismatch and kSopClassNotSupported in
-dicom/dimse_status.hpp, which dicom/association_scp.cpp (check_received) answers; they are written here as
+dicom/net/dimse_status.hpp, which dicom/net/detail/association_scp.cpp (check_received) answers; they are written here as
 numbers, so that a change of the daemon's answer fails the test.
 Checked after each refusal: the exact status and an Error Comment (0000,0902) that starts with the reason,
 a log line event=instance_refused naming the command's SOP Instance UID with the status and the reason,
@@ -51,7 +51,7 @@ CT_IMAGE_STORAGE = "1.2.840.10008.5.1.4.1.1.2"  # a storage class the daemon doe
 IMPLEMENTATION_CLASS_UID = "1.2.826.0.1.3680043.8.498.1.57.1"  # this test client (under pydicom's root)
 UID_ROOT = "1.2.826.0.1.3680043.8.498."
 
-# DIMSE statuses (PS3.4 B.2.3, PS3.7 C) the daemon answers, see dicom/dimse_status.hpp
+# DIMSE statuses (PS3.4 B.2.3, PS3.7 C) the daemon answers, see dicom/net/dimse_status.hpp
 SUCCESS = 0x0000
 CANNOT_UNDERSTAND = 0xC000      # dimse::kCannotUnderstand
 DATA_SET_MISMATCH = 0xA900      # dimse::kDataSetMismatch
@@ -68,7 +68,7 @@ A_ASSOCIATE_RQ, A_ASSOCIATE_AC, A_ASSOCIATE_RJ, P_DATA_TF, A_RELEASE_RQ, A_RELEA
 OUR_MAX_PDU = 16384  # the largest P-DATA-TF variable field we accept (user information sub-item 0x51)
 
 
-# What the Error Comment of each refusal starts with (dicom/association_scp.cpp, check_received).
+# What the Error Comment of each refusal starts with (dicom/net/detail/association_scp.cpp, check_received).
 COMMENT_START = {"cannot_understand": "data set cannot be parsed",
                  "data_set_mismatch": "data set does not match the C-STORE command",
                  "sop_class_not_supported": "C-STORE of SOP class"}
@@ -347,7 +347,7 @@ def pixel_data_value_range(raw):
 # --- what the daemon says: log lines and metrics ----------------------------------------------------------
 
 def logfmt_fields(line):
-    """{key: value} of one logfmt line; quoted values use JSON escapes (service/log.cpp)."""
+    """{key: value} of one logfmt line; quoted values use JSON escapes (service/common/log.cpp)."""
     out = {}
     for m in re.finditer(r'(\w+)=("(?:[^"\\]|\\.)*"|\S*)', line):
         out[m.group(1)] = json.loads(m.group(2)) if m.group(2).startswith('"') else m.group(2)

@@ -5,10 +5,10 @@
 #include <filesystem>
 #include <string>
 
-#include "dicom/instance_header.hpp"
-#include "service/instance_intake.hpp"
-#include "service/instance_records.hpp"
-#include "service/instance_store.hpp"
+#include "dicom/core/instance_header.hpp"
+#include "service/jobs/instance_intake.hpp"
+#include "service/store/instance_records.hpp"
+#include "service/store/instance_store.hpp"
 
 namespace scalestain::test {
 

@@ -1,4 +1,4 @@
-// Collects the daemon's log lines (service/log.hpp) while alive, for tests that check what was logged.
+// Collects the daemon's log lines (service/common/log.hpp) while alive, for tests that check what was logged.
 #pragma once
 
 #include <algorithm>
@@ -7,7 +7,7 @@
 #include <string_view>
 #include <vector>
 
-#include "service/log.hpp"
+#include "service/common/log.hpp"
 
 namespace scalestain::test {
 

@@ -14,7 +14,7 @@
 #include <string>
 
 #include "pipeline/error.hpp"
-#include "service/instance_records.hpp"
+#include "service/store/instance_records.hpp"
 
 namespace scalestain::test {
 

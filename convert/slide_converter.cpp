@@ -1,0 +1,404 @@
+#include "convert/slide_converter.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdio>
+#include <deque>
+#include <exception>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "dicom/read/frame_source.hpp"
+#include "dicom/core/uid_generator.hpp"
+#include "pipeline/error.hpp"
+#include "pipeline/pyramid_builder.hpp"
+#include "pipeline/sensitivity_plan.hpp"
+#include "pipeline/stain_presets.hpp"
+#include "pipeline/thread_pool.hpp"
+#include "platform/file_io.hpp"
+
+namespace scalestain {
+namespace {
+
+// Derived tiles take the start level's tile size when it is even (so each source tile row is one builder
+// strip and every source tile is decoded exactly once); the builder needs an even tile height.
+constexpr int kFallbackTile = 256;
+int derived_tile(int source_tile) { return source_tile > 0 && source_tile % 2 == 0 ? source_tile : kFallbackTile; }
+
+std::vector<SourceLevel> source_levels(const WsiSeries& series) {
+    std::vector<SourceLevel> out;
+    for (const WsiLevel& level : series.levels) {
+        SourceLevel s{level.total_columns, level.total_rows, std::nullopt};
+        if (level.pixel_spacing_column_mm && *level.pixel_spacing_column_mm > 0)
+            s.spacing_um = *level.pixel_spacing_column_mm * 1000.0;
+        out.push_back(s);
+    }
+    return out;
+}
+
+// The instances of the start level: their pixels are the ones deconvolved (Source Image Sequence), while the
+// other levels of the source play no part in this pyramid.
+std::vector<SourceInstanceRef> source_refs(const WsiSeries& series, const WsiLevel& start) {
+    std::vector<SourceInstanceRef> refs;
+    for (const WsiInstance& inst : start.instances)
+        refs.push_back({inst.sop_class_uid, inst.sop_instance_uid, series.series_instance_uid,
+                        series.study_instance_uid});
+    return refs;
+}
+
+std::string preset_name(const std::string& spec) {
+    if (spec.find(':') != std::string::npos) return "custom";
+    return std::string(find_stain_preset(spec).name);
+}
+
+// Hands tiles to the writer on a thread of its own, so that encoding and writing overlap with decoding
+// and deconvolution of the next strip instead of leaving a core idle. The queue is bounded (kMaxQueued
+// tiles), so memory stays at a few tiles however far the builder runs ahead. Tiles reach the writer in the
+// order the builder emitted them, which keeps the output byte-identical at any thread count.
+class WriterSink final : public TileSink {
+public:
+    // Builder levels below `first_level` are dropped; level L is written as the writer's L - first_level.
+    WriterSink(DerivedSeriesWriter& writer, int first_level)
+        : writer_(writer), first_level_(first_level), thread_([this] { run(); }) {}
+    ~WriterSink() override { stop(); }
+    WriterSink(const WriterSink&) = delete;
+    WriterSink& operator=(const WriterSink&) = delete;
+
+    void write_tile(const PyramidTile& tile) override {
+        if (tile.level < first_level_) return;
+        GrayImage copy(tile.pixels.width(), tile.pixels.height());
+        copy_pixels<std::uint8_t>(tile.pixels, copy.view());
+        std::unique_lock lock(mutex_);
+        space_.wait(lock, [this] { return queue_.size() < kMaxQueued || failure_; });
+        if (failure_) std::rethrow_exception(failure_);
+        queue_.push_back({tile.level - first_level_, std::move(copy)});
+        ++tiles;
+        ready_.notify_one();
+    }
+
+    // Waits until every queued tile is written; rethrows the writer's error, if any.
+    void drain() {
+        std::unique_lock lock(mutex_);
+        space_.wait(lock, [this] { return (queue_.empty() && !busy_) || failure_; });
+        if (failure_) std::rethrow_exception(failure_);
+    }
+
+    std::uint64_t tiles = 0;
+
+private:
+    static constexpr std::size_t kMaxQueued = 64;
+    struct Item {
+        int level;
+        GrayImage pixels;
+    };
+
+    void run() {
+        std::unique_lock lock(mutex_);
+        for (;;) {
+            ready_.wait(lock, [this] { return !queue_.empty() || stopping_; });
+            if (queue_.empty()) return;
+            Item item = std::move(queue_.front());
+            queue_.pop_front();
+            busy_ = true;
+            lock.unlock();
+            std::exception_ptr error;
+            try {
+                writer_.add_tile(item.level, item.pixels.view());
+            } catch (...) {
+                error = std::current_exception();
+            }
+            lock.lock();
+            busy_ = false;
+            if (error && !failure_) failure_ = error;
+            if (failure_) queue_.clear();
+            space_.notify_all();
+        }
+    }
+
+    void stop() {
+        {
+            const std::lock_guard lock(mutex_);
+            stopping_ = true;
+        }
+        ready_.notify_all();
+        if (thread_.joinable()) thread_.join();
+    }
+
+    DerivedSeriesWriter& writer_;
+    const int first_level_;
+    std::mutex mutex_;
+    std::condition_variable ready_;
+    std::condition_variable space_;
+    std::deque<Item> queue_;
+    bool busy_ = false;
+    bool stopping_ = false;
+    std::exception_ptr failure_;
+    std::thread thread_;  // last: starts once the members above exist
+};
+
+// Serialises notes from worker threads into the caller's handler.
+class NoteSink {
+public:
+    explicit NoteSink(std::function<void(const std::string&)> fn) : fn_(std::move(fn)) {}
+    void operator()(const std::string& message) {
+        if (!fn_) return;
+        const std::lock_guard lock(mutex_);
+        fn_(message);
+    }
+
+private:
+    std::function<void(const std::string&)> fn_;
+    std::mutex mutex_;
+};
+
+// One FrameSource per pool thread, lent to whichever thread runs a column chunk: a source caches open files
+// and decoders, so two chunks must not share one at a time, but any thread may use any idle one.
+class FrameSourcePool {
+public:
+    FrameSourcePool(std::size_t count, NoteSink& note) {
+        sources_.reserve(count);
+        for (std::size_t i = 0; i < count; ++i) sources_.emplace_back([&note](const std::string& m) { note(m); });
+        for (FrameSource& s : sources_) idle_.push_back(&s);
+    }
+
+    class Lease {
+    public:
+        explicit Lease(FrameSourcePool& pool) : pool_(pool), source_(pool.take()) {}
+        ~Lease() { pool_.give_back(source_); }
+        Lease(const Lease&) = delete;
+        Lease& operator=(const Lease&) = delete;
+        FrameSource& operator*() const { return *source_; }
+        FrameSource* operator->() const { return source_; }
+
+    private:
+        FrameSourcePool& pool_;
+        FrameSource* source_;
+    };
+
+    // Closes the files of every source; call between levels, while no lease is out.
+    void close_all() {
+        for (FrameSource& s : sources_) s.close_all();
+    }
+
+private:
+    // The pool's threads never hold more leases than there are sources, so one is always idle.
+    FrameSource* take() {
+        const std::lock_guard lock(mutex_);
+        if (idle_.empty()) throw Error(ErrorCode::Internal, "more concurrent column chunks than frame sources");
+        FrameSource* s = idle_.back();
+        idle_.pop_back();
+        return s;
+    }
+    void give_back(FrameSource* s) {
+        const std::lock_guard lock(mutex_);
+        idle_.push_back(s);
+    }
+
+    std::vector<FrameSource> sources_;  // never resized after construction: idle_ points into it
+    std::vector<FrameSource*> idle_;
+    std::mutex mutex_;
+};
+
+// Spacing of a start level in mm (row, column): the file's, else the plan's inferred value, else 0.25 um
+// (40x), which keeps the derived instance valid; the note says so.
+std::pair<double, double> start_spacing_mm(const WsiLevel& level, const StartLevelPlan& plan, NoteSink& note) {
+    if (level.pixel_spacing_row_mm && level.pixel_spacing_column_mm && *level.pixel_spacing_row_mm > 0 &&
+        *level.pixel_spacing_column_mm > 0)
+        return {*level.pixel_spacing_row_mm, *level.pixel_spacing_column_mm};
+    if (plan.levels.front().spacing_um) {
+        const double mm = *plan.levels.front().spacing_um / 1000.0;
+        return {mm, mm};
+    }
+    note("level " + std::to_string(plan.source_level) +
+         " states no pixel spacing: 0.00025 mm (40x) is written in the derived series");
+    return {0.00025, 0.00025};
+}
+
+// The Frame of Reference the derived series share with the source: the base level's, else the first level's
+// that has one. A source without any (converters that omit this Type 1 attribute) gets one derived from its
+// Series Instance UID: the same on every run, and shared by all pyramids of the slide.
+std::string frame_of_reference_uid(const WsiSeries& series, NoteSink& note) {
+    if (!series.levels.front().frame_of_reference_uid.empty()) return series.levels.front().frame_of_reference_uid;
+    for (const std::string& uid : series.frame_of_reference_uids)
+        if (!uid.empty()) return uid;
+    note("series " + series.series_instance_uid +
+         " states no Frame of Reference UID: the derived series get one derived from the series UID");
+    return derive_uid({"frame-of-reference", series.series_instance_uid});
+}
+
+std::string pyramid_label(const StartLevelPlan& start) {
+    return start.nominal_magnification ? sensitivity_label(*start.nominal_magnification)
+                                       : "level " + std::to_string(start.source_level);
+}
+
+std::string folder_safe(std::string s) {
+    for (char& c : s)
+        if (c == ' ' || c == '/') c = '-';
+    return s;
+}
+
+}  // namespace
+
+std::string sensitivity_label(double nominal_magnification) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%gx", nominal_magnification);
+    return buf;
+}
+
+ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (series.levels.empty()) throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
+
+    const StainMatrix matrix = stain_matrix_from_spec(options.stain);
+    const Deconvolver deconvolver(matrix, options.channel, options.range);
+    const std::string preset = preset_name(options.stain);
+
+    NoteSink note(options.on_note);
+    for (const std::string& n : series.notes) note(n);
+    for (const WsiLevel& level : series.levels)
+        for (const std::string& n : level.notes) note(n);
+
+    const WsiLevel& base = series.levels.front();
+    const int tile_w = derived_tile(base.tile_columns);
+    const int tile_h = derived_tile(base.tile_rows);
+    const std::vector<SourceLevel> levels = source_levels(series);
+    const SensitivityPlan plan = plan_sensitivities(levels, tile_w, tile_h);
+    if (plan.start_levels.empty())
+        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid +
+                                                " has no level larger than one tile: nothing to subsample");
+
+    if (options.preview) {
+        std::vector<std::string> labels;
+        for (const StartLevelPlan& p : plan.start_levels) labels.push_back(pyramid_label(p));
+        check_preview_options(*options.preview, labels);
+    }
+
+    ConversionResult result;
+    result.source_bytes = series.total_source_bytes;
+    result.base_pixels = std::uint64_t(base.total_columns) * std::uint64_t(base.total_rows);
+
+    ThreadPool pool(options.threads);
+    FrameSourcePool sources(pool.size(), note);
+
+    ConversionProgress progress;
+    progress.pyramids = int(plan.start_levels.size());
+    for (const StartLevelPlan& p : plan.start_levels)
+        progress.strips_total += std::uint64_t(p.levels.front().tiles_down);
+
+    const std::string frame_of_reference = frame_of_reference_uid(series, note);
+
+    for (std::size_t pi = 0; pi < plan.start_levels.size(); ++pi) {
+        const StartLevelPlan& start = plan.start_levels[pi];
+        const WsiLevel& level = series.levels[std::size_t(start.source_level)];
+        progress.pyramid = int(pi);
+        const auto [spacing_row, spacing_col] = start_spacing_mm(level, start, note);
+
+        ConvertedPyramid out;
+        out.start_level = start.source_level;
+        out.sensitivity_label = pyramid_label(start);
+
+        // One folder per pyramid keeps the series apart for people browsing the output.
+        const std::filesystem::path folder =
+            std::filesystem::path(options.output_directory) / ("sensitivity-" + folder_safe(out.sensitivity_label));
+        std::error_code ec;
+        std::filesystem::create_directories(folder, ec);
+        if (ec) throw Error(ErrorCode::Io, "cannot create " + folder.string() + ": " + ec.message());
+
+        DerivedSeriesSpec spec;
+        spec.representative_source_path = series.representative_path;
+        spec.source_instances = source_refs(series, level);
+        spec.study_instance_uid = series.study_instance_uid;
+        spec.frame_of_reference_uid = frame_of_reference;
+        spec.pixel_spacing_row_mm = spacing_row;
+        spec.pixel_spacing_column_mm = spacing_col;
+        spec.origin_x_mm = level.origin_x_mm.value_or(base.origin_x_mm.value_or(0.0));
+        spec.origin_y_mm = level.origin_y_mm.value_or(base.origin_y_mm.value_or(0.0));
+        for (const PlannedLevel& pl : start.levels)
+            spec.levels.push_back({pl.width, pl.height, int(pl.downsample)});
+        spec.tile_columns = tile_w;
+        spec.tile_rows = tile_h;
+        spec.stain.preset = preset;
+        spec.stain.channel_names = matrix.channel_names();
+        spec.stain.od_vectors = matrix.rows();
+        spec.stain.target_channel = int(deconvolver.channel());
+        spec.stain.od_background = options.range.od_background;
+        spec.stain.od_full = options.range.od_full;
+        spec.stain.start_level = start.source_level;
+        spec.stain.start_pixel_spacing_row_mm = spacing_row;
+        spec.stain.start_pixel_spacing_column_mm = spacing_col;
+        spec.stain.nominal_magnification = start.nominal_magnification;
+        spec.stain.software_version = SCALESTAIN_VERSION;
+        spec.stain.sensitivity_label = out.sensitivity_label;
+        spec.series_number = 9000 + start.source_level;
+        spec.codec = options.codec;
+        spec.jpeg_quality = options.jpeg_quality;
+        spec.max_instance_bytes = options.max_instance_bytes;
+        spec.output_directory = folder.string();
+        spec.content_datetime = options.content_datetime;
+
+        // The preview blends every level, the start level included, so it takes the whole spec.
+        const int first_level = options.omit_start_level ? 1 : 0;
+        DerivedSeriesSpec written = spec;
+        written.levels.erase(written.levels.begin(), written.levels.begin() + first_level);
+        DerivedSeriesWriter writer(written);
+        out.series_instance_uid = writer.uids().series_instance_uid;
+        WriterSink sink(writer, first_level);
+        std::optional<PreviewSeries> preview;
+        if (options.preview && options.preview->sensitivity_label == out.sensitivity_label)
+            preview.emplace(spec, *options.preview, deconvolver.colour(),
+                            (folder.parent_path() / ("preview-" + folder_safe(out.sensitivity_label))).string(), pool);
+
+        PyramidBuilderOptions bo;
+        bo.width = level.total_columns;
+        bo.height = level.total_rows;
+        bo.tile_width = tile_w;
+        bo.tile_height = tile_h;
+        bo.level_count = int(start.levels.size());
+        PyramidBuilder builder(bo, preview ? preview->tee(sink) : sink, pool);
+
+        // Each strip is made in column chunks (PyramidBuilder::feed_produced), each decoded and deconvolved
+        // by one thread while its pixels are in cache. Chunks start on the source level's tile boundaries
+        // too (the derived tiles take the base level's width, or 256 when it is odd), so no source tile is
+        // decoded by two chunks, unless the two widths have too large a common multiple for the strip.
+        RgbImage strip;
+        int y = 0;
+        while (!builder.complete()) {
+            if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
+            const int h = builder.next_strip_height();
+            if (strip.width() != level.total_columns || strip.height() != h)
+                strip = RgbImage(level.total_columns, h);
+            std::atomic<int> broken{0};
+            builder.feed_produced([&](int x, GrayView map) {
+                const RgbView rgb = strip.view().sub(x, 0, map.width(), h);
+                {
+                    const FrameSourcePool::Lease source(sources);
+                    broken += source->read_region(level, x, y, rgb);
+                }
+                deconvolver.run(rgb, map);
+            }, level.tile_columns);
+            result.broken_frames += broken.load();
+            if (preview) preview->feed(strip.view());
+            result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);
+            y += h;
+            ++progress.strips_done;
+            if (options.on_progress) options.on_progress(progress);
+        }
+        sink.drain();
+        out.instances = writer.finish();
+        if (preview) out.preview = preview->finish();
+        for (const WrittenInstance& inst : out.instances) {
+            sync_file_and_folder(inst.path);
+            result.bytes_written += std::filesystem::file_size(inst.path);
+        }
+        result.tiles_written += sink.tiles;
+        result.pyramids.push_back(std::move(out));
+        sources.close_all();
+    }
+    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return result;
+}
+
+}  // namespace scalestain

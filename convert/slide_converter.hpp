@@ -1,0 +1,94 @@
+// Converts one VL WSI series into its Scale Stain series: for every start level the sensitivity plan
+// allows, the level's tiles are decoded once, deconvolved, streamed through the PyramidBuilder and written
+// as a derived series. Memory holds a strip of tiles per level, never a level. Used by `scalestain
+// convert` and by the daemon's workers.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dicom/write/derived_series_writer.hpp"
+#include "dicom/core/wsi_level.hpp"
+#include "pipeline/deconvolver.hpp"
+#include "convert/preview_series.hpp"
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+
+struct ConversionProgress {
+    int pyramid = 0;   // 0-based index of the pyramid being computed
+    int pyramids = 0;  // how many the series yields
+    std::uint64_t strips_done = 0;   // start-level strips done, over all pyramids
+    std::uint64_t strips_total = 0;
+};
+
+struct ConversionOptions {
+    std::string stain = "H-DAB";  // preset name or custom vectors (stain_matrix_from_spec)
+    std::string channel = "dab";
+    ImportanceRange range{};
+    FrameCodec codec = FrameCodec::RleLossless;  // fastest lossless; see dicom/write/frame_encoder.hpp
+    int jpeg_quality = 90;
+    unsigned threads = 0;  // 0: one per core
+    std::string output_directory;  // each pyramid goes into a folder "sensitivity-<label>" inside it
+    std::string content_datetime;  // "YYYYMMDDHHMMSS"; empty: now (tests fix it for byte-identical output)
+    std::uint64_t max_instance_bytes = std::uint64_t(1) << 30;
+    // Leave each pyramid's start level out of its derived series (the paper's storage saving, on by
+    // default: the start level holds three quarters of a pyramid's pixels, and a viewer never blends it,
+    // since the blending fades to nothing there; its map is one deconvolution of the source's own tiles
+    // away). The series then starts at the first max-subsampled level.
+    bool omit_start_level = true;
+    // Also write the blended RGB preview (preview_series.hpp) of the pyramid with this sensitivity label,
+    // into a folder "preview-<label>" next to the pyramid's.
+    std::optional<PreviewOptions> preview;
+    // Called after every strip from the converting thread.
+    std::function<void(const ConversionProgress&)> on_progress;
+    // Called with each lenient-reading note and broken-frame message; may be called from worker threads,
+    // never concurrently.
+    std::function<void(const std::string&)> on_note;
+    // When set, read before every strip: once true, convert_series throws ConversionCancelled. The files
+    // written so far stay in output_directory for the caller to discard.
+    const std::atomic<bool>* cancel = nullptr;
+};
+
+// What convert_series throws when options.cancel asks it to stop. ResourceExhausted, because the
+// conversion was withdrawn its worker: the same input converts fine later.
+class ConversionCancelled final : public Error {
+public:
+    ConversionCancelled() : Error(ErrorCode::ResourceExhausted, "conversion cancelled") {}
+};
+
+struct ConvertedPyramid {
+    int start_level = 0;            // index into the series' levels
+    std::string sensitivity_label;  // "10x", or "level 2" when the spacing is unknown
+    std::string series_instance_uid;
+    std::vector<WrittenInstance> instances;
+    std::optional<ConvertedPreview> preview;  // when ConversionOptions::preview chose this pyramid
+};
+
+struct ConversionResult {
+    std::vector<ConvertedPyramid> pyramids;
+    std::uint64_t tiles_written = 0;
+    std::uint64_t bytes_written = 0;   // sizes of the derived files
+    std::uint64_t source_bytes = 0;    // sizes of the series' files
+    std::uint64_t base_pixels = 0;     // pixels of the base level (for base-level megapixels per second)
+    std::uint64_t pixels_deconvolved = 0;
+    int broken_frames = 0;
+    double seconds = 0.0;
+};
+
+// The sensitivity label of a magnification: "40x", "2.5x", "0.625x".
+std::string sensitivity_label(double nominal_magnification);
+
+// Converts `series` (its VOLUME levels) into derived series under options.output_directory; every written
+// file is flushed to disk before this returns. Throws Error: InvalidArgument/NotFound for bad stain options,
+// Unsupported when the series has no level to start from, and whatever reading or writing throws (Io,
+// ResourceExhausted); ConversionCancelled once options.cancel is set. Broken frames do not throw: they
+// are reported through on_note and read as background.
+// A preview whose label the series does not yield throws Error(NotFound) listing the labels, before any work.
+ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options);
+
+}  // namespace scalestain

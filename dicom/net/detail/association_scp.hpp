@@ -1,0 +1,70 @@
+// Private to the dicom/ module (includes DCMTK): the service of one accepted association, run on its own
+// thread by DicomServer. It answers C-ECHO, receives C-STORE to a file (a full disk refuses the instance,
+// not the association) and checks it before the handler sees it, answers Study Root C-FIND with pending responses and C-CANCEL, and serves Study Root C-MOVE
+// (C-STORE sub-operations over a new association to the destination) and C-GET (C-STORE sub-operations
+// on this association, in the storage contexts the peer proposed with the SCP role).
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmnet/scpthrd.h>
+
+#include "dicom/net/dicom_server.hpp"
+
+namespace scalestain {
+
+class AssociationScp : public DcmThreadSCP {
+public:
+    // `file_counter` numbers temporary files uniquely across the server's associations.
+    AssociationScp(const DicomServerConfig& config, DicomHandlers& handlers, AssociationInfo info,
+                   std::atomic<std::uint64_t>& file_counter);
+
+    // Negotiates and serves `assoc` (an A-ASSOCIATE-RQ already received; ownership passes) until it is
+    // released or aborted, then reports its end to the handlers. Not thread-safe: one call per object.
+    void serve(T_ASC_Association* assoc);
+
+protected:
+    // DCMTK's negotiation, then, for each storage context the peer proposed with the SCP role for itself
+    // (C-GET), the peer's most wanted transfer syntax among ours instead of our own preference: getscu
+    // offers one context per SOP class, so the syntax it leads with is the one it can receive files in.
+    OFCondition negotiateAssociation() override;
+    OFCondition handleIncomingCommand(T_DIMSE_Message* message, const DcmPresentationContextInfo& context) override;
+    void notifyAssociationAcknowledge() override;
+    void notifyReleaseRequest() override;
+    void notifyAbortRequest() override;
+    void notifyDIMSEError(const OFCondition& cond) override;
+
+private:
+    OFCondition handle_store(T_DIMSE_C_StoreRQ& request, const DcmPresentationContextInfo& context);
+    // Receives the data set of `request` into a new Part 10 file at `path` (meta header by DCMTK, data set
+    // bytes as received). A failed write (full disk) does not end the association: the rest of the data
+    // set is read and dropped, and `write_error` is set to its errno. Returns a bad condition only when
+    // the DIMSE stream itself fails, after which no response can be sent.
+    OFCondition receive_data_set(const T_DIMSE_C_StoreRQ& request, T_ASC_PresentationContextID context_id,
+                                 const std::string& path, int& write_error);
+    OFCondition handle_find(T_DIMSE_C_FindRQ& request, T_ASC_PresentationContextID context_id);
+    OFCondition handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_PresentationContextID context_id);
+    OFCondition handle_get(T_DIMSE_C_GetRQ& request, T_ASC_PresentationContextID context_id);
+    // Sends the file at `path` as a C-STORE sub-operation of a C-GET on this association, in the file's
+    // own transfer syntax (or, for an uncompressed file, Explicit/Implicit VR Little Endian); a file in a
+    // lossless syntax the peer did not accept is decoded by DCMTK into an accepted uncompressed one when
+    // DCMTK can. Returns the peer's status, or 0x0110 (Processing failure) with `why` (at most 64
+    // characters, SOP class first) when the file cannot be read or goes out in no accepted context;
+    // throws Error(Io) when the association breaks.
+    std::uint16_t store_sub_operation(const std::string& path, std::string& sop_instance_uid, std::string& why);
+    std::string temp_file_name();
+
+    const DicomServerConfig& config_;
+    DicomHandlers& handlers_;
+    AssociationInfo info_;
+    std::atomic<std::uint64_t>& file_counter_;
+    T_ASC_Association* assoc_ = nullptr;  // the association being served (owned by DcmSCP)
+    bool acknowledged_ = false;
+    std::string end_;  // how the association ended
+};
+
+}  // namespace scalestain

@@ -1,0 +1,64 @@
+#include "dicom/net/detail/query_dataset.hpp"
+
+#include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmdata/dcelem.h>
+#include <dcmtk/dcmdata/dcvr.h>
+
+#include "dicom/core/dcmtk_util.hpp"
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+
+const char* level_name(QueryLevel level) noexcept {
+    switch (level) {
+        case QueryLevel::Patient: return "PATIENT";
+        case QueryLevel::Study: return "STUDY";
+        case QueryLevel::Series: return "SERIES";
+        case QueryLevel::Image: return "IMAGE";
+    }
+    return "STUDY";
+}
+
+Query query_from_identifier(DcmDataset& identifier) {
+    Query query;
+    const std::string level = dcmtk::get_string(identifier, DCM_QueryRetrieveLevel);
+    if (level == "PATIENT")
+        query.level = QueryLevel::Patient;
+    else if (level == "STUDY")
+        query.level = QueryLevel::Study;
+    else if (level == "SERIES")
+        query.level = QueryLevel::Series;
+    else if (level == "IMAGE")
+        query.level = QueryLevel::Image;
+    else
+        throw Error(ErrorCode::InvalidArgument, "query identifier has Query/Retrieve Level '" + level +
+                                                    "' (expected PATIENT, STUDY, SERIES or IMAGE)");
+    for (unsigned long i = 0; i < identifier.card(); ++i) {
+        DcmElement* element = identifier.getElement(i);
+        const DcmTag& tag = element->getTag();
+        if (tag == DCM_QueryRetrieveLevel || tag == DCM_SpecificCharacterSet || element->ident() == EVR_SQ ||
+            tag.getGroup() == 0x0000 || tag.getGroup() == 0x0002)
+            continue;
+        OFString value;
+        if (element->getLength() > 0) element->getOFStringArray(value);
+        query.keys.push_back({tag.getGroup(), tag.getElement(), DcmVR(element->ident()).getVRName(), value.c_str()});
+    }
+    return query;
+}
+
+void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDataset& out) {
+    out.putAndInsertString(DCM_QueryRetrieveLevel, level_name(level));
+    for (const QueryAttribute& a : match.attributes) {
+        const DcmVR vr(a.vr.c_str());
+        if (!vr.isStandard() || !vr.isaString()) {
+            throw Error(ErrorCode::InvalidArgument, "match attribute (" + std::to_string(a.group) + "," +
+                                                        std::to_string(a.element) + ") has VR '" + a.vr +
+                                                        "', not a string VR");
+        }
+        const DcmTag tag(a.group, a.element, vr);
+        dcmtk::check(out.putAndInsertOFStringArray(tag, a.value.c_str()), "writing a C-FIND match",
+                     ErrorCode::InvalidArgument);
+    }
+}
+
+}  // namespace scalestain

@@ -1,0 +1,144 @@
+// The DICOM SCP of the daemon: accepts associations from PACS and scanners, answers C-ECHO, receives
+// C-STORE straight to files (bit-preserving: the data set is written exactly as received, in the transfer
+// syntax it was sent in, never held whole in memory) and hands each file to DicomHandlers::on_store,
+// answers C-FIND (Study Root) through DicomHandlers::on_find when the handlers support it, and serves
+// Study Root C-MOVE and C-GET through on_retrieve / resolve_move_destination when they support retrieve:
+// C-MOVE sends the files over a new association to the destination (store_scu.hpp), C-GET on the
+// requesting association, in the storage contexts the peer proposed for itself as SCP (role selection),
+// each accepted in the syntax the peer lists first among ours. Both send each file bit-preserving in its
+// own transfer syntax (an uncompressed one also in Explicit or Implicit VR Little Endian); for C-GET, a
+// file in a lossless syntax without a matching context is decoded by DCMTK into an accepted uncompressed
+// one when DCMTK can; any other file the peer has no context for is a failed sub-operation. Pending
+// responses carry remaining/completed/failed/warning counts; the final status is success, 0xB000 (some
+// failed), 0xA702 (all failed), 0xFE00 (C-GET cancelled), 0xA801 (unknown move destination) or the
+// query_failure_status() of the handler's Error, with the Failed SOP Instance UID List when any failed.
+//
+// A C-STORE whose file cannot be written (disk full, quota: 0xA700; other errors: 0x0110) is refused after
+// the rest of its data set has been read, so the association goes on with the next instance.
+//
+// Associations beyond max_associations are rejected (A-ASSOCIATE-RJ, transient, "local limit exceeded"),
+// never queued; an unknown calling AE (when a list is set) or a called AE other than ours is rejected
+// permanently; presentation contexts of other SOP classes are refused (abstract syntax not supported).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dicom/net/query_types.hpp"
+
+namespace scalestain {
+
+inline constexpr const char* kVerificationSopClass = "1.2.840.10008.1.1";
+inline constexpr const char* kStudyRootFindSopClass = "1.2.840.10008.5.1.4.1.2.2.1";
+inline constexpr const char* kStudyRootMoveSopClass = "1.2.840.10008.5.1.4.1.2.2.2";
+inline constexpr const char* kStudyRootGetSopClass = "1.2.840.10008.5.1.4.1.2.2.3";
+
+// Every transfer syntax the slide reader decodes: Explicit VR LE, Implicit VR LE, Deflated Explicit VR LE,
+// JPEG baseline and extended, JPEG 2000 lossless and lossy, JPEG-LS lossless and near-lossless, RLE.
+// Listed in the order the server prefers when a peer proposes several in one presentation context to send
+// instances in (for the contexts a C-GET peer receives in, the peer's order decides).
+std::vector<std::string> default_storage_transfer_syntaxes();
+
+struct DicomServerConfig {
+    std::string ae_title = "SCALESTAIN";
+    std::uint16_t port = 11112;  // 0: an ephemeral port, see DicomServer::bound_port()
+    int max_associations = 8;
+    std::vector<std::string> allowed_calling_aes;  // empty: any calling AE
+    std::chrono::seconds acse_timeout{30};         // association negotiation and release
+    std::chrono::seconds dimse_timeout{60};        // waiting for the next message or PDU of an association
+    std::chrono::seconds stop_grace{10};           // stop(): how long running associations may finish
+    std::string temp_directory;                    // where incoming instances are received; must exist
+    std::vector<std::string> storage_sop_classes = {"1.2.840.10008.5.1.4.1.1.77.1.6"};  // VL WSI
+    std::vector<std::string> storage_transfer_syntaxes = default_storage_transfer_syntaxes();
+};
+
+struct AssociationInfo {
+    std::uint64_t id = 0;  // unique within the server's lifetime, starting at 1
+    std::string calling_ae, called_ae, peer_address;
+};
+
+// A received instance, already checked to be a parsable DICOM data set whose SOP Class and Instance UIDs
+// are those of the C-STORE command.
+struct IncomingInstance {
+    std::string temp_path;  // Part 10 file: meta header written by the server, data set as received
+    std::string calling_ae, sop_class_uid, sop_instance_uid, transfer_syntax_uid, peer_address;
+    std::uint64_t association_id = 0;
+};
+
+enum class StoreReply {
+    Stored,         // taken over (the handler moved or copied the file)
+    AlreadyStored,  // an identical instance was stored before: answered as success, the file is dropped
+};
+
+// What the daemon does with DICOM traffic. Every method may be called concurrently from different
+// associations (one thread per association), so implementations must be thread-safe. Exceptions other
+// than scalestain::Error are answered as processing failures.
+class DicomHandlers {
+public:
+    virtual ~DicomHandlers() = default;
+
+    // Takes over the file at instance.temp_path (moves it away) or throws scalestain::Error; the code is
+    // mapped to the C-STORE status by store_failure_status() (dimse_status.hpp). A file left at
+    // temp_path is deleted by the server after the call.
+    virtual StoreReply on_store(const IncomingInstance& instance) = 0;
+
+    virtual void on_association_started(const AssociationInfo&) {}
+    // `how`: "released", "aborted" (by the peer), or the error that ended the association.
+    virtual void on_association_ended(const AssociationInfo&, const std::string& /*how*/) {}
+    // A rejected association request (too many associations, calling or called AE not accepted).
+    virtual void on_association_rejected(const AssociationInfo&, const std::string& /*reason*/) {}
+    // A C-STORE answered with a failure status: the status and why, for logs and metrics.
+    virtual void on_store_refused(const IncomingInstance&, std::uint16_t /*status*/, const std::string& /*why*/) {}
+    // A C-STORE whose data set never arrived whole because the DIMSE stream broke (the peer vanished, or
+    // broke the protocol, as with an odd-length fragment): no status can be sent, the association ends.
+    virtual void on_store_aborted(const IncomingInstance&, const std::string& /*why*/) {}
+
+    // Study Root C-FIND. When supports_find() is false the FIND SOP class is not negotiated.
+    virtual bool supports_find() const { return false; }
+    // Yields each match through `sink`; throws scalestain::Error to fail the query (mapped by
+    // query_failure_status()).
+    virtual void on_find(const Query& /*query*/, const MatchSink& /*sink*/) {}
+
+    // Study Root C-MOVE / C-GET. When supports_retrieve() is false their SOP classes are not negotiated.
+    virtual bool supports_retrieve() const { return false; }
+    // The files of the instances matching `query`; throws scalestain::Error to refuse the retrieve
+    // (mapped by query_failure_status()).
+    virtual std::vector<std::string> on_retrieve(const Query& /*query*/) { return {}; }
+    // Where C-MOVE destination `ae_title` listens; nullopt answers 0xA801 "Move destination unknown".
+    virtual std::optional<MoveDestination> resolve_move_destination(const std::string& /*ae_title*/) {
+        return std::nullopt;
+    }
+};
+
+class DicomServer {
+public:
+    // Keeps a reference to `handlers`, which must outlive the server. Throws Error(InvalidArgument) for
+    // an empty or over-long AE title, max_associations < 1, or a temp_directory that is not a folder.
+    DicomServer(DicomServerConfig config, DicomHandlers& handlers);
+    // Stops the server (see stop()).
+    ~DicomServer();
+    DicomServer(const DicomServer&) = delete;
+    DicomServer& operator=(const DicomServer&) = delete;
+
+    // Opens the listening port and starts accepting associations on a background thread. Throws
+    // Error(Io) when the port cannot be opened, Error(InvalidArgument) when already started.
+    void start();
+    // Stops accepting, lets running associations finish for up to stop_grace, then aborts the rest and
+    // waits for their threads. Idempotent; safe to call from any thread but not from a handler.
+    void stop();
+    // The port listened on (the ephemeral one when configured with 0); 0 before start().
+    std::uint16_t bound_port() const;
+    // Associations being served right now. Thread-safe.
+    int active_associations() const;
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace scalestain

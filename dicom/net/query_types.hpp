@@ -1,0 +1,47 @@
+// The plain types of Study Root query/retrieve as the DICOM server hands them to its handlers: a query
+// identifier, its matches, and where a C-MOVE destination listens. No DCMTK here, so that the matching
+// code (service/dimse/query_handler.hpp) depends on these alone.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace scalestain {
+
+enum class QueryLevel { Patient, Study, Series, Image };
+
+// One attribute of a query identifier or of a match, in DICOM string form (multiple values joined by
+// '\\'; dates as YYYYMMDD, ranges as "A-B", wildcards '*' and '?' as in PS3.4 C.2.2.2). An empty value in a
+// query is a return key (universal match).
+struct QueryAttribute {
+    std::uint16_t group = 0, element = 0;
+    std::string vr;  // two letters, "PN", "DA", "UI", ...
+    std::string value;
+    friend bool operator==(const QueryAttribute&, const QueryAttribute&) = default;
+};
+
+struct Query {
+    QueryLevel level = QueryLevel::Study;
+    std::vector<QueryAttribute> keys;  // the identifier without Query/Retrieve Level
+    std::string calling_ae;
+    std::uint64_t association_id = 0;
+};
+
+// A matching entity: the attributes to return (normally the requested keys with values filled in).
+// The server adds Query/Retrieve Level itself.
+struct QueryMatch {
+    std::vector<QueryAttribute> attributes;
+};
+
+// Called by the handler once per match; returns false when the peer cancelled (C-CANCEL) or the
+// association failed, after which the handler should stop and return.
+using MatchSink = std::function<bool(const QueryMatch&)>;
+
+struct MoveDestination {
+    std::string host;
+    std::uint16_t port = 0;
+};
+
+}  // namespace scalestain

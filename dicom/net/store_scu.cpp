@@ -1,0 +1,215 @@
+#include "dicom/net/store_scu.hpp"
+
+#include <algorithm>
+#include <map>
+#include <memory>
+#include <optional>
+#include <set>
+#include <utility>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmnet/assoc.h>
+#include <dcmtk/dcmnet/dimse.h>
+
+#include "dicom/core/dcmtk_util.hpp"
+#include "dicom/net/dimse_status.hpp"
+#include "dicom/core/instance_header.hpp"
+#include "dicom/net/detail/presentation_context.hpp"
+#include "dicom/core/transfer_syntax.hpp"
+
+namespace scalestain {
+namespace {
+
+// Presentation context IDs are odd numbers 1..255 (PS3.8 9.3.2.2).
+constexpr std::size_t kMaxContexts = 128;
+constexpr long kMaxReceivePdu = ASC_MAXIMUMPDUSIZE;
+constexpr std::size_t kMaxAeTitle = 16;
+
+struct NetworkDeleter {
+    void operator()(T_ASC_Network* network) const { ASC_dropNetwork(&network); }
+};
+using Network = std::unique_ptr<T_ASC_Network, NetworkDeleter>;
+
+// Aborts the association unless it was released or never established, then frees it.
+class Association {
+public:
+    explicit Association(T_ASC_Association* assoc) : assoc_(assoc) {}
+    ~Association() {
+        if (!assoc_) return;
+        if (!finished_) ASC_abortAssociation(assoc_);
+        ASC_destroyAssociation(&assoc_);
+    }
+    Association(const Association&) = delete;
+    Association& operator=(const Association&) = delete;
+    T_ASC_Association* get() const { return assoc_; }
+    // After a rejection there is nothing to abort.
+    void mark_not_established() { finished_ = true; }
+    void release() {
+        if (ASC_releaseAssociation(assoc_).bad()) ASC_abortAssociation(assoc_);
+        finished_ = true;
+    }
+
+private:
+    T_ASC_Association* assoc_;
+    bool finished_ = false;
+};
+
+struct FileToSend {
+    std::size_t index;  // into the results
+    InstanceHeader header;
+    bool uncompressed;
+};
+
+using ContextKey = std::pair<std::string, std::string>;  // (SOP class, transfer syntax); "" syntax: fallback
+
+std::set<ContextKey> contexts_of(const FileToSend& file) {
+    std::set<ContextKey> keys{{file.header.sop_class_uid, file.header.transfer_syntax_uid}};
+    if (file.uncompressed) keys.insert({file.header.sop_class_uid, ""});
+    return keys;
+}
+
+std::string peer_name(const StoreScuConfig& c) {
+    return c.called_ae + "@" + c.host + ":" + std::to_string(c.port);
+}
+
+std::string comment_of(DcmDataset* detail) {
+    if (!detail) return {};
+    std::string comment = dcmtk::get_string(*detail, DCM_ErrorComment);
+    delete detail;
+    return comment;
+}
+
+class Sender {
+public:
+    Sender(const StoreScuConfig& config, std::vector<SendResult>& results)
+        : config_(config), results_(results), peer_(peer_name(config)) {}
+
+    void send_batch(const std::vector<FileToSend>& files, const std::set<ContextKey>& contexts) {
+        T_ASC_Network* raw_network = nullptr;
+        dcmtk::check(ASC_initializeNetwork(NET_REQUESTOR, 0, int(config_.connect_timeout.count()), &raw_network),
+                     "DICOM network for " + peer_, ErrorCode::Io);
+        const Network network(raw_network);
+
+        T_ASC_Parameters* params = nullptr;
+        dcmtk::check(ASC_createAssociationParameters(&params, kMaxReceivePdu), "association to " + peer_,
+                     ErrorCode::Io);
+        ASC_setAPTitles(params, config_.calling_ae.c_str(), config_.called_ae.c_str(), nullptr);
+        const std::string address = config_.host + ":" + std::to_string(config_.port);
+        ASC_setPresentationAddresses(params, "localhost", address.c_str());
+        T_ASC_PresentationContextID id = 1;
+        for (const auto& [sop_class, syntax] : contexts) {
+            const char* fallback[] = {kExplicitVrLittleEndian, kImplicitVrLittleEndian};
+            const char* own[] = {syntax.c_str()};
+            const OFCondition added =
+                syntax.empty() ? ASC_addPresentationContext(params, id, sop_class.c_str(), fallback, 2)
+                               : ASC_addPresentationContext(params, id, sop_class.c_str(), own, 1);
+            if (added.bad()) {
+                ASC_destroyAssociationParameters(&params);
+                dcmtk::check(added, "proposing " + sop_class + " to " + peer_, ErrorCode::Internal);
+            }
+            id = T_ASC_PresentationContextID(id + 2);
+        }
+
+        T_ASC_Association* raw_assoc = nullptr;
+        const OFCondition requested = ASC_requestAssociation(network.get(), params, &raw_assoc);
+        if (raw_assoc == nullptr) ASC_destroyAssociationParameters(&params);
+        Association assoc(raw_assoc);
+        if (requested.bad()) {
+            std::string why = requested.text();
+            if (requested == DUL_ASSOCIATIONREJECTED) {
+                assoc.mark_not_established();
+                T_ASC_RejectParameters rejection;
+                ASC_getRejectParameters(params, &rejection);
+                OFString text;
+                why = std::string("association rejected: ") + ASC_printRejectParameters(text, &rejection).c_str();
+            }
+            throw Error(ErrorCode::Io, "C-STORE to " + peer_ + ": " + why);
+        }
+        for (const FileToSend& file : files) send_one(assoc.get(), file);
+        assoc.release();
+    }
+
+private:
+    void send_one(T_ASC_Association* assoc, const FileToSend& file) {
+        SendResult& result = results_[file.index];
+        const T_ASC_PresentationContextID id =
+            accepted_context(assoc, file.header.sop_class_uid, unchanged_syntaxes(file.header.transfer_syntax_uid));
+        if (id == 0) {
+            result.message = peer_ + " accepted no presentation context for SOP class " + file.header.sop_class_uid +
+                             " in transfer syntax " + file.header.transfer_syntax_uid;
+            return;
+        }
+        T_DIMSE_C_StoreRQ request{};
+        request.MessageID = assoc->nextMsgID++;
+        OFStandard::strlcpy(request.AffectedSOPClassUID, file.header.sop_class_uid.c_str(),
+                            sizeof(request.AffectedSOPClassUID));
+        OFStandard::strlcpy(request.AffectedSOPInstanceUID, file.header.sop_instance_uid.c_str(),
+                            sizeof(request.AffectedSOPInstanceUID));
+        request.DataSetType = DIMSE_DATASET_PRESENT;
+        request.Priority = DIMSE_PRIORITY_MEDIUM;
+        T_DIMSE_C_StoreRSP response{};
+        DcmDataset* detail = nullptr;
+        const OFCondition sent =
+            DIMSE_storeUser(assoc, id, &request, result.path.c_str(), nullptr, nullptr, nullptr, DIMSE_NONBLOCKING,
+                            int(config_.dimse_timeout.count()), &response, &detail);
+        const std::string comment = comment_of(detail);
+        if (sent.bad()) throw Error(ErrorCode::Io, "C-STORE of " + result.path + " to " + peer_ + ": " + sent.text());
+        result.dimse_status = response.DimseStatus;
+        result.ok = is_dimse_success(response.DimseStatus) || is_dimse_warning(response.DimseStatus);
+        result.message = std::string(dimse_status_meaning(response.DimseStatus));
+        if (!comment.empty()) result.message += ": " + comment;
+    }
+
+    const StoreScuConfig& config_;
+    std::vector<SendResult>& results_;
+    std::string peer_;
+};
+
+void validate(const StoreScuConfig& c) {
+    for (const auto& [name, ae] : {std::pair{"calling", &c.calling_ae}, std::pair{"called", &c.called_ae}}) {
+        if (ae->empty() || ae->size() > kMaxAeTitle)
+            throw Error(ErrorCode::InvalidArgument,
+                        std::string(name) + " AE title '" + *ae + "' must have 1 to 16 characters");
+    }
+    if (c.host.empty()) throw Error(ErrorCode::InvalidArgument, "C-STORE destination " + c.called_ae + " has no host");
+}
+
+}  // namespace
+
+std::vector<SendResult> send_files(const StoreScuConfig& config, const std::vector<std::string>& paths) {
+    validate(config);
+    dcmtk::init_once();
+    std::vector<SendResult> results(paths.size());
+    std::vector<FileToSend> readable;
+    for (std::size_t i = 0; i < paths.size(); ++i) {
+        results[i].path = paths[i];
+        try {
+            InstanceHeader header = read_instance_header(paths[i]);
+            const bool uncompressed = transfer_syntax_kind(header.transfer_syntax_uid) == PixelEncoding::Native;
+            readable.push_back({i, std::move(header), uncompressed});
+        } catch (const Error& e) {
+            results[i].message = e.what();
+        }
+    }
+
+    Sender sender(config, results);
+    std::vector<FileToSend> batch;
+    std::set<ContextKey> contexts;
+    for (FileToSend& file : readable) {
+        std::set<ContextKey> merged = contexts;
+        const std::set<ContextKey> own = contexts_of(file);
+        merged.insert(own.begin(), own.end());
+        if (merged.size() > kMaxContexts && !batch.empty()) {
+            sender.send_batch(batch, contexts);
+            batch.clear();
+            merged = own;
+        }
+        contexts = std::move(merged);
+        batch.push_back(std::move(file));
+    }
+    if (!batch.empty()) sender.send_batch(batch, contexts);
+    return results;
+}
+
+}  // namespace scalestain

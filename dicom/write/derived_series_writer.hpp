@@ -1,0 +1,136 @@
+// Writes one Scale Stain pyramid (one sensitivity) as a derived DICOM series: VL Whole Slide Microscopy
+// Image instances, MONOCHROME2 8-bit, TILED_FULL, one instance per level, or a concatenation of several when
+// a level would exceed the instance size limit. Patient, Study, Clinical Trial and Specimen data are copied
+// from a representative source instance; the stain parameters go into the private block of
+// stain_metadata.hpp. UIDs are derived from the source UIDs and the parameters (uid_generator.hpp), so the
+// same input converted twice gives the same UIDs. A lossy source makes every derived instance lossy, with
+// the source's compression methods and ratios listed before the writer's own (lossy_history.hpp).
+//
+// A concatenation stays TILED_FULL: PS3.3 C.7.6.17.3 lays TILED_FULL frames out "across all Instances of a
+// Concatenation", each part starting at its Concatenation Frame Offset Number. dciodvfy (dicom3tools 2022)
+// nonetheless expects the whole tile grid in every instance and reports a NumberOfFrames error for each
+// part; the parts joined into the one instance they stand for pass it (tests/dicom).
+//
+// Frames stream in: each level receives its tiles in TILED_FULL order (left to right, then top to bottom),
+// and levels may interleave (a cascading pyramid builder finishes lower levels while the start level is
+// still being computed). Each open level holds one file and its frame offset table, never a whole level.
+// Files are written as "<SOP Instance UID>.dcm.part" and renamed to "<SOP Instance UID>.dcm" once complete,
+// so a complete name is always a complete instance. Syncing to disk is the caller's business.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "dicom/write/frame_encoder.hpp"
+#include "dicom/core/stain_metadata.hpp"
+#include "pipeline/image.hpp"
+
+namespace scalestain {
+
+// An instance the derived series was computed from (listed in Source Image Sequence and the Common
+// Instance Reference module).
+struct SourceInstanceRef {
+    std::string sop_class_uid;
+    std::string sop_instance_uid;
+    std::string series_instance_uid;
+    std::string study_instance_uid;
+};
+
+// One output level: its total pixel matrix and its scale relative to the start level, a power of two (1 for
+// the start level itself, 2 for its first max-2x2 reduction, ...). columns must equal
+// ceil(start columns / downsample), rows likewise.
+struct DerivedLevel {
+    int columns = 0;
+    int rows = 0;
+    int downsample = 1;
+};
+
+struct DerivedSeriesSpec {
+    std::string representative_source_path;   // re-read to copy Patient, Study, Specimen, ... modules
+    std::vector<SourceInstanceRef> source_instances;  // at least one
+    std::string study_instance_uid;            // the study the series joins
+    std::string frame_of_reference_uid;        // shared with the source (the caller picks one)
+    double pixel_spacing_row_mm = 0.0;         // of the start level
+    double pixel_spacing_column_mm = 0.0;
+    double origin_x_mm = 0.0;                  // Total Pixel Matrix Origin, slide coordinates
+    double origin_y_mm = 0.0;
+    std::vector<DerivedLevel> levels;          // levels[0] is the start level (downsample 1)
+    int tile_columns = 256;
+    int tile_rows = 256;
+    StainMetadata stain;                       // also gives the sensitivity label and software version
+    int series_number = 1;
+    FrameCodec codec = FrameCodec::RleLossless;  // the fastest codec that compresses (frame_encoder.hpp)
+    int jpeg_quality = 90;                     // JpegBaseline only
+    // Upper bound, in bytes, of the pixel data of one instance; a level needing more becomes a
+    // concatenation. The frame count per instance is fixed up front from a worst-case frame size
+    // (raw size plus codec overhead), so an instance stays below this bound. At most 3 GiB: Basic Offset
+    // Table offsets are 32-bit.
+    std::uint64_t max_instance_bytes = std::uint64_t(1) << 30;
+    // Section thickness, um, written as Imaged Volume Depth and Slice Thickness when the source states
+    // neither (both are required): 4 um, a common thickness of paraffin sections.
+    double assumed_section_thickness_um = 4.0;
+    std::string output_directory;              // must exist
+    // Content Date and Time as "YYYYMMDDHHMMSS" (local time); empty: the time of construction.
+    std::string content_datetime;
+};
+
+// A complete instance on disk.
+struct WrittenInstance {
+    std::string path;
+    std::string sop_instance_uid;
+    int level = 0;               // index into DerivedSeriesSpec::levels
+    int concatenation_part = 0;  // 0-based In-concatenation Number - 1; 0 for a level in one instance
+    int frames = 0;
+};
+
+// The UIDs a spec leads to, for callers that need them before (or without) writing.
+struct DerivedSeriesUids {
+    std::string series_instance_uid;
+    std::string pyramid_uid;
+    // instance_uids[level][part]
+    std::vector<std::vector<std::string>> instance_uids;
+};
+
+// The number of instances each level of `spec` is split into (1 unless it needs a concatenation).
+// Throws Error(InvalidArgument) as DerivedSeriesWriter's constructor does for an invalid spec.
+std::vector<int> instances_per_level(const DerivedSeriesSpec& spec);
+DerivedSeriesUids derived_series_uids(const DerivedSeriesSpec& spec);
+
+// Not thread-safe: call from one thread (or serialise calls).
+class DerivedSeriesWriter {
+public:
+    // Validates the spec and reads the representative source. Throws Error(InvalidArgument) for an invalid
+    // spec (no levels or sources, level sizes not matching their downsample, tile size outside 1..65535,
+    // spacing not positive, bad stain metadata, size limit out of range), Error(NotFound) when the source
+    // or the output directory does not exist, Error(CorruptData) when the source is not DICOM, and
+    // Error(Unsupported) for a codec this build cannot encode.
+    explicit DerivedSeriesWriter(DerivedSeriesSpec spec);
+    // Removes the ".part" files of instances that were not completed.
+    ~DerivedSeriesWriter();
+    DerivedSeriesWriter(const DerivedSeriesWriter&) = delete;
+    DerivedSeriesWriter& operator=(const DerivedSeriesWriter&) = delete;
+
+    const DerivedSeriesUids& uids() const noexcept;
+
+    // Adds the next tile of `level` in TILED_FULL order. The tile is tile_columns x tile_rows, or at the
+    // right and bottom edges the part inside the total pixel matrix (padded with 0, "no stain"), or any
+    // full tile size. Throws Error(InvalidArgument) for a level index out of range, a wrong tile size or a
+    // tile beyond the level's last, Error(Io) or Error(ResourceExhausted) (disk full) when writing fails.
+    void add_tile(int level, ConstGrayView tile);
+
+    // Tiles still expected for `level`.
+    int remaining_tiles(int level) const;
+
+    // Checks every level is complete and returns the instances written, level by level.
+    // Throws Error(InvalidArgument) naming a level with missing tiles.
+    std::vector<WrittenInstance> finish();
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace scalestain

@@ -1,0 +1,58 @@
+#include "dicom/write/detail/series_spec_checks.hpp"
+
+#include <ctime>
+
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+namespace {
+
+[[noreturn]] void invalid(std::string_view series, const std::string& what) {
+    throw Error(ErrorCode::InvalidArgument, std::string(series) + ": " + what);
+}
+
+}  // namespace
+
+void check_tile_size(std::string_view series, int columns, int rows) {
+    if (columns < 1 || columns > 65535 || rows < 1 || rows > 65535)
+        invalid(series, "tile size " + std::to_string(columns) + "x" + std::to_string(rows) + " is outside 1..65535");
+}
+
+void check_level_sizes(std::string_view series, std::string_view first_level,
+                       const std::vector<PyramidLevelSize>& levels) {
+    if (levels.empty()) invalid(series, "no levels");
+    const std::string first(first_level);
+    const PyramidLevelSize& top = levels[0];
+    if (top.columns < 1 || top.rows < 1) invalid(series, "the " + first + " level is empty");
+    for (std::size_t i = 0; i < levels.size(); ++i) {
+        const PyramidLevelSize& level = levels[i];
+        const int d = level.downsample;
+        if (d < 1 || (d & (d - 1)) != 0)
+            invalid(series, "level " + std::to_string(i) + " downsample is not a power of two");
+        if (i > 0 && d <= levels[i - 1].downsample) invalid(series, "levels must be ordered by increasing downsample");
+        // Sizes follow from the first level written: a pyramid may leave out levels above it (a derived
+        // series without its start level starts at downsample 2), and ceil(ceil(n / a) / b) = ceil(n / ab).
+        const int r = d / top.downsample;
+        if (level.columns != (top.columns + r - 1) / r || level.rows != (top.rows + r - 1) / r)
+            invalid(series, "level " + std::to_string(i) + " is " + std::to_string(level.columns) + "x" +
+                                std::to_string(level.rows) + ", expected the " + first + " level divided by " +
+                                std::to_string(r) + " rounded up");
+    }
+}
+
+void check_content_datetime(std::string_view series, const std::string& datetime) {
+    if (!datetime.empty() &&
+        (datetime.size() != 14 || datetime.find_first_not_of("0123456789") != std::string::npos))
+        invalid(series, "content date-time must be YYYYMMDDHHMMSS: " + datetime);
+}
+
+std::string local_datetime_now() {
+    const std::time_t t = std::time(nullptr);
+    std::tm local{};
+    localtime_r(&t, &local);
+    char buffer[16];
+    std::strftime(buffer, sizeof buffer, "%Y%m%d%H%M%S", &local);
+    return buffer;
+}
+
+}  // namespace scalestain

@@ -1,0 +1,102 @@
+// Internal to dicom/ (includes DCMTK): the attributes every VL Whole Slide Microscopy instance this module
+// writes fills the same way, whether scanner-side RGB (source_dataset.hpp) or a Scale Stain map
+// (derived_dataset.hpp): series identity and equipment, the Whole Slide Microscopy Image attributes of a
+// level, the TILED_FULL / TILED_SPARSE Dimension Index, the single optical path, 8-bit Image Pixel and the
+// Lossy Image Compression history. Every function throws Error(Internal) naming the attribute when DCMTK
+// refuses a value, and is as thread-safe as the item it writes.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmdata/dcdatset.h>
+#include <dcmtk/dcmdata/dcitem.h>
+
+#include "dicom/core/dcmtk_util.hpp"
+#include "dicom/write/frame_encoder.hpp"
+#include "dicom/core/lossy_history.hpp"
+
+namespace scalestain {
+
+inline constexpr dcmtk::Code kBrightfieldIllumination{"111744", "DCM", "Brightfield illumination"};
+
+// With a lossy codec, the last value of Lossy Image Compression Ratio is written as this 16-character
+// placeholder, to be overwritten in place (patch_compression_ratio, instance_file.hpp) once the frames are
+// written.
+inline constexpr const char* kRatioPlaceholder = "0000000000000000";
+
+// What sets one series apart from another.
+struct WsiSeriesIdentity {
+    std::string_view study_instance_uid;
+    std::string_view series_instance_uid;
+    std::string_view frame_of_reference_uid;
+    int series_number = 1;
+    std::string_view series_description;
+    std::string_view content_datetime;  // "YYYYMMDDHHMMSS"
+    std::string_view model_name;        // Manufacturer's Model Name
+    std::string_view software_version;
+};
+
+// SOP Class (VL WSI), Study Instance UID, General and Whole Slide Microscopy Series, Frame of Reference UID,
+// General and Enhanced General Equipment (this software), Content Date and Time, and General Acquisition
+// where `dataset` lacks it (a source that states no acquisition time: the pixels were made now, which is all
+// that is known). Burned In Annotation, Specimen Label in Image: NO; Volumetric Properties: VOLUME.
+void put_wsi_series(DcmItem& dataset, const WsiSeriesIdentity& series);
+
+// Where a pyramid sits on the slide.
+struct WsiPyramidPlacement {
+    std::string_view pyramid_uid;
+    double origin_x_mm = 0;  // Total Pixel Matrix Origin, slide coordinates
+    double origin_y_mm = 0;
+    double imaged_volume_depth_um = 0;
+};
+
+// The Whole Slide Microscopy Image attributes shared by every level of a pyramid: Image Orientation (Slide),
+// Focus Method and Extended Depth of Field where `dataset` lacks them (copied from a source otherwise),
+// Imaged Volume Depth, one focal plane, Total Pixel Matrix Origin and Pyramid UID.
+void put_wsi_pyramid(DcmItem& dataset, const WsiPyramidPlacement& pyramid);
+
+// One level's instance.
+struct WsiLevelInstance {
+    std::string_view sop_instance_uid;
+    int instance_number = 1;
+    const char* image_type = "";  // all four values, e.g. "DERIVED\\PRIMARY\\VOLUME\\RESAMPLED"
+    int frames = 0;
+    int columns = 0;  // Total Pixel Matrix
+    int rows = 0;
+    int downsample = 1;  // from the base level
+    double spacing_row_mm = 0;
+    double spacing_column_mm = 0;
+    double slice_thickness_mm = 0;
+};
+
+// SOP Instance UID, Instance Number, Image Type, Number of Frames, the Total Pixel Matrix and Imaged Volume
+// size, Derivation Code "Spatial resampling" below the base level, and the Shared Functional Groups Sequence
+// (Pixel Measures, Whole Slide Microscopy Image Frame Type). Returns the shared functional groups item (owned
+// by `dataset`) for the caller's further groups.
+DcmItem& put_wsi_level(DcmItem& dataset, const WsiLevelInstance& level);
+
+// Multi-frame Dimension: TILED_FULL or TILED_SPARSE, indexed by the tile's row and column position, with a
+// Dimension Organization UID derived from the series'.
+void put_tile_dimensions(DcmItem& dataset, const std::string& series_instance_uid, bool sparse);
+
+// The Optical Path Sequence of a single path, identifier "1", with `description`, `illumination` and
+// full-spectrum illumination colour, and Number of Optical Paths 1. Returns the path's item (owned by
+// `dataset`) for the caller's further attributes.
+DcmItem& put_single_optical_path(DcmItem& dataset, std::string_view description, const dcmtk::Code& illumination);
+
+// Image Pixel of 8-bit unsigned samples: Samples per Pixel, Photometric Interpretation, Rows and Columns of
+// a frame, Bits Allocated and Stored 8, High Bit 7, Pixel Representation 0.
+void put_image_pixel_8bit(DcmItem& dataset, int samples_per_pixel, std::string_view photometric, int columns,
+                          int rows);
+
+// The lossy compression history of the representative source `source`, read from the file at `path` (its
+// size estimates a missing ratio, see source_lossy_history). Never throws.
+LossyHistory representative_source_history(DcmDataset& source, const std::string& path);
+
+// Lossy Image Compression, Method and Ratio of pixels with `history`, then encoded with `codec`: a lossy
+// codec adds its method and, as its ratio, kRatioPlaceholder.
+void put_lossy_compression(DcmItem& dataset, LossyHistory history, FrameCodec codec);
+
+}  // namespace scalestain

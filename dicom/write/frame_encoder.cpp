@@ -1,0 +1,163 @@
+#include "dicom/write/frame_encoder.hpp"
+
+#include <cstring>
+#include <mutex>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmdata/dcdatset.h>
+#include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmdata/dcpixel.h>
+#include <dcmtk/dcmdata/dcpixseq.h>
+#include <dcmtk/dcmdata/dcpxitem.h>
+#include <dcmtk/dcmdata/dcuid.h>
+#include <dcmtk/dcmjpls/djencode.h>
+#include <dcmtk/dcmjpls/djrparam.h>
+
+#include "dicom/core/dcmtk_util.hpp"
+#include "dicom/write/detail/wsi_dataset_common.hpp"
+#include "pipeline/codec_j2k.hpp"
+#include "pipeline/codec_jpeg.hpp"
+#include "pipeline/codec_rle.hpp"
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+namespace {
+
+void copy_rows(ConstGrayView tile, std::vector<std::uint8_t>& out) {
+    out.resize(tile.pixel_count());
+    for (int y = 0; y < tile.height(); ++y)
+        std::memcpy(out.data() + std::size_t(y) * std::size_t(tile.width()), tile.row(y), std::size_t(tile.width()));
+}
+
+class UncompressedEncoder final : public FrameEncoder {
+public:
+    void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override { copy_rows(tile, out); }
+};
+
+class JpegBaselineEncoder final : public FrameEncoder {
+public:
+    explicit JpegBaselineEncoder(int quality) : quality_(quality) {}
+    void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override {
+        JpegEncodeOptions options;
+        options.quality = quality_;
+        out = encoder_.encode(tile, options);
+    }
+
+private:
+    JpegEncoder encoder_;
+    int quality_;
+};
+
+class Jpeg2000LosslessEncoder final : public FrameEncoder {
+public:
+    void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override {
+        J2kEncodeOptions options;
+        options.lossless = true;
+        out = encode_j2k(tile, options);
+    }
+};
+
+class RleEncoder final : public FrameEncoder {
+public:
+    void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override { encode_rle(tile, out); }
+};
+
+// DCMTK's JPEG-LS encoder works on datasets: each frame goes through a one-frame dataset whose pixel data
+// is recompressed, and the codestream is taken from its fragments.
+class JpegLsEncoder final : public FrameEncoder {
+public:
+    JpegLsEncoder() {
+        static std::once_flag registered;
+        std::call_once(registered, [] { DJLSEncoderRegistration::registerCodecs(); });
+    }
+
+    void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override {
+        using dcmtk::check_internal;
+        copy_rows(tile, raw_);
+        DcmDataset frame;
+        put_image_pixel_8bit(frame, 1, "MONOCHROME2", tile.width(), tile.height());
+        check_internal(frame.putAndInsertUint8Array(DCM_PixelData, raw_.data(), raw_.size()), "JPEG-LS frame pixels");
+
+        const DJLSRepresentationParameter lossless(0, OFTrue);
+        check_internal(frame.chooseRepresentation(EXS_JPEGLSLossless, &lossless), "JPEG-LS encoding");
+        DcmElement* element = nullptr;
+        check_internal(frame.findAndGetElement(DCM_PixelData, element), "JPEG-LS pixel data");
+        DcmPixelSequence* fragments = nullptr;
+        check_internal(
+            static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGLSLossless, &lossless, fragments),
+            "JPEG-LS fragments");
+        if (fragments == nullptr) throw Error(ErrorCode::Internal, "JPEG-LS encoding produced no fragments");
+        out.clear();
+        // Item 0 is the offset table; the codestream may be split over the following ones.
+        for (unsigned long i = 1; i < fragments->card(); ++i) {
+            DcmPixelItem* item = nullptr;
+            check_internal(fragments->getItem(item, i), "JPEG-LS fragment");
+            Uint8* bytes = nullptr;
+            check_internal(item->getUint8Array(bytes), "JPEG-LS fragment bytes");
+            out.insert(out.end(), bytes, bytes + item->getLength());
+        }
+        // DCMTK pads an odd-length codestream to even length with a byte it leaves uninitialised, which
+        // would make identical tiles differ: the codestream ends at its EOI marker, and the pixel data
+        // writer pads with a zero.
+        if (out.size() >= 3 && out[out.size() - 3] == 0xFF && out[out.size() - 2] == 0xD9) out.pop_back();
+    }
+
+private:
+    std::vector<std::uint8_t> raw_;
+};
+
+}  // namespace
+
+std::string_view to_string(FrameCodec codec) noexcept {
+    switch (codec) {
+        case FrameCodec::Uncompressed: return "uncompressed";
+        case FrameCodec::Jpeg2000Lossless: return "j2k";
+        case FrameCodec::JpegLsLossless: return "jpegls";
+        case FrameCodec::JpegBaseline: return "jpeg";
+        case FrameCodec::RleLossless: return "rle";
+    }
+    return "uncompressed";
+}
+
+FrameCodec frame_codec_from_string(std::string_view name) {
+    for (FrameCodec c : {FrameCodec::Uncompressed, FrameCodec::Jpeg2000Lossless, FrameCodec::JpegLsLossless,
+                         FrameCodec::JpegBaseline, FrameCodec::RleLossless})
+        if (to_string(c) == name) return c;
+    throw Error(ErrorCode::InvalidArgument,
+                "unknown frame codec '" + std::string(name) + "' (known: uncompressed, j2k, jpegls, jpeg, rle)");
+}
+
+std::string_view transfer_syntax_uid(FrameCodec codec) noexcept {
+    switch (codec) {
+        case FrameCodec::Uncompressed: return UID_LittleEndianExplicitTransferSyntax;
+        case FrameCodec::Jpeg2000Lossless: return UID_JPEG2000LosslessOnlyTransferSyntax;
+        case FrameCodec::JpegLsLossless: return UID_JPEGLSLosslessTransferSyntax;
+        case FrameCodec::JpegBaseline: return UID_JPEGProcess1TransferSyntax;
+        case FrameCodec::RleLossless: return UID_RLELosslessTransferSyntax;
+    }
+    return UID_LittleEndianExplicitTransferSyntax;
+}
+
+bool is_encapsulated(FrameCodec codec) noexcept { return codec != FrameCodec::Uncompressed; }
+bool is_lossy(FrameCodec codec) noexcept { return codec == FrameCodec::JpegBaseline; }
+
+std::string_view lossy_method(FrameCodec codec) noexcept {
+    return codec == FrameCodec::JpegBaseline ? "ISO_10918_1" : "";
+}
+
+std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality) {
+    switch (codec) {
+        case FrameCodec::Uncompressed: return std::make_unique<UncompressedEncoder>();
+        case FrameCodec::JpegLsLossless: return std::make_unique<JpegLsEncoder>();
+        case FrameCodec::JpegBaseline:
+            if (jpeg_quality < 1 || jpeg_quality > 100)
+                throw Error(ErrorCode::InvalidArgument,
+                            "JPEG quality " + std::to_string(jpeg_quality) + " is not in 1..100");
+            return std::make_unique<JpegBaselineEncoder>(jpeg_quality);
+        case FrameCodec::Jpeg2000Lossless: return std::make_unique<Jpeg2000LosslessEncoder>();
+        case FrameCodec::RleLossless: return std::make_unique<RleEncoder>();
+    }
+    throw Error(ErrorCode::InvalidArgument, "unknown frame codec " + std::to_string(int(codec)));
+}
+
+}  // namespace scalestain

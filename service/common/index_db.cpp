@@ -1,0 +1,158 @@
+#include "service/common/index_db.hpp"
+
+#include <array>
+#include <filesystem>
+#include <string_view>
+
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+namespace {
+
+// Migration N brings the schema from version N to N+1. Only ever append: a released migration is never
+// edited, because files in the field have already run it.
+//
+// Times are integer milliseconds since the Unix epoch (UTC). Paths are relative to the storage root so the
+// store can be moved as a whole.
+constexpr std::array<std::string_view, kIndexSchemaVersion> kMigrations = {
+    R"sql(
+CREATE TABLE studies (
+    study_instance_uid TEXT PRIMARY KEY,
+    patient_id TEXT NOT NULL DEFAULT '',
+    patient_name TEXT NOT NULL DEFAULT '',
+    study_date TEXT NOT NULL DEFAULT '',
+    study_time TEXT NOT NULL DEFAULT '',
+    study_description TEXT NOT NULL DEFAULT '',
+    accession_number TEXT NOT NULL DEFAULT ''
+);
+CREATE TABLE series (
+    series_instance_uid TEXT PRIMARY KEY,
+    study_instance_uid TEXT NOT NULL REFERENCES studies(study_instance_uid),
+    modality TEXT NOT NULL DEFAULT '',
+    series_description TEXT NOT NULL DEFAULT '',
+    series_number INTEGER,
+    origin TEXT NOT NULL CHECK (origin IN ('received', 'derived')),
+    derived_from_series TEXT NOT NULL DEFAULT ''
+);
+CREATE INDEX series_by_study ON series(study_instance_uid);
+CREATE TABLE instances (
+    sop_instance_uid TEXT PRIMARY KEY,
+    sop_class_uid TEXT NOT NULL,
+    series_instance_uid TEXT NOT NULL REFERENCES series(series_instance_uid),
+    instance_number INTEGER,
+    transfer_syntax_uid TEXT NOT NULL DEFAULT '',
+    path TEXT NOT NULL UNIQUE,
+    size_bytes INTEGER NOT NULL,
+    sha256 TEXT NOT NULL,
+    received_at INTEGER NOT NULL,
+    calling_ae TEXT NOT NULL DEFAULT '',
+    origin TEXT NOT NULL CHECK (origin IN ('received', 'derived')),
+    derived_from_series TEXT NOT NULL DEFAULT ''
+);
+CREATE INDEX instances_by_series ON instances(series_instance_uid, instance_number);
+-- A different object sent under a SOP Instance UID already stored: kept for inspection, never served.
+CREATE TABLE conflicts (
+    id INTEGER PRIMARY KEY,
+    sop_instance_uid TEXT NOT NULL,
+    series_instance_uid TEXT NOT NULL DEFAULT '',
+    study_instance_uid TEXT NOT NULL DEFAULT '',
+    path TEXT NOT NULL UNIQUE,
+    size_bytes INTEGER NOT NULL,
+    sha256 TEXT NOT NULL,
+    received_at INTEGER NOT NULL,
+    calling_ae TEXT NOT NULL DEFAULT ''
+);
+CREATE INDEX conflicts_by_sop ON conflicts(sop_instance_uid);
+-- Last instance time per series; generation counts instances recorded, so a job can say which set of
+-- instances it covers.
+CREATE TABLE series_activity (
+    series_instance_uid TEXT PRIMARY KEY,
+    last_instance_at INTEGER NOT NULL,
+    generation INTEGER NOT NULL
+);
+CREATE TABLE jobs (
+    id INTEGER PRIMARY KEY,
+    series_instance_uid TEXT NOT NULL,
+    state TEXT NOT NULL CHECK (state IN ('queued', 'running', 'done', 'failed', 'skipped')),
+    attempts INTEGER NOT NULL DEFAULT 0,
+    progress REAL NOT NULL DEFAULT 0 CHECK (progress >= 0 AND progress <= 1),
+    error TEXT NOT NULL DEFAULT '',
+    created_at INTEGER NOT NULL,
+    started_at INTEGER,
+    finished_at INTEGER,
+    generation INTEGER NOT NULL DEFAULT 0,
+    stain TEXT NOT NULL DEFAULT '',
+    channel TEXT NOT NULL DEFAULT '',
+    rule TEXT NOT NULL DEFAULT ''
+);
+-- At most one waiting job per series: new instances join it instead of queueing another.
+CREATE UNIQUE INDEX jobs_one_queued_per_series ON jobs(series_instance_uid) WHERE state = 'queued';
+CREATE UNIQUE INDEX jobs_one_running_per_series ON jobs(series_instance_uid) WHERE state = 'running';
+CREATE INDEX jobs_by_state ON jobs(state, id);
+CREATE INDEX jobs_by_series ON jobs(series_instance_uid, id);
+CREATE TABLE job_derived_series (
+    job_id INTEGER NOT NULL REFERENCES jobs(id) ON DELETE CASCADE,
+    series_instance_uid TEXT NOT NULL,
+    PRIMARY KEY (job_id, series_instance_uid)
+);
+CREATE TABLE outbox (
+    id INTEGER PRIMARY KEY,
+    sop_instance_uid TEXT NOT NULL REFERENCES instances(sop_instance_uid),
+    destination TEXT NOT NULL,
+    state TEXT NOT NULL CHECK (state IN ('pending', 'sent', 'failed')),
+    attempts INTEGER NOT NULL DEFAULT 0,
+    next_attempt_at INTEGER NOT NULL,
+    last_error TEXT NOT NULL DEFAULT '',
+    created_at INTEGER NOT NULL,
+    finished_at INTEGER,
+    leased_until INTEGER  -- handed to a sender until then; NULL when not handed out
+);
+CREATE UNIQUE INDEX outbox_one_pending ON outbox(sop_instance_uid, destination) WHERE state = 'pending';
+CREATE INDEX outbox_due ON outbox(state, next_attempt_at, id);
+)sql",
+    // 1 -> 2: a job's importance mapping, from a processing rule that sets one; NULL: the workers' default.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN od_background REAL;
+ALTER TABLE jobs ADD COLUMN od_full REAL;
+)sql",
+};
+
+int read_version(Database& db) {
+    Statement exists = db.prepare("SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'");
+    exists.step();
+    if (exists.column_int64(0) == 0) return 0;
+    Statement version = db.prepare("SELECT version FROM schema_version");
+    return version.step() ? int(version.column_int64(0)) : 0;
+}
+
+}  // namespace
+
+std::string index_path_for(const std::string& storage_root) {
+    return (std::filesystem::path(storage_root) / "index.sqlite").string();
+}
+
+int schema_version(Database& db) { return read_version(db); }
+
+Database open_index(const std::string& path) {
+    Database db(path);
+    for (;;) {
+        Transaction tx(db);
+        const int version = read_version(db);
+        if (version > kIndexSchemaVersion) {
+            throw Error(ErrorCode::Unsupported, "index " + path + " has schema version " + std::to_string(version) +
+                                                    ", newer than the supported " +
+                                                    std::to_string(kIndexSchemaVersion));
+        }
+        if (version == kIndexSchemaVersion) {
+            tx.commit();
+            return db;
+        }
+        db.exec(kMigrations[std::size_t(version)]);
+        db.exec("CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)");
+        db.exec("DELETE FROM schema_version");
+        db.prepare("INSERT INTO schema_version (version) VALUES (?)").bind(1, version + 1).run();
+        tx.commit();
+    }
+}
+
+}  // namespace scalestain

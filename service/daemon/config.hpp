@@ -1,0 +1,81 @@
+// The daemon's configuration: a TOML file (deploy/scalestaind.toml documents every key) plus `--set
+// KEY=VALUE` overrides. Every key has a default, so no file at all is a valid configuration. Components
+// take the plain values they need in their constructors, never this struct, so they stay testable alone.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "service/common/log.hpp"
+#include "service/dimse/dicom_config.hpp"
+#include "service/forward/destination.hpp"
+#include "service/jobs/processing_config.hpp"
+
+namespace scalestain {
+
+struct HttpConfig {
+    std::string bind = "127.0.0.1";
+    int port = 8080;  // 0: an ephemeral port, logged as event=http_listening
+
+    bool operator==(const HttpConfig&) const = default;
+};
+
+struct StorageConfig {
+    std::string path = "/var/lib/scalestain";
+    std::uint64_t min_free_bytes = std::uint64_t(1) << 30;  // stores are refused below this
+
+    bool operator==(const StorageConfig&) const = default;
+};
+
+struct JobsConfig {
+    int stable_seconds = 30;  // a series is converted once no instance arrived for this long
+    int workers = 1;          // series converted at once
+    int threads_per_job = 0;  // 0: one per core
+    int max_attempts = 3;
+
+    bool operator==(const JobsConfig&) const = default;
+};
+
+struct OutboxConfig {
+    int retry_initial_seconds = 30;  // first retry delay, doubled after each failure
+    int retry_max_seconds = 3600;
+
+    bool operator==(const OutboxConfig&) const = default;
+};
+
+struct LogConfig {
+    LogLevel level = LogLevel::Info;
+    LogFormat format = LogFormat::Logfmt;
+
+    bool operator==(const LogConfig&) const = default;
+};
+
+struct Config {
+    DicomConfig dicom;
+    HttpConfig http;
+    StorageConfig storage;
+    JobsConfig jobs;
+    ProcessingConfig processing;
+    std::map<std::string, Destination> destinations;  // by name (the TOML table name)
+    OutboxConfig outbox;
+    LogConfig log;
+
+    bool operator==(const Config&) const = default;
+};
+
+// Reads `path` (empty: no file, all defaults), then applies `overrides`, each "dotted.key=VALUE" with VALUE
+// read as a TOML value (42, true, "text", ["A","B"], {host="h"}) or, when it is not valid TOML, as a plain
+// string (so --set destinations.pacs.host=10.0.0.5 works unquoted). Overrides win over the file.
+// Throws Error(InvalidArgument) with one line naming the key and where it came from (file:line or
+// --set ...) for: a missing or unparsable file, an unknown key, a value of the wrong type or out of range
+// (ports 0..65535, destination ports 1..65535, counts >= 1), an unknown stain preset or channel, codec,
+// log level or format, a destination without ae_title or host, a rule without an action.
+Config load_config(const std::string& path, const std::vector<std::string>& overrides = {});
+
+// The configuration as a TOML document that load_config reads back to an equal Config (--print-config).
+std::string to_toml(const Config& config);
+
+}  // namespace scalestain

@@ -1,0 +1,207 @@
+#include "service/daemon/daemon.hpp"
+
+#include <boost/asio/io_context.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/signal_set.hpp>
+#include <csignal>
+#include <filesystem>
+#include <unistd.h>
+
+#include "pipeline/error.hpp"
+#include "service/dimse/dicom_endpoint.hpp"
+#include "service/forward/forwarder.hpp"
+#include "service/store/instance_catalog.hpp"
+#include "service/jobs/instance_intake.hpp"
+#include "service/store/instance_store.hpp"
+#include "service/jobs/job_queue.hpp"
+#include "service/http/job_routes.hpp"
+#include "service/jobs/job_worker.hpp"
+#include "service/common/log.hpp"
+#include "service/forward/outbox.hpp"
+#include "service/jobs/processing_rules.hpp"
+#include "service/jobs/scheduler.hpp"
+#include "service/store/storage_layout.hpp"
+
+namespace scalestain {
+
+// asio's signal_set turns the signal into a completion on its own io_context (a self-pipe inside), so no
+// code runs in signal context.
+struct Daemon::Signals {
+    boost::asio::io_context ioc;
+    boost::asio::signal_set set{ioc, SIGTERM, SIGINT};
+    int received = 0;
+};
+
+std::string storage_unready_reason(const std::string& path, std::uint64_t min_free_bytes) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (!fs::is_directory(path, ec)) return "storage folder " + path + " does not exist";
+    if (::access(path.c_str(), W_OK | X_OK) != 0) return "storage folder " + path + " is not writable";
+    const auto space = fs::space(path, ec);
+    if (ec) return "cannot read free space of " + path + ": " + ec.message();
+    if (space.available < min_free_bytes)
+        return "storage folder " + path + " has " + std::to_string(space.available) + " bytes free, below " +
+               std::to_string(min_free_bytes);
+    return {};
+}
+
+Daemon::Daemon(Config config) : config_(std::move(config)), metrics_(registry_) {
+    configure_log(config_.log.level, config_.log.format);
+}
+
+Daemon::~Daemon() { stop(); }
+
+void Daemon::start() {
+    if (started_) throw Error(ErrorCode::Internal, "daemon started twice");
+    started_ = true;
+    log_info("starting", {{"version", SCALESTAIN_VERSION},
+                          {"ae_title", config_.dicom.ae_title},
+                          {"dicom_port", config_.dicom.port},
+                          {"storage", config_.storage.path},
+                          {"workers", config_.jobs.workers},
+                          {"destinations", config_.destinations.size()}});
+    signals_ = std::make_unique<Signals>();
+    open_storage();
+    start_forwarding();
+    start_processing();
+    start_dicom();
+    start_http();
+}
+
+void Daemon::open_storage() {
+    const std::string& root = config_.storage.path;
+    store_ = std::make_unique<InstanceStore>(root, config_.storage.min_free_bytes);
+    const RecoveryReport recovered = store_->recover(read_instance_meta);
+    for (const std::string& path : recovered.unindexable) log_warn("store_unindexable", {{"path", path}});
+    for (const std::string& sop : recovered.missing) log_warn("store_file_missing", {{"sop", sop}});
+    catalog_ = std::make_unique<InstanceCatalog>(root);
+    queue_ = std::make_unique<JobQueue>(root, config_.jobs.max_attempts);
+    OutboxPolicy policy;
+    policy.retry_initial = std::chrono::seconds(config_.outbox.retry_initial_seconds);
+    policy.retry_max = std::chrono::seconds(config_.outbox.retry_max_seconds);
+    outbox_ = std::make_unique<Outbox>(root, policy);
+    const std::size_t jobs_requeued = queue_->recover_at_startup();
+    const std::size_t sends_released = outbox_->recover_at_startup();
+    log_info("store_recovered", {{"temp_files_removed", recovered.temp_files_removed},
+                                 {"reindexed", recovered.reindexed.size()},
+                                 {"unindexable", recovered.unindexable.size()},
+                                 {"missing", recovered.missing.size()},
+                                 {"jobs_requeued", jobs_requeued},
+                                 {"sends_released", sends_released}});
+    intake_ = std::make_unique<InstanceIntake>(*store_, *queue_, metrics_);
+
+    const std::uint64_t min_free = config_.storage.min_free_bytes;
+    readiness_.add("storage", [root, min_free] { return storage_unready_reason(root, min_free); });
+    // Any read proves the index is open and answering; a failure throws and so fails the check.
+    readiness_.add("index", [catalog = catalog_.get()] {
+        catalog->conflict_count();
+        return std::string();
+    });
+    metrics_.set_storage_probes([store = store_.get()] { return double(store->usage().used_bytes); },
+                                [root] { return static_cast<double>(std::filesystem::space(root).available); });
+    publish_job_counts(*queue_, metrics_);
+    metrics_.outbox_depth.set(double(outbox_->depth()));
+}
+
+void Daemon::start_forwarding() {
+    ForwarderOptions f;
+    f.calling_ae = config_.dicom.ae_title;
+    f.connect_timeout = std::chrono::seconds(config_.dicom.timeout_seconds);
+    forwarder_ = std::make_unique<Forwarder>(*outbox_, config_.destinations, metrics_, f);
+    forwarder_->start();
+}
+
+void Daemon::start_processing() {
+    JobWorkerOptions w;
+    w.workers = config_.jobs.workers;
+    w.threads_per_job = unsigned(config_.jobs.threads_per_job);
+    w.default_stain = config_.processing.default_stain;
+    w.default_channel = config_.processing.default_channel;
+    w.codec = config_.processing.codec;
+    w.jpeg_quality = config_.processing.jpeg_quality;
+    w.omit_start_level = config_.processing.omit_start_level;
+    w.range = config_.processing.range;
+    for (const auto& [name, destination] : config_.destinations) w.destinations.push_back(name);
+    w.on_outbox_enqueued = [forwarder = forwarder_.get()] { forwarder->wake(); };
+    workers_ = std::make_unique<JobWorkers>(*store_, *catalog_, *queue_, *outbox_, metrics_, std::move(w));
+    workers_->start();
+
+    SchedulerOptions s;
+    s.stable = std::chrono::seconds(config_.jobs.stable_seconds);
+    s.on_queued = [workers = workers_.get()] { workers->wake(); };
+    scheduler_ = std::make_unique<Scheduler>(*catalog_, *queue_, metrics_, ProcessingRules(config_.processing), s);
+    scheduler_->start();
+}
+
+void Daemon::start_dicom() {
+    // The store's own temp folder: received files are renamed from there into place.
+    const std::string temp = (std::filesystem::path(store_->root()) / kTempFolder).string();
+    dicom_ = std::make_unique<DicomEndpoint>(config_.dicom, temp, *intake_, metrics_, *catalog_, config_.destinations);
+    dicom_->start();
+    readiness_.add("dicom", [dicom = dicom_.get()] {
+        return dicom->port() ? std::string() : std::string("DICOM port is not bound");
+    });
+    log_info("dicom_listening", {{"ae_title", config_.dicom.ae_title}, {"port", dicom_->port()}});
+}
+
+void Daemon::start_http() {
+    HttpRouter router;
+    add_health_routes(router, readiness_, registry_);
+    add_job_routes(router, *queue_);
+    HttpServerOptions options;
+    options.bind = config_.http.bind;
+    options.port = static_cast<unsigned short>(config_.http.port);
+    http_ = std::make_unique<HttpServer>(std::move(router), options);
+    http_->start();
+    log_info("http_listening", {{"bind", config_.http.bind}, {"port", http_->port()}});
+}
+
+int Daemon::wait() {
+    if (!signals_) throw Error(ErrorCode::Internal, "Daemon::wait before start");
+    auto& s = *signals_;
+    s.set.async_wait([&s](const boost::system::error_code& ec, int signal) {
+        if (!ec) s.received = signal;
+    });
+    s.ioc.run();
+    if (s.received) log_info("signal_received", {{"signal", s.received}});
+    return s.received;
+}
+
+void Daemon::request_stop() {
+    if (!signals_) return;
+    auto* s = signals_.get();
+    boost::asio::post(s->ioc, [s] {
+        boost::system::error_code ignored;
+        s->set.cancel(ignored);
+    });
+}
+
+void Daemon::stop() {
+    if (!started_ || stopped_) return;
+    stopped_ = true;
+    log_info("stopping");
+    if (dicom_) dicom_->stop();
+    if (scheduler_) scheduler_->stop();
+    if (workers_) workers_->stop();
+    if (forwarder_) forwarder_->stop();
+    if (http_) http_->stop();
+    log_info("stopped");
+}
+
+unsigned short Daemon::http_port() const noexcept { return http_ ? http_->port() : 0; }
+unsigned short Daemon::dicom_port() const noexcept { return dicom_ ? dicom_->port() : 0; }
+
+namespace {
+template <class T>
+T& started_part(const std::unique_ptr<T>& part, const char* name) {
+    if (!part) throw Error(ErrorCode::Internal, std::string("the daemon's ") + name + " is used before start()");
+    return *part;
+}
+}  // namespace
+
+InstanceStore& Daemon::store() { return started_part(store_, "store"); }
+InstanceCatalog& Daemon::catalog() { return started_part(catalog_, "catalog"); }
+JobQueue& Daemon::queue() { return started_part(queue_, "job queue"); }
+Outbox& Daemon::outbox() { return started_part(outbox_, "outbox"); }
+
+}  // namespace scalestain

@@ -1,0 +1,19 @@
+// The daemon's DICOM listener settings (the [dicom] table of the configuration).
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace scalestain {
+
+struct DicomConfig {
+    std::string ae_title = "SCALESTAIN";
+    int port = 11112;  // 0: an ephemeral port (tests)
+    int max_associations = 8;
+    std::vector<std::string> allowed_calling_aes;  // empty: any calling AE title is accepted
+    int timeout_seconds = 30;                      // ACSE and DIMSE timeouts
+
+    bool operator==(const DicomConfig&) const = default;
+};
+
+}  // namespace scalestain

@@ -1,0 +1,93 @@
+// Persistent queue of (instance, destination) sends. An entry stays pending until a sender reports it
+// sent, or failed for good; nothing in memory is needed to resume after a restart.
+//   pending --mark_sent--> sent
+//   pending --mark_failed--> pending (retry after a backoff) | failed (max_attempts reached)
+// due() hands entries out on a lease, so two senders polling at once never get the same entry and an
+// entry handed to a sender that then dies becomes due again when the lease ends (or at start-up).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "service/common/index_time.hpp"
+#include "service/common/sqlite.hpp"
+
+namespace scalestain {
+
+struct OutboxPolicy {
+    std::chrono::seconds retry_initial{30};  // delay after the first failure; doubles with each further one
+    std::chrono::seconds retry_max{3600};    // the delay never exceeds this
+    int max_attempts = 0;                    // failed for good after this many failures; 0 = keep retrying
+    std::chrono::seconds lease{600};         // how long a sender may hold an entry handed out by due()
+};
+
+enum class OutboxState { Pending, Sent, Failed };
+
+// "pending", "sent", "failed".
+const char* to_string(OutboxState state) noexcept;
+
+struct OutboxEntry {
+    std::int64_t id = 0;
+    std::string sop_instance_uid;
+    std::string destination;
+    OutboxState state = OutboxState::Pending;
+    int attempts = 0;  // failures so far
+    WallTime next_attempt_at;
+    std::string last_error;
+    std::string path;  // absolute path of the stored instance
+};
+
+// Delay before the retry that follows failure number `failures` (>= 1): retry_initial * 2^(failures-1),
+// capped at retry_max. Deterministic (no jitter), so a schedule can be predicted and tested. Pure.
+std::chrono::seconds retry_delay(const OutboxPolicy& policy, int failures) noexcept;
+
+class Outbox {
+public:
+    // Opens the index of the store at `storage_root` (creating and migrating it if needed). Throws
+    // Error(InvalidArgument) for a policy with retry_initial < 1 s, retry_max < retry_initial, a negative
+    // max_attempts or a lease < 1 s, and what open_index() throws.
+    Outbox(const std::string& storage_root, const OutboxPolicy& policy);
+
+    // Every method is thread-safe (calls serialise on an internal mutex) and throws Error(Io) when the
+    // index fails, Error(ResourceExhausted) when the disk is full; methods taking an id throw
+    // Error(NotFound) for an unknown one.
+
+    // Queues the stored instance for `destination`, due at once. Idempotent: returns the id of the pending
+    // entry for the same pair when there is one. Throws Error(NotFound) when the instance is not stored.
+    std::int64_t enqueue(const std::string& sop_instance_uid, const std::string& destination, WallTime now);
+
+    // Up to `limit` pending entries due at `now` and not leased, oldest due first; each is leased until
+    // now + policy.lease.
+    std::vector<OutboxEntry> due(WallTime now, std::size_t limit);
+
+    // pending -> sent. Throws Error(InvalidArgument) when the entry is not pending.
+    void mark_sent(std::int64_t id, WallTime now);
+
+    // Counts a failed attempt: pending -> pending, due again after retry_delay(), or -> failed once
+    // max_attempts failures are reached. Returns the entry as it is now. Throws Error(InvalidArgument) when
+    // the entry is not pending.
+    OutboxEntry mark_failed(std::int64_t id, const std::string& error, WallTime now);
+
+    // Ends every lease, so entries handed to senders of a previous run are due again. Call at start-up;
+    // returns how many entries were released.
+    std::size_t recover_at_startup();
+
+    // Number of pending entries.
+    std::int64_t depth();
+
+    OutboxEntry get(std::int64_t id);
+
+private:
+    OutboxEntry load(std::int64_t id);
+
+    std::string root_;
+    OutboxPolicy policy_;
+    std::mutex mutex_;
+    Database db_;
+};
+
+}  // namespace scalestain

@@ -1,0 +1,356 @@
+#include "service/http/http_server.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <boost/asio/dispatch.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/post.hpp>
+#include <boost/asio/strand.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <cctype>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <unordered_map>
+
+#include "pipeline/error.hpp"
+#include "service/common/error_status.hpp"
+#include "service/common/json_text.hpp"
+#include "service/common/log.hpp"
+
+namespace scalestain {
+
+namespace beast = boost::beast;
+namespace http = boost::beast::http;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+
+// ---------------------------------------------------------------------------------------------- router
+
+HttpResponse HttpResponse::text(int status, std::string body) {
+    HttpResponse r;
+    r.status = status;
+    r.body = std::move(body);
+    return r;
+}
+
+HttpResponse HttpResponse::json(int status, std::string body) {
+    HttpResponse r;
+    r.status = status;
+    r.content_type = "application/json";
+    r.body = std::move(body);
+    return r;
+}
+
+std::string http_error_body(std::string_view code, std::string_view message) {
+    return "{\"error\":" + json_quote(code) + ",\"message\":" + json_quote(message) + "}";
+}
+
+namespace {
+
+std::vector<std::string> path_segments(std::string_view path) {
+    std::vector<std::string> out;
+    if (path.empty() || path.front() != '/') return out;
+    std::size_t start = 1;
+    while (start <= path.size()) {
+        const auto slash = path.find('/', start);
+        const auto end = slash == std::string_view::npos ? path.size() : slash;
+        out.emplace_back(path.substr(start, end - start));
+        if (slash == std::string_view::npos) break;
+        start = slash + 1;
+    }
+    if (out.size() == 1 && out[0].empty()) out.clear();  // "/"
+    return out;
+}
+
+bool is_param(const std::string& segment) {
+    return segment.size() > 2 && segment.front() == '{' && segment.back() == '}';
+}
+
+bool matches(const std::vector<std::string>& pattern, const std::vector<std::string>& path,
+             std::map<std::string, std::string>* params) {
+    if (pattern.size() != path.size()) return false;
+    for (std::size_t i = 0; i < pattern.size(); ++i) {
+        if (is_param(pattern[i])) {
+            if (path[i].empty()) return false;
+            if (params) (*params)[pattern[i].substr(1, pattern[i].size() - 2)] = path[i];
+        } else if (pattern[i] != path[i]) {
+            return false;
+        }
+    }
+    return true;
+}
+
+}  // namespace
+
+void HttpRouter::add(std::string method, std::string pattern, HttpHandler handler) {
+    if (pattern.empty() || pattern.front() != '/')
+        throw Error(ErrorCode::InvalidArgument, "route pattern '" + pattern + "' must start with '/'");
+    auto segments = path_segments(pattern);
+    for (const auto& r : routes_)
+        if (r.method == method && r.segments == segments)
+            throw Error(ErrorCode::InvalidArgument, "route " + method + " " + pattern + " is added twice");
+    routes_.push_back(Route{std::move(method), std::move(segments), std::move(handler)});
+}
+
+HttpResponse HttpRouter::dispatch(HttpRequest request) const {
+    const auto segments = path_segments(request.path);
+    const std::string method = request.method == "HEAD" ? "GET" : request.method;
+    std::string allowed;
+    for (const auto& route : routes_) {
+        if (!matches(route.segments, segments, nullptr)) continue;
+        if (route.method != method) {
+            allowed += (allowed.empty() ? "" : ", ") + route.method;
+            continue;
+        }
+        matches(route.segments, segments, &request.params);
+        try {
+            return route.handler(request);
+        } catch (const Error& e) {
+            return HttpResponse::json(http_status(e.code()), http_error_body(to_string(e.code()), e.what()));
+        } catch (const std::exception& e) {
+            return HttpResponse::json(500, http_error_body("internal", e.what()));
+        } catch (...) {
+            return HttpResponse::json(500, http_error_body("internal", "unknown exception"));
+        }
+    }
+    if (!allowed.empty()) {
+        auto r = HttpResponse::json(405, http_error_body("method_not_allowed",
+                                                         request.method + " is not allowed on " + request.path));
+        r.headers["Allow"] = allowed;
+        return r;
+    }
+    return HttpResponse::json(404, http_error_body("not_found", "no resource at " + request.path));
+}
+
+// ---------------------------------------------------------------------------------------------- server
+
+namespace {
+
+class Session;
+
+// The open sessions, so that stop() can reach idle keep-alive connections.
+struct SessionRegistry {
+    std::mutex mutex;
+    std::unordered_map<Session*, std::weak_ptr<Session>> sessions;
+    bool stopping = false;
+};
+
+std::string lower(std::string_view s) {
+    std::string out(s);
+    std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return out;
+}
+
+class Session : public std::enable_shared_from_this<Session> {
+public:
+    Session(tcp::socket&& socket, const HttpRouter& router, const HttpServerOptions& options,
+            SessionRegistry& registry)
+        : stream_(std::move(socket)), router_(router), options_(options), registry_(registry) {}
+
+    ~Session() {
+        std::lock_guard lock(registry_.mutex);
+        registry_.sessions.erase(this);
+    }
+
+    void run() {
+        {
+            std::lock_guard lock(registry_.mutex);
+            if (registry_.stopping) stopping_ = true;
+            registry_.sessions.emplace(this, weak_from_this());
+        }
+        net::dispatch(stream_.get_executor(), [self = shared_from_this()] { self->read(); });
+    }
+
+    // Closes the connection once the request being handled, if any, has been answered.
+    void shutdown() {
+        net::post(stream_.get_executor(), [self = shared_from_this()] {
+            self->stopping_ = true;
+            if (!self->busy_) self->close();
+        });
+    }
+
+private:
+    void read() {
+        busy_ = false;
+        if (stopping_) return close();
+        parser_.emplace();
+        parser_->header_limit(static_cast<std::uint32_t>(std::min<std::size_t>(options_.max_header_bytes, UINT32_MAX)));
+        parser_->body_limit(options_.max_body_bytes);
+        stream_.expires_after(options_.timeout);
+        http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&Session::on_read, shared_from_this()));
+    }
+
+    void on_read(beast::error_code ec, std::size_t) {
+        if (ec == http::error::end_of_stream || ec == net::error::operation_aborted || ec == beast::error::timeout)
+            return close();
+        busy_ = true;
+        if (ec == http::error::body_limit)
+            return reply(error_response(413, "payload_too_large",
+                                        "request body exceeds " + std::to_string(options_.max_body_bytes) + " bytes"),
+                         false);
+        if (ec == http::error::header_limit)
+            return reply(error_response(431, "header_too_large",
+                                        "request header exceeds " + std::to_string(options_.max_header_bytes) + " bytes"),
+                         false);
+        if (ec) {
+            // Malformed HTTP gets an answer; a broken connection does not.
+            if (ec.category() == http::make_error_code(http::error::bad_target).category())
+                return reply(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()), false);
+            return close();
+        }
+        auto& req = parser_->get();
+        HttpRequest request;
+        request.method = std::string(req.method_string());
+        request.target = std::string(req.target());
+        const auto q = request.target.find('?');
+        request.path = request.target.substr(0, q);
+        if (q != std::string::npos) request.query = request.target.substr(q + 1);
+        for (const auto& field : req) {
+            const auto name = field.name_string();
+            auto& value = request.headers[lower(std::string_view(name.data(), name.size()))];
+            value += (value.empty() ? "" : ", ") + std::string(field.value());
+        }
+        request.body = std::move(req.body());
+        const bool head = req.method() == http::verb::head;
+        const bool keep_alive = req.keep_alive();
+        reply(router_.dispatch(std::move(request)), keep_alive, head);
+    }
+
+    static HttpResponse error_response(int status, std::string_view code, const std::string& message) {
+        return HttpResponse::json(status, http_error_body(code, message));
+    }
+
+    void reply(HttpResponse response, bool keep_alive, bool head = false) {
+        res_ = {};
+        res_.version(11);
+        res_.result(static_cast<unsigned>(response.status));
+        res_.set(http::field::server, "scalestaind/" SCALESTAIN_VERSION);
+        res_.set(http::field::content_type, response.content_type);
+        for (const auto& [name, value] : response.headers) res_.set(name, value);
+        res_.keep_alive(keep_alive && !stopping_ && !server_stopping());
+        const auto length = response.body.size();
+        if (!head) res_.body() = std::move(response.body);
+        res_.content_length(length);
+        stream_.expires_after(options_.timeout);
+        http::async_write(stream_, res_, beast::bind_front_handler(&Session::on_write, shared_from_this()));
+    }
+
+    // Tells the client not to reuse a connection that a stop in progress is about to close.
+    bool server_stopping() const {
+        std::lock_guard lock(registry_.mutex);
+        return registry_.stopping;
+    }
+
+    void on_write(beast::error_code ec, std::size_t) {
+        if (ec || !res_.keep_alive() || stopping_) return close();
+        read();
+    }
+
+    void close() {
+        beast::error_code ignored;
+        stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+        stream_.socket().close(ignored);
+    }
+
+    beast::tcp_stream stream_;
+    beast::flat_buffer buffer_;
+    std::optional<http::request_parser<http::string_body>> parser_;
+    http::response<http::string_body> res_;  // alive until its async_write completes
+    const HttpRouter& router_;
+    const HttpServerOptions& options_;
+    SessionRegistry& registry_;
+    bool stopping_ = false;  // these two are touched only on the session's strand
+    bool busy_ = false;
+};
+
+}  // namespace
+
+struct HttpServer::Impl {
+    Impl(HttpRouter r, HttpServerOptions o) : router(std::move(r)), options(std::move(o)) {}
+
+    void accept() {
+        acceptor.async_accept(net::make_strand(ioc), [this](beast::error_code ec, tcp::socket socket) {
+            if (ec == net::error::operation_aborted || !acceptor.is_open()) return;
+            if (!ec) std::make_shared<Session>(std::move(socket), router, options, registry)->run();
+            else log_warn("http_accept_failed", {{"error", ec.message()}});
+            accept();
+        });
+    }
+
+    HttpRouter router;
+    HttpServerOptions options;
+    SessionRegistry registry;  // declared before ioc: sessions left in ioc unregister while it is destroyed
+    net::io_context ioc;
+    tcp::acceptor acceptor{net::make_strand(ioc)};
+    std::vector<std::thread> threads;
+    std::atomic<unsigned short> port{0};
+    std::mutex stop_mutex;
+    bool started = false;
+    bool stopped = false;
+};
+
+HttpServer::HttpServer(HttpRouter router, HttpServerOptions options)
+    : impl_(std::make_unique<Impl>(std::move(router), std::move(options))) {}
+
+HttpServer::~HttpServer() { stop(); }
+
+void HttpServer::start() {
+    auto& s = *impl_;
+    std::lock_guard lock(s.stop_mutex);
+    if (s.started) throw Error(ErrorCode::Internal, "HTTP server started twice");
+    beast::error_code ec;
+    const auto address = net::ip::make_address(s.options.bind, ec);
+    if (ec) throw Error(ErrorCode::InvalidArgument, "HTTP bind address '" + s.options.bind + "' is no IP address");
+    const tcp::endpoint endpoint(address, s.options.port);
+    const std::string where = s.options.bind + ":" + std::to_string(s.options.port);
+    s.acceptor.open(endpoint.protocol(), ec);
+    if (!ec) s.acceptor.set_option(net::socket_base::reuse_address(true), ec);
+    if (!ec) s.acceptor.bind(endpoint, ec);
+    if (!ec) s.acceptor.listen(net::socket_base::max_listen_connections, ec);
+    if (ec) throw Error(ErrorCode::Io, "cannot listen for HTTP on " + where + ": " + ec.message());
+    s.port = s.acceptor.local_endpoint().port();
+    s.started = true;
+    s.accept();
+    const int n = std::max(1, s.options.threads);
+    for (int i = 0; i < n; ++i) {
+        s.threads.emplace_back([&s] {
+            while (true) {
+                try {
+                    s.ioc.run();
+                    return;
+                } catch (const std::exception& e) {
+                    // One failed handler must not take the endpoint down; the loop resumes the others.
+                    log_error("http_handler_failed", {{"error", e.what()}});
+                }
+            }
+        });
+    }
+}
+
+unsigned short HttpServer::port() const noexcept { return impl_->port.load(); }
+
+void HttpServer::stop() {
+    auto& s = *impl_;
+    std::lock_guard lock(s.stop_mutex);
+    if (!s.started || s.stopped) return;
+    s.stopped = true;
+    net::post(s.acceptor.get_executor(), [&s] {
+        beast::error_code ignored;
+        s.acceptor.close(ignored);
+    });
+    std::vector<std::shared_ptr<Session>> open;
+    {
+        std::lock_guard registry_lock(s.registry.mutex);
+        s.registry.stopping = true;
+        for (auto& [ptr, weak] : s.registry.sessions)
+            if (auto session = weak.lock()) open.push_back(std::move(session));
+    }
+    for (auto& session : open) session->shutdown();
+    open.clear();
+    for (auto& t : s.threads) t.join();
+    s.threads.clear();
+}
+
+}  // namespace scalestain

@@ -1,0 +1,98 @@
+#include "service/http/job_routes.hpp"
+
+#include <charconv>
+
+#include "pipeline/error.hpp"
+#include "service/common/json_text.hpp"
+
+namespace scalestain {
+namespace {
+
+constexpr std::size_t kDefaultLimit = 100;
+constexpr std::size_t kMaxLimit = 1000;
+
+std::string time_json(const std::optional<WallTime>& t) {
+    return t ? number_text(double(to_index_time(*t))) : std::string("null");
+}
+
+// A positive decimal number, or Error(InvalidArgument) naming `what`.
+std::int64_t positive_number(std::string_view text, const char* what) {
+    std::int64_t value = 0;
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+    if (ec != std::errc{} || end != text.data() + text.size() || value < 1)
+        throw Error(ErrorCode::InvalidArgument, std::string(what) + " must be a positive number, got '" +
+                                                    std::string(text) + "'");
+    return value;
+}
+
+// The job list's filter from the query string. The values it takes (state names, UIDs, numbers) never
+// need percent-encoding, so none is decoded.
+std::pair<JobFilter, std::size_t> list_parameters(std::string_view query) {
+    JobFilter filter;
+    std::size_t limit = kDefaultLimit;
+    while (!query.empty()) {
+        const std::size_t amp = query.find('&');
+        const std::string_view pair = query.substr(0, amp);
+        query = amp == std::string_view::npos ? std::string_view{} : query.substr(amp + 1);
+        if (pair.empty()) continue;
+        const std::size_t eq = pair.find('=');
+        const std::string_view key = pair.substr(0, eq);
+        const std::string_view value = eq == std::string_view::npos ? std::string_view{} : pair.substr(eq + 1);
+        if (key == "state") filter.state = job_state_from(value);
+        else if (key == "series") filter.series_instance_uid = std::string(value);
+        else if (key == "limit") {
+            const std::int64_t n = positive_number(value, "limit");
+            if (n > std::int64_t(kMaxLimit))
+                throw Error(ErrorCode::InvalidArgument, "limit must be at most " + std::to_string(kMaxLimit));
+            limit = std::size_t(n);
+        } else {
+            throw Error(ErrorCode::InvalidArgument,
+                        "unknown parameter '" + std::string(key) + "' (state, series, limit)");
+        }
+    }
+    return {filter, limit};
+}
+
+}  // namespace
+
+std::string job_json(const Job& job) {
+    std::string out = "{\"id\":" + std::to_string(job.id);
+    out += ",\"state\":" + json_quote(to_string(job.state));
+    out += ",\"series\":" + json_quote(job.series_instance_uid);
+    out += ",\"attempts\":" + std::to_string(job.attempts);
+    out += ",\"progress\":" + number_text(job.progress);
+    out += ",\"error\":" + json_quote(job.error);
+    out += ",\"derived_series\":[";
+    for (std::size_t i = 0; i < job.derived_series.size(); ++i)
+        out += (i ? "," : "") + json_quote(job.derived_series[i]);
+    out += "],\"plan\":{\"stain\":" + json_quote(job.plan.stain) + ",\"channel\":" + json_quote(job.plan.channel) +
+           ",\"rule\":" + json_quote(job.plan.rule);
+    // The rule's importance mapping, null when the job takes the workers' processing.od_background/od_full.
+    out += ",\"od_background\":" + (job.plan.range ? number_text(job.plan.range->od_background) : std::string("null"));
+    out += ",\"od_full\":" + (job.plan.range ? number_text(job.plan.range->od_full) : std::string("null")) + "}";
+    out += ",\"created_at_ms\":" + time_json(job.created_at);
+    out += ",\"started_at_ms\":" + time_json(job.started_at);
+    out += ",\"finished_at_ms\":" + time_json(job.finished_at) + "}";
+    return out;
+}
+
+void add_job_routes(HttpRouter& router, JobQueue& queue) {
+    router.add("GET", "/api/v1/jobs", [&queue](const HttpRequest& request) {
+        const auto [filter, limit] = list_parameters(request.query);
+        std::string body = "{\"jobs\":[";
+        bool first = true;
+        for (const Job& job : queue.list(filter, limit)) {
+            if (!first) body += ',';
+            first = false;
+            body += job_json(job);
+        }
+        body += "]}";
+        return HttpResponse::json(200, std::move(body));
+    });
+    router.add("GET", "/api/v1/jobs/{id}", [&queue](const HttpRequest& request) {
+        const std::int64_t id = positive_number(request.params.at("id"), "job id");
+        return HttpResponse::json(200, job_json(queue.get(id)));
+    });
+}
+
+}  // namespace scalestain

@@ -1,0 +1,296 @@
+#include "service/jobs/job_queue.hpp"
+
+#include <array>
+
+#include "pipeline/error.hpp"
+#include "service/common/index_db.hpp"
+
+namespace scalestain {
+namespace {
+
+constexpr std::array<const char*, 5> kStateNames = {"queued", "running", "done", "failed", "skipped"};
+
+std::int64_t now() { return to_index_time(WallClock::now()); }
+
+std::string not_found(std::int64_t id) { return "no job " + std::to_string(id); }
+
+// Binds a plan's importance mapping to parameters `first` and `first + 1`: NULL, NULL when unset.
+void bind_range(Statement& statement, int first, const std::optional<ImportanceRange>& range) {
+    if (range) {
+        statement.bind(first, range->od_background).bind(first + 1, range->od_full);
+    } else {
+        statement.bind_null(first).bind_null(first + 1);
+    }
+}
+
+}  // namespace
+
+const char* to_string(JobState state) noexcept { return kStateNames[std::size_t(state)]; }
+
+JobState job_state_from(std::string_view text) {
+    for (std::size_t i = 0; i < kStateNames.size(); ++i) {
+        if (text == kStateNames[i]) return JobState(i);
+    }
+    throw Error(ErrorCode::InvalidArgument, "unknown job state \"" + std::string(text) + "\"");
+}
+
+JobQueue::JobQueue(const std::string& storage_root, int max_attempts)
+    : max_attempts_(max_attempts), db_(open_index(index_path_for(storage_root))) {
+    if (max_attempts < 1) {
+        throw Error(ErrorCode::InvalidArgument,
+                    "jobs.max_attempts must be at least 1, not " + std::to_string(max_attempts));
+    }
+}
+
+JobState JobQueue::state_of(std::int64_t id) {
+    Statement row = db_.prepare("SELECT state FROM jobs WHERE id = ?");
+    row.bind(1, id);
+    if (!row.step()) throw Error(ErrorCode::NotFound, not_found(id));
+    return job_state_from(row.column_text(0));
+}
+
+void JobQueue::require_state(std::int64_t id, JobState actual, std::initializer_list<JobState> allowed,
+                             const char* action) {
+    for (JobState s : allowed) {
+        if (s == actual) return;
+    }
+    throw Error(ErrorCode::InvalidArgument,
+                std::string("cannot ") + action + " job " + std::to_string(id) + ": it is " + to_string(actual));
+}
+
+std::optional<std::int64_t> JobQueue::queued_job_of(const std::string& series_instance_uid) {
+    Statement row = db_.prepare("SELECT id FROM jobs WHERE series_instance_uid = ? AND state = 'queued'");
+    row.bind(1, series_instance_uid);
+    if (!row.step()) return std::nullopt;
+    return row.column_int64(0);
+}
+
+Job JobQueue::load(std::int64_t id) {
+    Statement row = db_.prepare(
+        "SELECT id, series_instance_uid, state, attempts, progress, error, created_at, started_at, finished_at,"
+        " stain, channel, rule, od_background, od_full FROM jobs WHERE id = ?");
+    row.bind(1, id);
+    if (!row.step()) throw Error(ErrorCode::NotFound, not_found(id));
+    Job job;
+    job.id = row.column_int64(0);
+    job.series_instance_uid = row.column_text(1);
+    job.state = job_state_from(row.column_text(2));
+    job.attempts = int(row.column_int64(3));
+    job.progress = row.column_double(4);
+    job.error = row.column_text(5);
+    job.created_at = from_index_time(row.column_int64(6));
+    if (auto t = row.column_optional_int64(7)) job.started_at = from_index_time(*t);
+    if (auto t = row.column_optional_int64(8)) job.finished_at = from_index_time(*t);
+    job.plan = {row.column_text(9), row.column_text(10), row.column_text(11), std::nullopt};
+    if (!row.column_is_null(12) && !row.column_is_null(13))
+        job.plan.range = ImportanceRange{row.column_double(12), row.column_double(13)};
+    Statement derived =
+        db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY rowid");
+    derived.bind(1, id);
+    while (derived.step()) job.derived_series.push_back(derived.column_text(0));
+    return job;
+}
+
+std::int64_t JobQueue::enqueue_or_requeue(const std::string& series_instance_uid, const JobPlan& plan) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    std::int64_t id = 0;
+    if (auto queued = queued_job_of(series_instance_uid)) {
+        id = *queued;
+        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty() || plan.range) {
+            Statement update = db_.prepare(
+                "UPDATE jobs SET stain = ?, channel = ?, rule = ?, od_background = ?, od_full = ? WHERE id = ?");
+            update.bind(1, plan.stain).bind(2, plan.channel).bind(3, plan.rule);
+            bind_range(update, 4, plan.range);
+            update.bind(6, id).run();
+        }
+    } else {
+        Statement insert = db_.prepare(
+            "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule, od_background, od_full)"
+            " VALUES (?, 'queued', ?, ?, ?, ?, ?, ?)");
+        insert.bind(1, series_instance_uid).bind(2, now()).bind(3, plan.stain).bind(4, plan.channel).bind(5, plan.rule);
+        bind_range(insert, 6, plan.range);
+        insert.run();
+        id = db_.last_insert_rowid();
+    }
+    tx.commit();
+    return id;
+}
+
+std::optional<Job> JobQueue::claim_next() {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    Statement next = db_.prepare(
+        "SELECT id FROM jobs j WHERE state = 'queued' AND NOT EXISTS"
+        " (SELECT 1 FROM jobs r WHERE r.series_instance_uid = j.series_instance_uid AND r.state = 'running')"
+        " ORDER BY id LIMIT 1");
+    if (!next.step()) return std::nullopt;
+    const std::int64_t id = next.column_int64(0);
+    db_.prepare(
+           "UPDATE jobs SET state = 'running', attempts = attempts + 1, progress = 0, started_at = ?,"
+           " finished_at = NULL, generation = coalesce((SELECT generation FROM series_activity a"
+           " WHERE a.series_instance_uid = jobs.series_instance_uid), 0) WHERE id = ?")
+        .bind(1, now())
+        .bind(2, id)
+        .run();
+    Job job = load(id);
+    tx.commit();
+    return job;
+}
+
+void JobQueue::progress(std::int64_t id, double fraction) {
+    if (!(fraction >= 0.0 && fraction <= 1.0)) {
+        throw Error(ErrorCode::InvalidArgument,
+                    "progress of job " + std::to_string(id) + " must be within 0..1, not " + std::to_string(fraction));
+    }
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    require_state(id, state_of(id), {JobState::Running}, "record progress of");
+    db_.prepare("UPDATE jobs SET progress = ? WHERE id = ?").bind(1, fraction).bind(2, id).run();
+    tx.commit();
+}
+
+void JobQueue::complete(std::int64_t id, const std::vector<std::string>& derived_series) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    require_state(id, state_of(id), {JobState::Running}, "complete");
+    db_.prepare("UPDATE jobs SET state = 'done', progress = 1, error = '', finished_at = ? WHERE id = ?")
+        .bind(1, now())
+        .bind(2, id)
+        .run();
+    Statement insert =
+        db_.prepare("INSERT OR IGNORE INTO job_derived_series (job_id, series_instance_uid) VALUES (?, ?)");
+    for (const std::string& uid : derived_series) {
+        insert.reset();
+        insert.bind(1, id).bind(2, uid).run();
+    }
+    tx.commit();
+}
+
+JobState JobQueue::requeue_or_fail(std::int64_t id, const std::string& series, int attempts,
+                                   const std::string& reason) {
+    std::string error = reason;
+    JobState next = attempts < max_attempts_ ? JobState::Queued : JobState::Failed;
+    if (next == JobState::Queued) {
+        if (auto other = queued_job_of(series)) {
+            next = JobState::Failed;
+            error += " (superseded by queued job " + std::to_string(*other) + ")";
+        }
+    }
+    db_.prepare("UPDATE jobs SET state = ?, error = ?, finished_at = ? WHERE id = ?")
+        .bind(1, to_string(next))
+        .bind(2, error)
+        .bind(3, next == JobState::Failed ? std::optional<std::int64_t>(now()) : std::nullopt)
+        .bind(4, id)
+        .run();
+    return next;
+}
+
+JobState JobQueue::fail(std::int64_t id, const std::string& reason) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    const Job job = load(id);
+    require_state(id, job.state, {JobState::Running}, "fail");
+    const JobState next = requeue_or_fail(id, job.series_instance_uid, job.attempts, reason);
+    tx.commit();
+    return next;
+}
+
+JobState JobQueue::release(std::int64_t id, const std::string& reason) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    const Job job = load(id);
+    require_state(id, job.state, {JobState::Running}, "release");
+    db_.prepare("UPDATE jobs SET attempts = attempts - 1 WHERE id = ? AND attempts > 0").bind(1, id).run();
+    const JobState next = requeue_or_fail(id, job.series_instance_uid, 0, reason);
+    tx.commit();
+    return next;
+}
+
+void JobQueue::skip(std::int64_t id, const std::string& rule) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    require_state(id, state_of(id), {JobState::Queued, JobState::Running}, "skip");
+    // A job skipped before it was claimed decided on the instances there now.
+    db_.prepare(
+           "UPDATE jobs SET state = 'skipped', rule = ?, finished_at = ?, generation = CASE WHEN state = 'queued'"
+           " THEN coalesce((SELECT generation FROM series_activity a"
+           " WHERE a.series_instance_uid = jobs.series_instance_uid), 0) ELSE generation END WHERE id = ?")
+        .bind(1, rule)
+        .bind(2, now())
+        .bind(3, id)
+        .run();
+    tx.commit();
+}
+
+std::size_t JobQueue::recover_at_startup() {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    std::vector<std::pair<std::int64_t, std::pair<std::string, int>>> running;
+    Statement rows = db_.prepare("SELECT id, series_instance_uid, attempts FROM jobs WHERE state = 'running'");
+    while (rows.step()) {
+        running.push_back({rows.column_int64(0), {rows.column_text(1), int(rows.column_int64(2))}});
+    }
+    for (const auto& [id, job] : running) {
+        requeue_or_fail(id, job.first, job.second, "interrupted by a restart");
+    }
+    tx.commit();
+    return running.size();
+}
+
+Job JobQueue::get(std::int64_t id) {
+    std::lock_guard lock(mutex_);
+    return load(id);
+}
+
+std::vector<Job> JobQueue::list(const JobFilter& filter, std::size_t limit) {
+    std::lock_guard lock(mutex_);
+    Statement rows = db_.prepare(
+        "SELECT id FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 = '' OR series_instance_uid = ?2)"
+        " ORDER BY id DESC LIMIT ?3");
+    if (filter.state) {
+        rows.bind(1, to_string(*filter.state));
+    } else {
+        rows.bind_null(1);
+    }
+    rows.bind(2, filter.series_instance_uid).bind(3, std::int64_t(std::min<std::size_t>(limit, INT64_MAX)));
+    std::vector<std::int64_t> ids;
+    while (rows.step()) ids.push_back(rows.column_int64(0));
+    std::vector<Job> jobs;
+    for (std::int64_t id : ids) jobs.push_back(load(id));
+    return jobs;
+}
+
+std::map<JobState, std::int64_t> JobQueue::counts() {
+    std::lock_guard lock(mutex_);
+    std::map<JobState, std::int64_t> out;
+    Statement rows = db_.prepare("SELECT state, count(*) FROM jobs GROUP BY state");
+    while (rows.step()) out[job_state_from(rows.column_text(0))] = rows.column_int64(1);
+    return out;
+}
+
+void JobQueue::record_activity(const std::string& series_instance_uid, WallTime when) {
+    std::lock_guard lock(mutex_);
+    db_.prepare(
+           "INSERT INTO series_activity (series_instance_uid, last_instance_at, generation) VALUES (?1, ?2, 1)"
+           " ON CONFLICT (series_instance_uid) DO UPDATE SET"
+           " last_instance_at = max(last_instance_at, excluded.last_instance_at), generation = generation + 1")
+        .bind(1, series_instance_uid)
+        .bind(2, to_index_time(when))
+        .run();
+}
+
+std::vector<std::string> JobQueue::due_series(WallTime now_time, std::chrono::seconds stable) {
+    std::lock_guard lock(mutex_);
+    Statement rows = db_.prepare(
+        "SELECT a.series_instance_uid FROM series_activity a WHERE a.last_instance_at <= ? AND NOT EXISTS"
+        " (SELECT 1 FROM jobs j WHERE j.series_instance_uid = a.series_instance_uid"
+        "  AND (j.state = 'queued' OR j.generation >= a.generation))"
+        " ORDER BY a.last_instance_at, a.series_instance_uid");
+    rows.bind(1, to_index_time(now_time - stable));
+    std::vector<std::string> out;
+    while (rows.step()) out.push_back(rows.column_text(0));
+    return out;
+}
+
+}  // namespace scalestain

@@ -1,0 +1,134 @@
+// Persistent conversion jobs, one series each, kept in the index so that a crash or restart loses none.
+//   queued --claim_next--> running --complete--> done
+//                          running --fail--> queued (attempts left) | failed (max_attempts reached)
+//   queued|running --skip--> skipped          running --recover_at_startup--> queued | failed
+// A series has at most one queued and at most one running job. The series' activity (a counter of
+// recorded instances, its "generation") tells which instances a job covers: a queued job covers whatever
+// is there when it is claimed, a claimed job the generation at claim time, so instances arriving while a
+// job runs make the series due again.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <initializer_list>
+#include <map>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "pipeline/deconvolver.hpp"
+#include "service/common/index_time.hpp"
+#include "service/common/sqlite.hpp"
+
+namespace scalestain {
+
+enum class JobState { Queued, Running, Done, Failed, Skipped };
+
+// "queued", "running", "done", "failed", "skipped".
+const char* to_string(JobState state) noexcept;
+// The state named `text`; Error(InvalidArgument) for an unknown name.
+JobState job_state_from(std::string_view text);
+
+// What processing was decided for a series, and by which rule (empty: defaults).
+struct JobPlan {
+    std::string stain;
+    std::string channel;
+    std::string rule;
+    std::optional<ImportanceRange> range;  // the rule's importance mapping; unset: the workers' default
+};
+
+struct Job {
+    std::int64_t id = 0;
+    std::string series_instance_uid;
+    JobState state = JobState::Queued;
+    int attempts = 0;
+    double progress = 0.0;
+    std::string error;  // reason of the last failure, "" when none
+    WallTime created_at;
+    std::optional<WallTime> started_at;
+    std::optional<WallTime> finished_at;
+    std::vector<std::string> derived_series;
+    JobPlan plan;
+};
+
+struct JobFilter {
+    std::optional<JobState> state;    // any state when empty
+    std::string series_instance_uid;  // any series when empty
+};
+
+class JobQueue {
+public:
+    // Opens the index of the store at `storage_root` (creating and migrating it if needed). A job is
+    // failed for good after `max_attempts` claims (>= 1). Throws Error(InvalidArgument) for
+    // max_attempts < 1, and what open_index() throws.
+    JobQueue(const std::string& storage_root, int max_attempts);
+
+    // Every method is thread-safe (calls serialise on an internal mutex; other connections to the same
+    // index are kept consistent by IMMEDIATE transactions) and throws Error(Io) when the index fails,
+    // Error(ResourceExhausted) when the disk is full.
+
+    // Returns the id of the series' queued job, creating one when there is none (also when an earlier job
+    // is done, failed, skipped or still running). A non-empty `plan` replaces the queued job's plan.
+    std::int64_t enqueue_or_requeue(const std::string& series_instance_uid, const JobPlan& plan = {});
+
+    // Atomically takes the oldest queued job whose series has no running job: it becomes running, its
+    // attempts grow by one and its progress restarts at 0. Returns nothing when no job is ready.
+    std::optional<Job> claim_next();
+
+    // Records the progress (0..1) of a running job. Throws Error(InvalidArgument) for a fraction outside
+    // 0..1 or a job that is not running, Error(NotFound) for an unknown id (as every method taking an id).
+    void progress(std::int64_t id, double fraction);
+
+    // running -> done, with the series the conversion produced. Throws Error(InvalidArgument) unless running.
+    void complete(std::int64_t id, const std::vector<std::string>& derived_series);
+
+    // running -> queued while attempts < max_attempts, else -> failed; `reason` is kept in error. Also
+    // -> failed when the series already has another queued job, which then does the work. Returns the new
+    // state. Throws Error(InvalidArgument) unless running.
+    JobState fail(std::int64_t id, const std::string& reason);
+
+    // running -> queued without spending the attempt (a shutdown checkpoint is not the job's failure);
+    // `reason` is kept in error. -> failed (superseded) when the series already has another queued job.
+    // Returns the new state. Throws Error(InvalidArgument) unless running.
+    JobState release(std::int64_t id, const std::string& reason);
+
+    // queued|running -> skipped, recording the rule that decided it. Throws Error(InvalidArgument) for a
+    // job in another state.
+    void skip(std::int64_t id, const std::string& rule);
+
+    // The crash case: every running job goes back to queued (or to failed once it has used all its
+    // attempts, so a slide that crashes the process cannot loop forever). Call at start-up before any
+    // worker runs. Returns how many jobs were requeued or failed.
+    std::size_t recover_at_startup();
+
+    // Throws Error(NotFound) for an unknown id.
+    Job get(std::int64_t id);
+    // Jobs matching `filter`, newest first, at most `limit`.
+    std::vector<Job> list(const JobFilter& filter = {}, std::size_t limit = 100);
+    // Number of jobs in each state (states without jobs are absent).
+    std::map<JobState, std::int64_t> counts();
+
+    // Notes that an instance of the series arrived at `when`; stability is measured from the latest one.
+    // Call it for received instances only: derived series are outputs, never inputs.
+    void record_activity(const std::string& series_instance_uid, WallTime when);
+
+    // Series whose last instance is at least `stable` before `now` and whose current instances no job has
+    // covered or will cover (no queued job, and no job claimed after the last instance), oldest activity
+    // first.
+    std::vector<std::string> due_series(WallTime now, std::chrono::seconds stable);
+
+private:
+    Job load(std::int64_t id);
+    JobState state_of(std::int64_t id);
+    void require_state(std::int64_t id, JobState actual, std::initializer_list<JobState> allowed, const char* action);
+    std::optional<std::int64_t> queued_job_of(const std::string& series_instance_uid);
+    JobState requeue_or_fail(std::int64_t id, const std::string& series, int attempts, const std::string& reason);
+
+    int max_attempts_;
+    std::mutex mutex_;
+    Database db_;
+};
+
+}  // namespace scalestain

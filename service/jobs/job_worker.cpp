@@ -1,0 +1,234 @@
+#include "service/jobs/job_worker.hpp"
+
+#include <algorithm>
+#include <ctime>
+#include <filesystem>
+#include <limits>
+
+#include "dicom/read/wsi_series_reader.hpp"
+#include "pipeline/error.hpp"
+#include "service/store/instance_catalog.hpp"
+#include "service/jobs/instance_intake.hpp"
+#include "service/store/instance_store.hpp"
+#include "service/common/log.hpp"
+#include "service/common/metrics.hpp"
+#include "service/forward/outbox.hpp"
+#include "convert/slide_converter.hpp"
+#include "service/store/storage_layout.hpp"
+
+namespace scalestain {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr JobState kAllStates[] = {JobState::Queued, JobState::Running, JobState::Done, JobState::Failed,
+                                   JobState::Skipped};
+constexpr const char* kInterrupted = "interrupted: daemon stopping";
+// Share of a job's progress given to the conversion; storing and queueing the results is the rest.
+constexpr double kConversionShare = 0.9;
+
+// The folder a job converts into, removed with what it holds when the job ends (the derived files that
+// were stored have been moved out of it by then).
+class StagingFolder {
+public:
+    explicit StagingFolder(fs::path path) : path_(std::move(path)) {
+        std::error_code ec;
+        fs::remove_all(path_, ec);  // leftovers of an attempt that crashed
+        fs::create_directories(path_, ec);
+        if (ec) throw Error(ErrorCode::Io, "cannot create staging folder " + path_.string() + ": " + ec.message());
+    }
+    ~StagingFolder() {
+        std::error_code ec;
+        fs::remove_all(path_, ec);
+    }
+    StagingFolder(const StagingFolder&) = delete;
+    StagingFolder& operator=(const StagingFolder&) = delete;
+    const fs::path& path() const noexcept { return path_; }
+
+private:
+    fs::path path_;
+};
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::string joined(const std::vector<std::string>& items) {
+    std::string out;
+    for (const std::string& s : items) out += (out.empty() ? "" : ",") + s;
+    return out;
+}
+
+}  // namespace
+
+void publish_job_counts(JobQueue& queue, DaemonMetrics& metrics) {
+    const auto counts = queue.counts();
+    for (JobState state : kAllStates) {
+        const auto it = counts.find(state);
+        metrics.jobs.with({to_string(state)}).set(it == counts.end() ? 0.0 : double(it->second));
+    }
+}
+
+std::string derived_content_datetime(std::int64_t first_received_at_ms) {
+    const std::time_t t = std::time_t(first_received_at_ms / 1000);
+    std::tm local{};
+    localtime_r(&t, &local);
+    char buffer[16];
+    std::strftime(buffer, sizeof buffer, "%Y%m%d%H%M%S", &local);
+    return buffer;
+}
+
+JobWorkers::JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue& queue, Outbox& outbox,
+                       DaemonMetrics& metrics, JobWorkerOptions options)
+    : store_(store), catalog_(catalog), queue_(queue), outbox_(outbox), metrics_(metrics), options_(std::move(options)) {
+    if (options_.workers < 1)
+        throw Error(ErrorCode::InvalidArgument, "jobs.workers must be at least 1, got " + std::to_string(options_.workers));
+}
+
+JobWorkers::~JobWorkers() { stop(); }
+
+void JobWorkers::start() {
+    if (!threads_.empty()) throw Error(ErrorCode::Internal, "job workers started twice");
+    for (int i = 0; i < options_.workers; ++i) threads_.emplace_back([this] { loop(); });
+}
+
+void JobWorkers::wake() {
+    {
+        std::lock_guard lock(mutex_);
+        woken_ = true;
+    }
+    wake_.notify_all();
+}
+
+void JobWorkers::stop() {
+    stopping_ = true;
+    wake_.notify_all();
+    for (std::thread& t : threads_)
+        if (t.joinable()) t.join();
+    threads_.clear();
+}
+
+void JobWorkers::loop() {
+    while (!stopping_) {
+        std::optional<Job> ran;
+        try {
+            ran = run_one();
+        } catch (const std::exception& e) {
+            log_error("job_claim_failed", {{"message", e.what()}});
+        }
+        if (ran) continue;
+        std::unique_lock lock(mutex_);
+        wake_.wait_for(lock, options_.idle_poll, [this] { return woken_ || stopping_.load(); });
+        woken_ = false;
+    }
+}
+
+std::optional<Job> JobWorkers::run_one() {
+    std::optional<Job> job = queue_.claim_next();
+    if (!job) return std::nullopt;
+    run(*job);
+    publish_job_counts(queue_, metrics_);
+    return queue_.get(job->id);
+}
+
+void JobWorkers::run(const Job& job) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const std::string stain = job.plan.stain.empty() ? options_.default_stain : job.plan.stain;
+    const std::string channel = job.plan.channel.empty() ? options_.default_channel : job.plan.channel;
+    log_info("job_started", {{"job", job.id},
+                             {"series", job.series_instance_uid},
+                             {"attempt", job.attempts},
+                             {"stain", stain},
+                             {"channel", channel},
+                             {"rule", job.plan.rule.empty() ? std::string("defaults") : job.plan.rule}});
+    publish_job_counts(queue_, metrics_);
+    try {
+        const std::vector<StoredInstance> instances = catalog_.instances_of_series(job.series_instance_uid);
+        if (instances.empty())
+            throw Error(ErrorCode::NotFound, "series " + job.series_instance_uid + " has no stored instances");
+        std::vector<std::string> paths;
+        std::int64_t first_received = std::numeric_limits<std::int64_t>::max();
+        for (const StoredInstance& inst : instances) {
+            paths.push_back(inst.path);
+            first_received = std::min(first_received, inst.received_at_ms);
+        }
+        const WsiSeries series = read_single_series(paths);
+        const StagingFolder staging(fs::path(store_.root()) / kTempFolder / ("job-" + std::to_string(job.id)));
+
+        ConversionOptions o;
+        o.stain = stain;
+        o.channel = channel;
+        o.codec = options_.codec;
+        o.jpeg_quality = options_.jpeg_quality;
+        o.omit_start_level = options_.omit_start_level;
+        o.range = job.plan.range.value_or(options_.range);
+        o.threads = options_.threads_per_job;
+        o.output_directory = staging.path().string();
+        o.content_datetime = derived_content_datetime(first_received);
+        o.cancel = &stopping_;
+        // Each progress row is a synchronous index write: record whole percents only.
+        int last_percent = -1;
+        o.on_progress = [&](const ConversionProgress& p) {
+            const double fraction = p.strips_total ? kConversionShare * double(p.strips_done) / double(p.strips_total) : 0;
+            if (int(fraction * 100) == last_percent) return;
+            last_percent = int(fraction * 100);
+            queue_.progress(job.id, fraction);
+        };
+        o.on_note = [&job](const std::string& note) {
+            log_info("conversion_note", {{"job", job.id}, {"series", job.series_instance_uid}, {"note", note}});
+        };
+        const ConversionResult result = convert_series(series, o);
+
+        std::vector<std::string> derived;
+        std::size_t stored_count = 0;
+        for (const ConvertedPyramid& pyramid : result.pyramids) {
+            derived.push_back(pyramid.series_instance_uid);
+            for (const WrittenInstance& written : pyramid.instances) {
+                const InstanceMeta meta = read_instance_meta(written.path);
+                const StoreResult stored =
+                    store_.store(written.path, meta, Provenance{Origin::Derived, job.series_instance_uid});
+                if (stored.outcome == StoreOutcome::Conflict) {
+                    log_warn("derived_conflict", {{"job", job.id},
+                                                  {"sop", meta.sop_instance_uid},
+                                                  {"kept_as", stored.path},
+                                                  {"reason", "a different derived object is stored under this UID"}});
+                    continue;
+                }
+                ++stored_count;
+                for (const std::string& destination : options_.destinations)
+                    outbox_.enqueue(meta.sop_instance_uid, destination, WallClock::now());
+            }
+        }
+        if (!options_.destinations.empty() && stored_count && options_.on_outbox_enqueued) options_.on_outbox_enqueued();
+        queue_.complete(job.id, derived);
+        const double seconds = seconds_since(t0);
+        metrics_.job_duration.observe(seconds);
+        metrics_.megapixels_processed.inc(double(result.pixels_deconvolved) / 1e6);
+        log_info("job_finished", {{"job", job.id},
+                                  {"series", job.series_instance_uid},
+                                  {"derived_series", joined(derived)},
+                                  {"instances", stored_count},
+                                  {"tiles", result.tiles_written},
+                                  {"megapixels", double(result.pixels_deconvolved) / 1e6},
+                                  {"duration_s", seconds}});
+    } catch (const ConversionCancelled&) {
+        const JobState state = queue_.release(job.id, kInterrupted);
+        log_info("job_checkpointed", {{"job", job.id},
+                                      {"series", job.series_instance_uid},
+                                      {"state", to_string(state)},
+                                      {"duration_s", seconds_since(t0)}});
+    } catch (const std::exception& e) {
+        const Error* error = dynamic_cast<const Error*>(&e);
+        const ErrorCode code = error ? error->code() : ErrorCode::Internal;
+        const JobState state = queue_.fail(job.id, e.what());
+        log_error("job_failed", {{"job", job.id},
+                                 {"series", job.series_instance_uid},
+                                 {"error", to_string(code)},
+                                 {"reason", e.what()},
+                                 {"state", to_string(state)},
+                                 {"attempt", job.attempts},
+                                 {"duration_s", seconds_since(t0)}});
+    }
+}
+
+}  // namespace scalestain

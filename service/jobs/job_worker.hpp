@@ -1,0 +1,97 @@
+// The daemon's conversion workers: each thread claims the next queued job, converts the series' stored
+// instances (convert_series) into a staging folder under the store's tmp folder, stores every derived
+// file (origin derived) and queues it in the outbox for every destination, then completes the job with
+// the derived series. A failure fails the job with its reason (requeued while attempts are left); a stop
+// cancels running conversions at the next strip and puts their jobs back in the queue.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dicom/write/frame_encoder.hpp"
+#include "pipeline/deconvolver.hpp"
+#include "convert/slide_converter.hpp"
+#include "service/jobs/job_queue.hpp"
+
+namespace scalestain {
+
+class InstanceStore;
+class InstanceCatalog;
+class Outbox;
+struct DaemonMetrics;
+
+struct JobWorkerOptions {
+    int workers = 1;               // threads claiming jobs
+    unsigned threads_per_job = 0;  // pixel threads of each conversion; 0: one per core
+    std::string default_stain = "H-DAB";  // for jobs whose plan names none
+    std::string default_channel = "dab";
+    FrameCodec codec = ConversionOptions{}.codec;
+    int jpeg_quality = 90;
+    bool omit_start_level = ConversionOptions{}.omit_start_level;  // processing.omit_start_level
+    ImportanceRange range{};       // processing.od_background, od_full
+    std::vector<std::string> destinations;  // names the outbox sends each derived instance to
+    std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()
+    // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can
+    // start at once. Must be thread-safe.
+    std::function<void()> on_outbox_enqueued;
+};
+
+// Sets scalestain_jobs{state} for every state from the queue's counts (0 for states without jobs).
+// Throws what JobQueue::counts throws. Thread-safe.
+void publish_job_counts(JobQueue& queue, DaemonMetrics& metrics);
+
+// The Content Date/Time of a series' derived instances, "YYYYMMDDHHMMSS" (local time): when its first
+// instance was received. Fixed for a series, so that a job rerun after a crash writes byte-identical
+// files, and a rerun after new instances writes identical files for the pyramids those do not change.
+std::string derived_content_datetime(std::int64_t first_received_at_ms);
+
+class JobWorkers {
+public:
+    // Keeps references; all must outlive this. Throws Error(InvalidArgument) for workers < 1.
+    JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue& queue, Outbox& outbox,
+               DaemonMetrics& metrics, JobWorkerOptions options);
+    ~JobWorkers();  // stop()
+    JobWorkers(const JobWorkers&) = delete;
+    JobWorkers& operator=(const JobWorkers&) = delete;
+
+    // Starts the worker threads. Call once.
+    void start();
+    // Makes idle workers look for a job now (the scheduler queued one). Thread-safe.
+    void wake();
+    // Cancels running conversions at their next strip (their jobs go back to queued through
+    // JobQueue::fail with reason "interrupted: daemon stopping", which counts the attempt) and joins the
+    // threads. Idempotent; thread-safe.
+    void stop();
+
+    // Claims one job and runs it on the calling thread, as a worker thread does (after stop(), the
+    // conversion is checkpointed at its first strip). Returns the job as it is afterwards (done, queued
+    // again or failed), nothing when no job was ready. Never throws for a failing conversion (the job
+    // records it); throws Error(Io) when the index fails.
+    std::optional<Job> run_one();
+
+private:
+    void loop();
+    void run(const Job& job);
+
+    InstanceStore& store_;
+    InstanceCatalog& catalog_;
+    JobQueue& queue_;
+    Outbox& outbox_;
+    DaemonMetrics& metrics_;
+    JobWorkerOptions options_;
+    std::atomic<bool> stopping_{false};
+    std::mutex mutex_;
+    std::condition_variable wake_;
+    bool woken_ = false;
+    std::vector<std::thread> threads_;
+};
+
+}  // namespace scalestain

@@ -1,0 +1,135 @@
+// convert_series on a real slide (w2d_raw.dicom: 957x715 RGB, 256 px tiles, one level): the pyramid it
+// plans, its tile count and progress, its refusals, and the Frame of Reference it gives a source without one.
+// Pixel values and DICOM conformance are checked with independent tools in tests/scripts/test_convert_*.py.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "dicom/read/wsi_series_reader.hpp"
+#include "pipeline/error.hpp"
+#include "convert/slide_converter.hpp"
+
+namespace scalestain {
+namespace {
+
+const std::string kSlide = std::string(SCALESTAIN_TEST_DATA) + "/dicom/w2d_raw.dicom";
+
+// A fresh folder under the system temp folder, removed with its contents on destruction.
+class TempDir {
+public:
+    TempDir() {
+        std::random_device rd;
+        path_ = std::filesystem::temp_directory_path() / ("scalestain-converter-" + std::to_string(rd()));
+        std::filesystem::create_directories(path_);
+    }
+    ~TempDir() {
+        std::error_code ec;
+        std::filesystem::remove_all(path_, ec);
+    }
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+    std::string path(const std::string& sub = {}) const { return (path_ / sub).string(); }
+
+private:
+    std::filesystem::path path_;
+};
+
+ConversionOptions options_into(const std::string& folder) {
+    ConversionOptions o;
+    o.codec = FrameCodec::Uncompressed;
+    o.threads = 2;
+    o.output_directory = folder;
+    o.content_datetime = "20240229123456";
+    return o;
+}
+
+TEST(SensitivityLabel, PrintsTheMagnificationWithoutTrailingZeros) {
+    EXPECT_EQ(sensitivity_label(40.0), "40x");
+    EXPECT_EQ(sensitivity_label(10.0), "10x");
+    EXPECT_EQ(sensitivity_label(2.5), "2.5x");
+    EXPECT_EQ(sensitivity_label(0.625), "0.625x");
+    EXPECT_EQ(sensitivity_label(0.3125), "0.3125x");
+}
+
+TEST(ConvertSeries, WritesThePlannedPyramidAndReportsProgress) {
+    const WsiSeries series = read_single_series({kSlide});
+    TempDir dir;
+    ConversionOptions o = options_into(dir.path());
+    std::vector<ConversionProgress> seen;
+    o.on_progress = [&seen](const ConversionProgress& p) { seen.push_back(p); };
+    const ConversionResult r = convert_series(series, o);
+
+    // 957x715 halves (ceil) to 479x358 and 240x179, the first that fits in a 256 px tile: 12 + 4 + 1 tiles,
+    // of which the start level's 12 are left out by default.
+    ASSERT_EQ(r.pyramids.size(), 1u);
+    const ConvertedPyramid& p = r.pyramids.front();
+    EXPECT_EQ(p.start_level, 0);
+    // 0.016783 mm/px is 0.596x, the nearest 40x * 2^k being 0.625x.
+    EXPECT_EQ(p.sensitivity_label, "0.625x");
+    ASSERT_EQ(p.instances.size(), 2u);
+    EXPECT_EQ(r.tiles_written, 5u);
+    EXPECT_EQ(r.base_pixels, 957u * 715u);
+    EXPECT_EQ(r.pixels_deconvolved, 957u * 715u);
+    EXPECT_EQ(r.broken_frames, 0);
+    for (const WrittenInstance& inst : p.instances) {
+        EXPECT_TRUE(std::filesystem::exists(inst.path)) << inst.path;
+        EXPECT_EQ(std::filesystem::path(inst.path).parent_path().filename(), "sensitivity-0.625x");
+    }
+    // One strip per 256-row tile row of the start level: 3 strips, the last one reported as done.
+    ASSERT_FALSE(seen.empty());
+    EXPECT_EQ(seen.back().strips_total, 3u);
+    EXPECT_EQ(seen.back().strips_done, 3u);
+    EXPECT_EQ(seen.back().pyramids, 1);
+}
+
+TEST(ConvertSeries, RefusesAnUnknownChannelBeforeWritingAnything) {
+    const WsiSeries series = read_single_series({kSlide});
+    TempDir dir;
+    ConversionOptions o = options_into(dir.path());
+    o.channel = "eosin";  // H-DAB has hematoxylin, dab and residual
+    try {
+        convert_series(series, o);
+        FAIL() << "an unknown channel was accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::NotFound);
+        EXPECT_NE(std::string(e.what()).find("eosin"), std::string::npos) << e.what();
+    }
+    EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
+}
+
+TEST(ConvertSeries, RefusesASeriesWithoutLevels) {
+    WsiSeries series = read_single_series({kSlide});
+    series.levels.clear();
+    TempDir dir;
+    try {
+        convert_series(series, options_into(dir.path()));
+        FAIL() << "a series without levels was accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::Unsupported);
+    }
+}
+
+TEST(ConvertSeries, GivesASourceWithoutFrameOfReferenceAStableOne) {
+    // OrthancWSIDicomizer, for one, writes no Frame of Reference UID; the writer requires one.
+    WsiSeries series = read_single_series({kSlide});
+    for (WsiLevel& level : series.levels) level.frame_of_reference_uid.clear();
+    series.frame_of_reference_uids.clear();
+    TempDir a, b;
+    std::vector<std::string> notes;
+    ConversionOptions oa = options_into(a.path());
+    oa.on_note = [&notes](const std::string& n) { notes.push_back(n); };
+    const ConversionResult ra = convert_series(series, oa);
+    const ConversionResult rb = convert_series(series, options_into(b.path()));
+    ASSERT_EQ(ra.pyramids.size(), 1u);
+    ASSERT_EQ(rb.pyramids.size(), 1u);
+    EXPECT_EQ(ra.pyramids[0].series_instance_uid, rb.pyramids[0].series_instance_uid);
+    bool noted = false;
+    for (const std::string& n : notes) noted = noted || n.find("Frame of Reference") != std::string::npos;
+    EXPECT_TRUE(noted) << "no note says the Frame of Reference was made up";
+}
+
+}  // namespace
+}  // namespace scalestain

@@ -1,0 +1,133 @@
+// The C-STORE SCU against DCMTK's storescp, started by the test on a free loopback port.
+#include "dicom/net/store_scu.hpp"
+
+#include <gtest/gtest.h>
+
+#include <signal.h>
+
+#include <filesystem>
+#include <map>
+
+#include "dicom/core/instance_header.hpp"
+#include "net_test_support.hpp"
+#include "pipeline/error.hpp"
+#include "slide_files.hpp"
+
+namespace scalestain {
+namespace {
+
+namespace fs = std::filesystem;
+using slide_files::data_file;
+
+// storescp in the background; killed (by its process id) on destruction.
+class StoreScp {
+public:
+    StoreScp(const std::string& options, const std::string& folder) : port_(net_test::free_port()) {
+        const auto started = net_test::run("storescp -aet DEST " + options + " -od " + folder + " " +
+                                           std::to_string(port_) + " >/dev/null 2>&1 & echo $!");
+        pid_ = std::stoi(started.output);
+        const std::string echo = "echoscu -aec DEST 127.0.0.1 " + std::to_string(port_);
+        ready_ = net_test::wait_until([&] { return net_test::run(echo).exit_code == 0; });
+    }
+    ~StoreScp() {
+        if (pid_ > 0) ::kill(pid_, SIGTERM);
+    }
+    bool ready() const { return ready_; }
+    StoreScuConfig scu() const {
+        StoreScuConfig c;
+        c.calling_ae = "SCALESTAIN";
+        c.called_ae = "DEST";
+        c.host = "127.0.0.1";
+        c.port = std::uint16_t(port_);
+        return c;
+    }
+
+private:
+    int port_;
+    int pid_ = -1;
+    bool ready_ = false;
+};
+
+// The files storescp wrote, by SOP Instance UID.
+std::map<std::string, std::string> received(const std::string& folder) {
+    std::map<std::string, std::string> files;
+    for (const auto& entry : fs::directory_iterator(folder))
+        files[read_instance_header(entry.path().string()).sop_instance_uid] = entry.path().string();
+    return files;
+}
+
+TEST(StoreScu, SendsFilesBitPreservingInTheirOwnTransferSyntax) {
+    slide_files::TempDir dir;
+    StoreScp peer("+B +xa", dir.path());
+    ASSERT_TRUE(peer.ready());
+    const std::vector<std::string> files = {data_file("hd_sm_image.dcm"), data_file("w2d_jpeg.dicom"),
+                                            data_file("gmi_camelyon_j2k.dcm"), data_file("hd_sm_image_jpegls.dcm"),
+                                            data_file("hd_sm_annotations.dcm")};
+    const auto results = send_files(peer.scu(), files);
+    ASSERT_EQ(results.size(), files.size());
+    for (const SendResult& r : results) {
+        EXPECT_TRUE(r.ok) << r.path << ": " << r.message;
+        EXPECT_EQ(r.dimse_status, 0) << r.path;
+        EXPECT_EQ(r.message, "Success");
+    }
+    const auto arrived = received(dir.path());
+    ASSERT_EQ(arrived.size(), files.size());
+    for (const std::string& f : files) {
+        const InstanceHeader h = read_instance_header(f);
+        ASSERT_TRUE(arrived.count(h.sop_instance_uid)) << f;
+        const std::string& copy = arrived.at(h.sop_instance_uid);
+        EXPECT_EQ(read_instance_header(copy).transfer_syntax_uid, h.transfer_syntax_uid) << f;
+        EXPECT_TRUE(net_test::dataset_bytes(copy) == net_test::dataset_bytes(f)) << f;
+    }
+}
+
+TEST(StoreScu, ReportsUnreadableAndUnacceptedFilesAndSendsTheRest) {
+    slide_files::TempDir dir;
+    fs::create_directories(dir.file("in"));
+    StoreScp peer("", dir.file("in"));  // storescp's default: uncompressed transfer syntaxes only
+    ASSERT_TRUE(peer.ready());
+    const std::string garbage = dir.file("garbage.dcm");
+    std::ofstream(garbage) << "not a DICOM file";
+    const auto results = send_files(peer.scu(), {garbage, data_file("w2d_jpeg.dicom"), data_file("hd_sm_image.dcm")});
+    ASSERT_EQ(results.size(), 3u);
+    EXPECT_FALSE(results[0].ok);
+    EXPECT_EQ(results[0].dimse_status, 0);
+    EXPECT_NE(results[0].message.find("not a DICOM file"), std::string::npos) << results[0].message;
+    EXPECT_FALSE(results[1].ok);
+    EXPECT_EQ(results[1].message,
+              "DEST@127.0.0.1:" + std::to_string(peer.scu().port) +
+                  " accepted no presentation context for SOP class 1.2.840.10008.5.1.4.1.1.77.1.6 in transfer "
+                  "syntax 1.2.840.10008.1.2.4.50");
+    EXPECT_TRUE(results[2].ok) << results[2].message;
+    const auto arrived = received(dir.file("in"));
+    ASSERT_EQ(arrived.size(), 1u);
+    EXPECT_EQ(arrived.begin()->first, read_instance_header(data_file("hd_sm_image.dcm")).sop_instance_uid);
+}
+
+TEST(StoreScu, UnreachablePeerThrowsIoNamingIt) {
+    StoreScuConfig c;
+    c.called_ae = "NOBODY";
+    c.host = "127.0.0.1";
+    c.port = std::uint16_t(net_test::free_port());
+    try {
+        send_files(c, {data_file("hd_sm_image.dcm")});
+        FAIL() << "no exception";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::Io);
+        EXPECT_NE(std::string(e.what()).find("NOBODY@127.0.0.1:" + std::to_string(c.port)), std::string::npos)
+            << e.what();
+    }
+}
+
+TEST(StoreScu, RefusesBadConfiguration) {
+    StoreScuConfig c;
+    c.called_ae = "AN_AE_TITLE_TOO_LONG";
+    c.host = "127.0.0.1";
+    EXPECT_THROW(send_files(c, {}), Error);
+    c.called_ae = "DEST";
+    c.host = "";
+    EXPECT_THROW(send_files(c, {}), Error);
+}
+
+}  // namespace
+}  // namespace scalestain

@@ -1,0 +1,81 @@
+#!/usr/bin/env bash
+# Fails when a file includes a header its module may not depend on. The layers point one way:
+#   service -> convert -> dicom -> platform -> pipeline (platform: files, durability, digests).
+# Inside a layer, each folder is a module, and the table below lists the modules each one may include.
+# Beyond the table:
+#   - headers in a folder named detail/ are private to the module that holds that folder, and headers that
+#     include DCMTK are private to dicom/;
+#   - only dicom/ includes DCMTK; only pipeline/ includes the codec libraries; only service/common/ includes
+#     SQLite; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
+#     dicom/net/ and service/.
+# Usage: check_module_boundaries.sh REPOSITORY_ROOT
+set -u
+root=${1:?usage: check_module_boundaries.sh REPOSITORY_ROOT}
+cd "$root" || exit 2
+
+declare -A allowed=(
+  [pipeline]="pipeline"
+  [dicom/core]="pipeline platform dicom/core"
+  [dicom/read]="pipeline platform dicom/core dicom/read"
+  [dicom/write]="pipeline platform dicom/core dicom/write"
+  [dicom/net]="pipeline platform dicom/core dicom/net"
+  [platform]="pipeline platform"
+  [convert]="pipeline dicom/core dicom/read dicom/write platform convert"
+  [service/common]="pipeline platform service/common"
+  [service/store]="pipeline dicom/core platform service/common service/store"
+  [service/forward]="pipeline platform dicom/core dicom/net service/common service/forward"
+  [service/jobs]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/store service/forward service/jobs"
+  [service/dimse]="pipeline platform dicom/core dicom/net service/common service/store service/forward service/jobs service/dimse"
+  [service/http]="pipeline platform dicom/core service/common service/store service/forward service/jobs service/http"
+  [service/daemon]="pipeline dicom/core dicom/net dicom/write platform convert service/common service/store service/forward service/jobs service/dimse service/http service/daemon"
+  [service/cli]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/cli"
+)
+
+module_of() {  # the module a path belongs to: the first two folders under dicom/ and service/, else the first
+  case $1 in
+    dicom/*/* | service/*/*) echo "${1%%/*}/$(cut -d/ -f2 <<<"$1")" ;;
+    *) echo "${1%%/*}" ;;
+  esac
+}
+
+failures=0
+fail() { echo "$1"; failures=$((failures + 1)); }
+checked=0
+while IFS= read -r file; do
+  checked=$((checked + 1))
+  mod=$(module_of "$file")
+  if [[ -z ${allowed[$mod]+x} ]]; then
+    fail "$file: folder $mod is not a module of the table in tests/scripts/check_module_boundaries.sh"
+    continue
+  fi
+  while IFS= read -r line; do
+    lineno=${line%%:*}
+    header=$(sed -E 's/.*#include[[:space:]]*[<"]([^">]+)[">].*/\1/' <<<"$line")
+    case $header in
+      dcmtk/*) [[ $mod == dicom/* ]] || fail "$file:$lineno: DCMTK ($header) belongs in dicom/" ;;
+      turbojpeg.h | jpeglib.h | openjpeg.h | png.h)
+        [[ $mod == pipeline ]] || fail "$file:$lineno: codec library ($header) belongs in pipeline/" ;;
+      sqlite3.h) [[ $mod == service/common ]] || fail "$file:$lineno: SQLite belongs in service/common/" ;;
+      boost/beast* | boost/asio*)
+        [[ $mod == service/http || $mod == service/daemon ]] ||
+          fail "$file:$lineno: Boost.Asio/Beast ($header) belongs in service/http/ (and the daemon's signals)" ;;
+      sys/socket.h | netinet/* | arpa/inet.h)
+        [[ $mod == dicom/net || $mod == service/* ]] || fail "$file:$lineno: sockets ($header) are not for $mod" ;;
+    esac
+    [[ $header == */* && -f $header ]] || continue  # a system header, or one of the same folder
+    target=$(module_of "$header")
+    if [[ $header == */detail/* && $target != "$mod" ]]; then
+      fail "$file:$lineno: $header is private to $target"
+    elif [[ $mod != dicom/* ]] && grep -qE '#include[[:space:]]*<dcmtk/' "$header"; then
+      fail "$file:$lineno: $header brings DCMTK types out of dicom/"
+    elif [[ " ${allowed[$mod]} " != *" $target "* ]]; then
+      fail "$file:$lineno: $mod may not include $header (module $target)"
+    fi
+  done < <(grep -nE '^[[:space:]]*#include' "$file")
+done < <(find pipeline dicom platform convert service -name '*.[ch]pp' | sort)
+
+if ((failures > 0)); then
+  echo "$failures include(s) cross a module boundary"
+  exit 1
+fi
+echo "module boundaries clean: $checked files checked"

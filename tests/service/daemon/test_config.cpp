@@ -1,0 +1,256 @@
+// load_config: defaults, file and --set precedence, every error path's message, the --print-config round
+// trip and the shipped example file.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <unistd.h>
+
+#include "pipeline/error.hpp"
+#include "service/daemon/config.hpp"
+
+using namespace scalestain;
+
+namespace {
+
+class ConfigTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        dir_ = std::filesystem::temp_directory_path() /
+               ("scalestain_config_" + std::to_string(::getpid()) + "_" +
+                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        std::filesystem::create_directories(dir_);
+    }
+    void TearDown() override { std::filesystem::remove_all(dir_); }
+
+    std::string write(const std::string& text) {
+        const auto path = (dir_ / "scalestaind.toml").string();
+        std::ofstream(path) << text;
+        return path;
+    }
+
+    // The message of the Error(InvalidArgument) that loading throws; fails the test when it does not.
+    std::string error_of(const std::string& path, const std::vector<std::string>& overrides = {}) {
+        try {
+            load_config(path, overrides);
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument) << e.what();
+            const std::string message = e.what();
+            EXPECT_EQ(message.find('\n'), std::string::npos) << "one line expected: " << message;
+            return message;
+        }
+        ADD_FAILURE() << "no error";
+        return {};
+    }
+
+    std::filesystem::path dir_;
+};
+
+TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
+    const Config c = load_config("");
+    EXPECT_EQ(c.dicom.ae_title, "SCALESTAIN");
+    EXPECT_EQ(c.dicom.port, 11112);
+    EXPECT_EQ(c.dicom.max_associations, 8);
+    EXPECT_TRUE(c.dicom.allowed_calling_aes.empty());
+    EXPECT_EQ(c.http.port, 8080);
+    EXPECT_EQ(c.http.bind, "127.0.0.1");
+    EXPECT_EQ(c.storage.path, "/var/lib/scalestain");
+    EXPECT_EQ(c.jobs.stable_seconds, 30);
+    EXPECT_EQ(c.jobs.workers, 1);
+    EXPECT_EQ(c.jobs.threads_per_job, 0);
+    EXPECT_EQ(c.jobs.max_attempts, 3);
+    EXPECT_EQ(c.processing.default_stain, "H-DAB");
+    EXPECT_EQ(c.processing.default_channel, "dab");
+    EXPECT_TRUE(c.processing.skip_he);
+    EXPECT_TRUE(c.processing.omit_start_level);
+    EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.15);
+    EXPECT_DOUBLE_EQ(c.processing.range.od_full, 1.2);
+    EXPECT_TRUE(c.processing.rules.empty());
+    EXPECT_TRUE(c.destinations.empty());
+    EXPECT_EQ(c.log.level, LogLevel::Info);
+    EXPECT_EQ(c.log.format, LogFormat::Logfmt);
+    EXPECT_EQ(c, Config{});
+}
+
+TEST_F(ConfigTest, FileValuesReplaceDefaultsAndSetWinsOverTheFile) {
+    const auto path = write(R"(
+[dicom]
+port = 4242
+ae_title = "FROMFILE"
+[jobs]
+workers = 2
+[destinations.pacs]
+ae_title = "PACS"
+host = "10.0.0.5"
+)");
+    const Config c = load_config(path, {"dicom.port=5555", "destinations.pacs.host=127.0.0.1",
+                                        "dicom.allowed_calling_aes=[\"A\",\"B\"]", "log.format=json",
+                                        "destinations.archive={ae_title=\"ARCH\",host=\"h\",port=11113}"});
+    EXPECT_EQ(c.dicom.port, 5555);
+    EXPECT_EQ(c.dicom.ae_title, "FROMFILE");
+    EXPECT_EQ(c.jobs.workers, 2);
+    EXPECT_EQ(c.jobs.max_attempts, 3);
+    EXPECT_EQ(c.dicom.allowed_calling_aes, (std::vector<std::string>{"A", "B"}));
+    EXPECT_EQ(c.log.format, LogFormat::Json);
+    ASSERT_EQ(c.destinations.size(), 2u);
+    EXPECT_EQ(c.destinations.at("pacs"), (Destination{"PACS", "127.0.0.1", 104}));
+    EXPECT_EQ(c.destinations.at("archive"), (Destination{"ARCH", "h", 11113}));
+}
+
+TEST_F(ConfigTest, SetValuesThatAreNoTomlAreStringsAndNumbersCanBeText) {
+    const Config c = load_config("", {"storage.path=/data/scale stain", "dicom.ae_title=123"});
+    EXPECT_EQ(c.storage.path, "/data/scale stain");
+    EXPECT_EQ(c.dicom.ae_title, "123");
+}
+
+TEST_F(ConfigTest, RulesAreReadInOrder) {
+    const auto path = write(R"(
+[[processing.rules]]
+series_description = "*ki-67*"
+stain = "H-E-DAB"
+channel = "dab"
+[[processing.rules]]
+calling_ae = "SCANNER"
+skip = true
+)");
+    const Config c = load_config(path);
+    ASSERT_EQ(c.processing.rules.size(), 2u);
+    EXPECT_EQ(c.processing.rules[0].match_series_description, "*ki-67*");
+    EXPECT_EQ(c.processing.rules[0].stain, "H-E-DAB");
+    EXPECT_FALSE(c.processing.rules[0].skip);
+    EXPECT_EQ(c.processing.rules[1].match_calling_ae, "SCANNER");
+    EXPECT_TRUE(c.processing.rules[1].skip);
+}
+
+TEST_F(ConfigTest, ErrorsNameTheKeyAndWhereItCameFrom) {
+    const auto path = write("[dicom]\nport = 70000\n");
+    EXPECT_EQ(error_of(path), path + ":2: dicom.port: expected an integer from 0 to 65535, got 70000");
+    EXPECT_EQ(error_of("", {"dicom.port=-1"}),
+              "--set dicom.port=-1: dicom.port: expected an integer from 0 to 65535, got -1");
+    EXPECT_EQ(error_of("", {"http.port=\"x\""}),
+              "--set http.port=\"x\": http.port: expected an integer from 0 to 65535, got \"x\"");
+    EXPECT_EQ(error_of("", {"dicom.prot=1"}).rfind("--set dicom.prot=1: dicom.prot: unknown key (known keys here: ae_title, port,", 0), 0u);
+    EXPECT_EQ(error_of("", {"dicom.port"}), "--set dicom.port: expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
+    EXPECT_EQ(error_of("", {"processing.skip_he=1"}),
+              "--set processing.skip_he=1: processing.skip_he: expected true or false, got 1");
+    EXPECT_EQ(error_of("", {"dicom.allowed_calling_aes=[1]"}),
+              "--set dicom.allowed_calling_aes=[1]: dicom.allowed_calling_aes: expected an array of strings, got an element 1");
+    EXPECT_EQ(error_of("", {"dicom.ae_title=MUCH_TOO_LONG_AE_TITLE"}),
+              "--set dicom.ae_title=MUCH_TOO_LONG_AE_TITLE: dicom.ae_title: 'MUCH_TOO_LONG_AE_TITLE' is no AE title "
+              "(1 to 16 printable characters, no '\\')");
+    EXPECT_EQ(error_of("", {"jobs.workers=0"}), "--set jobs.workers=0: jobs.workers: expected an integer from 1 to 1024, got 0");
+    EXPECT_EQ(error_of("", {"outbox.retry_initial_seconds=100", "outbox.retry_max_seconds=50"}),
+              "--set outbox.retry_max_seconds=50: outbox.retry_max_seconds: must be at least retry_initial_seconds (100)");
+    EXPECT_EQ(error_of("", {"log.level=loud"}),
+              "--set log.level=loud: log.level: unknown log level 'loud' (expected debug, info, warn or error)");
+    EXPECT_EQ(error_of("", {"dicom=3"}), "--set dicom=3: dicom: expected a table, got 3");
+    EXPECT_EQ(error_of("", {"dicom=3", "dicom.port=1"}), "--set dicom.port=1: dicom is not a table");
+    EXPECT_EQ(error_of((dir_ / "missing.toml").string()),
+              "config file " + (dir_ / "missing.toml").string() + " does not exist or is no regular file");
+}
+
+TEST_F(ConfigTest, StainCodecAndDestinationErrors) {
+    const std::string stain = error_of("", {"processing.default_stain=H-XYZ"});
+    EXPECT_EQ(stain.rfind("--set processing.default_stain=H-XYZ: processing.default_stain: ", 0), 0u) << stain;
+    EXPECT_NE(stain.find("H-DAB"), std::string::npos) << "lists the presets: " << stain;
+    const std::string channel = error_of("", {"processing.default_channel=eosin"});
+    EXPECT_EQ(channel.rfind("--set processing.default_channel=eosin: processing.default_channel: ", 0), 0u) << channel;
+    const std::string codec = error_of("", {"processing.codec=webp"});
+    EXPECT_EQ(codec.rfind("--set processing.codec=webp: processing.codec: ", 0), 0u) << codec;
+    EXPECT_NE(codec.find("j2k"), std::string::npos) << codec;
+    EXPECT_EQ(error_of("", {"destinations.pacs.ae_title=PACS"}),
+              "--set destinations.pacs.ae_title=PACS: destinations.pacs.host: missing (every destination needs "
+              "ae_title and host)");
+    EXPECT_EQ(error_of("", {"destinations.pacs={ae_title=\"P\",host=\"h\",port=0}"}),
+              "--set destinations.pacs={ae_title=\"P\",host=\"h\",port=0}: destinations.pacs.port: expected an "
+              "integer from 1 to 65535, got 0");
+}
+
+TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
+    const Config c = load_config(write("[processing]\nod_background = 0.08\nod_full = 2\n"));
+    EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.08);
+    EXPECT_DOUBLE_EQ(c.processing.range.od_full, 2.0);  // an integer is a number too
+    EXPECT_DOUBLE_EQ(load_config("", {"processing.od_background=0.3"}).processing.range.od_background, 0.3);
+    EXPECT_EQ(error_of("", {"processing.od_background=1.5"}),
+              "--set processing.od_background=1.5: processing.od_background: must be below od_full (1.2)");
+    const std::string narrow = error_of("", {"processing.od_background=0.1", "processing.od_full=0.1000000001"});
+    EXPECT_EQ(narrow.rfind("--set processing.od_full=0.1000000001: processing.od_full: importance range", 0), 0u)
+        << narrow;
+    EXPECT_EQ(error_of("", {"processing.od_full=0.1"}),
+              "--set processing.od_full=0.1: processing.od_full: must exceed od_background (0.15)");
+    EXPECT_EQ(error_of("", {"processing.od_full=\"high\""}),
+              "--set processing.od_full=\"high\": processing.od_full: expected a number from -10 to 10, got \"high\"");
+    EXPECT_EQ(error_of("", {"processing.od_full=nan"}),
+              "--set processing.od_full=nan: processing.od_full: expected a number from -10 to 10, got nan");
+}
+
+TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
+    const Config c = load_config(write(
+        "[processing]\nod_full = 1.5\n[[processing.rules]]\ncoded_stain = \"C1*\"\nod_background = 0.08\n"));
+    ASSERT_EQ(c.processing.rules.size(), 1u);
+    EXPECT_EQ(c.processing.rules[0].od_background, 0.08);  // the rule's only action
+    EXPECT_FALSE(c.processing.rules[0].od_full.has_value());
+    // Checked against the value it leaves to processing: 2.0 is above processing.od_full (1.2).
+    const auto high = write("[[processing.rules]]\nstain = \"H-DAB\"\nod_background = 2\n");
+    EXPECT_EQ(error_of(high), high + ":3: processing.rules[0].od_background: must be below od_full (1.2)");
+    const auto both = write("[[processing.rules]]\nskip = true\nod_full = 2\n");
+    EXPECT_EQ(error_of(both), both + ":2: processing.rules[0].skip: a rule either skips or sets stain, channel, "
+                                     "od_background or od_full, not both");
+}
+
+TEST_F(ConfigTest, RuleErrorsPointAtTheRule) {
+    const auto path = write("[[processing.rules]]\ncalling_ae = \"A\"\nskip = true\n\n[[processing.rules]]\nskip = true\nstain = \"H-E\"\n");
+    EXPECT_EQ(error_of(path), path + ":6: processing.rules[1].skip: a rule either skips or sets stain, channel, "
+                                     "od_background or od_full, not both");
+    const auto no_action = write("[[processing.rules]]\ncalling_ae = \"A\"\n");
+    EXPECT_EQ(error_of(no_action), no_action + ":1: processing.rules[0]: a rule needs an action: skip = true, stain, "
+                                               "channel, od_background or od_full");
+    // H-E has no dab channel, and the rule leaves the channel at the default "dab".
+    const auto mismatch = write("[[processing.rules]]\nstain = \"H-E\"\n");
+    const std::string message = error_of(mismatch);
+    EXPECT_EQ(message.rfind(mismatch + ":1: processing.rules[0].channel: ", 0), 0u) << message;
+}
+
+TEST_F(ConfigTest, TomlSyntaxErrorsGiveLineAndColumn) {
+    const auto path = write("[dicom]\nport = = 3\n");
+    const std::string message = error_of(path);
+    EXPECT_EQ(message.rfind(path + ":2:", 0), 0u) << message;
+    EXPECT_NE(message.find("invalid TOML"), std::string::npos) << message;
+}
+
+TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
+    Config c;
+    c.dicom.ae_title = "RT";
+    c.dicom.port = 0;
+    c.dicom.allowed_calling_aes = {"A", "B C"};
+    c.storage.path = "/tmp/with \"quotes\" and \\";
+    c.storage.min_free_bytes = 12345;
+    c.jobs.threads_per_job = 4;
+    c.processing.codec = FrameCodec::JpegBaseline;
+    c.processing.jpeg_quality = 75;
+    c.processing.skip_he = false;
+    c.processing.omit_start_level = false;
+    c.processing.range = {0.07, 1.75};
+    c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
+    c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
+    c.processing.rules.push_back(ProcessingRule{"ZN*", "", "", "", false, "", "", 0.3, std::nullopt});
+    c.destinations["pacs"] = Destination{"PACS", "10.1.2.3", 11113};
+    c.destinations["with space"] = Destination{"X", "h", 1};
+    c.outbox.retry_initial_seconds = 5;
+    c.log.level = LogLevel::Debug;
+    c.log.format = LogFormat::Json;
+    EXPECT_EQ(load_config(write(to_toml(c))), c) << to_toml(c);
+    EXPECT_EQ(load_config(write(to_toml(Config{}))), Config{});
+}
+
+TEST_F(ConfigTest, TheShippedExampleLoads) {
+    const Config c = load_config(std::string(SCALESTAIN_TEST_DATA) + "/../../deploy/scalestaind.toml");
+    EXPECT_EQ(c.dicom.port, 11112);
+    ASSERT_EQ(c.destinations.count("pacs"), 1u);
+    EXPECT_EQ(c.destinations.at("pacs").ae_title, "PACS");
+    ASSERT_EQ(c.processing.rules.size(), 3u);
+    EXPECT_EQ(c.processing.rules[1].od_background, 0.08);
+}
+
+}  // namespace

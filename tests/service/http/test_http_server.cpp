@@ -1,0 +1,292 @@
+// The HTTP server through real sockets with a Beast client: routing, statuses of throwing handlers,
+// size limits, keep-alive, concurrency, the health routes and stopping with a client connected.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <boost/asio/connect.hpp>
+#include <boost/asio/ip/tcp.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <future>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "pipeline/error.hpp"
+#include "service/http/health_routes.hpp"
+#include "service/http/http_server.hpp"
+
+using namespace scalestain;
+namespace beast = boost::beast;
+namespace http = boost::beast::http;
+namespace net = boost::asio;
+using tcp = net::ip::tcp;
+
+namespace {
+
+struct Reply {
+    int status = 0;
+    std::string body;
+    std::string content_type;
+    std::string allow;
+    bool keep_alive = false;
+};
+
+// A blocking client on one connection.
+class Client {
+public:
+    explicit Client(unsigned short port) : stream_(ioc_) {
+        stream_.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
+    }
+
+    Reply send(http::verb method, const std::string& target, const std::string& body = {},
+               const std::vector<std::pair<std::string, std::string>>& headers = {}) {
+        http::request<http::string_body> req{method, target, 11};
+        req.set(http::field::host, "127.0.0.1");
+        for (const auto& [k, v] : headers) req.set(k, v);
+        req.body() = body;
+        req.prepare_payload();
+        http::write(stream_, req);
+        return read();
+    }
+
+    Reply read() {
+        beast::flat_buffer buffer;
+        http::response<http::string_body> res;
+        http::read(stream_, buffer, res);
+        return Reply{int(res.result_int()), res.body(), std::string(res[http::field::content_type]),
+                     std::string(res[http::field::allow]), res.keep_alive()};
+    }
+
+    void write_raw(const std::string& bytes) { net::write(stream_.socket(), net::buffer(bytes)); }
+
+    // True when the server closed the connection (the next read sees end of stream).
+    bool closed_by_server() {
+        char c;
+        beast::error_code ec;
+        stream_.socket().read_some(net::buffer(&c, 1), ec);
+        return ec == net::error::eof || ec == net::error::connection_reset;
+    }
+
+private:
+    net::io_context ioc_;
+    beast::tcp_stream stream_;
+};
+
+Reply get(unsigned short port, const std::string& target) { return Client(port).send(http::verb::get, target); }
+
+HttpRouter test_router() {
+    HttpRouter router;
+    router.add("GET", "/hello", [](const HttpRequest&) { return HttpResponse::text(200, "hello"); });
+    router.add("GET", "/jobs/{id}", [](const HttpRequest& r) {
+        return HttpResponse::json(200, "{\"id\":\"" + r.params.at("id") + "\",\"query\":\"" + r.query + "\"}");
+    });
+    router.add("POST", "/echo", [](const HttpRequest& r) { return HttpResponse::text(201, r.body); });
+    router.add("GET", "/fail/{code}", [](const HttpRequest& r) -> HttpResponse {
+        const std::string c = r.params.at("code");
+        if (c == "invalid") throw Error(ErrorCode::InvalidArgument, "bad \"id\"");
+        if (c == "missing") throw Error(ErrorCode::NotFound, "no job 9");
+        if (c == "unsupported") throw Error(ErrorCode::Unsupported, "grayscale");
+        if (c == "full") throw Error(ErrorCode::ResourceExhausted, "queue full");
+        if (c == "io") throw Error(ErrorCode::Io, "disk");
+        throw std::runtime_error("boom");
+    });
+    return router;
+}
+
+HttpServerOptions small_limits() {
+    HttpServerOptions o;
+    o.port = 0;
+    o.max_body_bytes = 1000;
+    o.max_header_bytes = 2000;
+    return o;
+}
+
+TEST(HttpServer, ServesRoutesOnAnEphemeralPort) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    ASSERT_NE(server.port(), 0);
+    const Reply hello = get(server.port(), "/hello");
+    EXPECT_EQ(hello.status, 200);
+    EXPECT_EQ(hello.body, "hello");
+    EXPECT_EQ(hello.content_type, "text/plain; charset=utf-8");
+    const Reply job = get(server.port(), "/jobs/42?verbose=1");
+    EXPECT_EQ(job.status, 200);
+    EXPECT_EQ(job.body, "{\"id\":\"42\",\"query\":\"verbose=1\"}");
+    EXPECT_EQ(job.content_type, "application/json");
+}
+
+TEST(HttpServer, UnknownPathsAre404AndWrongMethods405) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    const Reply missing = get(server.port(), "/nothing");
+    EXPECT_EQ(missing.status, 404);
+    EXPECT_EQ(missing.body, "{\"error\":\"not_found\",\"message\":\"no resource at /nothing\"}");
+    EXPECT_EQ(get(server.port(), "/jobs").status, 404);
+    EXPECT_EQ(get(server.port(), "/jobs/1/2").status, 404);
+    const Reply wrong = Client(server.port()).send(http::verb::delete_, "/hello");
+    EXPECT_EQ(wrong.status, 405);
+    EXPECT_EQ(wrong.allow, "GET");
+}
+
+TEST(HttpServer, ThrowingHandlersGetTheMappedStatusAndAJsonBody) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    const Reply invalid = get(server.port(), "/fail/invalid");
+    EXPECT_EQ(invalid.status, 400);
+    EXPECT_EQ(invalid.body, "{\"error\":\"invalid_argument\",\"message\":\"bad \\\"id\\\"\"}");
+    EXPECT_EQ(invalid.content_type, "application/json");
+    EXPECT_EQ(get(server.port(), "/fail/missing").status, 404);
+    EXPECT_EQ(get(server.port(), "/fail/unsupported").status, 422);
+    EXPECT_EQ(get(server.port(), "/fail/full").status, 503);
+    EXPECT_EQ(get(server.port(), "/fail/io").status, 500);
+    const Reply other = get(server.port(), "/fail/other");
+    EXPECT_EQ(other.status, 500);
+    EXPECT_EQ(other.body, "{\"error\":\"internal\",\"message\":\"boom\"}");
+}
+
+TEST(HttpServer, BodiesUpToTheLimitPassAndLargerOnesAre413) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    const std::string fits(1000, 'x');
+    const Reply ok = Client(server.port()).send(http::verb::post, "/echo", fits);
+    EXPECT_EQ(ok.status, 201);
+    EXPECT_EQ(ok.body, fits);
+    // Only the header is sent: the server must answer from the announced length alone.
+    Client big(server.port());
+    big.write_raw("POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 1001\r\n\r\n");
+    const Reply too_large = big.read();
+    EXPECT_EQ(too_large.status, 413);
+    EXPECT_EQ(too_large.body.find("{\"error\":\"payload_too_large\""), 0u) << too_large.body;
+    EXPECT_TRUE(big.closed_by_server());
+}
+
+TEST(HttpServer, OversizeHeadersAre431AndGarbageIs400) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    const Reply huge = Client(server.port()).send(http::verb::get, "/hello", {}, {{"X-Pad", std::string(3000, 'a')}});
+    EXPECT_EQ(huge.status, 431);
+    Client garbage(server.port());
+    garbage.write_raw("NOT HTTP AT ALL\r\n\r\n");
+    EXPECT_EQ(garbage.read().status, 400);
+}
+
+TEST(HttpServer, KeepAliveServesSeveralRequestsOnOneConnection) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    Client client(server.port());
+    for (int i = 0; i < 5; ++i) {
+        const Reply r = client.send(http::verb::get, "/jobs/" + std::to_string(i));
+        EXPECT_EQ(r.status, 200);
+        EXPECT_TRUE(r.keep_alive);
+        EXPECT_EQ(r.body, "{\"id\":\"" + std::to_string(i) + "\",\"query\":\"\"}");
+    }
+}
+
+TEST(HttpServer, ConcurrentClientsAreAllAnswered) {
+    HttpServer server(test_router(), small_limits());
+    server.start();
+    std::atomic<int> ok{0};
+    std::vector<std::thread> clients;
+    for (int t = 0; t < 8; ++t)
+        clients.emplace_back([&, t] {
+            Client client(server.port());
+            for (int i = 0; i < 25; ++i) {
+                const std::string id = std::to_string(t * 100 + i);
+                const Reply r = client.send(http::verb::get, "/jobs/" + id);
+                if (r.status == 200 && r.body == "{\"id\":\"" + id + "\",\"query\":\"\"}") ++ok;
+            }
+        });
+    for (auto& c : clients) c.join();
+    EXPECT_EQ(ok.load(), 200);
+}
+
+TEST(HttpServer, StopClosesIdleConnectionsAndRefusesNewOnes) {
+    auto server = std::make_unique<HttpServer>(test_router(), small_limits());
+    server->start();
+    const auto port = server->port();
+    Client idle(port);
+    EXPECT_EQ(idle.send(http::verb::get, "/hello").status, 200);
+    server->stop();
+    EXPECT_TRUE(idle.closed_by_server());
+    EXPECT_THROW(Client{port}, boost::system::system_error);
+    server->stop();  // idempotent
+}
+
+TEST(HttpServer, StopLetsARequestBeingHandledFinish) {
+    std::promise<void> entered, release;
+    auto released = release.get_future().share();
+    HttpRouter router;
+    router.add("GET", "/slow", [&](const HttpRequest&) {
+        entered.set_value();
+        released.wait();
+        return HttpResponse::text(200, "done");
+    });
+    HttpServer server(std::move(router), small_limits());
+    server.start();
+    Client client(server.port());
+    std::future<Reply> reply = std::async(std::launch::async, [&] { return client.send(http::verb::get, "/slow"); });
+    entered.get_future().wait();
+    std::thread stopper([&] { server.stop(); });
+    release.set_value();
+    stopper.join();
+    const Reply r = reply.get();
+    EXPECT_EQ(r.status, 200);
+    EXPECT_EQ(r.body, "done");
+    EXPECT_TRUE(client.closed_by_server());
+}
+
+TEST(HttpServer, BindFailuresNameTheAddress) {
+    HttpServer first(test_router(), small_limits());
+    first.start();
+    HttpServerOptions same = small_limits();
+    same.port = first.port();
+    HttpServer second(test_router(), same);
+    try {
+        second.start();
+        FAIL() << "a second server bound the same port";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::Io);
+        EXPECT_NE(std::string(e.what()).find("127.0.0.1:" + std::to_string(first.port())), std::string::npos) << e.what();
+    }
+    HttpServerOptions bad = small_limits();
+    bad.bind = "not-an-address";
+    HttpServer third(test_router(), bad);
+    EXPECT_THROW(third.start(), Error);
+}
+
+TEST(HealthRoutes, ReadyzListsFailingChecksAndMetricsRenders) {
+    MetricsRegistry metrics;
+    metrics.counter("demo_total", "Demo").inc(4);
+    ReadinessChecks readiness;
+    std::atomic<bool> storage_ok{false};
+    readiness.add("storage", [&] { return storage_ok ? std::string() : std::string("no \"disk\""); });
+    readiness.add("always", [] { return std::string(); });
+    readiness.add("throws", [&]() -> std::string {
+        if (storage_ok) return {};
+        throw std::runtime_error("probe failed");
+    });
+    HttpRouter router;
+    add_health_routes(router, readiness, metrics);
+    HttpServer server(std::move(router), small_limits());
+    server.start();
+
+    const Reply health = get(server.port(), "/healthz");
+    EXPECT_EQ(health.status, 200);
+    EXPECT_EQ(health.body, "ok\n");
+    const Reply unready = get(server.port(), "/readyz");
+    EXPECT_EQ(unready.status, 503);
+    EXPECT_EQ(unready.body,
+              "{\"ready\":false,\"failing\":[{\"check\":\"storage\",\"reason\":\"no \\\"disk\\\"\"},"
+              "{\"check\":\"throws\",\"reason\":\"probe failed\"}]}");
+    storage_ok = true;
+    const Reply ready = get(server.port(), "/readyz");
+    EXPECT_EQ(ready.status, 200);
+    EXPECT_EQ(ready.body, "{\"ready\":true,\"failing\":[]}");
+    const Reply m = get(server.port(), "/metrics");
+    EXPECT_EQ(m.status, 200);
+    EXPECT_EQ(m.content_type, "text/plain; version=0.0.4; charset=utf-8");
+    EXPECT_EQ(m.body, "# HELP demo_total Demo\n# TYPE demo_total counter\ndemo_total 4\n");
+}
+
+}  // namespace

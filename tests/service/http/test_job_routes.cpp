@@ -1,0 +1,106 @@
+// The job API over a real job queue (SQLite): the JSON of a job, listing with filters, and the answers to
+// bad parameters and unknown ids, dispatched through the HTTP router as the server does.
+#include <gtest/gtest.h>
+
+#include "service/http/http_server.hpp"
+#include "service/jobs/job_queue.hpp"
+#include "service/http/job_routes.hpp"
+#include "store_test_support.hpp"
+
+namespace scalestain {
+namespace {
+
+HttpResponse get(const HttpRouter& router, const std::string& target) {
+    HttpRequest r;
+    r.method = "GET";
+    r.target = target;
+    const std::size_t q = target.find('?');
+    r.path = target.substr(0, q);
+    if (q != std::string::npos) r.query = target.substr(q + 1);
+    return router.dispatch(r);
+}
+
+class JobRoutesTest : public ::testing::Test {
+protected:
+    JobRoutesTest() : queue(dir.path(), 3) { add_job_routes(router, queue); }
+    test::TempDir dir;
+    JobQueue queue;
+    HttpRouter router;
+};
+
+TEST_F(JobRoutesTest, OneJobAsJson) {
+    const std::int64_t id = queue.enqueue_or_requeue("1.2.3", JobPlan{"H-DAB", "dab", "processing.rules[1]"});
+    ASSERT_EQ(queue.claim_next()->id, id);
+    queue.complete(id, {"1.2.9"});
+    const Job done = queue.get(id);
+
+    const HttpResponse r = get(router, "/api/v1/jobs/" + std::to_string(id));
+    EXPECT_EQ(r.status, 200);
+    EXPECT_EQ(r.content_type.rfind("application/json", 0), 0u) << r.content_type;
+    const std::string expected =
+        "{\"id\":" + std::to_string(id) +
+        ",\"state\":\"done\",\"series\":\"1.2.3\",\"attempts\":1,\"progress\":1,\"error\":\"\","
+        "\"derived_series\":[\"1.2.9\"],\"plan\":{\"stain\":\"H-DAB\",\"channel\":\"dab\","
+        "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null},\"created_at_ms\":" +
+        std::to_string(to_index_time(done.created_at)) + ",\"started_at_ms\":" +
+        std::to_string(to_index_time(*done.started_at)) + ",\"finished_at_ms\":" +
+        std::to_string(to_index_time(*done.finished_at)) + "}";
+    EXPECT_EQ(r.body, expected);
+}
+
+TEST_F(JobRoutesTest, APlanWithARulesRangeShowsIt) {
+    const std::int64_t id = queue.enqueue_or_requeue("1.2.4", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.08, 1.5}});
+    const std::string json = job_json(queue.get(id));
+    EXPECT_NE(json.find("\"rule\":\"processing.rules[0]\",\"od_background\":0.08,\"od_full\":1.5}"), std::string::npos)
+        << json;
+}
+
+TEST_F(JobRoutesTest, AQueuedJobHasNullTimesAndEscapedText) {
+    queue.enqueue_or_requeue("1.2.3");
+    const Job j = queue.list().front();
+    const std::string json = job_json(j);
+    EXPECT_NE(json.find("\"started_at_ms\":null,\"finished_at_ms\":null}"), std::string::npos) << json;
+    Job odd = j;
+    odd.error = "bad \"quote\"\n";
+    EXPECT_NE(job_json(odd).find("\"error\":\"bad \\\"quote\\\"\\n\""), std::string::npos);
+}
+
+TEST_F(JobRoutesTest, ListFiltersByStateAndSeriesAndLimits) {
+    const std::int64_t a = queue.enqueue_or_requeue("1.2.1");
+    const std::int64_t b = queue.enqueue_or_requeue("1.2.2");
+    const std::int64_t c = queue.enqueue_or_requeue("1.2.3");
+    ASSERT_EQ(queue.claim_next()->id, a);  // a is running, b and c queued
+
+    auto ids_of = [&](const std::string& target) {
+        const HttpResponse r = get(router, target);
+        EXPECT_EQ(r.status, 200) << r.body;
+        // The ids in the order the body lists them.
+        std::vector<std::int64_t> ids;
+        const std::string key = "{\"id\":";
+        for (std::size_t at = r.body.find(key); at != std::string::npos; at = r.body.find(key, at + 1))
+            ids.push_back(std::stoll(r.body.substr(at + key.size())));
+        return ids;
+    };
+    EXPECT_EQ(ids_of("/api/v1/jobs"), (std::vector<std::int64_t>{c, b, a}));  // newest first
+    EXPECT_EQ(ids_of("/api/v1/jobs?state=queued"), (std::vector<std::int64_t>{c, b}));
+    EXPECT_EQ(ids_of("/api/v1/jobs?state=running"), (std::vector<std::int64_t>{a}));
+    EXPECT_EQ(ids_of("/api/v1/jobs?series=1.2.2"), (std::vector<std::int64_t>{b}));
+    EXPECT_EQ(ids_of("/api/v1/jobs?limit=1"), (std::vector<std::int64_t>{c}));
+    EXPECT_EQ(get(router, "/api/v1/jobs?state=done").body, "{\"jobs\":[]}");
+}
+
+TEST_F(JobRoutesTest, BadParametersAre400AndUnknownIds404) {
+    for (const char* target : {"/api/v1/jobs?state=finished", "/api/v1/jobs?limit=0", "/api/v1/jobs?limit=1001",
+                               "/api/v1/jobs?limit=ten", "/api/v1/jobs?colour=red", "/api/v1/jobs/abc",
+                               "/api/v1/jobs/-1"}) {
+        const HttpResponse r = get(router, target);
+        EXPECT_EQ(r.status, 400) << target;
+        EXPECT_NE(r.body.find("\"invalid_argument\""), std::string::npos) << target << " " << r.body;
+    }
+    const HttpResponse missing = get(router, "/api/v1/jobs/42");
+    EXPECT_EQ(missing.status, 404);
+    EXPECT_NE(missing.body.find("\"not_found\""), std::string::npos) << missing.body;
+}
+
+}  // namespace
+}  // namespace scalestain

@@ -1,0 +1,254 @@
+// JobWorkers over a real store (SQLite index, files) converting a real slide (tests/data/dicom/
+// w2d_raw.dicom, 957x715, one level): the job's end state, the derived series filed as derived and queued
+// for every destination, identical output on a rerun, failures with their reason, the checkpoint on stop,
+// and the metrics.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "dicom/core/instance_header.hpp"
+#include "dicom/core/stain_metadata.hpp"
+#include "pipeline/error.hpp"
+#include "service/store/instance_catalog.hpp"
+#include "service/jobs/instance_intake.hpp"
+#include "service/store/instance_store.hpp"
+#include "service/jobs/job_queue.hpp"
+#include "service/jobs/job_worker.hpp"
+#include "service/common/metrics.hpp"
+#include "service/forward/outbox.hpp"
+#include "store_test_support.hpp"
+
+namespace scalestain {
+namespace {
+
+using test::TempDir;
+
+const std::string kData = std::string(SCALESTAIN_TEST_DATA) + "/dicom/";
+const std::string kSeries = "1.2.276.0.7230010.3.1.3.296485376.51.1646689307.999331";  // w2d_raw.dicom
+const std::string kAnnotationSeries = "1.2.826.0.1.3680043.10.511.3.99430234906513548906988277250799704";
+constexpr const char* kVlWsi = "1.2.840.10008.5.1.4.1.1.77.1.6";
+
+class JobWorkerTest : public ::testing::Test {
+protected:
+    JobWorkerTest()
+        : root(dir / "storage"),
+          store(root),
+          catalog(root),
+          queue(root, 2),
+          outbox(root, OutboxPolicy{}),
+          metrics(registry) {}
+
+    // Files a copy of a test data file as a received instance.
+    void receive(const std::string& name) {
+        const std::string temp = store.new_temp_path();
+        std::filesystem::copy_file(kData + name, temp);
+        store.store(temp, read_instance_meta(temp));
+    }
+
+    JobWorkerOptions options() const {
+        JobWorkerOptions o;
+        o.threads_per_job = 2;
+        o.destinations = {"archive", "pacs"};
+        return o;
+    }
+
+    std::size_t staging_folders() const {
+        std::size_t n = 0;
+        for (const auto& entry : std::filesystem::directory_iterator(std::filesystem::path(root) / "tmp"))
+            n += entry.path().filename().string().starts_with("job-");
+        return n;
+    }
+
+    TempDir dir;
+    std::string root;
+    InstanceStore store;
+    InstanceCatalog catalog;
+    JobQueue queue;
+    Outbox outbox;
+    MetricsRegistry registry;
+    DaemonMetrics metrics;
+};
+
+TEST_F(JobWorkerTest, ConvertsStoresAsDerivedAndQueuesForEveryDestination) {
+    receive("w2d_raw.dicom");
+    const std::int64_t id = queue.enqueue_or_requeue(kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]"});
+    JobWorkers workers(store, catalog, queue, outbox, metrics, options());
+
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    EXPECT_EQ(job->id, id);
+    EXPECT_EQ(job->state, JobState::Done) << job->error;
+    EXPECT_EQ(job->progress, 1.0);
+    ASSERT_EQ(job->derived_series.size(), 1u);  // one start level: 957x715 has a single pyramid
+
+    const std::string derived = job->derived_series.front();
+    const std::optional<SeriesRecord> series = catalog.find_series(derived);
+    ASSERT_TRUE(series.has_value());
+    EXPECT_EQ(series->provenance.origin, Origin::Derived);
+    EXPECT_EQ(series->provenance.derived_from_series, kSeries);
+    // 957x715, 479x358 and 240x179: one instance per level, the start level (957x715) left out.
+    const std::vector<StoredInstance> instances = catalog.instances_of_series(derived);
+    ASSERT_EQ(instances.size(), 2u);  // the levels below the start level (left out by default)
+    for (const StoredInstance& inst : instances) {
+        const InstanceHeader h = read_instance_header(inst.path, kVlWsi);
+        EXPECT_EQ(h.series_uid, derived);
+        ASSERT_FALSE(h.image_type.empty());
+        EXPECT_EQ(h.image_type.front(), "DERIVED");
+        EXPECT_TRUE(inst.path.starts_with(root + "/instances/")) << inst.path;
+    }
+    EXPECT_EQ(outbox.depth(), 4);  // 2 instances x 2 destinations
+    EXPECT_EQ(staging_folders(), 0u);
+
+    EXPECT_DOUBLE_EQ(metrics.megapixels_processed.value(), 957.0 * 715.0 / 1e6);
+    EXPECT_EQ(metrics.job_duration.count(), 1u);
+    EXPECT_EQ(metrics.jobs.with({"done"}).value(), 1.0);
+    EXPECT_EQ(metrics.jobs.with({"queued"}).value(), 0.0);
+    EXPECT_FALSE(workers.run_one().has_value());  // nothing left
+
+    // A rerun of the same series writes the same instances byte for byte: they are duplicates, not
+    // conflicts, and the pending sends are not doubled.
+    queue.enqueue_or_requeue(kSeries);
+    const std::optional<Job> rerun = workers.run_one();
+    ASSERT_TRUE(rerun.has_value());
+    EXPECT_EQ(rerun->state, JobState::Done) << rerun->error;
+    EXPECT_EQ(rerun->derived_series, job->derived_series);
+    EXPECT_EQ(catalog.instances_of_series(derived).size(), 2u);
+    EXPECT_EQ(catalog.conflict_count(), 0);
+    EXPECT_EQ(outbox.depth(), 4);
+}
+
+TEST_F(JobWorkerTest, TheConfiguredImportanceRangeAndStartLevelReachTheDerivedSeries) {
+    receive("w2d_raw.dicom");
+    queue.enqueue_or_requeue(kSeries);
+    JobWorkerOptions o = options();
+    o.range = {0.3, 1.7};
+    o.omit_start_level = false;
+    JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    ASSERT_EQ(job->state, JobState::Done) << job->error;
+    ASSERT_EQ(job->derived_series.size(), 1u);
+    const std::vector<StoredInstance> instances = catalog.instances_of_series(job->derived_series.front());
+    ASSERT_EQ(instances.size(), 3u);  // 957x715 kept, 479x358 and 240x179
+    for (const StoredInstance& inst : instances) {
+        const StainMetadata m = read_stain_metadata(inst.path);
+        EXPECT_DOUBLE_EQ(m.od_background, 0.3) << inst.path;
+        EXPECT_DOUBLE_EQ(m.od_full, 1.7) << inst.path;
+    }
+}
+
+TEST_F(JobWorkerTest, ARulesImportanceRangeWinsOverTheWorkersDefault) {
+    receive("w2d_raw.dicom");
+    queue.enqueue_or_requeue(kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.25, 1.4}});
+    JobWorkerOptions o = options();
+    o.range = {0.3, 1.7};
+    JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    ASSERT_EQ(job->state, JobState::Done) << job->error;
+    ASSERT_EQ(job->derived_series.size(), 1u);
+    for (const StoredInstance& inst : catalog.instances_of_series(job->derived_series.front())) {
+        const StainMetadata m = read_stain_metadata(inst.path);
+        EXPECT_DOUBLE_EQ(m.od_background, 0.25) << inst.path;
+        EXPECT_DOUBLE_EQ(m.od_full, 1.4) << inst.path;
+    }
+}
+
+TEST_F(JobWorkerTest, TheBackgroundThreadsRunQueuedJobs) {
+    receive("w2d_raw.dicom");
+    const std::int64_t id = queue.enqueue_or_requeue(kSeries);
+    JobWorkers workers(store, catalog, queue, outbox, metrics, options());
+    workers.start();
+    workers.wake();
+    // A bounded wait for the outcome, not a speed check.
+    for (int i = 0; i < 1200 && queue.get(id).state != JobState::Done && queue.get(id).state != JobState::Failed; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    workers.stop();
+    EXPECT_EQ(queue.get(id).state, JobState::Done) << queue.get(id).error;
+}
+
+TEST_F(JobWorkerTest, AFailingSeriesIsRetriedThenFailedWithItsReason) {
+    receive("hd_sm_annotations.dcm");  // stored fine, but not a slide
+    const std::int64_t id = queue.enqueue_or_requeue(kAnnotationSeries);
+    JobWorkers workers(store, catalog, queue, outbox, metrics, options());
+
+    const std::optional<Job> first = workers.run_one();
+    ASSERT_TRUE(first.has_value());
+    EXPECT_EQ(first->id, id);
+    EXPECT_EQ(first->state, JobState::Queued);  // attempt 1 of 2
+    EXPECT_FALSE(first->error.empty());
+    const std::optional<Job> second = workers.run_one();
+    ASSERT_TRUE(second.has_value());
+    EXPECT_EQ(second->state, JobState::Failed);
+    EXPECT_EQ(second->attempts, 2);
+    EXPECT_TRUE(second->derived_series.empty());
+    EXPECT_EQ(metrics.jobs.with({"failed"}).value(), 1.0);
+    EXPECT_EQ(metrics.job_duration.count(), 0u);  // finished jobs only
+    EXPECT_EQ(outbox.depth(), 0);
+    EXPECT_EQ(staging_folders(), 0u);
+
+    queue.enqueue_or_requeue("1.2.3.4");  // a series with nothing stored
+    const std::optional<Job> empty = workers.run_one();
+    ASSERT_TRUE(empty.has_value());
+    EXPECT_NE(empty->error.find("1.2.3.4 has no stored instances"), std::string::npos) << empty->error;
+}
+
+TEST_F(JobWorkerTest, StopCheckpointsARunningConversionBackToTheQueue) {
+    receive("w2d_raw.dicom");
+    const std::int64_t id = queue.enqueue_or_requeue(kSeries);
+    JobWorkers workers(store, catalog, queue, outbox, metrics, options());
+    workers.stop();  // a conversion run from now on is cancelled at its first strip
+
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    EXPECT_EQ(job->id, id);
+    EXPECT_EQ(job->state, JobState::Queued);
+    EXPECT_EQ(job->error, "interrupted: daemon stopping");
+    EXPECT_EQ(catalog.find_study("1.2.276.0.7230010.3.1.2.296485376.51.1646689307.999330")->series_count, 1);
+    EXPECT_EQ(outbox.depth(), 0);
+    EXPECT_EQ(staging_folders(), 0u);
+
+    // The checkpointed job then completes in a worker that is not stopping.
+    JobWorkers next(store, catalog, queue, outbox, metrics, options());
+    const std::optional<Job> resumed = next.run_one();
+    ASSERT_TRUE(resumed.has_value());
+    EXPECT_EQ(resumed->state, JobState::Done) << resumed->error;
+}
+
+TEST(DerivedContentDatetime, IsTheFirstReceptionInLocalTime) {
+    const char* old = std::getenv("TZ");
+    const std::string saved = old ? old : "";
+    ::setenv("TZ", "UTC", 1);
+    ::tzset();
+    // 1714567890 s after the epoch is 2024-05-01 12:51:30 UTC.
+    EXPECT_EQ(derived_content_datetime(1714567890123), "20240501125130");
+    if (old) ::setenv("TZ", saved.c_str(), 1);
+    else ::unsetenv("TZ");
+    ::tzset();
+}
+
+TEST(JobWorkers, NeedAtLeastOneWorker) {
+    TempDir dir;
+    const std::string root = dir / "storage";
+    InstanceStore store(root);
+    InstanceCatalog catalog(root);
+    JobQueue queue(root, 1);
+    Outbox outbox(root, OutboxPolicy{});
+    MetricsRegistry registry;
+    DaemonMetrics metrics(registry);
+    JobWorkerOptions o;
+    o.workers = 0;
+    try {
+        JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
+    }
+}
+
+}  // namespace
+}  // namespace scalestain
