@@ -5,8 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <tuple>
 
 #include "pipeline/error.hpp"
 
@@ -245,6 +248,14 @@ RgbImage to_rgb(const opj_image_t& image) {
 
 // --- Encoding
 
+// Resolutions when the options leave them to the encoder (before usable_resolutions reduces them for small
+// images). Lossless: 4 (3 wavelet levels); on 256x256 and 255x130 importance tiles 3 to 6 resolutions coded
+// within a few percent of each other in speed (T1 coding dominates), 4 was as fast as any and each level
+// fewer saved 1-2 % of the bytes, while 1-2 resolutions code the DC-shifted background (-128) of a sparse
+// map at full size and are slower. Lossy: 6, as before (the coarser levels matter to the rate control).
+constexpr int kLosslessAutoResolutions = 4;
+constexpr int kLossyAutoResolutions = 6;
+
 int usable_resolutions(int requested, int width, int height) {
     // Each wavelet level halves the image; OpenJPEG refuses levels that would leave less than one pixel.
     int resolutions = 1;
@@ -252,19 +263,62 @@ int usable_resolutions(int requested, int width, int height) {
     return resolutions;
 }
 
-template <typename Pixel>
-std::vector<std::uint8_t> encode(ImageView<const Pixel> view, const J2kEncodeOptions& options) {
-    constexpr int kComponents = int(sizeof(Pixel));
-    if (view.empty()) throw Error(ErrorCode::InvalidArgument, "JPEG 2000: cannot encode an empty image");
+int chosen_resolutions(const J2kEncodeOptions& options, int width, int height) {
+    if (options.resolutions != kJ2kAutoResolutions) return usable_resolutions(options.resolutions, width, height);
+    return usable_resolutions(options.lossless ? kLosslessAutoResolutions : kLossyAutoResolutions, width, height);
+}
+
+void check_options(const J2kEncodeOptions& options) {
     if (!options.lossless && !(options.compression_ratio > 1.0)) {
         throw Error(ErrorCode::InvalidArgument, "JPEG 2000: compression ratio " +
                                                     std::to_string(options.compression_ratio) + " must exceed 1");
     }
-    if (options.resolutions < 1 || options.resolutions > 32) {
+    if (options.resolutions != kJ2kAutoResolutions && (options.resolutions < 1 || options.resolutions > 32)) {
         throw Error(ErrorCode::InvalidArgument,
                     "JPEG 2000: " + std::to_string(options.resolutions) + " resolutions is outside 1..32");
     }
+}
+
+// The encoder parameters every call starts from (opj_set_default_encoder_parameters clears ~20 KB).
+const opj_cparameters_t& default_parameters() {
+    static const opj_cparameters_t parameters = [] {
+        opj_cparameters_t p;
+        opj_set_default_encoder_parameters(&p);
+        p.tcp_numlayers = 1;  // one quality layer
+        p.cp_disto_alloc = 1;
+        p.cblockw_init = p.cblockh_init = 64;  // the largest code-blocks: fewest of them, best coding
+        p.mode = 0;            // no code-block mode switches: BYPASS was 10-40 % faster on dense tiles but
+                               // coded sparse ones 50 % larger and all-zero ones 4x larger
+        p.tile_size_on = OPJ_FALSE;  // one tile: the frame is already a tile
+        p.csty = 0;                  // no SOP / EPH markers, default precincts
+        return p;
+    }();
+    return parameters;
+}
+
+// OpenJPEG always writes a COM marker segment ("Created by OpenJPEG version ...") in the main header; it is
+// informative only (ISO 15444-1 A.9.2) and nothing points across it (no TLM, PLM or PPM are written), so it
+// is dropped: 39 bytes, over a quarter of an all-zero tile's codestream.
+void drop_comments(std::vector<std::uint8_t>& bytes) {
+    std::size_t at = 2;  // after SOC
+    while (at + 4 <= bytes.size() && bytes[at] == 0xFF) {
+        const std::uint8_t marker = bytes[at + 1];
+        if (marker == 0x90) return;  // SOT: the main header is over
+        const std::size_t length = (std::size_t(bytes[at + 2]) << 8) | bytes[at + 3];
+        if (length < 2 || at + 2 + length > bytes.size()) return;
+        if (marker == 0x64) {
+            bytes.erase(bytes.begin() + std::ptrdiff_t(at), bytes.begin() + std::ptrdiff_t(at + 2 + length));
+        } else {
+            at += 2 + length;
+        }
+    }
+}
+
+template <typename Pixel>
+std::vector<std::uint8_t> encode(ImageView<const Pixel> view, const J2kEncodeOptions& options) {
+    constexpr int kComponents = int(sizeof(Pixel));
     const int width = view.width(), height = view.height();
+    const std::size_t pixels = view.pixel_count();
 
     opj_image_cmptparm_t component_parameters[kComponents];
     std::memset(component_parameters, 0, sizeof component_parameters);
@@ -275,35 +329,47 @@ std::vector<std::uint8_t> encode(ImageView<const Pixel> view, const J2kEncodeOpt
         p.prec = 8;
         p.sgnd = 0;
     }
-    ImagePtr image(opj_image_create(OPJ_UINT32(kComponents), component_parameters,
-                                    kComponents == 3 ? OPJ_CLRSPC_SRGB : OPJ_CLRSPC_GRAY));
+    // opj_image_tile_create leaves the samples unallocated: opj_image_create would clear them, only for them
+    // to be overwritten here.
+    ImagePtr image(opj_image_tile_create(OPJ_UINT32(kComponents), component_parameters,
+                                         kComponents == 3 ? OPJ_CLRSPC_SRGB : OPJ_CLRSPC_GRAY));
     if (!image) throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: cannot allocate the image");
+    for (int c = 0; c < kComponents; ++c) {
+        image->comps[c].data = static_cast<OPJ_INT32*>(opj_image_data_alloc(pixels * sizeof(OPJ_INT32)));
+        if (!image->comps[c].data) throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: cannot allocate the image");
+    }
     image->x0 = image->y0 = 0;
     image->x1 = OPJ_UINT32(width);
     image->y1 = OPJ_UINT32(height);
     for (int y = 0; y < height; ++y) {
         const auto* row = reinterpret_cast<const std::uint8_t*>(view.row(y));
-        for (int c = 0; c < kComponents; ++c) {
-            OPJ_INT32* out = image->comps[c].data + std::size_t(y) * std::size_t(width);
-            for (int x = 0; x < width; ++x) out[x] = row[x * kComponents + c];
+        if constexpr (kComponents == 1) {
+            OPJ_INT32* out = image->comps[0].data + std::size_t(y) * std::size_t(width);
+            for (int x = 0; x < width; ++x) out[x] = row[x];
+        } else {
+            for (int c = 0; c < kComponents; ++c) {
+                OPJ_INT32* out = image->comps[c].data + std::size_t(y) * std::size_t(width);
+                for (int x = 0; x < width; ++x) out[x] = row[x * kComponents + c];
+            }
         }
     }
 
-    opj_cparameters_t parameters;
-    opj_set_default_encoder_parameters(&parameters);
-    parameters.tcp_numlayers = 1;
-    parameters.cp_disto_alloc = 1;
+    opj_cparameters_t parameters = default_parameters();
     parameters.tcp_rates[0] = options.lossless ? 0.0f : float(options.compression_ratio);
     parameters.irreversible = options.lossless ? 0 : 1;
     parameters.tcp_mct = kComponents == 3 ? 1 : 0;
-    parameters.numresolution = usable_resolutions(options.resolutions, width, height);
+    parameters.numresolution = chosen_resolutions(options, width, height);
 
     std::string errors;
     CodecPtr codec(opj_create_compress(OPJ_CODEC_J2K));
     if (!codec) throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: cannot create an encoder");
     install_handlers(codec.get(), errors);
     MemoryWriter writer;
-    StreamPtr stream(opj_stream_create(OPJ_J2K_STREAM_CHUNK_SIZE, OPJ_FALSE));
+    // The stream's buffer is the output buffer: sized for the raw samples (lossless codestreams of 8-bit
+    // samples hardly exceed them), the codestream usually reaches write_memory in one piece, at the end.
+    const std::size_t chunk =
+        std::clamp<std::size_t>(pixels * std::size_t(kComponents) + 4096, 4096, OPJ_J2K_STREAM_CHUNK_SIZE);
+    StreamPtr stream(opj_stream_create(OPJ_SIZE_T(chunk), OPJ_FALSE));
     if (!stream) throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: cannot create a stream");
     opj_stream_set_user_data(stream.get(), &writer, nullptr);
     opj_stream_set_write_function(stream.get(), write_memory);
@@ -315,7 +381,64 @@ std::vector<std::uint8_t> encode(ImageView<const Pixel> view, const J2kEncodeOpt
                     opj_encode(codec.get(), stream.get()) && opj_end_compress(codec.get(), stream.get());
     if (writer.out_of_memory) throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: out of memory while encoding");
     if (!ok) throw Error(ErrorCode::Internal, "JPEG 2000: encoding failed: " + errors);
+    drop_comments(writer.bytes);
     return std::move(writer.bytes);
+}
+
+// --- Constant gray tiles: one codestream per (width, height, value, resolutions), made once.
+
+bool constant_gray(ConstGrayView view, std::uint8_t& value) {
+    const std::uint8_t* first = view.row(0);
+    value = first[0];
+    const auto width = std::size_t(view.width());
+    if (view.stride() == view.width()) {
+        // Contiguous: all pixels equal their successor. memcmp stops at the first difference.
+        return std::memcmp(first, first + 1, view.pixel_count() - 1) == 0;
+    }
+    if (width > 1 && std::memcmp(first, first + 1, width - 1) != 0) return false;
+    for (int y = 1; y < view.height(); ++y) {
+        if (std::memcmp(view.row(y), first, width) != 0) return false;
+    }
+    return true;
+}
+
+struct ConstantKey {
+    int width, height, resolutions;
+    std::uint8_t value;
+    friend bool operator<(const ConstantKey& a, const ConstantKey& b) {
+        return std::tie(a.width, a.height, a.resolutions, a.value) <
+               std::tie(b.width, b.height, b.resolutions, b.value);
+    }
+};
+
+// A pyramid meets few constant tiles: mostly 0 (and 255 where stain saturates) at the tile size and at the
+// sizes of its right and bottom edges. Past the bound the cache starts afresh.
+constexpr std::size_t kMaxCachedConstants = 256;
+
+class ConstantCache {
+public:
+    std::vector<std::uint8_t> get(ConstGrayView view, std::uint8_t value, const J2kEncodeOptions& options) {
+        const ConstantKey key{view.width(), view.height(), options.resolutions, value};
+        {
+            const std::lock_guard lock(mutex_);
+            if (const auto it = entries_.find(key); it != entries_.end()) return it->second;
+        }
+        std::vector<std::uint8_t> bytes = encode<std::uint8_t>(view, options);  // outside the lock
+        const std::lock_guard lock(mutex_);
+        if (entries_.size() >= kMaxCachedConstants) entries_.clear();
+        // A racing thread may have stored the same bytes first (encoding is deterministic); either will do.
+        entries_.emplace(key, bytes);
+        return bytes;
+    }
+
+private:
+    std::mutex mutex_;
+    std::map<ConstantKey, std::vector<std::uint8_t>> entries_;
+};
+
+ConstantCache& constant_cache() {
+    static ConstantCache cache;
+    return cache;
 }
 
 }  // namespace
@@ -357,10 +480,16 @@ GrayImage decode_j2k_gray(std::span<const std::uint8_t> bytes) {
 }
 
 std::vector<std::uint8_t> encode_j2k(ConstGrayView image, const J2kEncodeOptions& options) {
+    if (image.empty()) throw Error(ErrorCode::InvalidArgument, "JPEG 2000: cannot encode an empty image");
+    check_options(options);
+    std::uint8_t value = 0;
+    if (options.lossless && constant_gray(image, value)) return constant_cache().get(image, value, options);
     return encode<std::uint8_t>(image, options);
 }
 
 std::vector<std::uint8_t> encode_j2k(ConstRgbView image, const J2kEncodeOptions& options) {
+    if (image.empty()) throw Error(ErrorCode::InvalidArgument, "JPEG 2000: cannot encode an empty image");
+    check_options(options);
     return encode<Rgb8>(image, options);
 }
 

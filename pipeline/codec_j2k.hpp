@@ -1,7 +1,8 @@
 // JPEG 2000 from and to memory (OpenJPEG): decoding of raw J2K codestreams (what DICOM frames hold) and of
 // JP2 files, to 8-bit gray or RGB; encoding of 8-bit gray and RGB as J2K codestreams.
 //
-// Every function here is thread-safe: each call creates its own OpenJPEG codec.
+// Every function here is thread-safe: each call creates its own OpenJPEG codec (OpenJPEG cannot reuse one, and
+// takes ownership of the image it encodes), and the cache of constant codestreams below is mutex-protected.
 #pragma once
 
 #include <cstdint>
@@ -25,16 +26,40 @@ J2kContainer detect_j2k_container(std::span<const std::uint8_t> bytes) noexcept;
 RgbImage decode_j2k_rgb(std::span<const std::uint8_t> bytes);
 GrayImage decode_j2k_gray(std::span<const std::uint8_t> bytes);
 
+// J2kEncodeOptions::resolutions value: chosen from the image size (see encode_j2k).
+inline constexpr int kJ2kAutoResolutions = 0;
+
 struct J2kEncodeOptions {
     // Lossless: reversible 5/3 wavelet (and reversible colour transform for RGB); the decoded pixels equal the
     // input. Lossy: irreversible 9/7 wavelet and colour transform, rate-controlled to compression_ratio.
     bool lossless = true;
     double compression_ratio = 20.0;  // uncompressed size / coded size, lossy only; must be > 1
-    int resolutions = 6;              // wavelet levels + 1, reduced for images too small for it; 1..32
+    // Wavelet levels + 1, reduced for images too small for it; 1..32, or kJ2kAutoResolutions.
+    int resolutions = kJ2kAutoResolutions;
 };
 
-// Encodes a J2K codestream with one quality layer. Throws Error(InvalidArgument) for an empty image or bad
-// options, Error(Internal) if OpenJPEG fails.
+// Encodes a J2K codestream (ISO 15444-1 part 1, no extensions) with one quality layer, one tile, 64x64
+// code-blocks, no code-block mode switches, no SOP/EPH/TLM/PLT and no COM marker. Throws
+// Error(InvalidArgument) for an empty image or bad options, Error(Internal) if OpenJPEG fails.
+//
+// Tuned for the frames the pyramids write: 8-bit gray importance-map tiles of 256x256 (smaller at the right
+// and bottom edges), mostly 0 with some dense stained regions. Measured with tests/bench/bench_codecs
+// (BM_J2kLosslessEncodeMap, -O3, one core of a loaded, shared 2-core machine, OpenJPEG 2.5.0), against the
+// former encoder (6 resolutions, no cache, COM marker):
+// - Constant gray tiles, lossless (all-zero is most tiles of a sparse map): detected with memcmp and coded
+//   once per (width, height, value, resolutions option) into a bounded, mutex-protected cache; later calls
+//   copy the codestream. All-zero 256x256: ~210 us -> ~0.9 us per tile (~300 Mpixel/s -> ~70 Gpixel/s).
+// - Automatic resolutions (the default), lossless: 4, i.e. 3 wavelet levels. 3 to 6 coded within noise of
+//   each other in speed (OpenJPEG's T1 coding dominates: sparse ~60, dense ~13 Mpixel/s either way), and
+//   fewer levels give fewer bytes; 1-2 are slower (the DC-shifted background, -128, is then coded at full
+//   size). Lossy keeps 6.
+// - No COM marker (OpenJPEG always writes one; it is dropped from the main header): 39 bytes less per frame.
+//   Sizes, before -> after: sparse 2108 -> 1992 B, dense 25991 -> 25879 B, all-zero 148 -> 104 B, sparse
+//   255x130 edge 1049 -> 946 B.
+// - Kept off: BYPASS mode (10-40 % faster on dense tiles but 50 % larger sparse and 4x larger all-zero
+//   ones), OpenJPEG's threads (tiles are already encoded in parallel), 32x32 code-blocks (larger, no faster).
+//   OpenJPEG cannot reuse a codec or an image between calls (opj_start_compress takes the image's samples),
+//   so the per-call setup that remains is its own; the samples are not cleared before being written.
 std::vector<std::uint8_t> encode_j2k(ConstGrayView image, const J2kEncodeOptions& options = {});
 std::vector<std::uint8_t> encode_j2k(ConstRgbView image, const J2kEncodeOptions& options = {});
 

@@ -1,5 +1,8 @@
 // Tile codec throughput, in pixels per second: JPEG decode/encode of a 256x256 RGB tile at quality 90, PNG
-// encode of a 256x256 importance tile, JPEG 2000 lossless encode/decode of a 256x256 gray tile.
+// encode of a 256x256 importance tile, JPEG 2000 lossless encode/decode of a 256x256 gray tile and of
+// importance-map tiles: "sparse" (0 but for a few bright disks: a sparse stain), "dense" (the H-DAB DAB map
+// of the tile, stain almost everywhere), "zero" (all 0, the most common tile of a sparse map), "edge" (the
+// sparse tile cut to 255x130, as at the right and bottom edges of a level).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -13,6 +16,8 @@
 #include "pipeline/codec_j2k.hpp"
 #include "pipeline/codec_jpeg.hpp"
 #include "pipeline/codec_png.hpp"
+#include "pipeline/deconvolver.hpp"
+#include "pipeline/stain_presets.hpp"
 
 namespace scalestain {
 namespace {
@@ -74,8 +79,38 @@ GrayImage importance_tile() {
     return map;
 }
 
-void set_pixels(benchmark::State& state, std::size_t bytes) {
-    state.SetItemsProcessed(std::int64_t(state.iterations()) * kTile * kTile);
+GrayImage sparse_map_tile() {
+    GrayImage map(kTile, kTile);
+    const int disks[][3] = {{40, 60, 9}, {180, 30, 5}, {120, 200, 14}, {230, 150, 3}};
+    for (const auto& d : disks)
+        for (int y = d[1] - d[2]; y <= d[1] + d[2]; ++y)
+            for (int x = d[0] - d[2]; x <= d[0] + d[2]; ++x)
+                if ((x - d[0]) * (x - d[0]) + (y - d[1]) * (y - d[1]) <= d[2] * d[2])
+                    map.at(x, y) = std::uint8_t(160 + (x * 7 + y * 3) % 90);
+    return map;
+}
+
+GrayImage dense_map_tile() { return Deconvolver(preset_stain_matrix("H-DAB"), "DAB").run(tile().view()); }
+
+enum class MapTile { Sparse, Dense, Zero, Edge };
+
+GrayImage map_tile(MapTile kind) {
+    switch (kind) {
+        case MapTile::Sparse: return sparse_map_tile();
+        case MapTile::Dense: return dense_map_tile();
+        case MapTile::Zero: return GrayImage(kTile, kTile);
+        case MapTile::Edge: {
+            const GrayImage sparse = sparse_map_tile();
+            GrayImage edge(255, 130);
+            copy_pixels(sparse.view().sub(0, 0, 255, 130), edge.view());
+            return edge;
+        }
+    }
+    return {};
+}
+
+void set_pixels(benchmark::State& state, std::size_t bytes, std::size_t pixels = std::size_t(kTile) * kTile) {
+    state.SetItemsProcessed(std::int64_t(state.iterations()) * std::int64_t(pixels));
     state.counters["bytes"] = double(bytes);
 }
 
@@ -138,6 +173,41 @@ void BM_J2kLosslessDecodeGray(benchmark::State& state) {
     set_pixels(state, j2k.size());
 }
 BENCHMARK(BM_J2kLosslessDecodeGray);
+
+// encode_j2k as the frame encoders call it (lossless, default options) on importance-map tiles.
+void BM_J2kLosslessEncodeMap(benchmark::State& state, MapTile kind) {
+    const GrayImage map = map_tile(kind);
+    J2kEncodeOptions options;
+    options.lossless = true;
+    std::size_t size = 0;
+    for (auto _ : state) {
+        const auto j2k = encode_j2k(map.view(), options);
+        size = j2k.size();
+        benchmark::DoNotOptimize(j2k.data());
+    }
+    std::size_t zeros = 0;
+    for (int y = 0; y < map.height(); ++y)
+        for (int x = 0; x < map.width(); ++x) zeros += map.at(x, y) == 0;
+    set_pixels(state, size, map.view().pixel_count());
+    state.counters["zero_fraction"] = double(zeros) / double(map.view().pixel_count());
+}
+BENCHMARK_CAPTURE(BM_J2kLosslessEncodeMap, sparse, MapTile::Sparse);
+BENCHMARK_CAPTURE(BM_J2kLosslessEncodeMap, dense, MapTile::Dense);
+BENCHMARK_CAPTURE(BM_J2kLosslessEncodeMap, zero, MapTile::Zero);
+BENCHMARK_CAPTURE(BM_J2kLosslessEncodeMap, edge, MapTile::Edge);
+
+void BM_J2kLosslessDecodeMap(benchmark::State& state, MapTile kind) {
+    const GrayImage map = map_tile(kind);
+    const std::vector<std::uint8_t> j2k = encode_j2k(map.view());
+    for (auto _ : state) {
+        const GrayImage gray = decode_j2k_gray(j2k);
+        benchmark::DoNotOptimize(gray.data());
+    }
+    set_pixels(state, j2k.size(), map.view().pixel_count());
+}
+BENCHMARK_CAPTURE(BM_J2kLosslessDecodeMap, sparse, MapTile::Sparse);
+BENCHMARK_CAPTURE(BM_J2kLosslessDecodeMap, dense, MapTile::Dense);
+BENCHMARK_CAPTURE(BM_J2kLosslessDecodeMap, zero, MapTile::Zero);
 
 }  // namespace
 }  // namespace scalestain

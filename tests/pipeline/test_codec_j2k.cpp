@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -16,6 +17,7 @@
 #include <random>
 #include <source_location>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -266,7 +268,159 @@ TEST(J2kEncode, RejectsBadArguments) {
     const GrayImage gray(8, 8);
     expect_error(ErrorCode::InvalidArgument, [&] { encode_j2k(GrayImage().view()); });
     expect_error(ErrorCode::InvalidArgument, [&] { encode_j2k(gray.view(), {false, 1.0}); });
-    expect_error(ErrorCode::InvalidArgument, [&] { encode_j2k(gray.view(), {true, 20.0, 0}); });
+    expect_error(ErrorCode::InvalidArgument, [&] { encode_j2k(gray.view(), {true, 20.0, -1}); });
+    expect_error(ErrorCode::InvalidArgument, [&] { encode_j2k(gray.view(), {true, 20.0, 33}); });
+    // Constant tiles take the cached path, which checks its arguments the same way.
+    const GrayImage zero(8, 8);
+    expect_error(ErrorCode::InvalidArgument, [&] { encode_j2k(zero.view(), {true, 20.0, 33}); });
+}
+
+// --- Importance-map tiles: mostly 0, some dense stain, constant tiles served from a cache
+
+GrayImage sparse_map(int w, int h, unsigned seed) {
+    // 0 but for a few disks of bright, textured stain.
+    std::mt19937 rng(seed);
+    GrayImage image(w, h);
+    for (int disk = 0; disk < 4; ++disk) {
+        const int cx = int(rng() % unsigned(w)), cy = int(rng() % unsigned(h)), r = 1 + int(rng() % 12);
+        for (int y = std::max(0, cy - r); y <= std::min(h - 1, cy + r); ++y)
+            for (int x = std::max(0, cx - r); x <= std::min(w - 1, cx + r); ++x)
+                if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= r * r) image.at(x, y) = std::uint8_t(128 + rng() % 128);
+    }
+    return image;
+}
+
+GrayImage dense_map(int w, int h, unsigned seed) {
+    // Smooth stain almost everywhere, with noise and a few saturated and empty pixels.
+    std::mt19937 rng(seed);
+    GrayImage image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const double v = 120 + 100 * std::sin(x * 0.13) * std::cos(y * 0.09) + double(rng() % 21) - 10;
+            image.at(x, y) = std::uint8_t(std::clamp(v, 0.0, 255.0));
+        }
+    return image;
+}
+
+using MapSize = std::pair<int, int>;
+class J2kMapTile : public ::testing::TestWithParam<MapSize> {};
+
+TEST_P(J2kMapTile, LosslessRoundTrips) {
+    const auto [w, h] = GetParam();
+    const unsigned seed = unsigned(w * 7 + h);
+    for (const GrayImage& tile : {random_gray(w, h, seed), sparse_map(w, h, seed), dense_map(w, h, seed),
+                                  GrayImage(w, h), GrayImage(w, h, 255), GrayImage(w, h, 77)}) {
+        const Bytes j2k = encode_j2k(tile.view(), {true});
+        ASSERT_EQ(detect_j2k_container(j2k), J2kContainer::Codestream);
+        ASSERT_EQ(decode_j2k_gray(j2k), tile);
+    }
+}
+
+TEST_P(J2kMapTile, ConstantCodestreamDecodesToTheConstantAndIsReused) {
+    const auto [w, h] = GetParam();
+    for (const int value : {0, 1, 128, 255}) {
+        const GrayImage tile(w, h, std::uint8_t(value));
+        const Bytes first = encode_j2k(tile.view());
+        const Bytes second = encode_j2k(tile.view());
+        EXPECT_EQ(first, second) << value;
+        const GrayImage decoded = decode_j2k_gray(first);
+        ASSERT_EQ(decoded.width(), w);
+        ASSERT_EQ(decoded.height(), h);
+        EXPECT_EQ(decoded, tile) << value;
+    }
+}
+
+TEST_P(J2kMapTile, TwoCallsGiveIdenticalBytes) {
+    const auto [w, h] = GetParam();
+    const GrayImage sparse = sparse_map(w, h, 3), dense = dense_map(w, h, 4);
+    EXPECT_EQ(encode_j2k(sparse.view()), encode_j2k(sparse.view()));
+    EXPECT_EQ(encode_j2k(dense.view()), encode_j2k(dense.view()));
+}
+
+INSTANTIATE_TEST_SUITE_P(Sizes, J2kMapTile,
+                         ::testing::Values(MapSize{256, 256}, MapSize{255, 130}, MapSize{1, 1}, MapSize{7, 3}));
+
+TEST(J2kMapTile, ConstantsAndSizesGiveDifferentCodestreams) {
+    std::vector<Bytes> all;
+    for (const MapSize& size : {MapSize{256, 256}, MapSize{255, 130}, MapSize{130, 255}, MapSize{7, 3}})
+        for (const int value : {0, 1, 255}) {
+            all.push_back(encode_j2k(GrayImage(size.first, size.second, std::uint8_t(value)).view()));
+        }
+    for (std::size_t i = 0; i < all.size(); ++i)
+        for (std::size_t j = i + 1; j < all.size(); ++j) EXPECT_NE(all[i], all[j]) << i << " " << j;
+}
+
+TEST(J2kMapTile, CachedConstantMatchesAnUncachedEncoding) {
+    // The same constant with one nonconstant pixel restored takes the ordinary path; the constant one, coded
+    // from a sub-view with a stride, must decode like it too.
+    GrayImage big(300, 280, 9);
+    big.at(299, 279) = 10;  // outside the sub-view
+    const ConstGrayView sub = big.view().sub(10, 20, 256, 256);
+    const Bytes cached = encode_j2k(sub);
+    EXPECT_EQ(cached, encode_j2k(GrayImage(256, 256, 9).view()));
+    EXPECT_EQ(decode_j2k_gray(cached), GrayImage(256, 256, 9));
+    // Nonconstant only in the last pixel of a strided view: not mistaken for a constant.
+    big.at(10 + 255, 20 + 255) = 10;
+    GrayImage expected(256, 256, 9);
+    expected.at(255, 255) = 10;
+    EXPECT_EQ(decode_j2k_gray(encode_j2k(big.view().sub(10, 20, 256, 256))), expected);
+    // And in the first row of a contiguous one.
+    GrayImage first_row(256, 256, 9);
+    first_row.at(200, 0) = 8;
+    EXPECT_EQ(decode_j2k_gray(encode_j2k(first_row.view())), first_row);
+}
+
+TEST(J2kMapTile, ExplicitResolutionsAreHonouredForConstants) {
+    const GrayImage zero(256, 256);
+    const Bytes automatic = encode_j2k(zero.view());
+    const Bytes six = encode_j2k(zero.view(), {true, 20.0, 6});
+    EXPECT_NE(automatic, six);
+    EXPECT_EQ(decode_j2k_gray(six), zero);
+}
+
+TEST(J2kMapTile, NoCommentMarkerInTheMainHeader) {
+    for (const GrayImage& tile : {GrayImage(256, 256), sparse_map(256, 256, 1)}) {
+        const Bytes j2k = encode_j2k(tile.view());
+        std::size_t at = 2;
+        bool saw_sot = false;
+        while (at + 4 <= j2k.size()) {
+            ASSERT_EQ(j2k[at], 0xFF);
+            if (j2k[at + 1] == 0x90) {
+                saw_sot = true;
+                break;
+            }
+            EXPECT_NE(j2k[at + 1], 0x64) << "COM marker";
+            at += 2 + ((std::size_t(j2k[at + 2]) << 8) | j2k[at + 3]);
+        }
+        EXPECT_TRUE(saw_sot);
+        EXPECT_EQ(j2k[j2k.size() - 2], 0xFF);  // EOC
+        EXPECT_EQ(j2k[j2k.size() - 1], 0xD9);
+    }
+}
+
+TEST(J2kMapTile, ConcurrentConstantEncodingIsSafe) {
+    // Threads race to fill the cache with the same and different keys; every result must be the reference.
+    const std::vector<MapSize> sizes{{256, 256}, {255, 130}, {64, 64}, {7, 3}};
+    const int values[] = {0, 255, 42};
+    std::vector<Bytes> reference;
+    std::vector<GrayImage> tiles;
+    for (const MapSize& size : sizes)
+        for (const int value : values) tiles.emplace_back(size.first, size.second, std::uint8_t(value));
+    for (const GrayImage& tile : tiles) reference.push_back(encode_j2k(tile.view(), {true, 20.0, 5}));
+    std::atomic<int> mismatches{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 6; ++t) {
+        threads.emplace_back([&, t] {
+            for (int i = 0; i < 60; ++i) {
+                const std::size_t k = std::size_t(t * 7 + i) % tiles.size();
+                // Alternate between options already cached and keys new to the cache.
+                const Bytes bytes = encode_j2k(tiles[k].view(), {true, 20.0, i % 2 ? 5 : kJ2kAutoResolutions});
+                if (i % 2 ? bytes != reference[k] : decode_j2k_gray(bytes) != tiles[k]) ++mismatches;
+            }
+        });
+    }
+    for (auto& thread : threads) thread.join();
+    EXPECT_EQ(mismatches.load(), 0);
 }
 
 // --- A real frame, checked against Pillow's decoding of it
