@@ -42,16 +42,16 @@ PyramidBuilderOptions cascade_options(const DerivedSeriesSpec& pyramid) {
 }
 
 // How level `level` of the preview was made, for its Derivation Description.
-std::string level_description(const DerivedSeriesSpec& pyramid, const std::string& stain, Rgb8 colour,
-                              double blend, double fade, int level) {
+std::string level_description(const DerivedSeriesSpec& pyramid, const std::string& stain, Rgb8 colour, double blend,
+                              double fade, int level) {
     const int downsample = pyramid.levels[std::size_t(level)].downsample;
     std::string text = "Source level " + std::to_string(pyramid.stain.start_level);
     if (downsample > 1) text += " (mean of 2x2 blocks down to 1/" + std::to_string(downsample) + ")";
     text += " with the Scale Stain importance map of " + stain + ", sensitivity " + pyramid.stain.sensitivity_label;
     if (downsample > 1) text += " (maximum of 2x2 blocks)";
     text += ", in colour " + std::to_string(colour.r) + "," + std::to_string(colour.g) + "," +
-            std::to_string(colour.b) + ", alpha-blended over it with blending factor " + g(blend * fade) +
-            " (blend " + g(blend) + " times zoom fade " + g(fade) + ")";
+            std::to_string(colour.b) + ", alpha-blended over it with blending factor " + g(blend * fade) + " (blend " +
+            g(blend) + " times zoom fade " + g(fade) + ")";
     return text;
 }
 
@@ -66,8 +66,8 @@ void check_preview_options(const PreviewOptions& options, const std::vector<std:
     if (std::find(labels.begin(), labels.end(), options.sensitivity_label) != labels.end()) return;
     std::string available;
     for (const std::string& label : labels) available += (available.empty() ? "" : ", ") + label;
-    throw Error(ErrorCode::NotFound, "no sensitivity '" + options.sensitivity_label +
-                                         "' to preview; available: " + available);
+    throw Error(ErrorCode::NotFound,
+                "no sensitivity '" + options.sensitivity_label + "' to preview; available: " + available);
 }
 
 struct PreviewSeries::Impl final : TileSink, RgbTileSink {
@@ -82,7 +82,10 @@ struct PreviewSeries::Impl final : TileSink, RgbTileSink {
 
     Impl(const DerivedSeriesSpec& pyramid, const PreviewOptions& opts, Rgb8 stain_colour, SourceSeriesSpec spec,
          ThreadPool& thread_pool)
-        : options(opts), colour(stain_colour), pool(thread_pool), writer(std::move(spec)),
+        : options(opts),
+          colour(stain_colour),
+          pool(thread_pool),
+          writer(std::move(spec)),
           rgb(cascade_options(pyramid), static_cast<RgbTileSink&>(*this), thread_pool) {}
 
     // Importance tile from the Scale Stain cascade.
@@ -126,7 +129,8 @@ PreviewSeries::PreviewSeries(const DerivedSeriesSpec& pyramid, const PreviewOpti
     std::filesystem::create_directories(output_directory, ec);
     if (ec) throw Error(ErrorCode::Io, "cannot create " + output_directory + ": " + ec.message());
 
-    const std::string stain = stain_display_name(pyramid.stain.channel_names[std::size_t(pyramid.stain.target_channel)]);
+    const std::string stain =
+        stain_display_name(pyramid.stain.channel_names[std::size_t(pyramid.stain.target_channel)]);
     const double overview = double(pyramid.levels.back().downsample);
     std::vector<double> factors;
     SourceSeriesDerivation from;

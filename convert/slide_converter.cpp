@@ -44,8 +44,8 @@ std::vector<SourceLevel> source_levels(const WsiSeries& series) {
 std::vector<SourceInstanceRef> source_refs(const WsiSeries& series, const WsiLevel& start) {
     std::vector<SourceInstanceRef> refs;
     for (const WsiInstance& inst : start.instances)
-        refs.push_back({inst.sop_class_uid, inst.sop_instance_uid, series.series_instance_uid,
-                        series.study_instance_uid});
+        refs.push_back(
+            {inst.sop_class_uid, inst.sop_instance_uid, series.series_instance_uid, series.study_instance_uid});
     return refs;
 }
 
@@ -250,7 +250,8 @@ std::string sensitivity_label(double nominal_magnification) {
 
 ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
-    if (series.levels.empty()) throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
+    if (series.levels.empty())
+        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
 
     const StainMatrix matrix = stain_matrix_from_spec(options.stain);
     const Deconvolver deconvolver(matrix, options.channel, options.range);
@@ -316,8 +317,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         spec.pixel_spacing_column_mm = spacing_col;
         spec.origin_x_mm = level.origin_x_mm.value_or(base.origin_x_mm.value_or(0.0));
         spec.origin_y_mm = level.origin_y_mm.value_or(base.origin_y_mm.value_or(0.0));
-        for (const PlannedLevel& pl : start.levels)
-            spec.levels.push_back({pl.width, pl.height, int(pl.downsample)});
+        for (const PlannedLevel& pl : start.levels) spec.levels.push_back({pl.width, pl.height, int(pl.downsample)});
         spec.tile_columns = tile_w;
         spec.tile_rows = tile_h;
         spec.stain.preset = preset;
@@ -368,17 +368,18 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         while (!builder.complete()) {
             if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
             const int h = builder.next_strip_height();
-            if (strip.width() != level.total_columns || strip.height() != h)
-                strip = RgbImage(level.total_columns, h);
+            if (strip.width() != level.total_columns || strip.height() != h) strip = RgbImage(level.total_columns, h);
             std::atomic<int> broken{0};
-            builder.feed_produced([&](int x, GrayView map) {
-                const RgbView rgb = strip.view().sub(x, 0, map.width(), h);
-                {
-                    const FrameSourcePool::Lease source(sources);
-                    broken += source->read_region(level, x, y, rgb);
-                }
-                deconvolver.run(rgb, map);
-            }, level.tile_columns);
+            builder.feed_produced(
+                [&](int x, GrayView map) {
+                    const RgbView rgb = strip.view().sub(x, 0, map.width(), h);
+                    {
+                        const FrameSourcePool::Lease source(sources);
+                        broken += source->read_region(level, x, y, rgb);
+                    }
+                    deconvolver.run(rgb, map);
+                },
+                level.tile_columns);
             result.broken_frames += broken.load();
             if (preview) preview->feed(strip.view());
             result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);

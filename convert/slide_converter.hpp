@@ -20,9 +20,9 @@
 namespace scalestain {
 
 struct ConversionProgress {
-    int pyramid = 0;   // 0-based index of the pyramid being computed
-    int pyramids = 0;  // how many the series yields
-    std::uint64_t strips_done = 0;   // start-level strips done, over all pyramids
+    int pyramid = 0;                // 0-based index of the pyramid being computed
+    int pyramids = 0;               // how many the series yields
+    std::uint64_t strips_done = 0;  // start-level strips done, over all pyramids
     std::uint64_t strips_total = 0;
 };
 
@@ -32,7 +32,7 @@ struct ConversionOptions {
     ImportanceRange range{};
     FrameCodec codec = FrameCodec::RleLossless;  // fastest lossless; see dicom/write/frame_encoder.hpp
     int jpeg_quality = 90;
-    unsigned threads = 0;  // 0: one per core
+    unsigned threads = 0;          // 0: one per core
     std::string output_directory;  // each pyramid goes into a folder "sensitivity-<label>" inside it
     std::string content_datetime;  // "YYYYMMDDHHMMSS"; empty: now (tests fix it for byte-identical output)
     std::uint64_t max_instance_bytes = std::uint64_t(1) << 30;
@@ -72,9 +72,9 @@ struct ConvertedPyramid {
 struct ConversionResult {
     std::vector<ConvertedPyramid> pyramids;
     std::uint64_t tiles_written = 0;
-    std::uint64_t bytes_written = 0;   // sizes of the derived files
-    std::uint64_t source_bytes = 0;    // sizes of the series' files
-    std::uint64_t base_pixels = 0;     // pixels of the base level (for base-level megapixels per second)
+    std::uint64_t bytes_written = 0;  // sizes of the derived files
+    std::uint64_t source_bytes = 0;   // sizes of the series' files
+    std::uint64_t base_pixels = 0;    // pixels of the base level (for base-level megapixels per second)
     std::uint64_t pixels_deconvolved = 0;
     int broken_frames = 0;
     double seconds = 0.0;

@@ -59,18 +59,20 @@ std::uint64_t write_ground_truth(const SyntheticSlide& slide, const SyntheticSer
     head += "],\n  \"parameters\": {\"dab_objects_per_megapixel\": " + g17(p.dab_objects_per_megapixel) +
             ", \"dab_min_radius\": " + g9(p.dab_min_radius) + ", \"dab_max_radius\": " + g9(p.dab_max_radius) +
             ", \"dab_min_strength\": " + g9(p.dab_min_strength) + ", \"dab_max_strength\": " + g9(p.dab_max_strength) +
-            ", \"tissue_fraction\": " + g17(p.tissue_fraction) + ", \"tissue_scale\": " + std::to_string(p.tissue_scale) +
-            ", \"counterstain\": " + g9(p.counterstain) + ", \"noise_amplitude\": " + g9(p.noise_amplitude) + "},\n";
+            ", \"tissue_fraction\": " + g17(p.tissue_fraction) +
+            ", \"tissue_scale\": " + std::to_string(p.tissue_scale) + ", \"counterstain\": " + g9(p.counterstain) +
+            ", \"noise_amplitude\": " + g9(p.noise_amplitude) + "},\n";
     head += "  \"stains\": {\"hematoxylin\": " + od_json(p.hematoxylin_od) + ", \"dab\": " + od_json(p.dab_od) + "},\n";
     head += "  \"dab_objects\": [";
     std::uint64_t count = 0;
     bool ok = std::fputs(head.c_str(), f) >= 0;
     slide.for_each_object([&](const DabObject& o) {
-        ok = ok && std::fprintf(f,
-                                "%s\n    {\"id\": %llu, \"x\": %d, \"y\": %d, \"radius\": %.9g, \"minor_radius\": %.9g, "
-                                "\"angle\": %.9g, \"peak_concentration\": %.9g}",
-                                count ? "," : "", static_cast<unsigned long long>(o.id), o.x, o.y, double(o.radius),
-                                double(o.minor_radius), double(o.angle), double(o.peak_concentration)) > 0;
+        ok =
+            ok && std::fprintf(f,
+                               "%s\n    {\"id\": %llu, \"x\": %d, \"y\": %d, \"radius\": %.9g, \"minor_radius\": %.9g, "
+                               "\"angle\": %.9g, \"peak_concentration\": %.9g}",
+                               count ? "," : "", static_cast<unsigned long long>(o.id), o.x, o.y, double(o.radius),
+                               double(o.minor_radius), double(o.angle), double(o.peak_concentration)) > 0;
         ++count;
     });
     ok = ok && std::fprintf(f, "\n  ],\n  \"dab_object_count\": %llu\n}\n", static_cast<unsigned long long>(count)) > 0;
@@ -188,7 +190,8 @@ private:
                 writer_.add_frame(level, frames_[std::size_t(c)]);
                 ++written;
             }
-            if (tiff_) tiff_->add_tile(level, c, row, separate_tiff ? tiff_frames_[std::size_t(c)] : frames_[std::size_t(c)]);
+            if (tiff_)
+                tiff_->add_tile(level, c, row, separate_tiff ? tiff_frames_[std::size_t(c)] : frames_[std::size_t(c)]);
         }
     }
 
@@ -205,12 +208,13 @@ private:
 void validate(const SyntheticSeriesOptions& o) {
     if (o.output_directory.empty()) throw Error(ErrorCode::InvalidArgument, "no output directory");
     if (o.tile < 16 || o.tile > 4096 || o.tile % 2 != 0)
-        throw Error(ErrorCode::InvalidArgument, "tile size must be even and within 16..4096, got " + std::to_string(o.tile));
+        throw Error(ErrorCode::InvalidArgument,
+                    "tile size must be even and within 16..4096, got " + std::to_string(o.tile));
     if (o.levels < 0 || o.levels > 32)
         throw Error(ErrorCode::InvalidArgument, "level count must be within 0..32, got " + std::to_string(o.levels));
     if (o.tiff && o.tile % 16 != 0)
-        throw Error(ErrorCode::InvalidArgument, "a TIFF needs a tile size that is a multiple of 16, got " +
-                                                    std::to_string(o.tile));
+        throw Error(ErrorCode::InvalidArgument,
+                    "a TIFF needs a tile size that is a multiple of 16, got " + std::to_string(o.tile));
     if (!(o.pixel_spacing_mm > 0)) throw Error(ErrorCode::InvalidArgument, "pixel spacing must be positive");
 }
 
@@ -220,10 +224,10 @@ std::string synthetic_series_identity(const SyntheticSeriesOptions& o) {
     const SyntheticSlideParams& p = o.slide;
     std::string text = "synthetic-slide-1;size=" + std::to_string(p.width) + "x" + std::to_string(p.height) +
                        ";seed=" + std::to_string(p.seed) + ";density=" + g17(p.dab_objects_per_megapixel) +
-                       ";radius=" + g17(p.dab_min_radius) + "," + g17(p.dab_max_radius) + ";strength=" +
-                       g17(p.dab_min_strength) + "," + g17(p.dab_max_strength) + ";tissue=" + g17(p.tissue_fraction) +
-                       "," + std::to_string(p.tissue_scale) + ";counterstain=" + g17(p.counterstain) +
-                       ";noise=" + g17(p.noise_amplitude) + ";od=";
+                       ";radius=" + g17(p.dab_min_radius) + "," + g17(p.dab_max_radius) +
+                       ";strength=" + g17(p.dab_min_strength) + "," + g17(p.dab_max_strength) +
+                       ";tissue=" + g17(p.tissue_fraction) + "," + std::to_string(p.tissue_scale) +
+                       ";counterstain=" + g17(p.counterstain) + ";noise=" + g17(p.noise_amplitude) + ";od=";
     for (const OdVector* v : {&p.hematoxylin_od, &p.dab_od})
         for (float c : *v) text += g17(c) + ",";
     text += ";tile=" + std::to_string(o.tile) + ";codec=" + std::string(to_string(o.codec));

@@ -28,8 +28,8 @@ struct SyntheticSeriesOptions {
     // TILED_SPARSE, leaving out tiles that are entirely glass: pixel for pixel what the same slide renders
     // with no tissue at all. A level keeps at least one tile.
     bool sparse = false;
-    int levels = 0;     // 0: down to the first level that fits in one tile
-    bool tiff = false;  // also write slide.tif (tiles must then be a multiple of 16)
+    int levels = 0;                     // 0: down to the first level that fits in one tile
+    bool tiff = false;                  // also write slide.tif (tiles must then be a multiple of 16)
     double pixel_spacing_mm = 0.00025;  // base level (40x)
     std::string software_version = "unknown";
     std::string content_datetime;  // "YYYYMMDDHHMMSS"; empty: now

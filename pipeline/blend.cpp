@@ -52,11 +52,11 @@ Rgb8 blend_pixel(Rgb8 original, std::uint8_t importance, Rgb8 colour, double fac
 void blend(ConstRgbView original, ConstGrayView importance, Rgb8 colour, double factor, RgbView out) {
     if (original.width() != importance.width() || original.height() != importance.height() ||
         original.width() != out.width() || original.height() != out.height())
-        throw Error(ErrorCode::InvalidArgument,
-                    "blend sizes differ: original " + std::to_string(original.width()) + "x" +
-                        std::to_string(original.height()) + ", importance " + std::to_string(importance.width()) +
-                        "x" + std::to_string(importance.height()) + ", output " + std::to_string(out.width()) +
-                        "x" + std::to_string(out.height()));
+        throw Error(ErrorCode::InvalidArgument, "blend sizes differ: original " + std::to_string(original.width()) +
+                                                    "x" + std::to_string(original.height()) + ", importance " +
+                                                    std::to_string(importance.width()) + "x" +
+                                                    std::to_string(importance.height()) + ", output " +
+                                                    std::to_string(out.width()) + "x" + std::to_string(out.height()));
     const Weights w = weights(factor);
     for (int y = 0; y < out.height(); ++y) {
         const Rgb8* src = original.row(y);

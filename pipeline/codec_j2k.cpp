@@ -167,8 +167,8 @@ ImagePtr decode_image(std::span<const std::uint8_t> bytes) {
     if (!header_read || !image) throw_corrupt("cannot read the header", errors);
     const std::size_t pixels = std::size_t(image->x1 - image->x0) * std::size_t(image->y1 - image->y0);
     if (pixels > kMaxDecodedPixels) {
-        throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: image of " + std::to_string(image->x1 - image->x0) +
-                                                      "x" + std::to_string(image->y1 - image->y0) +
+        throw Error(ErrorCode::ResourceExhausted, "JPEG 2000: image of " + std::to_string(image->x1 - image->x0) + "x" +
+                                                      std::to_string(image->y1 - image->y0) +
                                                       " pixels exceeds the decode limit");
     }
     if (!opj_decode(codec.get(), stream.get(), image.get()) || !opj_end_decompress(codec.get(), stream.get())) {
@@ -192,11 +192,14 @@ public:
     }
 
     // Column index of the sample covering image column x (0-based in the image area).
-    std::size_t column(std::uint32_t x) const { return index(image_x0_ + x, component_.dx, component_.x0, component_.w); }
+    std::size_t column(std::uint32_t x) const {
+        return index(image_x0_ + x, component_.dx, component_.x0, component_.w);
+    }
     std::size_t line(std::uint32_t y) const { return index(image_y0_ + y, component_.dy, component_.y0, component_.h); }
 
     std::uint8_t at(std::size_t column, std::size_t line) const {
-        const std::int64_t v = std::clamp<std::int64_t>(component_.data[line * component_.w + column] + offset_, 0, max_);
+        const std::int64_t v =
+            std::clamp<std::int64_t>(component_.data[line * component_.w + column] + offset_, 0, max_);
         if (component_.prec == 8) return std::uint8_t(v);
         return std::uint8_t((v * 255 + max_ / 2) / max_);
     }
@@ -234,7 +237,8 @@ RgbImage to_rgb(const opj_image_t& image) {
     const ComponentSampler c1(image, image.comps[colour ? 1 : 0]);
     const ComponentSampler c2(image, image.comps[colour ? 2 : 0]);
     for (int y = 0; y < height; ++y) {
-        const std::size_t l0 = c0.line(std::uint32_t(y)), l1 = c1.line(std::uint32_t(y)), l2 = c2.line(std::uint32_t(y));
+        const std::size_t l0 = c0.line(std::uint32_t(y)), l1 = c1.line(std::uint32_t(y)),
+                          l2 = c2.line(std::uint32_t(y));
         Rgb8* row = rgb.view().row(y);
         for (int x = 0; x < width; ++x) {
             const std::uint8_t a = c0.at(c0.column(std::uint32_t(x)), l0);
@@ -270,8 +274,8 @@ int chosen_resolutions(const J2kEncodeOptions& options, int width, int height) {
 
 void check_options(const J2kEncodeOptions& options) {
     if (!options.lossless && !(options.compression_ratio > 1.0)) {
-        throw Error(ErrorCode::InvalidArgument, "JPEG 2000: compression ratio " +
-                                                    std::to_string(options.compression_ratio) + " must exceed 1");
+        throw Error(ErrorCode::InvalidArgument,
+                    "JPEG 2000: compression ratio " + std::to_string(options.compression_ratio) + " must exceed 1");
     }
     if (options.resolutions != kJ2kAutoResolutions && (options.resolutions < 1 || options.resolutions > 32)) {
         throw Error(ErrorCode::InvalidArgument,
@@ -287,8 +291,8 @@ const opj_cparameters_t& default_parameters() {
         p.tcp_numlayers = 1;  // one quality layer
         p.cp_disto_alloc = 1;
         p.cblockw_init = p.cblockh_init = 64;  // the largest code-blocks: fewest of them, best coding
-        p.mode = 0;            // no code-block mode switches: BYPASS was 10-40 % faster on dense tiles but
-                               // coded sparse ones 50 % larger and all-zero ones 4x larger
+        p.mode = 0;                  // no code-block mode switches: BYPASS was 10-40 % faster on dense tiles but
+                                     // coded sparse ones 50 % larger and all-zero ones 4x larger
         p.tile_size_on = OPJ_FALSE;  // one tile: the frame is already a tile
         p.csty = 0;                  // no SOP / EPH markers, default precincts
         return p;

@@ -49,43 +49,58 @@ private:
 
 JpegColourSpace colour_space_from_tj(int colour_space) {
     switch (colour_space) {
-        case TJCS_GRAY: return JpegColourSpace::Gray;
-        case TJCS_RGB: return JpegColourSpace::Rgb;
-        case TJCS_CMYK: return JpegColourSpace::Cmyk;
-        case TJCS_YCCK: return JpegColourSpace::Ycck;
-        default: return JpegColourSpace::YCbCr;
+        case TJCS_GRAY:
+            return JpegColourSpace::Gray;
+        case TJCS_RGB:
+            return JpegColourSpace::Rgb;
+        case TJCS_CMYK:
+            return JpegColourSpace::Cmyk;
+        case TJCS_YCCK:
+            return JpegColourSpace::Ycck;
+        default:
+            return JpegColourSpace::YCbCr;
     }
 }
 
 JpegSubsampling subsampling_from_tj(int subsampling) {
     switch (subsampling) {
-        case TJSAMP_GRAY: return JpegSubsampling::Gray;
-        case TJSAMP_444: return JpegSubsampling::S444;
-        case TJSAMP_422: return JpegSubsampling::S422;
-        case TJSAMP_420: return JpegSubsampling::S420;
-        case TJSAMP_440: return JpegSubsampling::S440;
-        case TJSAMP_411: return JpegSubsampling::S411;
-        default: return JpegSubsampling::Other;
+        case TJSAMP_GRAY:
+            return JpegSubsampling::Gray;
+        case TJSAMP_444:
+            return JpegSubsampling::S444;
+        case TJSAMP_422:
+            return JpegSubsampling::S422;
+        case TJSAMP_420:
+            return JpegSubsampling::S420;
+        case TJSAMP_440:
+            return JpegSubsampling::S440;
+        case TJSAMP_411:
+            return JpegSubsampling::S411;
+        default:
+            return JpegSubsampling::Other;
     }
 }
 
 int components_of(JpegColourSpace colour_space) {
     switch (colour_space) {
-        case JpegColourSpace::Gray: return 1;
+        case JpegColourSpace::Gray:
+            return 1;
         case JpegColourSpace::Cmyk:
-        case JpegColourSpace::Ycck: return 4;
-        default: return 3;
+        case JpegColourSpace::Ycck:
+            return 4;
+        default:
+            return 3;
     }
 }
 
 struct SegmentWalk {
-    std::size_t stop = 0;     // offset of the first byte not walked: the SOS marker when reached_scan
+    std::size_t stop = 0;  // offset of the first byte not walked: the SOS marker when reached_scan
     bool reached_scan = false;
-    bool has_frame = false;   // a start-of-frame segment (SOF0..SOF15) was seen
+    bool has_frame = false;  // a start-of-frame segment (SOF0..SOF15) was seen
     int frame_width = 0;
     int frame_height = 0;
     int frame_components = 0;
-    int frame_precision = 0;  // bits per sample
+    int frame_precision = 0;      // bits per sample
     bool frame_lossless = false;  // SOF3, 7, 11, 15: the lossless process
 };
 
@@ -139,10 +154,24 @@ bool payload_starts_with(std::span<const std::uint8_t> segment, std::string_view
 // whose transform flag (0: RGB, 1: YCbCr) libjpeg then obeys. The scan and everything after are copied
 // unchanged.
 void rewrite_colour_markers(std::span<const std::uint8_t> jpeg, bool rgb, std::vector<std::uint8_t>& out) {
-    const std::uint8_t adobe[] = {0xFF, 0xD8,                                        // SOI
-                                  0xFF, 0xEE, 0x00, 0x0E, 'A', 'd', 'o', 'b', 'e',  // APP14, length 14
-                                  0x00, 0x64, 0x00, 0x00, 0x00, 0x00,               // version 100, flags
-                                  std::uint8_t(rgb ? 0 : 1)};                       // transform
+    const std::uint8_t adobe[] = {0xFF,
+                                  0xD8,  // SOI
+                                  0xFF,
+                                  0xEE,
+                                  0x00,
+                                  0x0E,
+                                  'A',
+                                  'd',
+                                  'o',
+                                  'b',
+                                  'e',  // APP14, length 14
+                                  0x00,
+                                  0x64,
+                                  0x00,
+                                  0x00,
+                                  0x00,
+                                  0x00,                        // version 100, flags
+                                  std::uint8_t(rgb ? 0 : 1)};  // transform
     out.assign(std::begin(adobe), std::end(adobe));
     out.reserve(jpeg.size() + sizeof adobe);
     const SegmentWalk walk = walk_segments(jpeg, [&](std::uint8_t marker, std::span<const std::uint8_t> segment) {
@@ -174,8 +203,7 @@ struct JpegDecoder::State {
     std::vector<std::uint8_t> rewritten;  // kept between calls so that overrides do not allocate per tile
 
     void decode(std::span<const std::uint8_t> jpeg, std::uint8_t* pixels, int width, int height,
-                std::size_t pitch_bytes, int pixel_format, const JpegDecodeOptions& options,
-                const JpegHeader& header) {
+                std::size_t pitch_bytes, int pixel_format, const JpegDecodeOptions& options, const JpegHeader& header) {
         std::span<const std::uint8_t> source = jpeg;
         if (header.components == 3 && options.components != JpegComponents::FromMarkers) {
             rewrite_colour_markers(jpeg, options.components == JpegComponents::Rgb, rewritten);
@@ -212,8 +240,8 @@ JpegHeader JpegDecoder::read_header(std::span<const std::uint8_t> jpeg) {
                     "JPEG: " + std::to_string(walk.frame_precision) + "-bit samples are not supported");
     }
     int width = 0, height = 0, subsampling = 0, colour_space = 0;
-    if (tjDecompressHeader3(state_->handle.get(), jpeg.data(), static_cast<unsigned long>(jpeg.size()), &width,
-                            &height, &subsampling, &colour_space) != 0) {
+    if (tjDecompressHeader3(state_->handle.get(), jpeg.data(), static_cast<unsigned long>(jpeg.size()), &width, &height,
+                            &subsampling, &colour_space) != 0) {
         state_->handle.fail("cannot read the header", ErrorCode::CorruptData);
     }
     if (width != walk.frame_width || height != walk.frame_height || width < 1 || height < 1) {
@@ -247,10 +275,10 @@ JpegHeader checked_header(JpegDecoder& decoder, std::span<const std::uint8_t> jp
         throw Error(ErrorCode::Unsupported, "JPEG: CMYK and YCCK codestreams are not supported");
     }
     if (destination != nullptr && (destination->width() != header.width || destination->height() != header.height)) {
-        throw Error(ErrorCode::InvalidArgument,
-                    "JPEG: destination of " + std::to_string(destination->width()) + "x" +
-                        std::to_string(destination->height()) + " does not match the codestream's " +
-                        std::to_string(header.width) + "x" + std::to_string(header.height));
+        throw Error(ErrorCode::InvalidArgument, "JPEG: destination of " + std::to_string(destination->width()) + "x" +
+                                                    std::to_string(destination->height()) +
+                                                    " does not match the codestream's " + std::to_string(header.width) +
+                                                    "x" + std::to_string(header.height));
     }
     return header;
 }

@@ -44,7 +44,7 @@ struct JpegDecodeOptions {
 enum class JpegChroma { S444, S420 };
 
 struct JpegEncodeOptions {
-    int quality = 90;                     // 1..100
+    int quality = 90;                      // 1..100
     JpegChroma chroma = JpegChroma::S420;  // ignored for gray images
 };
 

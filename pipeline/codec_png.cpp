@@ -174,7 +174,8 @@ ImageBuffer<Pixel> decode_png(std::span<const std::uint8_t> bytes) {
     const std::size_t pixels = std::size_t(layout.width) * std::size_t(layout.height);
     if (pixels > kMaxDecodedPixels) {
         throw Error(ErrorCode::ResourceExhausted, "PNG: image of " + std::to_string(layout.width) + "x" +
-                                                      std::to_string(layout.height) + " pixels exceeds the decode limit");
+                                                      std::to_string(layout.height) +
+                                                      " pixels exceeds the decode limit");
     }
 
     ImageBuffer<Pixel> image(int(layout.width), int(layout.height));
@@ -221,8 +222,8 @@ std::vector<std::uint8_t> encode(ImageView<const Pixel> image, int colour_type, 
     for (int y = 0; y < image.height(); ++y) {
         rows[std::size_t(y)] = reinterpret_cast<png_bytep>(const_cast<Pixel*>(image.row(y)));
     }
-    if (!write_image(handle.png(), handle.info(), png_uint_32(image.width()), png_uint_32(image.height()),
-                     colour_type, compression_level, filters, rows.data())) {
+    if (!write_image(handle.png(), handle.info(), png_uint_32(image.width()), png_uint_32(image.height()), colour_type,
+                     compression_level, filters, rows.data())) {
         throw_png_error(context, ErrorCode::ResourceExhausted);
     }
     return encoded;

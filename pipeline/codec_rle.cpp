@@ -25,10 +25,8 @@ std::uint64_t load64(const std::uint8_t* p) noexcept {
 
 // Index of the lowest-addressed nonzero byte of a word loaded with load64 (the word is nonzero).
 std::size_t first_nonzero_byte(std::uint64_t word) noexcept {
-    if constexpr (std::endian::native == std::endian::little)
-        return std::size_t(std::countr_zero(word)) / 8;
-    else
-        return std::size_t(std::countl_zero(word)) / 8;
+    if constexpr (std::endian::native == std::endian::little) return std::size_t(std::countr_zero(word)) / 8;
+    else return std::size_t(std::countl_zero(word)) / 8;
 }
 
 // Length of the run of bytes equal to p[0], at most `limit` (>= 1).
@@ -104,8 +102,8 @@ std::uint32_t get32(const std::uint8_t* at) noexcept {
 
 void check_size(int width, int height) {
     if (width < 1 || width > 65535 || height < 1 || height > 65535)
-        throw Error(ErrorCode::InvalidArgument, "RLE: frame size " + std::to_string(width) + "x" +
-                                                    std::to_string(height) + " is outside 1..65535");
+        throw Error(ErrorCode::InvalidArgument,
+                    "RLE: frame size " + std::to_string(width) + "x" + std::to_string(height) + " is outside 1..65535");
 }
 
 // Encodes `samples` planes; row(plane, y, scratch) returns the bytes of row y of a plane, which it may
@@ -194,19 +192,20 @@ std::size_t rle_max_encoded_bytes(int width, int height, int samples) noexcept {
 }
 
 void encode_rle(ConstGrayView frame, std::vector<std::uint8_t>& out) {
-    encode_planes(frame.width(), frame.height(), 1,
-                  [&](int, int y, std::uint8_t*) { return frame.row(y); }, out);
+    encode_planes(
+        frame.width(), frame.height(), 1, [&](int, int y, std::uint8_t*) { return frame.row(y); }, out);
 }
 
 void encode_rle(ConstRgbView frame, std::vector<std::uint8_t>& out) {
-    encode_planes(frame.width(), frame.height(), 3,
-                  [&](int s, int y, std::uint8_t* scratch) {
-                      const Rgb8* row = frame.row(y);
-                      const std::uint8_t* bytes = reinterpret_cast<const std::uint8_t*>(row) + s;
-                      for (int x = 0; x < frame.width(); ++x) scratch[x] = bytes[3 * x];
-                      return static_cast<const std::uint8_t*>(scratch);
-                  },
-                  out);
+    encode_planes(
+        frame.width(), frame.height(), 3,
+        [&](int s, int y, std::uint8_t* scratch) {
+            const Rgb8* row = frame.row(y);
+            const std::uint8_t* bytes = reinterpret_cast<const std::uint8_t*>(row) + s;
+            for (int x = 0; x < frame.width(); ++x) scratch[x] = bytes[3 * x];
+            return static_cast<const std::uint8_t*>(scratch);
+        },
+        out);
 }
 
 GrayImage decode_rle_gray(std::span<const std::uint8_t> frame, int width, int height) {

@@ -12,8 +12,7 @@ namespace {
 double optical_density(int intensity) noexcept { return -std::log10(double(intensity < 1 ? 1 : intensity) / 255.0); }
 
 ImportanceRange checked(ImportanceRange range) {
-    if (!std::isfinite(range.od_background) || !std::isfinite(range.od_full) ||
-        !(range.od_full > range.od_background))
+    if (!std::isfinite(range.od_background) || !std::isfinite(range.od_full) || !(range.od_full > range.od_background))
         throw Error(ErrorCode::InvalidArgument, "importance range needs finite od_background < od_full, got " +
                                                     std::to_string(range.od_background) + " and " +
                                                     std::to_string(range.od_full));
@@ -67,9 +66,9 @@ double Deconvolver::concentration(Rgb8 pixel) const noexcept {
 
 void Deconvolver::run(ConstRgbView in, GrayView out) const {
     if (in.width() != out.width() || in.height() != out.height())
-        throw Error(ErrorCode::InvalidArgument,
-                    "deconvolution output is " + std::to_string(out.width()) + "x" + std::to_string(out.height()) +
-                        " but the input is " + std::to_string(in.width()) + "x" + std::to_string(in.height()));
+        throw Error(ErrorCode::InvalidArgument, "deconvolution output is " + std::to_string(out.width()) + "x" +
+                                                    std::to_string(out.height()) + " but the input is " +
+                                                    std::to_string(in.width()) + "x" + std::to_string(in.height()));
     for (int y = 0; y < in.height(); ++y) {
         const Rgb8* src = in.row(y);
         std::uint8_t* dst = out.row(y);

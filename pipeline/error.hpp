@@ -10,13 +10,13 @@
 namespace scalestain {
 
 enum class ErrorCode {
-    InvalidArgument,   // the caller asked for something that makes no sense (bad option, size, name)
-    CorruptData,       // input bytes that cannot be decoded (broken JPEG, truncated PNG, bad DICOM)
-    Unsupported,       // well-formed input we do not handle (a grayscale slide, an unknown codec)
-    NotFound,          // a named thing does not exist (stain preset, file, job)
-    Io,                // reading or writing outside the process failed
-    ResourceExhausted, // disk full, memory or queue limits reached
-    Internal,          // a broken invariant: a bug
+    InvalidArgument,    // the caller asked for something that makes no sense (bad option, size, name)
+    CorruptData,        // input bytes that cannot be decoded (broken JPEG, truncated PNG, bad DICOM)
+    Unsupported,        // well-formed input we do not handle (a grayscale slide, an unknown codec)
+    NotFound,           // a named thing does not exist (stain preset, file, job)
+    Io,                 // reading or writing outside the process failed
+    ResourceExhausted,  // disk full, memory or queue limits reached
+    Internal,           // a broken invariant: a bug
 };
 
 // Short stable name of a code, for logs and JSON ("invalid_argument", "corrupt_data", ...).

@@ -13,9 +13,8 @@ namespace scalestain {
 namespace {
 
 bool starts_with(std::span<const std::uint8_t> bytes, std::string_view magic) {
-    return bytes.size() >= magic.size() &&
-           std::equal(magic.begin(), magic.end(), bytes.begin(),
-                      [](char m, std::uint8_t b) { return std::uint8_t(m) == b; });
+    return bytes.size() >= magic.size() && std::equal(magic.begin(), magic.end(), bytes.begin(),
+                                                      [](char m, std::uint8_t b) { return std::uint8_t(m) == b; });
 }
 
 // Formats people commonly hand in by mistake, so that the error names them.
@@ -52,25 +51,34 @@ ImageFormat sniff_format(std::span<const std::uint8_t> bytes) noexcept {
 
 std::string_view to_string(ImageFormat format) noexcept {
     switch (format) {
-        case ImageFormat::Png: return "png";
-        case ImageFormat::Jpeg: return "jpeg";
-        case ImageFormat::Jpeg2000: return "jpeg2000";
-        case ImageFormat::Unknown: break;
+        case ImageFormat::Png:
+            return "png";
+        case ImageFormat::Jpeg:
+            return "jpeg";
+        case ImageFormat::Jpeg2000:
+            return "jpeg2000";
+        case ImageFormat::Unknown:
+            break;
     }
     return "unknown";
 }
 
 RgbImage decode_rgb(std::span<const std::uint8_t> bytes) {
     switch (sniff_format(bytes)) {
-        case ImageFormat::Png: return decode_png_rgb(bytes);
-        case ImageFormat::Jpeg: return decode_jpeg_rgb(bytes);
-        case ImageFormat::Jpeg2000: return decode_j2k_rgb(bytes);
-        case ImageFormat::Unknown: break;
+        case ImageFormat::Png:
+            return decode_png_rgb(bytes);
+        case ImageFormat::Jpeg:
+            return decode_jpeg_rgb(bytes);
+        case ImageFormat::Jpeg2000:
+            return decode_j2k_rgb(bytes);
+        case ImageFormat::Unknown:
+            break;
     }
     if (bytes.empty()) throw Error(ErrorCode::CorruptData, "image: empty input");
     const std::string_view known = known_unsupported_format(bytes);
     if (!known.empty()) {
-        throw Error(ErrorCode::Unsupported, "image: " + std::string(known) + " is not supported (PNG, JPEG or JPEG 2000 are)");
+        throw Error(ErrorCode::Unsupported,
+                    "image: " + std::string(known) + " is not supported (PNG, JPEG or JPEG 2000 are)");
     }
     throw Error(ErrorCode::Unsupported, "image: unknown format, first bytes " + first_bytes_in_hex(bytes) +
                                             " (PNG, JPEG or JPEG 2000 expected)");

@@ -82,8 +82,8 @@ void PyramidCascade<Pixel>::check_strip(int width, int height) const {
         throw Error(ErrorCode::InvalidArgument, "pyramid builder cannot be fed after an earlier failure");
     }
     if (complete()) {
-        throw Error(ErrorCode::InvalidArgument, "pyramid builder already received all " +
-                                                    std::to_string(levels_.front().size.height) + " rows");
+        throw Error(ErrorCode::InvalidArgument,
+                    "pyramid builder already received all " + std::to_string(levels_.front().size.height) + " rows");
     }
     if (width != levels_.front().size.width || height != next_strip_height()) {
         throw Error(ErrorCode::InvalidArgument,
@@ -116,7 +116,8 @@ void PyramidCascade<Pixel>::feed_start_level(int width, int height, const Fill& 
     check_strip(width, height);
     broken_ = true;
     View strip = levels_.front().strip.view();
-    for_column_chunks(0, [&](int x, int w) { fill(x, w, strip.sub(x, 0, w, height)); }, column_alignment);
+    for_column_chunks(
+        0, [&](int x, int w) { fill(x, w, strip.sub(x, 0, w, height)); }, column_alignment);
     levels_.front().rows_pending = height;
     finish_strip(0, height);
     broken_ = false;
@@ -185,8 +186,8 @@ void PyramidBuilder::feed_rgb(ConstRgbView strip, const RgbTransform& transform)
 }
 
 void PyramidBuilder::feed_produced(const ColumnProducer& produce, int column_alignment) {
-    feed_start_level(level_size(0).width, next_strip_height(), [&](int x, int, GrayView out) { produce(x, out); },
-                     column_alignment);
+    feed_start_level(
+        level_size(0).width, next_strip_height(), [&](int x, int, GrayView out) { produce(x, out); }, column_alignment);
 }
 
 RgbPyramidBuilder::RgbPyramidBuilder(const PyramidBuilderOptions& options, RgbTileSink& sink, ThreadPool& pool,

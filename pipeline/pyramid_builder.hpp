@@ -51,8 +51,8 @@ using RgbTileSink = BasicTileSink<Rgb8>;
 struct PyramidBuilderOptions {
     int width = 0;  // start level size
     int height = 0;
-    int tile_width = 0;   // any positive value
-    int tile_height = 0;  // positive and even: a strip then maps onto exactly half a strip of the next level
+    int tile_width = 0;            // any positive value
+    int tile_height = 0;           // positive and even: a strip then maps onto exactly half a strip of the next level
     bool emit_start_level = true;  // false: level 0's tiles are not sent to the sink
     // Number of levels, start level included; 0 means pyramid_level_sizes' rule (down to the first level
     // that fits in one tile).
@@ -75,8 +75,8 @@ public:
 
     // Throws Error(InvalidArgument) for a non-positive size, a non-positive or odd tile height, a
     // non-positive tile width or a negative level count. The sink and pool must outlive the cascade.
-    PyramidCascade(const PyramidBuilderOptions& options, BasicTileSink<Pixel>& sink, ThreadPool& pool,
-                   Reduce reduce, Pixel padding);
+    PyramidCascade(const PyramidBuilderOptions& options, BasicTileSink<Pixel>& sink, ThreadPool& pool, Reduce reduce,
+                   Pixel padding);
 
     int level_count() const noexcept { return int(levels_.size()); }
     // Size of one output level. Throws Error(InvalidArgument) unless level is in [0, level_count()).

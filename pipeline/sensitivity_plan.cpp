@@ -20,8 +20,8 @@ int ceil_div(int a, int b) { return a / b + (a % b != 0); }
 
 void check_tile_size(int tile_width, int tile_height) {
     if (tile_width <= 0 || tile_height <= 0) {
-        throw Error(ErrorCode::InvalidArgument, "tile size must be positive, got " + std::to_string(tile_width) +
-                                                    "x" + std::to_string(tile_height));
+        throw Error(ErrorCode::InvalidArgument, "tile size must be positive, got " + std::to_string(tile_width) + "x" +
+                                                    std::to_string(tile_height));
     }
 }
 
@@ -81,12 +81,11 @@ SensitivityPlan plan_sensitivities(std::span<const SourceLevel> levels, int tile
     for (std::size_t i = 0; i < levels.size(); ++i) {
         const SourceLevel& l = levels[i];
         if (l.width <= 0 || l.height <= 0 || (l.spacing_um && !(*l.spacing_um > 0.0))) {
-            throw Error(
-                ErrorCode::InvalidArgument,
-                "source level " + std::to_string(i) + " has size " + std::to_string(l.width) + "x" +
-                    std::to_string(l.height) +
-                    (l.spacing_um ? " and spacing " + std::to_string(*l.spacing_um) + " um" : std::string()) +
-                    "; sizes and spacings must be positive");
+            throw Error(ErrorCode::InvalidArgument,
+                        "source level " + std::to_string(i) + " has size " + std::to_string(l.width) + "x" +
+                            std::to_string(l.height) +
+                            (l.spacing_um ? " and spacing " + std::to_string(*l.spacing_um) + " um" : std::string()) +
+                            "; sizes and spacings must be positive");
         }
     }
     std::vector<int> by_size(levels.size());
@@ -122,8 +121,7 @@ SensitivityPlan plan_sensitivities(std::span<const SourceLevel> levels, int tile
             level.tiles_across = ceil_div(level.width, tile_width);
             level.tiles_down = ceil_div(level.height, tile_height);
             level.downsample = std::int64_t{1} << k;
-            if (const auto spacing = spacings[std::size_t(s)])
-                level.spacing_um = *spacing * double(level.downsample);
+            if (const auto spacing = spacings[std::size_t(s)]) level.spacing_um = *spacing * double(level.downsample);
             level.source_level = k == 0 ? std::optional<int>(s) : matching_source_level(levels, start, int(k));
             pyramid.levels.push_back(level);
         }

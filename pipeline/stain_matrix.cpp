@@ -62,9 +62,9 @@ void check_name(const std::string& name) {
 Vec3 normalised_od(const StainVector& s) {
     for (double x : s.od) {
         if (!std::isfinite(x) || x < 0.0)
-            throw Error(ErrorCode::InvalidArgument,
-                        "stain '" + s.name + "' has an OD component that is negative or not finite: " +
-                            vector_text(s.od));
+            throw Error(
+                ErrorCode::InvalidArgument,
+                "stain '" + s.name + "' has an OD component that is negative or not finite: " + vector_text(s.od));
     }
     const double len = length(s.od);
     if (len == 0.0) throw Error(ErrorCode::InvalidArgument, "stain '" + s.name + "' has a zero OD vector");
@@ -144,9 +144,9 @@ StainMatrix::StainMatrix(std::vector<StainVector> stains, ThirdVector completion
     }
     const double det = determinant(rows_);
     if (!(std::abs(det) >= kMinDeterminant))
-        throw Error(ErrorCode::InvalidArgument,
-                    "stain matrix of '" + names_[0] + "', '" + names_[1] + "', '" + names_[2] +
-                        "' is singular (determinant " + std::to_string(det) + "): the vectors are linearly dependent");
+        throw Error(ErrorCode::InvalidArgument, "stain matrix of '" + names_[0] + "', '" + names_[1] + "', '" +
+                                                    names_[2] + "' is singular (determinant " + std::to_string(det) +
+                                                    "): the vectors are linearly dependent");
     inverse_ = inverted(rows_, det);
 }
 
@@ -158,8 +158,8 @@ std::size_t StainMatrix::channel_index(std::string_view name) const {
     for (std::size_t i = 0; i < names_.size(); ++i) {
         if (stain_name_equals(names_[i], name)) return i;
     }
-    throw Error(ErrorCode::NotFound, "no stain channel '" + std::string(name) + "'; channels are " + names_[0] +
-                                         ", " + names_[1] + ", " + names_[2]);
+    throw Error(ErrorCode::NotFound, "no stain channel '" + std::string(name) + "'; channels are " + names_[0] + ", " +
+                                         names_[1] + ", " + names_[2]);
 }
 
 Rgb8 StainMatrix::display_colour(std::size_t channel) const noexcept {

@@ -54,8 +54,7 @@ public:
     // Throws Error(InvalidArgument) when the count is not 2 or 3, a name is empty, contains ':', ';' or ','
     // or repeats another (ignoring case), a component is negative or not finite, a vector is zero, or the
     // matrix is singular (vectors linearly dependent, or a completion that degenerates).
-    explicit StainMatrix(std::vector<StainVector> stains,
-                         ThirdVector completion = ThirdVector::SquaresComplement);
+    explicit StainMatrix(std::vector<StainVector> stains, ThirdVector completion = ThirdVector::SquaresComplement);
 
     // Number of stains given (2 or 3); the matrix itself is always 3x3.
     int given_count() const noexcept { return given_count_; }

@@ -26,8 +26,7 @@ constexpr std::array kHE{PresetStain{"hematoxylin", {0.650, 0.704, 0.286}},
                          PresetStain{"eosin", {0.072, 0.990, 0.105}}};
 // "H&E DAB" in [GL]; rgb_from_hed in [SK] uses the two-decimal [RJ] values.
 constexpr std::array kHEDab{PresetStain{"hematoxylin", {0.650, 0.704, 0.286}},
-                            PresetStain{"eosin", {0.072, 0.990, 0.105}},
-                            PresetStain{"dab", {0.268, 0.570, 0.776}}};
+                            PresetStain{"eosin", {0.072, 0.990, 0.105}}, PresetStain{"dab", {0.268, 0.570, 0.776}}};
 // "H AEC" in [GL]; rgb_from_hax in [SK].
 constexpr std::array kHAec{PresetStain{"hematoxylin", {0.650, 0.704, 0.286}},
                            PresetStain{"aec", {0.2743, 0.6796, 0.6803}}};

@@ -18,9 +18,9 @@ void check_half_size(ImageView<const T> src, ImageView<T> dst, const char* what)
     if (dst.width() != half_size(src.width()) || dst.height() != half_size(src.height())) {
         throw Error(ErrorCode::InvalidArgument,
                     std::string(what) + ": destination is " + std::to_string(dst.width()) + "x" +
-                        std::to_string(dst.height()) + ", expected " + std::to_string(half_size(src.width())) +
-                        "x" + std::to_string(half_size(src.height())) + " for a " + std::to_string(src.width()) +
-                        "x" + std::to_string(src.height()) + " source");
+                        std::to_string(dst.height()) + ", expected " + std::to_string(half_size(src.width())) + "x" +
+                        std::to_string(half_size(src.height())) + " for a " + std::to_string(src.width()) + "x" +
+                        std::to_string(src.height()) + " source");
     }
 }
 
@@ -58,9 +58,7 @@ int max_pairs_simd(const std::uint8_t* r0, const std::uint8_t* r1, int pairs, st
 }
 
 std::uint8_t mean2(unsigned a, unsigned b) { return std::uint8_t((a + b + 1) / 2); }
-std::uint8_t mean4(unsigned a, unsigned b, unsigned c, unsigned d) {
-    return std::uint8_t((a + b + c + d + 2) / 4);
-}
+std::uint8_t mean4(unsigned a, unsigned b, unsigned c, unsigned d) { return std::uint8_t((a + b + c + d + 2) / 4); }
 
 }  // namespace
 

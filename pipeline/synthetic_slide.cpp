@@ -26,8 +26,8 @@ inline std::uint64_t hash3(std::uint64_t key, std::int64_t a, std::int64_t b, st
     return mix64(mix64(mix64(key + std::uint64_t(a)) + std::uint64_t(b)) + c);
 }
 
-inline float unit24(std::uint64_t h) { return float(h >> 40) * 0x1.0p-24f; }                   // [0, 1)
-inline double unit53(std::uint64_t h) { return double(h >> 11) * 0x1.0p-53; }                  // [0, 1)
+inline float unit24(std::uint64_t h) { return float(h >> 40) * 0x1.0p-24f; }   // [0, 1)
+inline double unit53(std::uint64_t h) { return double(h >> 11) * 0x1.0p-53; }  // [0, 1)
 inline float unit16(std::uint64_t h, int part) { return float((h >> (16 * part)) & 0xFFFF) * 0x1.0p-16f; }
 
 inline std::int64_t floor_div(std::int64_t a, std::int64_t b) {
@@ -43,9 +43,7 @@ inline float smooth_fraction(std::int64_t v, std::int64_t index, int scale) {
     return t * t * (3.0f - 2.0f * t);
 }
 
-inline float lattice_value(std::uint64_t key, std::int64_t ix, std::int64_t iy) {
-    return unit24(hash3(key, ix, iy));
-}
+inline float lattice_value(std::uint64_t key, std::int64_t ix, std::int64_t iy) { return unit24(hash3(key, ix, iy)); }
 
 // Value-noise lattice column ix interpolated vertically to the row whose lattice interval is iy.
 inline float lattice_column(std::uint64_t key, std::int64_t ix, std::int64_t iy, float fy) {
@@ -63,7 +61,7 @@ constexpr float kNucleusMaxStrength = 0.85f;
 constexpr int kNucleusReach = 6;  // ceil(max radius + 0.5): farthest pixel a nucleus touches
 
 constexpr float kDabMaxAspect = 1.6f;
-constexpr float kDabEdge = 0.35f;      // outer fraction of the elliptic radius over which DAB fades out
+constexpr float kDabEdge = 0.35f;         // outer fraction of the elliptic radius over which DAB fades out
 constexpr int kMaxObjectsPerCell = 1023;  // ids keep 10 bits for the index inside the cell
 constexpr int kIdIndexBits = 10;
 
@@ -101,8 +99,8 @@ constexpr std::uint64_t kCalibrationKey = 0x63616c6962726174ULL;
 
 void require_range(double value, double lo, double hi, const char* name) {
     if (!(value >= lo && value <= hi))
-        invalid(std::string(name) + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
-                "], got " + std::to_string(value));
+        invalid(std::string(name) + " must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got " +
+                std::to_string(value));
 }
 
 OdVector normalised(const OdVector& v, const char* name) {
@@ -188,8 +186,8 @@ SyntheticSlide::SyntheticSlide(const SyntheticSlideParams& params) : params_(par
             }
             samples[std::size_t(i)] = n;
         }
-        const auto rank = std::size_t(std::clamp((1.0 - p.tissue_fraction) * kCalibrationSamples, 0.0,
-                                                 double(kCalibrationSamples - 1)));
+        const auto rank = std::size_t(
+            std::clamp((1.0 - p.tissue_fraction) * kCalibrationSamples, 0.0, double(kCalibrationSamples - 1)));
         std::nth_element(samples.begin(), samples.begin() + std::ptrdiff_t(rank), samples.end());
         tissue_low_ = samples[rank] - kTissueBand;
     }
@@ -419,8 +417,7 @@ bool SyntheticSlide::in_tissue(int x, int y) const {
 }
 
 std::vector<DabObject> SyntheticSlide::objects_in(int x, int y, int w, int h, ObjectSelection selection) const {
-    if (w < 0 || h < 0)
-        invalid("object query size " + std::to_string(w) + " x " + std::to_string(h) + " is negative");
+    if (w < 0 || h < 0) invalid("object query size " + std::to_string(w) + " x " + std::to_string(h) + " is negative");
     const std::int64_t x0 = std::max<std::int64_t>(x, 0);
     const std::int64_t y0 = std::max<std::int64_t>(y, 0);
     const std::int64_t x1 = std::min<std::int64_t>(std::int64_t(x) + w, params_.width);
@@ -447,8 +444,8 @@ std::vector<DabObject> SyntheticSlide::objects_in(int x, int y, int w, int h, Ob
 void SyntheticSlide::for_each_object(int first_row, int end_row,
                                      const std::function<void(const DabObject&)>& visit) const {
     if (first_row < 0 || end_row > cell_rows_ || first_row > end_row)
-        invalid("cell rows [" + std::to_string(first_row) + ", " + std::to_string(end_row) +
-                ") are not within [0, " + std::to_string(cell_rows_) + "]");
+        invalid("cell rows [" + std::to_string(first_row) + ", " + std::to_string(end_row) + ") are not within [0, " +
+                std::to_string(cell_rows_) + "]");
     for (int cy = first_row; cy < end_row; ++cy)
         for (int cx = 0; cx < cell_columns_; ++cx) visit_cell(cx, cy, visit);
 }

@@ -78,7 +78,8 @@ void create_folders_durably(const std::string& folder) {
         if (p == p.parent_path()) break;
     }
     for (auto it = missing.rbegin(); it != missing.rend(); ++it) {
-        if (::mkdir(it->c_str(), 0755) != 0 && errno != EEXIST) throw_errno("cannot create folder", it->string(), errno);
+        if (::mkdir(it->c_str(), 0755) != 0 && errno != EEXIST)
+            throw_errno("cannot create folder", it->string(), errno);
         flush_path(it->has_parent_path() ? it->parent_path().string() : ".");
     }
 }

@@ -45,6 +45,8 @@ endforeach()
 add_test(NAME layout.module_boundaries
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_module_boundaries.sh ${PROJECT_SOURCE_DIR})
 set_tests_properties(layout.module_boundaries PROPERTIES LABELS layout)
+add_test(NAME layout.clang_format COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check_format.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(layout.clang_format PROPERTIES LABELS layout)
 
 # Script tests: each receives the CLI's path and the data folders; exit 77 means "skipped" (with a reason).
 find_program(DEBIAN_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)

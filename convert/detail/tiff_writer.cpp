@@ -97,8 +97,7 @@ TiffWriter::TiffWriter(TiffSpec spec) : spec_(std::move(spec)), part_path_(spec_
                                                     std::to_string(spec_.tile_height) +
                                                     " is not a positive multiple of 16");
     for (const TiffLevelSize& level : spec_.levels) {
-        if (level.width <= 0 || level.height <= 0)
-            throw Error(ErrorCode::InvalidArgument, "TIFF: a level is empty");
+        if (level.width <= 0 || level.height <= 0) throw Error(ErrorCode::InvalidArgument, "TIFF: a level is empty");
         const std::size_t tiles = std::size_t(tiles_across(spec_, level)) * std::size_t(tiles_down(spec_, level));
         offsets_.emplace_back(tiles, 0);
         counts_.emplace_back(tiles, 0);
@@ -177,15 +176,14 @@ void TiffWriter::finish() {
             e.push_back(rational(282, per_cm));
             e.push_back(rational(283, per_cm));
         }
-        e.push_back(shorts(284, {1}));  // contiguous
+        e.push_back(shorts(284, {1}));                                  // contiguous
         if (spec_.pixel_spacing_mm > 0) e.push_back(shorts(296, {3}));  // centimetre
         e.push_back(longs(322, std::uint32_t(spec_.tile_width)));
         e.push_back(longs(323, std::uint32_t(spec_.tile_height)));
         e.push_back(offsets(324, offsets_[level], big));
         e.push_back(offsets(325, counts_[level], big));
         e.push_back(shorts(530, {2, 2}));
-        if (!spec_.icc_profile.empty())
-            e.push_back({34675, kUndefined, spec_.icc_profile.size(), spec_.icc_profile});
+        if (!spec_.icc_profile.empty()) e.push_back({34675, kUndefined, spec_.icc_profile.size(), spec_.icc_profile});
         ifds.push_back(std::move(e));
     }
     const std::uint64_t first = end_;
@@ -199,8 +197,7 @@ void TiffWriter::finish() {
     }
     std::vector<std::uint8_t> pointer;
     le(pointer, first, big ? 8 : 4);
-    if (std::fseek(file_.get(), big ? 8 : 4, SEEK_SET) != 0)
-        throw Error(ErrorCode::Io, "cannot seek in " + part_path_);
+    if (std::fseek(file_.get(), big ? 8 : 4, SEEK_SET) != 0) throw Error(ErrorCode::Io, "cannot seek in " + part_path_);
     write(pointer.data(), pointer.size());
     if (std::fclose(file_.release()) != 0) throw Error(ErrorCode::Io, "cannot close " + part_path_);
     std::error_code ec;

@@ -29,7 +29,7 @@ struct TiffSpec {
     std::vector<TiffLevelSize> levels;  // levels[0] is full resolution
     int tile_width = 256;               // multiples of 16, as TIFF requires
     int tile_height = 256;
-    double pixel_spacing_mm = 0.0;      // of level 0; written as X/Y Resolution when > 0
+    double pixel_spacing_mm = 0.0;          // of level 0; written as X/Y Resolution when > 0
     std::vector<std::uint8_t> icc_profile;  // written as InterColorProfile when not empty
     bool bigtiff = false;
 };
@@ -66,7 +66,7 @@ private:
     TiffSpec spec_;
     std::string part_path_;
     std::unique_ptr<std::FILE, FileCloser> file_;
-    std::uint64_t end_ = 0;  // bytes written so far
+    std::uint64_t end_ = 0;                            // bytes written so far
     std::vector<std::vector<std::uint64_t>> offsets_;  // per level, row-major tiles; 0 = not yet written
     std::vector<std::vector<std::uint64_t>> counts_;
     bool finished_ = false;

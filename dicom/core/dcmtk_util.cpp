@@ -62,8 +62,7 @@ std::optional<T> parse_text(DcmElement& element, unsigned long index, Parse pars
         std::size_t used = 0;
         const T v = parse(std::string(text.c_str()), &used);
         if (used > 0) return v;
-    } catch (const std::exception&) {
-    }
+    } catch (const std::exception&) {}
     return std::nullopt;
 }
 
@@ -73,14 +72,29 @@ std::optional<long> get_int(DcmItem& item, const DcmTagKey& tag, unsigned long i
     DcmElement* element = find_value(item, tag, index);
     if (element == nullptr) return std::nullopt;
     switch (element->ident()) {
-        case EVR_US: { Uint16 v; if (element->getUint16(v, index).good()) return long(v); break; }
-        case EVR_SS: { Sint16 v; if (element->getSint16(v, index).good()) return long(v); break; }
-        case EVR_UL: { Uint32 v; if (element->getUint32(v, index).good()) return long(v); break; }
-        case EVR_SL: { Sint32 v; if (element->getSint32(v, index).good()) return long(v); break; }
+        case EVR_US: {
+            Uint16 v;
+            if (element->getUint16(v, index).good()) return long(v);
+            break;
+        }
+        case EVR_SS: {
+            Sint16 v;
+            if (element->getSint16(v, index).good()) return long(v);
+            break;
+        }
+        case EVR_UL: {
+            Uint32 v;
+            if (element->getUint32(v, index).good()) return long(v);
+            break;
+        }
+        case EVR_SL: {
+            Sint32 v;
+            if (element->getSint32(v, index).good()) return long(v);
+            break;
+        }
         default:
-            return parse_text<long>(*element, index, [](const std::string& t, std::size_t* used) {
-                return std::stol(t, used);
-            });
+            return parse_text<long>(*element, index,
+                                    [](const std::string& t, std::size_t* used) { return std::stol(t, used); });
     }
     return std::nullopt;
 }
@@ -89,12 +103,19 @@ std::optional<double> get_double(DcmItem& item, const DcmTagKey& tag, unsigned l
     DcmElement* element = find_value(item, tag, index);
     if (element == nullptr) return std::nullopt;
     switch (element->ident()) {
-        case EVR_FL: { Float32 v; if (element->getFloat32(v, index).good()) return double(v); break; }
-        case EVR_FD: { Float64 v; if (element->getFloat64(v, index).good()) return double(v); break; }
+        case EVR_FL: {
+            Float32 v;
+            if (element->getFloat32(v, index).good()) return double(v);
+            break;
+        }
+        case EVR_FD: {
+            Float64 v;
+            if (element->getFloat64(v, index).good()) return double(v);
+            break;
+        }
         default:
-            return parse_text<double>(*element, index, [](const std::string& t, std::size_t* used) {
-                return std::stod(t, used);
-            });
+            return parse_text<double>(*element, index,
+                                      [](const std::string& t, std::size_t* used) { return std::stod(t, used); });
     }
     return std::nullopt;
 }

@@ -28,7 +28,8 @@ void read_stains(DcmItem& ds, InstanceHeader& h) {
         DcmItem* specimen = get_item(ds, DCM_SpecimenDescriptionSequence, s);
         for (unsigned long p = 0; specimen && p < dcmtk::count_items(*specimen, DCM_SpecimenPreparationSequence); ++p) {
             DcmItem* step = get_item(*specimen, DCM_SpecimenPreparationSequence, p);
-            const unsigned long rows = step ? dcmtk::count_items(*step, DCM_SpecimenPreparationStepContentItemSequence) : 0;
+            const unsigned long rows =
+                step ? dcmtk::count_items(*step, DCM_SpecimenPreparationStepContentItemSequence) : 0;
             for (unsigned long r = 0; r < rows; ++r) {
                 DcmItem* row = get_item(*step, DCM_SpecimenPreparationStepContentItemSequence, r);
                 DcmItem* name = row ? get_item(*row, DCM_ConceptNameCodeSequence) : nullptr;
@@ -47,8 +48,7 @@ void read_stains(DcmItem& ds, InstanceHeader& h) {
 
 InstanceHeader read_instance_header(const std::string& path, std::string_view required_sop_class) {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec))
-        throw Error(ErrorCode::NotFound, path + ": no such file");
+    if (!std::filesystem::is_regular_file(path, ec)) throw Error(ErrorCode::NotFound, path + ": no such file");
 
     const FileHeader header = read_file_header(path);
     if (header.sop_instance_uid.empty())
@@ -81,7 +81,8 @@ InstanceHeader read_instance_header(const std::string& path, std::string_view re
     h.number_of_frames = get_int(ds, DCM_NumberOfFrames);
     DcmElement* image_type = nullptr;
     if (ds.findAndGetElement(DCM_ImageType, image_type).good() && image_type != nullptr) {
-        for (unsigned long i = 0; i < image_type->getVM(); ++i) h.image_type.push_back(get_string(ds, DCM_ImageType, i));
+        for (unsigned long i = 0; i < image_type->getVM(); ++i)
+            h.image_type.push_back(get_string(ds, DCM_ImageType, i));
     }
     h.container_identifier = get_string(ds, DCM_ContainerIdentifier);
     read_stains(ds, h);

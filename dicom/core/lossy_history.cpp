@@ -29,9 +29,7 @@ long get_long(DcmItem& item, const DcmTagKey& tag) {
     return 0;
 }
 
-bool always_lossy(std::string_view uid) {
-    return uid == "1.2.840.10008.1.2.4.50" || uid == "1.2.840.10008.1.2.4.51";
-}
+bool always_lossy(std::string_view uid) { return uid == "1.2.840.10008.1.2.4.50" || uid == "1.2.840.10008.1.2.4.51"; }
 
 }  // namespace
 
@@ -52,8 +50,7 @@ LossyHistory source_lossy_history(DcmItem& source, std::string_view transfer_syn
     history.methods = values(source, DCM_LossyImageCompressionMethod);
     history.ratios = values(source, DCM_LossyImageCompressionRatio);
     const std::string_view method = lossy_method_of_transfer_syntax(transfer_syntax_uid);
-    if (history.methods.empty() && history.ratios.size() <= 1 && !method.empty())
-        history.methods.emplace_back(method);
+    if (history.methods.empty() && history.ratios.size() <= 1 && !method.empty()) history.methods.emplace_back(method);
     // A file no longer in its lossy syntax says nothing about the ratio its pixels went through.
     if (history.ratios.empty() && history.methods.size() <= 1 && !method.empty() && file_bytes > 0) {
         const long rows = get_long(source, DCM_Rows), columns = get_long(source, DCM_Columns);

@@ -30,8 +30,8 @@ std::string_view lossy_method_of_transfer_syntax(std::string_view uid) noexcept;
 // is 01 or its transfer syntax is JPEG baseline or extended (always lossy). A missing method is the one
 // the transfer syntax implies; a missing ratio of a file stored in such a syntax is estimated as the
 // uncompressed size of its frames (Rows x Columns x Samples per Pixel x bytes per sample x Number of
-// Frames) over the file size, which counts the header with the pixels and so slightly understates it. A value is added only where
-// the other attribute has at most one value, so that the two lists stay in step. Never throws.
+// Frames) over the file size, which counts the header with the pixels and so slightly understates it. A value is added
+// only where the other attribute has at most one value, so that the two lists stay in step. Never throws.
 LossyHistory source_lossy_history(DcmItem& source, std::string_view transfer_syntax_uid, std::uint64_t file_bytes);
 
 }  // namespace scalestain

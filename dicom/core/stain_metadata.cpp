@@ -57,8 +57,8 @@ Uint16 reserve_block(DcmItem& item) {
                        "reserving the private block");
         return block;
     }
-    throw Error(ErrorCode::Unsupported, "private group 0099 has no free block for " +
-                                            std::string(kStainPrivateCreator));
+    throw Error(ErrorCode::Unsupported,
+                "private group 0099 has no free block for " + std::string(kStainPrivateCreator));
 }
 
 void require_text(const std::string& value, const char* field) {
@@ -85,13 +85,13 @@ std::string get_text(DcmItem& item, Uint16 block, Element element, const char* f
     return value.c_str();
 }
 
-std::vector<double> get_doubles(DcmItem& item, Uint16 block, Element element, const char* field,
-                                unsigned long count) {
+std::vector<double> get_doubles(DcmItem& item, Uint16 block, Element element, const char* field, unsigned long count) {
     const DcmTagKey key(kGroup, Uint16((block << 8) | element));
     DcmElement* found = nullptr;
     if (item.findAndGetElement(key, found).bad() || found == nullptr) corrupt(std::string("missing ") + field);
-    if (found->getVM() != count) corrupt(std::string(field) + " holds " + std::to_string(found->getVM()) +
-                                         " values, expected " + std::to_string(count));
+    if (found->getVM() != count)
+        corrupt(std::string(field) + " holds " + std::to_string(found->getVM()) + " values, expected " +
+                std::to_string(count));
     std::vector<double> values(count);
     for (unsigned long i = 0; i < count; ++i) {
         Float64 v = 0;
@@ -196,7 +196,8 @@ void put_stain_metadata(DcmItem& item, const StainMetadata& m) {
     validate_stain_metadata(m);
     const Uint16 block = reserve_block(item);
     auto put_text = [&](Element e, const std::string& value) {
-        check_internal(item.putAndInsertOFStringArray(private_tag(block, e, EVR_LO), value.c_str()), "writing stain metadata");
+        check_internal(item.putAndInsertOFStringArray(private_tag(block, e, EVR_LO), value.c_str()),
+                       "writing stain metadata");
     };
     auto put_doubles = [&](Element e, const std::vector<double>& values) {
         check_internal(item.putAndInsertFloat64Array(private_tag(block, e, EVR_FD), values.data(), values.size()),
@@ -221,8 +222,7 @@ void put_stain_metadata(DcmItem& item, const StainMetadata& m) {
 
 StainMetadata get_stain_metadata(DcmItem& item) {
     const Uint16 block = find_block(item);
-    if (block == 0)
-        throw Error(ErrorCode::NotFound, std::string("no ") + kStainPrivateCreator + " private block");
+    if (block == 0) throw Error(ErrorCode::NotFound, std::string("no ") + kStainPrivateCreator + " private block");
     StainMetadata m;
     m.preset = get_text(item, block, kPreset, "preset");
     const std::string names = get_text(item, block, kChannelNames, "channel names", true);
@@ -260,8 +260,7 @@ void append_staining_step(DcmItem& specimen, std::string_view specimen_identifie
         for (const KnownStain& k : kCodedStains)
             if (stain_name_equals(name, k.channel)) known = &k;
         if (known != nullptr) {
-            dcmtk::append_code(append_row(step, "CODE", kConceptUsingSubstance), DCM_ConceptCodeSequence,
-                                     known->code);
+            dcmtk::append_code(append_row(step, "CODE", kConceptUsingSubstance), DCM_ConceptCodeSequence, known->code);
         } else {
             dcmtk::put(append_row(step, "TEXT", kConceptUsingSubstance), DCM_TextValue, name);
         }
@@ -270,8 +269,7 @@ void append_staining_step(DcmItem& specimen, std::string_view specimen_identifie
 
 StainMetadata read_stain_metadata(const std::string& path) {
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec))
-        throw Error(ErrorCode::NotFound, "no such file: " + path);
+    if (!std::filesystem::is_regular_file(path, ec)) throw Error(ErrorCode::NotFound, "no such file: " + path);
     // Reading stops before Pixel Data: the private block precedes it, and parsing the pixel items of a
     // large encapsulated slide would read the whole file.
     const FileHeader header = read_file_header(path);

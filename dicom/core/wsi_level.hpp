@@ -56,7 +56,7 @@ struct WsiLevel {
 
     int total_columns = 0;  // Total Pixel Matrix Columns / Rows
     int total_rows = 0;
-    int tile_columns = 0;   // Columns / Rows of every frame
+    int tile_columns = 0;  // Columns / Rows of every frame
     int tile_rows = 0;
 
     // Pixel Spacing in mm: spacing between rows (vertical), then between columns (horizontal).
@@ -76,8 +76,8 @@ struct WsiLevel {
     int samples_per_pixel = 3;
     int bits_allocated = 8;
     int bits_stored = 8;
-    std::string transfer_syntax_uid;         // of the first instance; each instance keeps its own
-    int number_of_frames = 0;                // sum over instances
+    std::string transfer_syntax_uid;  // of the first instance; each instance keeps its own
+    int number_of_frames = 0;         // sum over instances
     TileOrganization organization = TileOrganization::TiledFull;
     // True when the file gave neither a Dimension Organization Type nor frame positions, so that the
     // TILED_FULL order in `tiles` is an assumption (resolve_assumed_frame_order can check it on pixels).

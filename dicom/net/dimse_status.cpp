@@ -20,19 +20,24 @@ struct Row {
 // - NotFound, Io, Internal: 0x0110 "Processing failure" (PS3.7 C.4.1) for C-STORE; 0xC000 "Unable to
 //   process" for queries. The peer cannot fix these; the log says what happened.
 constexpr Row kTable[] = {
-    {ErrorCode::ResourceExhausted, {dimse::kOutOfResources, "Refused: Out of Resources"},
+    {ErrorCode::ResourceExhausted,
+     {dimse::kOutOfResources, "Refused: Out of Resources"},
      {dimse::kOutOfResources, "Refused: Out of Resources"}},
-    {ErrorCode::CorruptData, {dimse::kCannotUnderstand, "Error: Cannot understand"},
+    {ErrorCode::CorruptData,
+     {dimse::kCannotUnderstand, "Error: Cannot understand"},
      {dimse::kDataSetMismatch, "Identifier does not match SOP Class"}},
-    {ErrorCode::InvalidArgument, {dimse::kCannotUnderstand, "Error: Cannot understand"},
+    {ErrorCode::InvalidArgument,
+     {dimse::kCannotUnderstand, "Error: Cannot understand"},
      {dimse::kDataSetMismatch, "Identifier does not match SOP Class"}},
-    {ErrorCode::Unsupported, {dimse::kSopClassNotSupported, "Refused: SOP Class not supported"},
+    {ErrorCode::Unsupported,
+     {dimse::kSopClassNotSupported, "Refused: SOP Class not supported"},
      {dimse::kSopClassNotSupported, "Refused: SOP Class not supported"}},
-    {ErrorCode::NotFound, {dimse::kProcessingFailure, "Processing failure"},
+    {ErrorCode::NotFound,
+     {dimse::kProcessingFailure, "Processing failure"},
      {dimse::kCannotUnderstand, "Unable to process"}},
-    {ErrorCode::Io, {dimse::kProcessingFailure, "Processing failure"},
-     {dimse::kCannotUnderstand, "Unable to process"}},
-    {ErrorCode::Internal, {dimse::kProcessingFailure, "Processing failure"},
+    {ErrorCode::Io, {dimse::kProcessingFailure, "Processing failure"}, {dimse::kCannotUnderstand, "Unable to process"}},
+    {ErrorCode::Internal,
+     {dimse::kProcessingFailure, "Processing failure"},
      {dimse::kCannotUnderstand, "Unable to process"}},
 };
 
@@ -50,27 +55,48 @@ DimseStatus query_failure_status(ErrorCode code) noexcept { return row_of(code).
 
 std::string_view dimse_status_meaning(std::uint16_t code) noexcept {
     switch (code) {
-        case dimse::kSuccess: return "Success";
-        case dimse::kPending: return "Pending";
-        case 0xFF01: return "Pending (optional keys not supported)";
-        case dimse::kCancel: return "Cancel";
-        case 0x0001: return "Warning: requested optional attributes not supported";
-        case dimse::kProcessingFailure: return "Processing failure";
-        case 0x0111: return "Duplicate SOP instance";
-        case 0x0117: return "Invalid SOP instance";
-        case dimse::kSopClassNotSupported: return "Refused: SOP Class not supported";
-        case 0x0124: return "Refused: Not authorized";
-        case 0x0211: return "Unrecognized operation";
-        case 0xA701: return "Refused: Out of Resources (number of matches)";
-        case 0xA702: return "Refused: Out of Resources (sub-operations)";
-        case dimse::kOutOfResources: return "Refused: Out of Resources";
-        case dimse::kMoveDestinationUnknown: return "Refused: Move Destination unknown";
-        case dimse::kDataSetMismatch: return "Error: Data Set does not match SOP Class";
-        case 0xB000: return "Warning: Coercion of Data Elements";
-        case 0xB006: return "Warning: Elements Discarded";
-        case 0xB007: return "Warning: Data Set does not match SOP Class";
-        case dimse::kCannotUnderstand: return "Error: Cannot understand";
-        default: break;
+        case dimse::kSuccess:
+            return "Success";
+        case dimse::kPending:
+            return "Pending";
+        case 0xFF01:
+            return "Pending (optional keys not supported)";
+        case dimse::kCancel:
+            return "Cancel";
+        case 0x0001:
+            return "Warning: requested optional attributes not supported";
+        case dimse::kProcessingFailure:
+            return "Processing failure";
+        case 0x0111:
+            return "Duplicate SOP instance";
+        case 0x0117:
+            return "Invalid SOP instance";
+        case dimse::kSopClassNotSupported:
+            return "Refused: SOP Class not supported";
+        case 0x0124:
+            return "Refused: Not authorized";
+        case 0x0211:
+            return "Unrecognized operation";
+        case 0xA701:
+            return "Refused: Out of Resources (number of matches)";
+        case 0xA702:
+            return "Refused: Out of Resources (sub-operations)";
+        case dimse::kOutOfResources:
+            return "Refused: Out of Resources";
+        case dimse::kMoveDestinationUnknown:
+            return "Refused: Move Destination unknown";
+        case dimse::kDataSetMismatch:
+            return "Error: Data Set does not match SOP Class";
+        case 0xB000:
+            return "Warning: Coercion of Data Elements";
+        case 0xB006:
+            return "Warning: Elements Discarded";
+        case 0xB007:
+            return "Warning: Data Set does not match SOP Class";
+        case dimse::kCannotUnderstand:
+            return "Error: Cannot understand";
+        default:
+            break;
     }
     if ((code & 0xFF00) == 0xA700) return "Refused: Out of Resources";
     if ((code & 0xF000) == 0xC000) return "Error: Cannot understand";

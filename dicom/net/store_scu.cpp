@@ -69,9 +69,7 @@ std::set<ContextKey> contexts_of(const FileToSend& file) {
     return keys;
 }
 
-std::string peer_name(const StoreScuConfig& c) {
-    return c.called_ae + "@" + c.host + ":" + std::to_string(c.port);
-}
+std::string peer_name(const StoreScuConfig& c) { return c.called_ae + "@" + c.host + ":" + std::to_string(c.port); }
 
 std::string comment_of(DcmDataset* detail) {
     if (!detail) return {};
@@ -101,9 +99,9 @@ public:
         for (const auto& [sop_class, syntax] : contexts) {
             const char* fallback[] = {kExplicitVrLittleEndian, kImplicitVrLittleEndian};
             const char* own[] = {syntax.c_str()};
-            const OFCondition added =
-                syntax.empty() ? ASC_addPresentationContext(params, id, sop_class.c_str(), fallback, 2)
-                               : ASC_addPresentationContext(params, id, sop_class.c_str(), own, 1);
+            const OFCondition added = syntax.empty()
+                                          ? ASC_addPresentationContext(params, id, sop_class.c_str(), fallback, 2)
+                                          : ASC_addPresentationContext(params, id, sop_class.c_str(), own, 1);
             if (added.bad()) {
                 ASC_destroyAssociationParameters(&params);
                 dcmtk::check(added, "proposing " + sop_class + " to " + peer_, ErrorCode::Internal);

@@ -21,9 +21,9 @@ struct StoreScuConfig {
 
 struct SendResult {
     std::string path;
-    bool ok = false;                // the peer answered success or a warning
-    std::uint16_t dimse_status = 0; // the peer's status; 0 with ok == false when nothing was sent
-    std::string message;            // status meaning and the peer's Error Comment, or why it was not sent
+    bool ok = false;                 // the peer answered success or a warning
+    std::uint16_t dimse_status = 0;  // the peer's status; 0 with ok == false when nothing was sent
+    std::string message;             // status meaning and the peer's Error Comment, or why it was not sent
 };
 
 // Sends `paths` in order, over as few associations as possible (one presentation context per distinct

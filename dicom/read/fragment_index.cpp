@@ -46,8 +46,8 @@ bool ranges_from_offsets(const std::vector<std::uint64_t>& offsets, const std::v
 
 }  // namespace
 
-FragmentIndex index_fragments(DcmPixelSequence& fragments, DcmItem& ds, int number_of_frames,
-                              PixelEncoding encoding, DcmFileCache& cache) {
+FragmentIndex index_fragments(DcmPixelSequence& fragments, DcmItem& ds, int number_of_frames, PixelEncoding encoding,
+                              DcmFileCache& cache) {
     FragmentIndex index;
     for (DcmObject* item = fragments.nextInContainer(nullptr); item; item = fragments.nextInContainer(item))
         index.items.push_back(static_cast<DcmPixelItem*>(item));
@@ -95,11 +95,12 @@ FragmentIndex index_fragments(DcmPixelSequence& fragments, DcmItem& ds, int numb
     }
     if (frames.size() != std::size_t(number_of_frames)) {
         throw Error(ErrorCode::CorruptData, std::to_string(lengths.size()) + " fragments hold " +
-                                                std::to_string(frames.size()) + " frame starts but the file "
-                                                "declares " + std::to_string(number_of_frames) + " frames");
+                                                std::to_string(frames.size()) +
+                                                " frame starts but the file "
+                                                "declares " +
+                                                std::to_string(number_of_frames) + " frames");
     }
     return index;
 }
-
 
 }  // namespace scalestain

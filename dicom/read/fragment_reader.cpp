@@ -28,7 +28,9 @@ std::uint32_t stored_length(const std::uint8_t* p) {
 
 bool is_item_tag(const std::uint8_t* p) { return p[0] == 0xFE && p[1] == 0xFF && p[2] == 0x00 && p[3] == 0xE0; }
 
-bool is_item_header(const std::uint8_t* p, std::uint32_t length) { return is_item_tag(p) && stored_length(p) == length; }
+bool is_item_header(const std::uint8_t* p, std::uint32_t length) {
+    return is_item_tag(p) && stored_length(p) == length;
+}
 
 // Reads exactly `size` bytes at `offset`; false when the file ends first. Throws Error(Io) on a read error.
 bool read_at(int fd, std::uint64_t offset, std::uint8_t* out, std::size_t size, const std::string& path) {
@@ -86,13 +88,12 @@ std::optional<Placement> place_from_end(int fd, std::uint64_t size, const std::v
     }
     std::array<std::uint8_t, 12> element{};
     std::array<std::uint8_t, 8> first{}, last{}, end{};
-    const bool placed = read_at(fd, p.offsets.front() - element.size(), element.data(), element.size(), path) &&
-                        element == kPixelDataHeader &&
-                        read_at(fd, p.offsets.front(), first.data(), first.size(), path) &&
-                        is_item_header(first.data(), lengths.front()) &&
-                        read_at(fd, p.offsets.back(), last.data(), last.size(), path) &&
-                        is_item_header(last.data(), lengths.back()) &&
-                        read_at(fd, size - end.size(), end.data(), end.size(), path) && end == kSequenceDelimiter;
+    const bool placed =
+        read_at(fd, p.offsets.front() - element.size(), element.data(), element.size(), path) &&
+        element == kPixelDataHeader && read_at(fd, p.offsets.front(), first.data(), first.size(), path) &&
+        is_item_header(first.data(), lengths.front()) &&
+        read_at(fd, p.offsets.back(), last.data(), last.size(), path) && is_item_header(last.data(), lengths.back()) &&
+        read_at(fd, size - end.size(), end.data(), end.size(), path) && end == kSequenceDelimiter;
     if (!placed) return std::nullopt;
     return p;
 }
@@ -105,8 +106,8 @@ std::optional<Placement> walk_from_element(int fd, std::uint64_t size, const std
     const std::uint64_t total = items_span(dcmtk_lengths);
     if (total + kPixelDataHeader.size() > size) return std::nullopt;
     const std::uint64_t earliest = size - total - kPixelDataHeader.size();
-    std::vector<std::uint8_t> window(std::size_t(std::min<std::uint64_t>(
-        size - earliest, kPixelDataHeader.size() + dcmtk_lengths.size() + kItemHeader)));
+    std::vector<std::uint8_t> window(std::size_t(
+        std::min<std::uint64_t>(size - earliest, kPixelDataHeader.size() + dcmtk_lengths.size() + kItemHeader)));
     if (!read_at(fd, earliest, window.data(), window.size(), path)) return std::nullopt;
     for (std::size_t shift = 0; shift + kPixelDataHeader.size() <= window.size(); ++shift) {
         if (!std::equal(kPixelDataHeader.begin(), kPixelDataHeader.end(), window.begin() + std::ptrdiff_t(shift)))
@@ -201,8 +202,8 @@ void FragmentReader::read(const FragmentRange& range, std::vector<std::uint8_t>&
     for (std::size_t i = first; i <= last; ++i) {
         const std::size_t at = std::size_t(offsets_[i] - begin);
         if (!is_item_header(out.data() + at, lengths_[i]))
-            throw Error(ErrorCode::CorruptData, "fragment " + std::to_string(i) + " of " + path_ +
-                                                    " is not where its item header should be");
+            throw Error(ErrorCode::CorruptData,
+                        "fragment " + std::to_string(i) + " of " + path_ + " is not where its item header should be");
         std::memmove(out.data() + written, out.data() + at + kItemHeader, lengths_[i]);
         written += lengths_[i];
     }

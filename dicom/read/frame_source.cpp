@@ -36,9 +36,9 @@ struct OpenInstance {
     DcmPixelData* pixel_data = nullptr;
     DcmPixelSequence* fragments = nullptr;  // encapsulated transfer syntaxes only
     PixelEncoding encoding = PixelEncoding::Unsupported;
-    FragmentIndex index;                    // encapsulated transfer syntaxes only
-    std::optional<FragmentReader> reader;   // reads index's fragments with one pread, when it can place them
-    std::string error;                      // why the file cannot be read, if it cannot
+    FragmentIndex index;                   // encapsulated transfer syntaxes only
+    std::optional<FragmentReader> reader;  // reads index's fragments with one pread, when it can place them
+    std::string error;                     // why the file cannot be read, if it cannot
 };
 
 std::unique_ptr<OpenInstance> open_instance(const WsiInstance& desc) {
@@ -103,7 +103,8 @@ struct FrameSource::State {
     void decode(const WsiLevel& level, const WsiInstance& desc, OpenInstance& inst, int frame, RgbView out) {
         if (!inst.error.empty()) throw Error(ErrorCode::CorruptData, inst.error);
         if (frame < 0 || frame >= desc.number_of_frames)
-            throw Error(ErrorCode::CorruptData, "beyond the file's " + std::to_string(desc.number_of_frames) + " frames");
+            throw Error(ErrorCode::CorruptData,
+                        "beyond the file's " + std::to_string(desc.number_of_frames) + " frames");
         const std::string& photometric = desc.photometric_interpretation;
         switch (inst.encoding) {
             case PixelEncoding::Native: {
@@ -142,16 +143,17 @@ struct FrameSource::State {
                 bytes.resize(size + (size & 1));
                 Uint32 start = inst.index.frames.at(std::size_t(frame)).first_item;
                 OFString colour_model;
-                dcmtk::check(inst.pixel_data->getUncompressedFrame(inst.file.getDataset(), Uint32(frame), start,
-                                                                  bytes.data(), Uint32(bytes.size()), colour_model,
-                                                                  &inst.cache),
-                             "decoding");
+                dcmtk::check(
+                    inst.pixel_data->getUncompressedFrame(inst.file.getDataset(), Uint32(frame), start, bytes.data(),
+                                                          Uint32(bytes.size()), colour_model, &inst.cache),
+                    "decoding");
                 // DCMTK's decoders return samples in the dataset's Planar Configuration.
                 bytes.resize(size);
                 native_to_rgb(bytes, colour_model.c_str(), desc.planar_configuration, out);
                 return;
             }
-            case PixelEncoding::Unsupported: break;
+            case PixelEncoding::Unsupported:
+                break;
         }
         throw Error(ErrorCode::Unsupported, "transfer syntax " + desc.transfer_syntax_uid + " is not supported");
     }
@@ -167,8 +169,8 @@ FrameSource& FrameSource::operator=(FrameSource&&) noexcept = default;
 TileStatus FrameSource::read_tile(const WsiLevel& level, int col, int row, RgbView out) {
     if (col < 0 || row < 0 || col >= level.tiles_across() || row >= level.tiles_down()) {
         throw Error(ErrorCode::InvalidArgument, "tile (" + std::to_string(col) + ", " + std::to_string(row) +
-                                                    ") is outside the " + std::to_string(level.tiles_across()) +
-                                                    " x " + std::to_string(level.tiles_down()) + " tile grid");
+                                                    ") is outside the " + std::to_string(level.tiles_across()) + " x " +
+                                                    std::to_string(level.tiles_down()) + " tile grid");
     }
     if (out.width() != level.tile_columns || out.height() != level.tile_rows) {
         throw Error(ErrorCode::InvalidArgument, "tile buffer is " + std::to_string(out.width()) + " x " +
@@ -205,8 +207,10 @@ int FrameSource::read_region(const WsiLevel& level, int x, int y, RgbView out) {
         return 0;
     }
     // Beyond the total pixel matrix: background.
-    if (x_end - x < out.width()) fill_pixels(out.sub(x_end - x, 0, out.width() - (x_end - x), out.height()), kBackground);
-    if (y_end - y < out.height()) fill_pixels(out.sub(0, y_end - y, x_end - x, out.height() - (y_end - y)), kBackground);
+    if (x_end - x < out.width())
+        fill_pixels(out.sub(x_end - x, 0, out.width() - (x_end - x), out.height()), kBackground);
+    if (y_end - y < out.height())
+        fill_pixels(out.sub(0, y_end - y, x_end - x, out.height() - (y_end - y)), kBackground);
     int broken = 0;
     for (int row = y / level.tile_rows; row * level.tile_rows < y_end; ++row) {
         for (int col = x / level.tile_columns; col * level.tile_columns < x_end; ++col) {
@@ -244,9 +248,8 @@ int FrameSource::read_tile_row(const WsiLevel& level, int row, RgbView out) {
     const int height = std::min(level.tile_rows, level.total_rows - row * level.tile_rows);
     if (out.width() != level.total_columns || out.height() != height) {
         throw Error(ErrorCode::InvalidArgument, "strip buffer is " + std::to_string(out.width()) + " x " +
-                                                    std::to_string(out.height()) + ", tile row " +
-                                                    std::to_string(row) + " is " +
-                                                    std::to_string(level.total_columns) + " x " +
+                                                    std::to_string(out.height()) + ", tile row " + std::to_string(row) +
+                                                    " is " + std::to_string(level.total_columns) + " x " +
                                                     std::to_string(height));
     }
     return read_region(level, 0, row * level.tile_rows, out);

@@ -33,10 +33,8 @@ JpegComponents jpeg_components_of(std::span<const std::uint8_t> jpeg, std::strin
             // Frame header: precision, height, width, component count, then (id, sampling, table) each.
             if (segment.size() >= 6 && segment[5] == 3 && segment.size() >= 6 + 9) {
                 const auto c = segment.subspan(6);
-                if (c[0] == 'R' && c[3] == 'G' && c[6] == 'B')
-                    from_frame = JpegComponents::Rgb;
-                else if (c[1] != c[4] || c[1] != c[7])
-                    from_frame = JpegComponents::YCbCr;
+                if (c[0] == 'R' && c[3] == 'G' && c[6] == 'B') from_frame = JpegComponents::Rgb;
+                else if (c[1] != c[4] || c[1] != c[7]) from_frame = JpegComponents::YCbCr;
             }
             break;  // the markers that matter all precede the frame header
         } else if (marker == 0xDA) {

@@ -87,22 +87,20 @@ WsiLevel assemble_level(std::vector<InstanceDescription*>& parts, const ScanOpti
     if (options.focal_plane != 0) {
         if (options.focal_plane > 0 && std::size_t(options.focal_plane) < plane_keys.size())
             plane_index = std::size_t(options.focal_plane);
-        else
-            add_note(level, "focal plane " + std::to_string(options.focal_plane) + " not present: using the first");
+        else add_note(level, "focal plane " + std::to_string(options.focal_plane) + " not present: using the first");
     }
     level.chosen_focal_plane = int(plane_index);
     if (!options.optical_path.empty()) {
         if (std::find(level.optical_paths.begin(), level.optical_paths.end(), options.optical_path) !=
             level.optical_paths.end())
             level.chosen_optical_path = options.optical_path;
-        else
-            add_note(level, "optical path '" + options.optical_path + "' not present: using the first");
+        else add_note(level, "optical path '" + options.optical_path + "' not present: using the first");
     }
     if (level.chosen_optical_path.empty() && !level.optical_paths.empty())
         level.chosen_optical_path = level.optical_paths.front();
     if (level.focal_planes > 1)
-        add_note(level, std::to_string(level.focal_planes) + " focal planes: using plane " +
-                            std::to_string(plane_index));
+        add_note(level,
+                 std::to_string(level.focal_planes) + " focal planes: using plane " + std::to_string(plane_index));
     if (level.optical_paths.size() > 1)
         add_note(level, std::to_string(level.optical_paths.size()) + " optical paths: using '" +
                             level.chosen_optical_path + "'");
@@ -124,7 +122,8 @@ WsiLevel assemble_level(std::vector<InstanceDescription*>& parts, const ScanOpti
     }
     if (duplicates > 0)
         add_note(level, std::to_string(duplicates) + " frames for tiles already given by another frame: ignored");
-    const auto missing = std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& r) { return !r.present(); });
+    const auto missing =
+        std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& r) { return !r.present(); });
     if (missing > 0) add_note(level, std::to_string(missing) + " tiles absent: read as background");
     return level;
 }

@@ -107,7 +107,8 @@ std::vector<int> instances_per_level(const DerivedSeriesSpec& spec) {
     validate(spec);
     const int per_instance = frames_per_instance(spec);
     std::vector<int> counts;
-    for (const DerivedLevel& level : spec.levels) counts.push_back((tiles_in(spec, level) + per_instance - 1) / per_instance);
+    for (const DerivedLevel& level : spec.levels)
+        counts.push_back((tiles_in(spec, level) + per_instance - 1) / per_instance);
     return counts;
 }
 
@@ -137,8 +138,8 @@ struct LevelState {
     int part = 0;
     std::unique_ptr<PixelDataStream> stream;
     std::string part_path;
-    std::size_t header_bytes = 0;     // of the open part, before Pixel Data
-    std::uint64_t stored_bytes = 0;   // encoded frame bytes of the open part
+    std::size_t header_bytes = 0;    // of the open part, before Pixel Data
+    std::uint64_t stored_bytes = 0;  // encoded frame bytes of the open part
 };
 
 }  // namespace
@@ -177,8 +178,8 @@ struct DerivedSeriesWriter::Impl {
         state.part_path = final_path(level, state.part) + ".part";
         state.header_bytes = write_instance_header(builder->instance(placement), state.part_path, spec.codec);
         state.stored_bytes = 0;
-        state.stream = std::make_unique<PixelDataStream>(state.part_path, is_encapsulated(spec.codec),
-                                                         placement.frames, tile_bytes(spec));
+        state.stream = std::make_unique<PixelDataStream>(state.part_path, is_encapsulated(spec.codec), placement.frames,
+                                                         tile_bytes(spec));
     }
 
     void close_part(int level) {
@@ -249,12 +250,12 @@ void DerivedSeriesWriter::add_tile(int level, ConstGrayView tile) {
     const int inside_h = std::min(m.spec.tile_rows, size.rows - row * m.spec.tile_rows);
     const bool full = tile.width() == m.spec.tile_columns && tile.height() == m.spec.tile_rows;
     if (!full && (tile.width() != inside_w || tile.height() != inside_h))
-        throw Error(ErrorCode::InvalidArgument,
-                    "tile (" + std::to_string(col) + ", " + std::to_string(row) + ") of level " +
-                        std::to_string(level) + " is " + std::to_string(tile.width()) + "x" +
-                        std::to_string(tile.height()) + ", expected " + std::to_string(m.spec.tile_columns) + "x" +
-                        std::to_string(m.spec.tile_rows) + " or " + std::to_string(inside_w) + "x" +
-                        std::to_string(inside_h));
+        throw Error(ErrorCode::InvalidArgument, "tile (" + std::to_string(col) + ", " + std::to_string(row) +
+                                                    ") of level " + std::to_string(level) + " is " +
+                                                    std::to_string(tile.width()) + "x" + std::to_string(tile.height()) +
+                                                    ", expected " + std::to_string(m.spec.tile_columns) + "x" +
+                                                    std::to_string(m.spec.tile_rows) + " or " +
+                                                    std::to_string(inside_w) + "x" + std::to_string(inside_h));
     ConstGrayView frame = tile;
     if (!full) {
         // TILED_FULL frames are whole tiles: the part outside the matrix is background (no stain).

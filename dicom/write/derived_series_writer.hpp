@@ -49,21 +49,21 @@ struct DerivedLevel {
 };
 
 struct DerivedSeriesSpec {
-    std::string representative_source_path;   // re-read to copy Patient, Study, Specimen, ... modules
+    std::string representative_source_path;           // re-read to copy Patient, Study, Specimen, ... modules
     std::vector<SourceInstanceRef> source_instances;  // at least one
-    std::string study_instance_uid;            // the study the series joins
-    std::string frame_of_reference_uid;        // shared with the source (the caller picks one)
-    double pixel_spacing_row_mm = 0.0;         // of the start level
+    std::string study_instance_uid;                   // the study the series joins
+    std::string frame_of_reference_uid;               // shared with the source (the caller picks one)
+    double pixel_spacing_row_mm = 0.0;                // of the start level
     double pixel_spacing_column_mm = 0.0;
-    double origin_x_mm = 0.0;                  // Total Pixel Matrix Origin, slide coordinates
+    double origin_x_mm = 0.0;  // Total Pixel Matrix Origin, slide coordinates
     double origin_y_mm = 0.0;
-    std::vector<DerivedLevel> levels;          // levels[0] is the start level (downsample 1)
+    std::vector<DerivedLevel> levels;  // levels[0] is the start level (downsample 1)
     int tile_columns = 256;
     int tile_rows = 256;
-    StainMetadata stain;                       // also gives the sensitivity label and software version
+    StainMetadata stain;  // also gives the sensitivity label and software version
     int series_number = 1;
     FrameCodec codec = FrameCodec::RleLossless;  // the fastest codec that compresses (frame_encoder.hpp)
-    int jpeg_quality = 90;                     // JpegBaseline only
+    int jpeg_quality = 90;                       // JpegBaseline only
     // Upper bound, in bytes, of the pixel data of one instance; a level needing more becomes a
     // concatenation. The frame count per instance is fixed up front from a worst-case frame size
     // (raw size plus codec overhead), so an instance stays below this bound. At most 3 GiB: Basic Offset
@@ -72,7 +72,7 @@ struct DerivedSeriesSpec {
     // Section thickness, um, written as Imaged Volume Depth and Slice Thickness when the source states
     // neither (both are required): 4 um, a common thickness of paraffin sections.
     double assumed_section_thickness_um = 4.0;
-    std::string output_directory;              // must exist
+    std::string output_directory;  // must exist
     // Content Date and Time as "YYYYMMDDHHMMSS" (local time); empty: the time of construction.
     std::string content_datetime;
 };

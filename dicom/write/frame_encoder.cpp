@@ -83,9 +83,9 @@ public:
         DcmElement* element = nullptr;
         check_internal(frame.findAndGetElement(DCM_PixelData, element), "JPEG-LS pixel data");
         DcmPixelSequence* fragments = nullptr;
-        check_internal(
-            static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGLSLossless, &lossless, fragments),
-            "JPEG-LS fragments");
+        check_internal(static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGLSLossless, &lossless,
+                                                                                          fragments),
+                       "JPEG-LS fragments");
         if (fragments == nullptr) throw Error(ErrorCode::Internal, "JPEG-LS encoding produced no fragments");
         out.clear();
         // Item 0 is the offset table; the codestream may be split over the following ones.
@@ -110,11 +110,16 @@ private:
 
 std::string_view to_string(FrameCodec codec) noexcept {
     switch (codec) {
-        case FrameCodec::Uncompressed: return "uncompressed";
-        case FrameCodec::Jpeg2000Lossless: return "j2k";
-        case FrameCodec::JpegLsLossless: return "jpegls";
-        case FrameCodec::JpegBaseline: return "jpeg";
-        case FrameCodec::RleLossless: return "rle";
+        case FrameCodec::Uncompressed:
+            return "uncompressed";
+        case FrameCodec::Jpeg2000Lossless:
+            return "j2k";
+        case FrameCodec::JpegLsLossless:
+            return "jpegls";
+        case FrameCodec::JpegBaseline:
+            return "jpeg";
+        case FrameCodec::RleLossless:
+            return "rle";
     }
     return "uncompressed";
 }
@@ -129,11 +134,16 @@ FrameCodec frame_codec_from_string(std::string_view name) {
 
 std::string_view transfer_syntax_uid(FrameCodec codec) noexcept {
     switch (codec) {
-        case FrameCodec::Uncompressed: return UID_LittleEndianExplicitTransferSyntax;
-        case FrameCodec::Jpeg2000Lossless: return UID_JPEG2000LosslessOnlyTransferSyntax;
-        case FrameCodec::JpegLsLossless: return UID_JPEGLSLosslessTransferSyntax;
-        case FrameCodec::JpegBaseline: return UID_JPEGProcess1TransferSyntax;
-        case FrameCodec::RleLossless: return UID_RLELosslessTransferSyntax;
+        case FrameCodec::Uncompressed:
+            return UID_LittleEndianExplicitTransferSyntax;
+        case FrameCodec::Jpeg2000Lossless:
+            return UID_JPEG2000LosslessOnlyTransferSyntax;
+        case FrameCodec::JpegLsLossless:
+            return UID_JPEGLSLosslessTransferSyntax;
+        case FrameCodec::JpegBaseline:
+            return UID_JPEGProcess1TransferSyntax;
+        case FrameCodec::RleLossless:
+            return UID_RLELosslessTransferSyntax;
     }
     return UID_LittleEndianExplicitTransferSyntax;
 }
@@ -147,15 +157,19 @@ std::string_view lossy_method(FrameCodec codec) noexcept {
 
 std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality) {
     switch (codec) {
-        case FrameCodec::Uncompressed: return std::make_unique<UncompressedEncoder>();
-        case FrameCodec::JpegLsLossless: return std::make_unique<JpegLsEncoder>();
+        case FrameCodec::Uncompressed:
+            return std::make_unique<UncompressedEncoder>();
+        case FrameCodec::JpegLsLossless:
+            return std::make_unique<JpegLsEncoder>();
         case FrameCodec::JpegBaseline:
             if (jpeg_quality < 1 || jpeg_quality > 100)
                 throw Error(ErrorCode::InvalidArgument,
                             "JPEG quality " + std::to_string(jpeg_quality) + " is not in 1..100");
             return std::make_unique<JpegBaselineEncoder>(jpeg_quality);
-        case FrameCodec::Jpeg2000Lossless: return std::make_unique<Jpeg2000LosslessEncoder>();
-        case FrameCodec::RleLossless: return std::make_unique<RleEncoder>();
+        case FrameCodec::Jpeg2000Lossless:
+            return std::make_unique<Jpeg2000LosslessEncoder>();
+        case FrameCodec::RleLossless:
+            return std::make_unique<RleEncoder>();
     }
     throw Error(ErrorCode::InvalidArgument, "unknown frame codec " + std::to_string(int(codec)));
 }

@@ -50,7 +50,8 @@ void validate(const SourceSeriesSpec& spec) {
     if (spec.codec == FrameCodec::JpegBaseline && (spec.jpeg_quality < 1 || spec.jpeg_quality > 100))
         invalid("JPEG quality must lie in 1..100, got " + std::to_string(spec.jpeg_quality));
     check_tile_size(kSeries, spec.tile_columns, spec.tile_rows);
-    if (!(spec.pixel_spacing_mm > 0) || !std::isfinite(spec.pixel_spacing_mm)) invalid("pixel spacing must be positive");
+    if (!(spec.pixel_spacing_mm > 0) || !std::isfinite(spec.pixel_spacing_mm))
+        invalid("pixel spacing must be positive");
     if (!(spec.section_thickness_um > 0) || !std::isfinite(spec.section_thickness_um))
         invalid("section thickness must be positive");
     if (!std::isfinite(spec.origin_x_mm) || !std::isfinite(spec.origin_y_mm)) invalid("origin is not finite");
@@ -129,7 +130,7 @@ struct LevelState {
     int next_tile = 0;
     int stored = 0;
     std::uint64_t stored_bytes = 0;
-    std::string part_path;      // the instance being written ("" once complete)
+    std::string part_path;  // the instance being written ("" once complete)
     std::size_t header_bytes = 0;
     std::unique_ptr<PixelDataStream> stream;  // TILED_FULL
     std::string spool_path;                   // TILED_SPARSE
@@ -185,8 +186,8 @@ struct SourceSeriesWriter::Impl {
             for (const SpooledFrame& f : state.spooled) {
                 const int row0 = f.row * spec.tile_rows, column0 = f.column * spec.tile_columns;
                 // Image Orientation (Slide) 0\-1\0\-1\0\0: rows run towards -X, columns towards -Y.
-                append_plane_position_item(bytes, spec.origin_x_mm - row0 * spacing, spec.origin_y_mm - column0 * spacing,
-                              column0 + 1, row0 + 1);
+                append_plane_position_item(bytes, spec.origin_x_mm - row0 * spacing,
+                                           spec.origin_y_mm - column0 * spacing, column0 + 1, row0 + 1);
                 if (bytes.size() > (1u << 16)) {
                     write_bytes(header.get(), bytes.data(), bytes.size(), state.part_path);
                     bytes.clear();
@@ -230,8 +231,7 @@ struct SourceSeriesWriter::Impl {
     }
 
     LevelState& next_tile_of(int level) {
-        if (level < 0 || std::size_t(level) >= levels.size())
-            invalid("there is no level " + std::to_string(level));
+        if (level < 0 || std::size_t(level) >= levels.size()) invalid("there is no level " + std::to_string(level));
         LevelState& state = levels[std::size_t(level)];
         if (state.next_tile == state.tiles) invalid("level " + std::to_string(level) + " already has all its tiles");
         return state;
@@ -285,8 +285,8 @@ void SourceSeriesWriter::add_frame(int level, std::span<const std::uint8_t> fram
         if (!state.spool) m.open_spool(level);
         if (frame.size() > 0xFFFFFFF0u) invalid("a frame of " + std::to_string(frame.size()) + " bytes");
         write_bytes(state.spool.get(), frame.data(), frame.size(), state.spool_path);
-        state.spooled.push_back({state.next_tile % state.tiles_across, state.next_tile / state.tiles_across,
-                                 std::uint32_t(frame.size())});
+        state.spooled.push_back(
+            {state.next_tile % state.tiles_across, state.next_tile / state.tiles_across, std::uint32_t(frame.size())});
     } else {
         if (!state.stream) m.open_full(level);
         state.stream->write_frame(frame);
@@ -299,7 +299,8 @@ void SourceSeriesWriter::add_frame(int level, std::span<const std::uint8_t> fram
 void SourceSeriesWriter::skip_frame(int level) {
     Impl& m = *impl_;
     LevelState& state = m.next_tile_of(level);
-    if (!m.spec.sparse) invalid("a TILED_FULL level stores every tile; cannot skip one of level " + std::to_string(level));
+    if (!m.spec.sparse)
+        invalid("a TILED_FULL level stores every tile; cannot skip one of level " + std::to_string(level));
     if (state.next_tile + 1 == state.tiles && state.stored == 0)
         invalid("level " + std::to_string(level) + " would have no frame; an instance needs one");
     if (++state.next_tile == state.tiles) m.complete_level(level);

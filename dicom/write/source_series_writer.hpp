@@ -108,8 +108,8 @@ public:
     // Throws Error(InvalidArgument) for an invalid spec (no levels, sizes not matching the downsample,
     // tile size outside 1..65535, spacing not positive, empty identity or ICC profile, a codec other than
     // the three above, native pixel data of a level over 4 GiB, a derivation without source path, source
-    // instances, study or Frame of Reference UID or one description per level), Error(NotFound) when the output directory does not
-    // exist. A derivation's source is read when each level's header is written: Error(NotFound) or
+    // instances, study or Frame of Reference UID or one description per level), Error(NotFound) when the output
+    // directory does not exist. A derivation's source is read when each level's header is written: Error(NotFound) or
     // Error(CorruptData) from add_frame when it is missing or not DICOM.
     explicit SourceSeriesWriter(SourceSeriesSpec spec);
     // Removes the ".part" and spool files of levels that were not completed.

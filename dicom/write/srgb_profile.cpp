@@ -44,10 +44,10 @@ void description_tag(std::vector<std::uint8_t>& out) {
     be32(out, std::uint32_t(kDescription.size() + 1));
     signature(out, kDescription);
     out.push_back(0);
-    be32(out, 0);  // Unicode language code
-    be32(out, 0);  // Unicode count
-    be16(out, 0);  // ScriptCode code
-    out.push_back(0);  // ScriptCode count
+    be32(out, 0);                  // Unicode language code
+    be32(out, 0);                  // Unicode count
+    be16(out, 0);                  // ScriptCode code
+    out.push_back(0);              // ScriptCode count
     out.insert(out.end(), 67, 0);  // ScriptCode description
 }
 

@@ -53,7 +53,8 @@ std::string human_bytes(std::uint64_t b) {
 std::string content_datetime_from(const CommandLine& cl) {
     const std::string value = cl.value_or("content-datetime", "");
     if (!value.empty() && (value.size() != 14 || value.find_first_not_of("0123456789") != std::string::npos))
-        throw Error(ErrorCode::InvalidArgument, "--content-datetime must be 14 digits YYYYMMDDHHMMSS, not '" + value + "'");
+        throw Error(ErrorCode::InvalidArgument,
+                    "--content-datetime must be 14 digits YYYYMMDDHHMMSS, not '" + value + "'");
     return value;
 }
 
@@ -88,9 +89,8 @@ std::optional<PreviewOptions> preview_from(const CommandLine& cl) {
 int run_convert(const Args& args) {
     OptionSpec spec;
     add_stain_options(spec);
-    spec.with_value.insert(
-        {"out", "codec", "threads", "jpeg-quality", "optical-path", "focal-plane", "content-datetime", "preview",
-         "preview-quality"});
+    spec.with_value.insert({"out", "codec", "threads", "jpeg-quality", "optical-path", "focal-plane",
+                            "content-datetime", "preview", "preview-quality"});
     spec.flags.insert({"quiet", "keep-start-level"});
     const CommandLine cl(args, spec);
     if (cl.help()) {
@@ -123,7 +123,8 @@ int run_convert(const Args& args) {
             kUsage, stain_options_help().c_str());
         return 0;
     }
-    if (cl.positionals().empty()) throw Error(ErrorCode::InvalidArgument, std::string("no input given (usage: ") + kUsage + ")");
+    if (cl.positionals().empty())
+        throw Error(ErrorCode::InvalidArgument, std::string("no input given (usage: ") + kUsage + ")");
 
     ConversionOptions options;
     options.stain = cl.required("stain");

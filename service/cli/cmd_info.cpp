@@ -18,10 +18,14 @@ namespace {
 
 const char* flavor_name(ImageFlavor f) {
     switch (f) {
-        case ImageFlavor::Volume: return "VOLUME";
-        case ImageFlavor::Label: return "LABEL";
-        case ImageFlavor::Overview: return "OVERVIEW";
-        case ImageFlavor::Thumbnail: return "THUMBNAIL";
+        case ImageFlavor::Volume:
+            return "VOLUME";
+        case ImageFlavor::Label:
+            return "LABEL";
+        case ImageFlavor::Overview:
+            return "OVERVIEW";
+        case ImageFlavor::Thumbnail:
+            return "THUMBNAIL";
     }
     return "?";
 }
@@ -43,7 +47,8 @@ std::optional<StainMetadata> stain_of(const std::string& path) {
     try {
         return read_stain_metadata(path);
     } catch (const Error& e) {
-        if (e.code() != ErrorCode::NotFound) std::printf("  stain metadata of %s unreadable: %s\n", path.c_str(), e.what());
+        if (e.code() != ErrorCode::NotFound)
+            std::printf("  stain metadata of %s unreadable: %s\n", path.c_str(), e.what());
         return std::nullopt;
     }
 }
@@ -89,7 +94,8 @@ int run_info(const Args& args) {
             "stain metadata they carry.");
         return 0;
     }
-    if (cl.positionals().empty()) throw Error(ErrorCode::InvalidArgument, "no input given (usage: scalestain info PATH...)");
+    if (cl.positionals().empty())
+        throw Error(ErrorCode::InvalidArgument, "no input given (usage: scalestain info PATH...)");
     const ScanResult found = scan_paths(cl.positionals());
     for (const WsiSeries& s : found.series) {
         std::printf("series %s (study %s)\n", s.series_instance_uid.c_str(), s.study_instance_uid.c_str());

@@ -27,8 +27,7 @@ int run_stains(const Args& args) {
             const Vec3& od = m.rows()[c];
             const Rgb8 colour = m.display_colour(c);
             std::printf("  %-18s od %.4f %.4f %.4f  colour #%02x%02x%02x%s\n", m.channel_names()[c].c_str(), od[0],
-                        od[1], od[2], colour.r, colour.g, colour.b,
-                        int(c) >= m.given_count() ? "  (completed)" : "");
+                        od[1], od[2], colour.r, colour.g, colour.b, int(c) >= m.given_count() ? "  (completed)" : "");
         }
     }
     return 0;

@@ -59,8 +59,8 @@ int run_synth(const Args& args) {
     SyntheticSeriesOptions options;
     options.output_directory = cl.required("out");
     if (!cl.value("width") || !cl.value("height"))
-        throw Error(ErrorCode::InvalidArgument, std::string("missing --") + (cl.value("width") ? "height" : "width") +
-                                                    " (usage: " + kUsage + ")");
+        throw Error(ErrorCode::InvalidArgument,
+                    std::string("missing --") + (cl.value("width") ? "height" : "width") + " (usage: " + kUsage + ")");
     options.slide.width = int(cl.integer_or("width", 0, 1, 1 << 24));
     options.slide.height = int(cl.integer_or("height", 0, 1, 1 << 24));
     options.slide.seed = std::uint64_t(cl.integer_or("seed", 1, 0, (1LL << 62)));

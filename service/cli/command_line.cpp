@@ -63,7 +63,8 @@ long long CommandLine::integer_or(const std::string& name, long long fallback, l
     if (!v) return fallback;
     long long out = 0;
     const auto [end, ec] = std::from_chars(v->data(), v->data() + v->size(), out);
-    if (ec != std::errc() || end != v->data() + v->size()) bad("--" + name + " expects a whole number, not '" + *v + "'");
+    if (ec != std::errc() || end != v->data() + v->size())
+        bad("--" + name + " expects a whole number, not '" + *v + "'");
     if (out < min || out > max)
         bad("--" + name + " must be between " + std::to_string(min) + " and " + std::to_string(max) + ", not " + *v);
     return out;

@@ -17,16 +17,14 @@ struct Command {
 };
 
 constexpr Command kCommands[] = {
-    {"stains", "list the stain presets with their channels and optical-density vectors",
-     scalestain::cli::run_stains},
+    {"stains", "list the stain presets with their channels and optical-density vectors", scalestain::cli::run_stains},
     {"deconvolve", "write the 8-bit importance map of one stain channel of a PNG or JPEG image",
      scalestain::cli::run_deconvolve},
     {"pyramid", "write the importance map and its max-subsampled levels down to 1x1 as PNG files",
      scalestain::cli::run_pyramid},
     {"info", "describe the DICOM WSI series in files or folders, with any Scale Stain metadata",
      scalestain::cli::run_info},
-    {"convert", "write the Scale Stain derived series of DICOM WSI files or folders",
-     scalestain::cli::run_convert},
+    {"convert", "write the Scale Stain derived series of DICOM WSI files or folders", scalestain::cli::run_convert},
     {"synth", "write a synthetic H-DAB slide with ground truth as a DICOM WSI series (and a TIFF)",
      scalestain::cli::run_synth},
 };

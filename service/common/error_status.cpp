@@ -4,26 +4,38 @@ namespace scalestain {
 
 int exit_code(ErrorCode code) noexcept {
     switch (code) {
-        case ErrorCode::InvalidArgument: return 64;
-        case ErrorCode::CorruptData: return 65;
-        case ErrorCode::NotFound: return 66;
-        case ErrorCode::Unsupported: return 69;
-        case ErrorCode::Internal: return 70;
-        case ErrorCode::ResourceExhausted: return 73;
-        case ErrorCode::Io: return 74;
+        case ErrorCode::InvalidArgument:
+            return 64;
+        case ErrorCode::CorruptData:
+            return 65;
+        case ErrorCode::NotFound:
+            return 66;
+        case ErrorCode::Unsupported:
+            return 69;
+        case ErrorCode::Internal:
+            return 70;
+        case ErrorCode::ResourceExhausted:
+            return 73;
+        case ErrorCode::Io:
+            return 74;
     }
     return 70;
 }
 
 int http_status(ErrorCode code) noexcept {
     switch (code) {
-        case ErrorCode::InvalidArgument: return 400;
-        case ErrorCode::NotFound: return 404;
-        case ErrorCode::Unsupported: return 422;
-        case ErrorCode::ResourceExhausted: return 503;
+        case ErrorCode::InvalidArgument:
+            return 400;
+        case ErrorCode::NotFound:
+            return 404;
+        case ErrorCode::Unsupported:
+            return 422;
+        case ErrorCode::ResourceExhausted:
+            return 503;
         case ErrorCode::CorruptData:
         case ErrorCode::Io:
-        case ErrorCode::Internal: return 500;
+        case ErrorCode::Internal:
+            return 500;
     }
     return 500;
 }

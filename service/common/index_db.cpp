@@ -118,7 +118,8 @@ ALTER TABLE jobs ADD COLUMN od_full REAL;
 };
 
 int read_version(Database& db) {
-    Statement exists = db.prepare("SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'");
+    Statement exists =
+        db.prepare("SELECT count(*) FROM sqlite_master WHERE type = 'table' AND name = 'schema_version'");
     exists.step();
     if (exists.column_int64(0) == 0) return 0;
     Statement version = db.prepare("SELECT version FROM schema_version");

@@ -49,8 +49,8 @@ std::string utc_timestamp() {
     std::tm tm{};
     gmtime_r(&seconds, &tm);
     char buf[80];  // room for any int the compiler cannot rule out
-    std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1,
-                  tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms % 1000));
+    std::snprintf(buf, sizeof buf, "%04d-%02d-%02dT%02d:%02d:%02d.%03dZ", tm.tm_year + 1900, tm.tm_mon + 1, tm.tm_mday,
+                  tm.tm_hour, tm.tm_min, tm.tm_sec, static_cast<int>(ms % 1000));
     return buf;
 }
 
@@ -58,17 +58,19 @@ std::string utc_timestamp() {
 
 std::string_view to_string(LogLevel level) noexcept {
     switch (level) {
-        case LogLevel::Debug: return "debug";
-        case LogLevel::Info: return "info";
-        case LogLevel::Warn: return "warn";
-        case LogLevel::Error: return "error";
+        case LogLevel::Debug:
+            return "debug";
+        case LogLevel::Info:
+            return "info";
+        case LogLevel::Warn:
+            return "warn";
+        case LogLevel::Error:
+            return "error";
     }
     return "info";
 }
 
-std::string_view to_string(LogFormat format) noexcept {
-    return format == LogFormat::Json ? "json" : "logfmt";
-}
+std::string_view to_string(LogFormat format) noexcept { return format == LogFormat::Json ? "json" : "logfmt"; }
 
 LogLevel log_level_from_string(std::string_view name) {
     for (const auto level : {LogLevel::Debug, LogLevel::Info, LogLevel::Warn, LogLevel::Error})
@@ -80,8 +82,7 @@ LogLevel log_level_from_string(std::string_view name) {
 LogFormat log_format_from_string(std::string_view name) {
     for (const auto format : {LogFormat::Logfmt, LogFormat::Json})
         if (to_string(format) == name) return format;
-    throw Error(ErrorCode::InvalidArgument,
-                "unknown log format '" + std::string(name) + "' (expected logfmt or json)");
+    throw Error(ErrorCode::InvalidArgument, "unknown log format '" + std::string(name) + "' (expected logfmt or json)");
 }
 
 LogField::LogField(std::string_view key, double value) : key_(key), value_(number_text(value)) {
@@ -89,8 +90,8 @@ LogField::LogField(std::string_view key, double value) : key_(key), value_(numbe
     bare_ = std::isfinite(value);
 }
 
-std::string format_log_line(LogFormat format, std::string_view timestamp, LogLevel level,
-                            std::string_view event, LogFields fields) {
+std::string format_log_line(LogFormat format, std::string_view timestamp, LogLevel level, std::string_view event,
+                            LogFields fields) {
     std::string out;
     out.reserve(64 + fields.size() * 24);
     if (format == LogFormat::Json) {

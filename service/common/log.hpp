@@ -30,8 +30,8 @@ public:
     LogField(std::string_view key, const std::string& value) : key_(key), value_(value) {}
     LogField(std::string_view key, bool value) : key_(key), value_(value ? "true" : "false"), bare_(true) {}
     template <std::integral T>
-        requires(!std::same_as<T, bool> && !std::same_as<T, char>)
-    LogField(std::string_view key, T value) : key_(key), value_(std::to_string(value)), bare_(true) {}
+    requires(!std::same_as<T, bool> && !std::same_as<T, char>) LogField(std::string_view key, T value)
+        : key_(key), value_(std::to_string(value)), bare_(true) {}
     LogField(std::string_view key, double value);
 
     std::string_view key() const noexcept { return key_; }
@@ -49,8 +49,8 @@ using LogFields = std::initializer_list<LogField>;
 // The text of one line without its newline. `timestamp` is written as given (log_event passes RFC 3339
 // UTC with milliseconds). logfmt values are quoted when empty or when they hold a space, '=', '"' or a
 // control character; inside quotes '"', '\' and control characters are backslash-escaped.
-std::string format_log_line(LogFormat format, std::string_view timestamp, LogLevel level,
-                            std::string_view event, LogFields fields);
+std::string format_log_line(LogFormat format, std::string_view timestamp, LogLevel level, std::string_view event,
+                            LogFields fields);
 
 // Sets the lowest level written and the format. Defaults: Info, Logfmt.
 void configure_log(LogLevel min_level, LogFormat format);
@@ -61,9 +61,17 @@ void set_log_sink(std::function<void(std::string_view line)> sink);
 
 // Writes one event at `level` when the level is enabled. Never throws: a failing write is dropped.
 void log_event(LogLevel level, std::string_view event, LogFields fields = {}) noexcept;
-inline void log_debug(std::string_view event, LogFields fields = {}) noexcept { log_event(LogLevel::Debug, event, fields); }
-inline void log_info(std::string_view event, LogFields fields = {}) noexcept { log_event(LogLevel::Info, event, fields); }
-inline void log_warn(std::string_view event, LogFields fields = {}) noexcept { log_event(LogLevel::Warn, event, fields); }
-inline void log_error(std::string_view event, LogFields fields = {}) noexcept { log_event(LogLevel::Error, event, fields); }
+inline void log_debug(std::string_view event, LogFields fields = {}) noexcept {
+    log_event(LogLevel::Debug, event, fields);
+}
+inline void log_info(std::string_view event, LogFields fields = {}) noexcept {
+    log_event(LogLevel::Info, event, fields);
+}
+inline void log_warn(std::string_view event, LogFields fields = {}) noexcept {
+    log_event(LogLevel::Warn, event, fields);
+}
+inline void log_error(std::string_view event, LogFields fields = {}) noexcept {
+    log_event(LogLevel::Error, event, fields);
+}
 
 }  // namespace scalestain

@@ -68,9 +68,12 @@ void sample(std::string& out, const std::string& name, const std::string& labels
 
 std::string_view type_name(MetricType type) {
     switch (type) {
-        case MetricType::Counter: return "counter";
-        case MetricType::Gauge: return "gauge";
-        case MetricType::Histogram: return "histogram";
+        case MetricType::Counter:
+            return "counter";
+        case MetricType::Gauge:
+            return "gauge";
+        case MetricType::Histogram:
+            return "histogram";
     }
     return "untyped";
 }
@@ -140,8 +143,8 @@ MetricsRegistry::Entry& MetricsRegistry::add(const std::string& name, const std:
 MetricFamily<Counter>& MetricsRegistry::counter_family(const std::string& name, const std::string& help,
                                                        std::vector<std::string> label_names) {
     auto& e = add(name, help, MetricType::Counter, label_names);
-    e.counters = std::make_unique<MetricFamily<Counter>>(std::move(label_names),
-                                                         [] { return std::make_unique<Counter>(); });
+    e.counters =
+        std::make_unique<MetricFamily<Counter>>(std::move(label_names), [] { return std::make_unique<Counter>(); });
     return *e.counters;
 }
 
@@ -234,14 +237,14 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
     : registry(r),
       instances_received(r.counter("scalestain_instances_received_total", "DICOM instances received and stored")),
       bytes_received(r.counter("scalestain_bytes_received_total", "Bytes of DICOM instances received and stored")),
-      instances_refused(r.counter_family("scalestain_instances_refused_total",
-                                         "DICOM instances refused, by reason", {"reason"})),
+      instances_refused(
+          r.counter_family("scalestain_instances_refused_total", "DICOM instances refused, by reason", {"reason"})),
       associations_active(r.gauge("scalestain_associations_active", "DICOM associations currently open")),
       jobs(r.gauge_family("scalestain_jobs", "Conversion jobs, by state", {"state"})),
       job_duration(r.histogram("scalestain_job_duration_seconds", "Wall time of finished conversion jobs",
                                job_duration_buckets())),
-      megapixels_processed(r.counter("scalestain_megapixels_processed_total",
-                                     "Base-level megapixels of converted series")),
+      megapixels_processed(
+          r.counter("scalestain_megapixels_processed_total", "Base-level megapixels of converted series")),
       outbox_depth(r.gauge("scalestain_outbox_depth", "Sends waiting in the outbox")),
       send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")) {
     r.callback_gauge("scalestain_storage_bytes_used", "Bytes used by stored instances");

@@ -14,10 +14,13 @@ namespace {
 
 ErrorCode code_for(int rc) noexcept {
     switch (rc & 0xff) {
-        case SQLITE_FULL: return ErrorCode::ResourceExhausted;
+        case SQLITE_FULL:
+            return ErrorCode::ResourceExhausted;
         case SQLITE_CORRUPT:
-        case SQLITE_NOTADB: return ErrorCode::CorruptData;
-        default: return ErrorCode::Io;
+        case SQLITE_NOTADB:
+            return ErrorCode::CorruptData;
+        default:
+            return ErrorCode::Io;
     }
 }
 
@@ -37,12 +40,11 @@ ErrorCode code_for(int rc) noexcept {
 }  // namespace
 
 Database::Database(const std::string& path, int busy_timeout_ms) : path_(path) {
-    const int rc = sqlite3_open_v2(path.c_str(), &db_,
-                                   SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
+    const int rc =
+        sqlite3_open_v2(path.c_str(), &db_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
     if (rc != SQLITE_OK) {
         // sqlite3_open_v2 hands back a handle even on failure; it carries the message and must be closed.
-        std::string message = "sqlite: cannot open " + path + ": " +
-                              (db_ ? sqlite3_errmsg(db_) : sqlite3_errstr(rc));
+        std::string message = "sqlite: cannot open " + path + ": " + (db_ ? sqlite3_errmsg(db_) : sqlite3_errstr(rc));
         sqlite3_close(db_);
         db_ = nullptr;
         throw Error(code_for(rc), message);
@@ -81,8 +83,7 @@ Database::~Database() {
     if (db_) sqlite3_close_v2(db_);
 }
 
-Database::Database(Database&& other) noexcept
-    : db_(std::exchange(other.db_, nullptr)), path_(std::move(other.path_)) {}
+Database::Database(Database&& other) noexcept : db_(std::exchange(other.db_, nullptr)), path_(std::move(other.path_)) {}
 
 Database& Database::operator=(Database&& other) noexcept {
     if (this != &other) {
@@ -130,8 +131,7 @@ Statement::~Statement() { sqlite3_finalize(stmt_); }
 int Statement::parameter_index(const char* name) const {
     const int index = sqlite3_bind_parameter_index(stmt_, name);
     if (index == 0) {
-        throw Error(ErrorCode::InvalidArgument,
-                    std::string("sqlite: no parameter ") + name + " in [" + sql_ + "]");
+        throw Error(ErrorCode::InvalidArgument, std::string("sqlite: no parameter ") + name + " in [" + sql_ + "]");
     }
     return index;
 }
@@ -151,8 +151,7 @@ Statement& Statement::bind(int index, double value) {
 }
 
 Statement& Statement::bind(int index, std::string_view value) {
-    check_bind(sqlite3_bind_text64(stmt_, index, value.data(), value.size(), SQLITE_TRANSIENT, SQLITE_UTF8),
-               index);
+    check_bind(sqlite3_bind_text64(stmt_, index, value.data(), value.size(), SQLITE_TRANSIENT, SQLITE_UTF8), index);
     return *this;
 }
 
@@ -176,8 +175,7 @@ bool Statement::step() {
 }
 
 void Statement::run() {
-    while (step()) {
-    }
+    while (step()) {}
 }
 
 void Statement::reset() noexcept { sqlite3_reset(stmt_); }
@@ -192,9 +190,7 @@ std::string Statement::column_text(int column) const {
     return std::string(reinterpret_cast<const char*>(text), std::size_t(sqlite3_column_bytes(stmt_, column)));
 }
 
-bool Statement::column_is_null(int column) const noexcept {
-    return sqlite3_column_type(stmt_, column) == SQLITE_NULL;
-}
+bool Statement::column_is_null(int column) const noexcept { return sqlite3_column_type(stmt_, column) == SQLITE_NULL; }
 
 std::optional<std::int64_t> Statement::column_optional_int64(int column) const noexcept {
     if (column_is_null(column)) return std::nullopt;

@@ -95,8 +95,7 @@ public:
 
 private:
     friend class Database;
-    Statement(sqlite3* db, sqlite3_stmt* stmt, std::string sql) noexcept
-        : db_(db), stmt_(stmt), sql_(std::move(sql)) {}
+    Statement(sqlite3* db, sqlite3_stmt* stmt, std::string sql) noexcept : db_(db), stmt_(stmt), sql_(std::move(sql)) {}
     int parameter_index(const char* name) const;
     void check_bind(int rc, int index) const;
 

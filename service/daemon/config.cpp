@@ -80,7 +80,9 @@ public:
     Section(const toml::table* table, std::string prefix, const Origin& origin)
         : table_(table), prefix_(std::move(prefix)), origin_(origin) {}
 
-    std::string key(std::string_view name) const { return prefix_.empty() ? std::string(name) : prefix_ + "." + std::string(name); }
+    std::string key(std::string_view name) const {
+        return prefix_.empty() ? std::string(name) : prefix_ + "." + std::string(name);
+    }
     const toml::node* node(std::string_view name) const { return table_ ? table_->get(name) : nullptr; }
     // The node of `name`, or of this table when `name` is absent (for the line of an error about it).
     const toml::node* at(std::string_view name) const {
@@ -176,8 +178,11 @@ private:
 void check_ae_title(const Section& s, std::string_view name, const std::string& value, bool allow_empty) {
     if (value.empty() && allow_empty) return;
     bool ok = !value.empty() && value.size() <= 16;
-    for (const char c : value) ok = ok && c != '\\' && static_cast<unsigned char>(c) >= 0x20 && static_cast<unsigned char>(c) < 0x7f;
-    if (!ok) fail(s.origin(), s.key(name), s.node(name), "'" + value + "' is no AE title (1 to 16 printable characters, no '\\')");
+    for (const char c : value)
+        ok = ok && c != '\\' && static_cast<unsigned char>(c) >= 0x20 && static_cast<unsigned char>(c) < 0x7f;
+    if (!ok)
+        fail(s.origin(), s.key(name), s.node(name),
+             "'" + value + "' is no AE title (1 to 16 printable characters, no '\\')");
 }
 
 // Checks that `stain` names a preset (or custom vectors) with a channel `channel`.
@@ -223,8 +228,8 @@ StorageConfig read_storage(const Section& s) {
     StorageConfig c;
     c.path = s.string("path", c.path);
     if (c.path.empty()) fail(s.origin(), s.key("path"), s.node("path"), "expected a folder, got \"\"");
-    c.min_free_bytes = std::uint64_t(
-        s.integer("min_free_bytes", static_cast<long long>(c.min_free_bytes), 0, std::numeric_limits<long long>::max()));
+    c.min_free_bytes = std::uint64_t(s.integer("min_free_bytes", static_cast<long long>(c.min_free_bytes), 0,
+                                               std::numeric_limits<long long>::max()));
     return c;
 }
 
@@ -274,15 +279,17 @@ ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
         fail(s.origin(), s.key("skip"), s.node("skip"),
              "a rule either skips or sets stain, channel, od_background or od_full, not both");
     if (!r.skip && !has_action)
-        fail(s.origin(), s.prefix(), s.raw(), "a rule needs an action: skip = true, stain, channel, od_background or od_full");
+        fail(s.origin(), s.prefix(), s.raw(),
+             "a rule needs an action: skip = true, stain, channel, od_background or od_full");
     if (!r.skip) {
         // What the rule leaves out comes from the defaults, so the whole must fit together.
         const std::string stain = r.stain.empty() ? processing.default_stain : r.stain;
         const std::string channel = r.channel.empty() ? processing.default_channel : r.channel;
         check_stain(s, "stain", stain, "channel", channel);
         if (has_range)
-            check_range(s, {r.od_background.value_or(processing.range.od_background),
-                            r.od_full.value_or(processing.range.od_full)},
+            check_range(s,
+                        {r.od_background.value_or(processing.range.od_background),
+                         r.od_full.value_or(processing.range.od_full)},
                         stain, channel);
     }
     return r;
@@ -311,7 +318,9 @@ ProcessingConfig read_processing(const Section& s) {
     check_range(s, c.range, c.default_stain, c.default_channel);
     if (const auto* n = s.node("rules")) {
         const auto* rules = n->as_array();
-        if (!rules) fail(s.origin(), s.key("rules"), n, "expected an array of tables ([[processing.rules]]), got " + describe(*n));
+        if (!rules)
+            fail(s.origin(), s.key("rules"), n,
+                 "expected an array of tables ([[processing.rules]]), got " + describe(*n));
         for (std::size_t i = 0; i < rules->size(); ++i) {
             const auto& item = *rules->get(i);
             const std::string key = s.key("rules") + "[" + std::to_string(i) + "]";
@@ -332,9 +341,11 @@ std::map<std::string, Destination> read_destinations(const Section& s) {
         dest.ae_title = d.string("ae_title", "");
         dest.host = d.string("host", "");
         dest.port = int(d.integer("port", dest.port, 1, 65535));
-        if (dest.ae_title.empty()) fail(s.origin(), d.key("ae_title"), &node, "missing (every destination needs ae_title and host)");
+        if (dest.ae_title.empty())
+            fail(s.origin(), d.key("ae_title"), &node, "missing (every destination needs ae_title and host)");
         check_ae_title(d, "ae_title", dest.ae_title, false);
-        if (dest.host.empty()) fail(s.origin(), d.key("host"), &node, "missing (every destination needs ae_title and host)");
+        if (dest.host.empty())
+            fail(s.origin(), d.key("host"), &node, "missing (every destination needs ae_title and host)");
         out.emplace(std::string(name.str()), std::move(dest));
     }
     return out;
@@ -384,8 +395,7 @@ toml::table parse_override_value(const std::string& raw) {
     try {
         toml::table parsed = toml::parse("v = " + raw);
         if (parsed.size() == 1 && parsed.contains("v")) return parsed;
-    } catch (const toml::parse_error&) {
-    }
+    } catch (const toml::parse_error&) {}
     toml::table fallback;
     fallback.insert("v", raw);
     return fallback;
@@ -397,7 +407,8 @@ void apply_override(toml::table& root, const std::string& argument, Origin& orig
     const auto parts = split_key(key);
     for (const auto& p : parts)
         if (p.empty())
-            throw Error(ErrorCode::InvalidArgument, "--set " + argument + ": expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
+            throw Error(ErrorCode::InvalidArgument,
+                        "--set " + argument + ": expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
     const std::string raw = argument.substr(eq + 1);
     origin.add_override(key, Override{argument, raw});
 
@@ -501,8 +512,8 @@ std::string to_toml(const Config& c) {
         {"destinations", std::move(destinations)},
         {"outbox", toml::table{{"retry_initial_seconds", c.outbox.retry_initial_seconds},
                                {"retry_max_seconds", c.outbox.retry_max_seconds}}},
-        {"log", toml::table{{"level", std::string(to_string(c.log.level))},
-                            {"format", std::string(to_string(c.log.format))}}},
+        {"log",
+         toml::table{{"level", std::string(to_string(c.log.level))}, {"format", std::string(to_string(c.log.format))}}},
     };
     std::ostringstream os;
     os << doc << '\n';

@@ -25,8 +25,8 @@ DicomServerConfig server_config(const DicomConfig& c, const std::string& temp_di
 }  // namespace
 
 struct DicomEndpoint::Impl {
-    Impl(const DicomConfig& config, const std::string& temp_directory, InstanceIntake& intake,
-         DaemonMetrics& metrics, InstanceCatalog& catalog, const std::map<std::string, Destination>& destinations)
+    Impl(const DicomConfig& config, const std::string& temp_directory, InstanceIntake& intake, DaemonMetrics& metrics,
+         InstanceCatalog& catalog, const std::map<std::string, Destination>& destinations)
         : query(catalog, destinations, config.ae_title),
           query_retrieve(query),
           handler(intake, metrics, &query_retrieve),
@@ -34,7 +34,7 @@ struct DicomEndpoint::Impl {
     QueryHandler query;
     QueryRetrieveHandlers query_retrieve;  // C-FIND, C-MOVE, C-GET
     StoreHandler handler;                  // C-STORE and association events; delegates the rest
-    DicomServer server;  // after the handler: it is stopped and destroyed first
+    DicomServer server;                    // after the handler: it is stopped and destroyed first
 };
 
 DicomEndpoint::DicomEndpoint(const DicomConfig& config, const std::string& temp_directory, InstanceIntake& intake,

@@ -93,9 +93,7 @@ std::vector<std::string> split_values(const std::string& text) {
     }
 }
 
-char fold(char c, bool ignore_case) {
-    return ignore_case ? char(std::tolower(static_cast<unsigned char>(c))) : c;
-}
+char fold(char c, bool ignore_case) { return ignore_case ? char(std::tolower(static_cast<unsigned char>(c))) : c; }
 
 // '*' matches any run of characters (also none), '?' exactly one.
 bool is_temporal(const std::string& vr) { return vr == "DA" || vr == "TM" || vr == "DT"; }
@@ -124,19 +122,22 @@ bool one_value_matches(const std::string& vr, const std::string& key, const std:
     }
     if (is_temporal(vr) && key.find('-') != std::string::npos) return in_range(key, value);
     const bool ignore_case = vr == "PN";
-    if (takes_wildcards(vr) && key.find_first_of("*?") != std::string::npos)
-        return glob_match(key, value, ignore_case);
-    return key.size() == value.size() &&
-           std::equal(key.begin(), key.end(), value.begin(),
-                      [&](char a, char b) { return fold(a, ignore_case) == fold(b, ignore_case); });
+    if (takes_wildcards(vr) && key.find_first_of("*?") != std::string::npos) return glob_match(key, value, ignore_case);
+    return key.size() == value.size() && std::equal(key.begin(), key.end(), value.begin(), [&](char a, char b) {
+               return fold(a, ignore_case) == fold(b, ignore_case);
+           });
 }
 
 const char* level_text(QueryLevel level) {
     switch (level) {
-        case QueryLevel::Patient: return "PATIENT";
-        case QueryLevel::Study: return "STUDY";
-        case QueryLevel::Series: return "SERIES";
-        case QueryLevel::Image: return "IMAGE";
+        case QueryLevel::Patient:
+            return "PATIENT";
+        case QueryLevel::Study:
+            return "STUDY";
+        case QueryLevel::Series:
+            return "SERIES";
+        case QueryLevel::Image:
+            return "IMAGE";
     }
     return "?";
 }
@@ -227,8 +228,7 @@ struct Candidates {
             append_found(out, *uids, [&](const std::string& uid) { return catalog.find_instance(uid); });
             return out;
         }
-        if (!uid_list(query, kSeriesInstanceUid) && !uid_list(query, kStudyInstanceUid))
-            return catalog.all_instances();
+        if (!uid_list(query, kSeriesInstanceUid) && !uid_list(query, kStudyInstanceUid)) return catalog.all_instances();
         std::vector<StoredInstance> out;
         for (const SeriesRecord& s : series())
             for (StoredInstance& i : catalog.instances_of_series(s.series_instance_uid)) out.push_back(std::move(i));
@@ -251,8 +251,8 @@ void QueryHandler::find(const Query& query, const MatchSink& sink) {
             if (asks_for(query, kModalitiesInStudy)) {
                 std::vector<std::string> modalities;
                 for (const SeriesRecord& s : catalog_.series_of_study(study.study_instance_uid))
-                    if (!s.modality.empty() && std::find(modalities.begin(), modalities.end(), s.modality) ==
-                                                   modalities.end())
+                    if (!s.modality.empty() &&
+                        std::find(modalities.begin(), modalities.end(), s.modality) == modalities.end())
                         modalities.push_back(s.modality);
                 std::string joined;
                 for (const std::string& m : modalities) joined += (joined.empty() ? "" : "\\") + m;

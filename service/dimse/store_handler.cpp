@@ -19,11 +19,16 @@ std::string hex_status(std::uint16_t status) {
 
 std::string refusal_reason(std::uint16_t status) noexcept {
     switch (status) {
-        case dimse::kOutOfResources: return "out_of_resources";
-        case dimse::kCannotUnderstand: return "cannot_understand";
-        case dimse::kSopClassNotSupported: return "sop_class_not_supported";
-        case dimse::kDataSetMismatch: return "data_set_mismatch";
-        default: return "processing_failure";
+        case dimse::kOutOfResources:
+            return "out_of_resources";
+        case dimse::kCannotUnderstand:
+            return "cannot_understand";
+        case dimse::kSopClassNotSupported:
+            return "sop_class_not_supported";
+        case dimse::kDataSetMismatch:
+            return "data_set_mismatch";
+        default:
+            return "processing_failure";
     }
 }
 

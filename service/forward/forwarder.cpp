@@ -133,9 +133,9 @@ void Forwarder::send_group(const std::string& destination, const std::vector<Out
         if (result.ok) {
             outbox_.mark_sent(entry.id, now);
             ++pass.sent;
-            log_info("send_ok", {{"destination", destination},
-                                 {"sop", entry.sop_instance_uid},
-                                 {"status", int(result.dimse_status)}});
+            log_info(
+                "send_ok",
+                {{"destination", destination}, {"sop", entry.sop_instance_uid}, {"status", int(result.dimse_status)}});
         } else {
             record_failure(entry, result.message, now, true);
             ++pass.failed;

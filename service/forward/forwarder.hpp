@@ -26,9 +26,9 @@ namespace scalestain {
 struct DaemonMetrics;
 
 struct ForwarderOptions {
-    std::string calling_ae = "SCALESTAIN";         // our AE title on outgoing associations
-    std::chrono::milliseconds idle_poll{1000};     // how often to look for due retries when idle
-    std::size_t batch_limit = 256;                 // entries taken per pass
+    std::string calling_ae = "SCALESTAIN";      // our AE title on outgoing associations
+    std::chrono::milliseconds idle_poll{1000};  // how often to look for due retries when idle
+    std::size_t batch_limit = 256;              // entries taken per pass
     std::chrono::seconds connect_timeout{30};
     std::chrono::seconds dimse_timeout{120};
 };

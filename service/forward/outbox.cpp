@@ -31,9 +31,12 @@ std::string not_found(std::int64_t id) { return "no outbox entry " + std::to_str
 
 const char* to_string(OutboxState state) noexcept {
     switch (state) {
-        case OutboxState::Pending: return "pending";
-        case OutboxState::Sent: return "sent";
-        case OutboxState::Failed: return "failed";
+        case OutboxState::Pending:
+            return "pending";
+        case OutboxState::Sent:
+            return "sent";
+        case OutboxState::Failed:
+            return "failed";
     }
     return "pending";
 }
@@ -54,14 +57,10 @@ OutboxEntry Outbox::load(std::int64_t id) {
         " i.path FROM outbox o JOIN instances i USING (sop_instance_uid) WHERE o.id = ?");
     row.bind(1, id);
     if (!row.step()) throw Error(ErrorCode::NotFound, not_found(id));
-    return {row.column_int64(0),
-            row.column_text(1),
-            row.column_text(2),
-            state_from(row.column_text(3)),
-            int(row.column_int64(4)),
-            from_index_time(row.column_int64(5)),
-            row.column_text(6),
-            (std::filesystem::path(root_) / row.column_text(7)).string()};
+    return {row.column_int64(0),      row.column_text(1),
+            row.column_text(2),       state_from(row.column_text(3)),
+            int(row.column_int64(4)), from_index_time(row.column_int64(5)),
+            row.column_text(6),       (std::filesystem::path(root_) / row.column_text(7)).string()};
 }
 
 std::int64_t Outbox::enqueue(const std::string& sop_instance_uid, const std::string& destination, WallTime now) {
@@ -70,8 +69,8 @@ std::int64_t Outbox::enqueue(const std::string& sop_instance_uid, const std::str
     Statement stored = db_.prepare("SELECT 1 FROM instances WHERE sop_instance_uid = ?");
     stored.bind(1, sop_instance_uid);
     if (!stored.step()) {
-        throw Error(ErrorCode::NotFound, "cannot queue " + sop_instance_uid + " for " + destination +
-                                             ": no such instance is stored");
+        throw Error(ErrorCode::NotFound,
+                    "cannot queue " + sop_instance_uid + " for " + destination + ": no such instance is stored");
     }
     Statement pending =
         db_.prepare("SELECT id FROM outbox WHERE sop_instance_uid = ? AND destination = ? AND state = 'pending'");

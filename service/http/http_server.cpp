@@ -116,8 +116,8 @@ HttpResponse HttpRouter::dispatch(HttpRequest request) const {
         }
     }
     if (!allowed.empty()) {
-        auto r = HttpResponse::json(405, http_error_body("method_not_allowed",
-                                                         request.method + " is not allowed on " + request.path));
+        auto r = HttpResponse::json(
+            405, http_error_body("method_not_allowed", request.method + " is not allowed on " + request.path));
         r.headers["Allow"] = allowed;
         return r;
     }
@@ -145,8 +145,7 @@ std::string lower(std::string_view s) {
 
 class Session : public std::enable_shared_from_this<Session> {
 public:
-    Session(tcp::socket&& socket, const HttpRouter& router, const HttpServerOptions& options,
-            SessionRegistry& registry)
+    Session(tcp::socket&& socket, const HttpRouter& router, const HttpServerOptions& options, SessionRegistry& registry)
         : stream_(std::move(socket)), router_(router), options_(options), registry_(registry) {}
 
     ~Session() {
@@ -191,9 +190,10 @@ private:
                                         "request body exceeds " + std::to_string(options_.max_body_bytes) + " bytes"),
                          false);
         if (ec == http::error::header_limit)
-            return reply(error_response(431, "header_too_large",
-                                        "request header exceeds " + std::to_string(options_.max_header_bytes) + " bytes"),
-                         false);
+            return reply(
+                error_response(431, "header_too_large",
+                               "request header exceeds " + std::to_string(options_.max_header_bytes) + " bytes"),
+                false);
         if (ec) {
             // Malformed HTTP gets an answer; a broken connection does not.
             if (ec.category() == http::make_error_code(http::error::bad_target).category())

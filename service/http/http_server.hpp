@@ -15,11 +15,11 @@
 namespace scalestain {
 
 struct HttpRequest {
-    std::string method;  // "GET", "POST", ...
-    std::string target;  // as sent: "/jobs/42?verbose=1"
-    std::string path;    // target without the query: "/jobs/42"
-    std::string query;   // after '?', undecoded; empty when none
-    std::map<std::string, std::string> params;  // from the route pattern: {"id": "42"} for "/jobs/{id}"
+    std::string method;                          // "GET", "POST", ...
+    std::string target;                          // as sent: "/jobs/42?verbose=1"
+    std::string path;                            // target without the query: "/jobs/42"
+    std::string query;                           // after '?', undecoded; empty when none
+    std::map<std::string, std::string> params;   // from the route pattern: {"id": "42"} for "/jobs/{id}"
     std::map<std::string, std::string> headers;  // names lower-cased
     std::string body;
 };
@@ -66,8 +66,8 @@ struct HttpServerOptions {
     std::string bind = "127.0.0.1";  // IPv4 or IPv6 address to listen on
     unsigned short port = 0;         // 0: an ephemeral port (see HttpServer::port)
     int threads = 2;
-    std::size_t max_header_bytes = 16 * 1024;  // larger request headers get 431
-    std::size_t max_body_bytes = 1024 * 1024;  // larger bodies get 413
+    std::size_t max_header_bytes = 16 * 1024;   // larger request headers get 431
+    std::size_t max_body_bytes = 1024 * 1024;   // larger bodies get 413
     std::chrono::milliseconds timeout{30'000};  // for each read of a request and each write of a response
 };
 

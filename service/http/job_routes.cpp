@@ -20,8 +20,8 @@ std::int64_t positive_number(std::string_view text, const char* what) {
     std::int64_t value = 0;
     const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
     if (ec != std::errc{} || end != text.data() + text.size() || value < 1)
-        throw Error(ErrorCode::InvalidArgument, std::string(what) + " must be a positive number, got '" +
-                                                    std::string(text) + "'");
+        throw Error(ErrorCode::InvalidArgument,
+                    std::string(what) + " must be a positive number, got '" + std::string(text) + "'");
     return value;
 }
 

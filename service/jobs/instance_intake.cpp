@@ -57,9 +57,12 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
     metrics_.instances_received.inc();
     metrics_.bytes_received.inc(double(stored.size_bytes));
 
-    const LogFields fields = {{"sop", meta.sop_instance_uid},      {"series", meta.series_instance_uid},
-                              {"study", meta.study_instance_uid},  {"calling_ae", source.calling_ae},
-                              {"association", source.association_id}, {"bytes", stored.size_bytes},
+    const LogFields fields = {{"sop", meta.sop_instance_uid},
+                              {"series", meta.series_instance_uid},
+                              {"study", meta.study_instance_uid},
+                              {"calling_ae", source.calling_ae},
+                              {"association", source.association_id},
+                              {"bytes", stored.size_bytes},
                               {"transfer_syntax", meta.transfer_syntax_uid}};
     switch (stored.outcome) {
         case StoreOutcome::Stored:
@@ -67,7 +70,9 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
             queue_.record_activity(meta.series_instance_uid, WallClock::now());
             log_info("instance_stored", fields);
             break;
-        case StoreOutcome::Duplicate: log_info("instance_duplicate", fields); break;
+        case StoreOutcome::Duplicate:
+            log_info("instance_duplicate", fields);
+            break;
         case StoreOutcome::Conflict:
             log_warn("instance_conflict", {{"sop", meta.sop_instance_uid},
                                            {"series", meta.series_instance_uid},

@@ -80,9 +80,15 @@ std::string derived_content_datetime(std::int64_t first_received_at_ms) {
 
 JobWorkers::JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue& queue, Outbox& outbox,
                        DaemonMetrics& metrics, JobWorkerOptions options)
-    : store_(store), catalog_(catalog), queue_(queue), outbox_(outbox), metrics_(metrics), options_(std::move(options)) {
+    : store_(store),
+      catalog_(catalog),
+      queue_(queue),
+      outbox_(outbox),
+      metrics_(metrics),
+      options_(std::move(options)) {
     if (options_.workers < 1)
-        throw Error(ErrorCode::InvalidArgument, "jobs.workers must be at least 1, got " + std::to_string(options_.workers));
+        throw Error(ErrorCode::InvalidArgument,
+                    "jobs.workers must be at least 1, got " + std::to_string(options_.workers));
 }
 
 JobWorkers::~JobWorkers() { stop(); }
@@ -169,7 +175,8 @@ void JobWorkers::run(const Job& job) {
         // Each progress row is a synchronous index write: record whole percents only.
         int last_percent = -1;
         o.on_progress = [&](const ConversionProgress& p) {
-            const double fraction = p.strips_total ? kConversionShare * double(p.strips_done) / double(p.strips_total) : 0;
+            const double fraction =
+                p.strips_total ? kConversionShare * double(p.strips_done) / double(p.strips_total) : 0;
             if (int(fraction * 100) == last_percent) return;
             last_percent = int(fraction * 100);
             queue_.progress(job.id, fraction);
@@ -199,7 +206,8 @@ void JobWorkers::run(const Job& job) {
                     outbox_.enqueue(meta.sop_instance_uid, destination, WallClock::now());
             }
         }
-        if (!options_.destinations.empty() && stored_count && options_.on_outbox_enqueued) options_.on_outbox_enqueued();
+        if (!options_.destinations.empty() && stored_count && options_.on_outbox_enqueued)
+            options_.on_outbox_enqueued();
         queue_.complete(job.id, derived);
         const double seconds = seconds_since(t0);
         metrics_.job_duration.observe(seconds);

@@ -29,15 +29,15 @@ class Outbox;
 struct DaemonMetrics;
 
 struct JobWorkerOptions {
-    int workers = 1;               // threads claiming jobs
-    unsigned threads_per_job = 0;  // pixel threads of each conversion; 0: one per core
+    int workers = 1;                      // threads claiming jobs
+    unsigned threads_per_job = 0;         // pixel threads of each conversion; 0: one per core
     std::string default_stain = "H-DAB";  // for jobs whose plan names none
     std::string default_channel = "dab";
     FrameCodec codec = ConversionOptions{}.codec;
     int jpeg_quality = 90;
     bool omit_start_level = ConversionOptions{}.omit_start_level;  // processing.omit_start_level
-    ImportanceRange range{};       // processing.od_background, od_full
-    std::vector<std::string> destinations;  // names the outbox sends each derived instance to
+    ImportanceRange range{};                                       // processing.od_background, od_full
+    std::vector<std::string> destinations;                         // names the outbox sends each derived instance to
     std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()
     // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can
     // start at once. Must be thread-safe.
@@ -56,8 +56,8 @@ std::string derived_content_datetime(std::int64_t first_received_at_ms);
 class JobWorkers {
 public:
     // Keeps references; all must outlive this. Throws Error(InvalidArgument) for workers < 1.
-    JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue& queue, Outbox& outbox,
-               DaemonMetrics& metrics, JobWorkerOptions options);
+    JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue& queue, Outbox& outbox, DaemonMetrics& metrics,
+               JobWorkerOptions options);
     ~JobWorkers();  // stop()
     JobWorkers(const JobWorkers&) = delete;
     JobWorkers& operator=(const JobWorkers&) = delete;

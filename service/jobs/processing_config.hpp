@@ -15,10 +15,10 @@ namespace scalestain {
 // matching rule decides. The action is either skip, or a stain, channel and/or importance mapping replacing
 // the defaults.
 struct ProcessingRule {
-    std::string match_coded_stain;        // empty: any
-    std::string match_series_description; // glob; empty: any
-    std::string match_study_description;  // glob; empty: any
-    std::string match_calling_ae;         // empty: any
+    std::string match_coded_stain;         // empty: any
+    std::string match_series_description;  // glob; empty: any
+    std::string match_study_description;   // glob; empty: any
+    std::string match_calling_ae;          // empty: any
     bool skip = false;
     std::string stain;    // empty: processing.default_stain
     std::string channel;  // empty: processing.default_channel
@@ -34,10 +34,10 @@ struct ProcessingConfig {
     std::string default_stain = "H-DAB";  // preset name or custom vectors (stain_matrix_from_spec)
     std::string default_channel = "dab";
     FrameCodec codec = ConversionOptions{}.codec;  // the fastest lossless codec: see dicom/write/frame_encoder.hpp
-    int jpeg_quality = 90;  // for codec "jpeg" only
-    bool skip_he = true;    // H&E slides carry no target stain: do not convert them
+    int jpeg_quality = 90;                         // for codec "jpeg" only
+    bool skip_he = true;                           // H&E slides carry no target stain: do not convert them
     bool omit_start_level = ConversionOptions{}.omit_start_level;  // derived series without their start level
-    ImportanceRange range{};       // od_background, od_full: the mapping of concentrations to 8 bits
+    ImportanceRange range{};  // od_background, od_full: the mapping of concentrations to 8 bits
     std::vector<ProcessingRule> rules;
 
     bool operator==(const ProcessingConfig&) const = default;

@@ -29,7 +29,9 @@ bool is_eosin(std::string_view value, std::string_view meaning) {
 bool says_he(std::string_view description) {
     const std::string d = lowered(description);
     static constexpr std::string_view kJoins[] = {"&", "-", "+", "/", " & ", " and ", ""};
-    auto boundary = [&d](std::size_t pos) { return pos >= d.size() || !std::isalnum(static_cast<unsigned char>(d[pos])); };
+    auto boundary = [&d](std::size_t pos) {
+        return pos >= d.size() || !std::isalnum(static_cast<unsigned char>(d[pos]));
+    };
     for (std::size_t i = 0; i < d.size(); ++i) {
         if (d[i] != 'h' || (i > 0 && !boundary(i - 1))) continue;
         for (std::string_view join : kJoins) {

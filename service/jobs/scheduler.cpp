@@ -63,8 +63,8 @@ std::size_t Scheduler::run_once(WallTime now) {
             queue_.skip(queue_.enqueue_or_requeue(series, JobPlan{{}, {}, decision.rule}), decision.rule);
             log_info("series_skipped", {{"series", series}, {"rule", rule}, {"instances", instances.size()}});
         } else {
-            const std::int64_t id =
-                queue_.enqueue_or_requeue(series, JobPlan{decision.stain, decision.channel, decision.rule, decision.range});
+            const std::int64_t id = queue_.enqueue_or_requeue(
+                series, JobPlan{decision.stain, decision.channel, decision.rule, decision.range});
             log_info("job_queued", {{"job", id},
                                     {"series", series},
                                     {"stain", decision.stain},

@@ -16,8 +16,7 @@ namespace {
 namespace fs = std::filesystem;
 
 std::int64_t now_ms() {
-    return std::chrono::duration_cast<std::chrono::milliseconds>(
-               std::chrono::system_clock::now().time_since_epoch())
+    return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
         .count();
 }
 
@@ -48,8 +47,7 @@ private:
 // Moves the temp file to `absolute` durably; if `index` then throws, the file is removed again, so a
 // failed store leaves nothing that recovery would later mistake for an acknowledged instance.
 template <typename IndexFn>
-void place_and_index(const std::string& temp_path, const std::string& absolute, TempFileGuard& guard,
-                     IndexFn&& index) {
+void place_and_index(const std::string& temp_path, const std::string& absolute, TempFileGuard& guard, IndexFn&& index) {
     create_folders_durably(fs::path(absolute).parent_path().string());
     rename_durably(temp_path, absolute);
     guard.release();
@@ -67,9 +65,12 @@ const char* to_string(Origin origin) noexcept { return origin == Origin::Derived
 
 const char* to_string(StoreOutcome outcome) noexcept {
     switch (outcome) {
-        case StoreOutcome::Stored: return "stored";
-        case StoreOutcome::Duplicate: return "duplicate";
-        case StoreOutcome::Conflict: return "conflict";
+        case StoreOutcome::Stored:
+            return "stored";
+        case StoreOutcome::Duplicate:
+            return "duplicate";
+        case StoreOutcome::Conflict:
+            return "conflict";
     }
     return "stored";
 }
@@ -85,8 +86,7 @@ std::string InstanceStore::new_temp_path() {
         .string();
 }
 
-StoreResult InstanceStore::store(const std::string& temp_path, const InstanceMeta& meta,
-                                 const Provenance& provenance) {
+StoreResult InstanceStore::store(const std::string& temp_path, const InstanceMeta& meta, const Provenance& provenance) {
     TempFileGuard guard(temp_path);
     check_uids(meta);
     const std::uint64_t available = free_bytes(root_);

@@ -41,9 +41,9 @@ using HeaderReader = std::function<InstanceMeta(const std::string& path)>;
 
 struct RecoveryReport {
     std::size_t temp_files_removed = 0;
-    std::vector<std::string> reindexed;   // relative paths of files found without an index row, now indexed
-    std::vector<std::string> unindexable; // relative paths of files left in place: unreadable or misplaced
-    std::vector<std::string> missing;     // SOP Instance UIDs whose indexed file is gone
+    std::vector<std::string> reindexed;    // relative paths of files found without an index row, now indexed
+    std::vector<std::string> unindexable;  // relative paths of files left in place: unreadable or misplaced
+    std::vector<std::string> missing;      // SOP Instance UIDs whose indexed file is gone
 };
 
 struct StorageUsage {

@@ -113,7 +113,8 @@ void BM_NativeCopy(benchmark::State& state, Map map) {
     run(state, map, [](ConstGrayView tile, std::vector<std::uint8_t>& out) {
         out.resize(tile.pixel_count());
         for (int y = 0; y < tile.height(); ++y)
-            std::memcpy(out.data() + std::size_t(y) * std::size_t(tile.width()), tile.row(y), std::size_t(tile.width()));
+            std::memcpy(out.data() + std::size_t(y) * std::size_t(tile.width()), tile.row(y),
+                        std::size_t(tile.width()));
     });
 }
 BENCHMARK_CAPTURE(BM_NativeCopy, real, Map::Real);

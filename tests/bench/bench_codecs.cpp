@@ -96,9 +96,12 @@ enum class MapTile { Sparse, Dense, Zero, Edge };
 
 GrayImage map_tile(MapTile kind) {
     switch (kind) {
-        case MapTile::Sparse: return sparse_map_tile();
-        case MapTile::Dense: return dense_map_tile();
-        case MapTile::Zero: return GrayImage(kTile, kTile);
+        case MapTile::Sparse:
+            return sparse_map_tile();
+        case MapTile::Dense:
+            return dense_map_tile();
+        case MapTile::Zero:
+            return GrayImage(kTile, kTile);
         case MapTile::Edge: {
             const GrayImage sparse = sparse_map_tile();
             GrayImage edge(255, 130);

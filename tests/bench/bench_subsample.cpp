@@ -35,8 +35,7 @@ void BM_MeanSubsampleRgb(benchmark::State& state) {
     const int w = int(state.range(0)), h = int(state.range(1));
     std::mt19937 rng(2);
     RgbImage src(w, h);
-    for (int i = 0; i < w * h; ++i)
-        src.data()[i] = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
+    for (int i = 0; i < w * h; ++i) src.data()[i] = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
     RgbImage dst(half_size(w), half_size(h));
     for (auto _ : state) {
         mean_subsample_2x2(src.view(), dst.view());

@@ -49,7 +49,10 @@ void BM_EnumerateObjects(benchmark::State& state) {
     const SyntheticSlide slide(p);
     std::int64_t objects = 0;
     for (auto _ : state) {
-        slide.for_each_object([&](const scalestain::DabObject& o) { benchmark::DoNotOptimize(o.id); ++objects; });
+        slide.for_each_object([&](const scalestain::DabObject& o) {
+            benchmark::DoNotOptimize(o.id);
+            ++objects;
+        });
     }
     state.SetItemsProcessed(objects);
 }

@@ -72,10 +72,8 @@ inline bool run_tool(const std::string& command) { return std::system((command +
 
 // Per-frame positions: frame f placed at tile 11 - f (reversed), except frame 0 placed outside the matrix.
 inline void make_sparse(DcmDataset& ds, bool declare) {
-    if (declare)
-        ds.putAndInsertString(DCM_DimensionOrganizationType, "TILED_SPARSE");
-    else
-        delete ds.remove(DCM_DimensionOrganizationType);
+    if (declare) ds.putAndInsertString(DCM_DimensionOrganizationType, "TILED_SPARSE");
+    else delete ds.remove(DCM_DimensionOrganizationType);
     for (int f = 0; f < 12; ++f) {
         DcmItem* groups = nullptr;
         require(ds.findOrCreateSequenceItem(DCM_PerFrameFunctionalGroupsSequence, groups, f).good());
@@ -94,21 +92,20 @@ inline void write_concatenation(const TempDir& dir) {
     for (int part = 0; part < 2; ++part) {
         const int first = part == 0 ? 0 : 7;
         const int count = part == 0 ? 7 : 5;
-        write_variant(data_file("w2d_raw.dicom"), dir.file("part" + std::to_string(part) + ".dcm"),
-                      [&](DcmDataset& ds) {
-                          const Uint8* pixels = nullptr;
-                          unsigned long size = 0;
-                          require(ds.findAndGetUint8Array(DCM_PixelData, pixels, &size).good());
-                          const unsigned long frame_bytes = 256 * 256 * 3;
-                          const std::vector<Uint8> slice(pixels + first * frame_bytes,
-                                                         pixels + (first + count) * frame_bytes);
-                          ds.putAndInsertUint8Array(DCM_PixelData, slice.data(), slice.size());
-                          ds.putAndInsertString(DCM_NumberOfFrames, std::to_string(count).c_str());
-                          ds.putAndInsertString(DCM_ConcatenationUID, "1.2.826.0.1.3680043.10.543.77");
-                          ds.putAndInsertUint16(DCM_InConcatenationNumber, Uint16(part + 1));
-                          ds.putAndInsertUint32(DCM_ConcatenationFrameOffsetNumber, Uint32(first));
-                          slide_files::new_instance_uid(ds);
-                      });
+        write_variant(
+            data_file("w2d_raw.dicom"), dir.file("part" + std::to_string(part) + ".dcm"), [&](DcmDataset& ds) {
+                const Uint8* pixels = nullptr;
+                unsigned long size = 0;
+                require(ds.findAndGetUint8Array(DCM_PixelData, pixels, &size).good());
+                const unsigned long frame_bytes = 256 * 256 * 3;
+                const std::vector<Uint8> slice(pixels + first * frame_bytes, pixels + (first + count) * frame_bytes);
+                ds.putAndInsertUint8Array(DCM_PixelData, slice.data(), slice.size());
+                ds.putAndInsertString(DCM_NumberOfFrames, std::to_string(count).c_str());
+                ds.putAndInsertString(DCM_ConcatenationUID, "1.2.826.0.1.3680043.10.543.77");
+                ds.putAndInsertUint16(DCM_InConcatenationNumber, Uint16(part + 1));
+                ds.putAndInsertUint32(DCM_ConcatenationFrameOffsetNumber, Uint32(first));
+                slide_files::new_instance_uid(ds);
+            });
     }
 }
 

@@ -25,8 +25,8 @@ public:
         if (pid_ < 0) throw std::runtime_error("fork failed");
         if (pid_ == 0) {
             // +B: written exactly as received; +xa: every transfer syntax DCMTK knows.
-            ::execlp("storescp", "storescp", "-aet", ae_.c_str(), "+xa", "+B", "-od", dir_.c_str(),
-                     port_text.c_str(), static_cast<char*>(nullptr));
+            ::execlp("storescp", "storescp", "-aet", ae_.c_str(), "+xa", "+B", "-od", dir_.c_str(), port_text.c_str(),
+                     static_cast<char*>(nullptr));
             ::_exit(127);
         }
         const std::string echo = "echoscu -aec " + ae_ + " 127.0.0.1 " + port_text;

@@ -128,8 +128,7 @@ inline std::vector<GrayImage> build_and_check(const GrayImage& image, int tile_w
         expected_tiles +=
             ((level.width() + tile_width - 1) / tile_width) * ((level.height() + tile_height - 1) / tile_height);
     EXPECT_EQ(sink.tiles_written, expected_tiles);
-    for (std::size_t l = 0; l < reference.size(); ++l)
-        EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
+    for (std::size_t l = 0; l < reference.size(); ++l) EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
     return sink.levels;
 }
 

@@ -172,7 +172,8 @@ TEST(J2kRoundTrip, LossyMeetsTheRatioAndStaysClose) {
     double error = 0;
     for (int y = 0; y < 128; ++y)
         for (int x = 0; x < 128; ++x) {
-            error += std::abs(decoded.at(x, y).r - smooth.at(x, y).r) + std::abs(decoded.at(x, y).g - smooth.at(x, y).g) +
+            error += std::abs(decoded.at(x, y).r - smooth.at(x, y).r) +
+                     std::abs(decoded.at(x, y).g - smooth.at(x, y).g) +
                      std::abs(decoded.at(x, y).b - smooth.at(x, y).b);
         }
     EXPECT_LT(error / (128.0 * 128.0 * 3.0), 2.0);
@@ -216,10 +217,8 @@ TEST(J2kDecode, SignedSamplesAreOffset) {
 
 TEST(J2kDecode, SubsampledComponentsAreReplicated) {
     // 4x2 image; components 2 and 3 sampled every second column and row: one sample per 2x2 block.
-    const Bytes j2k = encode_components(4, 2,
-                                        {{1, 1, 8, false, {1, 2, 3, 4, 5, 6, 7, 8}},
-                                         {2, 2, 8, false, {100, 200}},
-                                         {2, 2, 8, false, {50, 60}}});
+    const Bytes j2k = encode_components(
+        4, 2, {{1, 1, 8, false, {1, 2, 3, 4, 5, 6, 7, 8}}, {2, 2, 8, false, {100, 200}}, {2, 2, 8, false, {50, 60}}});
     const RgbImage rgb = decode_j2k_rgb(j2k);
     ASSERT_EQ(rgb.width(), 4);
     ASSERT_EQ(rgb.height(), 2);
@@ -285,7 +284,8 @@ GrayImage sparse_map(int w, int h, unsigned seed) {
         const int cx = int(rng() % unsigned(w)), cy = int(rng() % unsigned(h)), r = 1 + int(rng() % 12);
         for (int y = std::max(0, cy - r); y <= std::min(h - 1, cy + r); ++y)
             for (int x = std::max(0, cx - r); x <= std::min(w - 1, cx + r); ++x)
-                if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= r * r) image.at(x, y) = std::uint8_t(128 + rng() % 128);
+                if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= r * r)
+                    image.at(x, y) = std::uint8_t(128 + rng() % 128);
     }
     return image;
 }

@@ -68,8 +68,8 @@ Bytes components_as_given(int w, int h, Rgb8 value) {
     tjhandle handle = tjInitCompress();
     unsigned char* buffer = nullptr;
     unsigned long size = 0;
-    const int status = tjCompressFromYUVPlanes(handle, plane_pointers, w, nullptr, h, TJSAMP_444, &buffer, &size,
-                                               100, 0);
+    const int status =
+        tjCompressFromYUVPlanes(handle, plane_pointers, w, nullptr, h, TJSAMP_444, &buffer, &size, 100, 0);
     EXPECT_EQ(status, 0) << tjGetErrorStr2(handle);
     Bytes jpeg(buffer, buffer + size);
     tjFree(buffer);

@@ -129,8 +129,7 @@ TEST_P(PngRoundTrip, RgbIsExact) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Sizes, PngRoundTrip,
-                         ::testing::Values(std::pair{1, 1}, std::pair{3, 5}, std::pair{257, 129},
-                                           std::pair{1, 300}));
+                         ::testing::Values(std::pair{1, 1}, std::pair{3, 5}, std::pair{257, 129}, std::pair{1, 300}));
 
 TEST(PngEncode, HonoursTheStrideOfASubView) {
     const RgbImage big = random_rgb(40, 30, 1);
@@ -162,10 +161,10 @@ TEST(PngEncode, WritesSignatureAndHeader) {
     ASSERT_GT(png.size(), 33u);
     EXPECT_EQ(Bytes(png.begin(), png.begin() + 8), (Bytes{0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'}));
     EXPECT_EQ(std::string(png.begin() + 12, png.begin() + 16), "IHDR");
-    EXPECT_EQ(png[19], 5);   // width, low byte
-    EXPECT_EQ(png[23], 3);   // height, low byte
-    EXPECT_EQ(png[24], 8);   // bit depth
-    EXPECT_EQ(png[25], 2);   // colour type RGB
+    EXPECT_EQ(png[19], 5);  // width, low byte
+    EXPECT_EQ(png[23], 3);  // height, low byte
+    EXPECT_EQ(png[24], 8);  // bit depth
+    EXPECT_EQ(png[25], 2);  // colour type RGB
 }
 
 // --- Decoding of the forms libpng must convert (hand-made files, hand-computed values)

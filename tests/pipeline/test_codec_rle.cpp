@@ -58,12 +58,12 @@ TEST(CodecRle, EncodesRowsAsTheStandardDescribes) {
         Bytes segment;
     };
     const std::vector<Case> cases = {
-        {{7}, {0x00, 7}},                                  // one literal byte
-        {{5, 5, 5, 5}, {0xFD, 5}},                         // replicate run of 4: count byte -3
-        {{1, 2, 3}, {0x02, 1, 2, 3}},                      // literal of 3
-        {{1, 2, 2, 3}, {0x03, 1, 2, 2, 3, 0}},             // a 2-byte repeat after a literal joins it; pad
-        {{2, 2, 3, 4}, {0xFF, 2, 0x01, 3, 4, 0}},          // a leading 2-byte repeat is a replicate run
-        {{1, 2, 2, 2, 3}, {0x00, 1, 0xFE, 2, 0x00, 3}},    // a 3-byte repeat is always a replicate run
+        {{7}, {0x00, 7}},                                // one literal byte
+        {{5, 5, 5, 5}, {0xFD, 5}},                       // replicate run of 4: count byte -3
+        {{1, 2, 3}, {0x02, 1, 2, 3}},                    // literal of 3
+        {{1, 2, 2, 3}, {0x03, 1, 2, 2, 3, 0}},           // a 2-byte repeat after a literal joins it; pad
+        {{2, 2, 3, 4}, {0xFF, 2, 0x01, 3, 4, 0}},        // a leading 2-byte repeat is a replicate run
+        {{1, 2, 2, 2, 3}, {0x00, 1, 0xFE, 2, 0x00, 3}},  // a 3-byte repeat is always a replicate run
     };
     for (const Case& c : cases) {
         SCOPED_TRACE(::testing::PrintToString(c.pixels));
@@ -111,11 +111,11 @@ TEST(CodecRle, DecodesWhatOtherEncodersMayWrite) {
 
 TEST(CodecRle, RejectsCorruptFrames) {
     const ErrorCode corrupt = ErrorCode::CorruptData;
-    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(Bytes(63, 0), 1, 1); });            // short header
+    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(Bytes(63, 0), 1, 1); });           // short header
     expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0x01, 1}), 2, 1); });  // literal cut short
-    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0xFF}), 2, 1); });      // replicate cut short
-    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0x00, 1}), 2, 1); });   // plane incomplete
-    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0xFD, 1}), 2, 1); });   // run past the plane
+    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0xFF}), 2, 1); });     // replicate cut short
+    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0x00, 1}), 2, 1); });  // plane incomplete
+    expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0xFD, 1}), 2, 1); });  // run past the plane
     expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0x02, 1, 2, 3}), 2, 1); });
     expect_error(corrupt, "RLE: ", [] { decode_rle_gray(gray_frame({0xFF, 1, 0, 0}), 2, 1); });  // 2 extra bytes
     Bytes three = header({64, 66, 68});
@@ -190,7 +190,8 @@ GrayImage sparse_gray(int w, int h, std::mt19937& rng) {
         const int cx = int(rng() % unsigned(w)), cy = int(rng() % unsigned(h)), r = 1 + int(rng() % 12);
         for (int y = std::max(0, cy - r); y < std::min(h, cy + r + 1); ++y)
             for (int x = std::max(0, cx - r); x < std::min(w, cx + r + 1); ++x)
-                if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= r * r) image.at(x, y) = std::uint8_t(100 + rng() % 156);
+                if ((x - cx) * (x - cx) + (y - cy) * (y - cy) <= r * r)
+                    image.at(x, y) = std::uint8_t(100 + rng() % 156);
     }
     return image;
 }

@@ -103,8 +103,8 @@ TEST(Deconvolver, TablesFollowTheFormulaForEveryColour) {
                 if (std::abs(exact - std::floor(exact) - 0.5) < 1e-3) continue;
                 const double expected = std::clamp(std::round(exact), 0.0, 255.0);
                 if (dab.importance(p) != expected) {
-                    ADD_FAILURE() << "pixel " << R << "," << G << "," << B << ": " << int(dab.importance(p))
-                                  << " vs " << expected;
+                    ADD_FAILURE() << "pixel " << R << "," << G << "," << B << ": " << int(dab.importance(p)) << " vs "
+                                  << expected;
                     return;
                 }
                 ++compared;

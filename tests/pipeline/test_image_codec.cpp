@@ -49,8 +49,8 @@ TEST(ImageCodec, SniffsEachSupportedFormat) {
 
 TEST(ImageCodec, SniffsOtherBytesAsUnknown) {
     EXPECT_EQ(sniff_format({}), ImageFormat::Unknown);
-    EXPECT_EQ(sniff_format(bytes_of("\x89PN")), ImageFormat::Unknown);   // a PNG signature cut short
-    EXPECT_EQ(sniff_format(Bytes{0xFF, 0xD8}), ImageFormat::Unknown);     // SOI without a marker after it
+    EXPECT_EQ(sniff_format(bytes_of("\x89PN")), ImageFormat::Unknown);  // a PNG signature cut short
+    EXPECT_EQ(sniff_format(Bytes{0xFF, 0xD8}), ImageFormat::Unknown);   // SOI without a marker after it
     EXPECT_EQ(sniff_format(bytes_of("GIF89a......")), ImageFormat::Unknown);
     EXPECT_EQ(sniff_format(Bytes{0xFF, 0x4F, 0xFF, 0x52}), ImageFormat::Unknown);  // SOC without SIZ
 }
@@ -75,7 +75,8 @@ TEST(ImageCodec, DecodesEachFormatWithItsDecoder) {
 
 TEST(ImageCodec, UnknownFormatsAreUnsupportedAndNamed) {
     EXPECT_NE(error_message(bytes_of("GIF89a\x01\x00"), ErrorCode::Unsupported).find("GIF"), std::string::npos);
-    EXPECT_NE(error_message(Bytes{'I', 'I', '*', 0, 8, 0, 0, 0}, ErrorCode::Unsupported).find("TIFF"), std::string::npos);
+    EXPECT_NE(error_message(Bytes{'I', 'I', '*', 0, 8, 0, 0, 0}, ErrorCode::Unsupported).find("TIFF"),
+              std::string::npos);
     EXPECT_NE(error_message(bytes_of("BM6\x10"), ErrorCode::Unsupported).find("BMP"), std::string::npos);
     const std::string message = error_message(Bytes{0x12, 0x34, 0xAB, 0xCD, 0x00}, ErrorCode::Unsupported);
     EXPECT_NE(message.find("12 34 AB CD 00"), std::string::npos) << message;

@@ -83,8 +83,7 @@ TEST(PyramidBuilder, FeedsRgbThroughTheTransform) {
         builder.feed_rgb(rgb.view().sub(0, y, rgb.width(), std::min(16, rgb.height() - y)), green);
     }
     EXPECT_TRUE(builder.complete());
-    for (std::size_t l = 0; l < reference.size(); ++l)
-        EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
+    for (std::size_t l = 0; l < reference.size(); ++l) EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
 }
 
 TEST(PyramidBuilder, ProducedStripsEqualFedOnes) {
@@ -114,8 +113,7 @@ TEST(PyramidBuilder, ProducedStripsEqualFedOnes) {
         });
     }
     for (const auto& n : written) ASSERT_EQ(n.load(), 1);
-    for (std::size_t l = 0; l < reference.size(); ++l)
-        EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
+    for (std::size_t l = 0; l < reference.size(); ++l) EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
 }
 
 TEST(PyramidBuilder, ProducedChunksFollowTheSourceTilesWhenTheyCan) {
@@ -134,12 +132,14 @@ TEST(PyramidBuilder, ProducedChunksFollowTheSourceTilesWhenTheyCan) {
         std::atomic<int> misaligned{0}, chunks{0};
         for (int y = 0; !builder.complete(); y += 16) {
             const int h = builder.next_strip_height();
-            builder.feed_produced([&](int x, GrayView out) {
-                ++chunks;
-                if (x % step != 0) ++misaligned;
-                for (int r = 0; r < h; ++r)
-                    for (int c = 0; c < out.width(); ++c) out.at(c, r) = image.at(x + c, y + r);
-            }, alignment);
+            builder.feed_produced(
+                [&](int x, GrayView out) {
+                    ++chunks;
+                    if (x % step != 0) ++misaligned;
+                    for (int r = 0; r < h; ++r)
+                        for (int c = 0; c < out.width(); ++c) out.at(c, r) = image.at(x + c, y + r);
+                },
+                alignment);
         }
         EXPECT_EQ(misaligned.load(), 0) << "alignment " << alignment;
         EXPECT_GE(chunks.load(), 3 * 4) << "alignment " << alignment;  // three strips, two chunks per thread
@@ -190,8 +190,7 @@ TEST(PyramidBuilder, MemoryGrowsWithWidthNotHeight) {
     PyramidBuilder short_builder({300, 64, 32, 16}, sink_short, pool);
     PyramidBuilder tall_builder({300, 20000, 32, 16}, sink_tall, pool);
     // One padded strip per level: 320, 160, 96, 64, 32, ... columns of 16 rows.
-    EXPECT_LE(tall_builder.bytes_held(),
-              std::size_t(16) * (2 * 320 + 32 * std::size_t(tall_builder.level_count())));
+    EXPECT_LE(tall_builder.bytes_held(), std::size_t(16) * (2 * 320 + 32 * std::size_t(tall_builder.level_count())));
     EXPECT_LT(tall_builder.bytes_held(), std::size_t(300) * 20000 / 100);
     // Every level past the short image's last holds one tile-width strip at most.
     EXPECT_LE(tall_builder.bytes_held() - short_builder.bytes_held(),

@@ -77,8 +77,8 @@ TEST(RgbPyramidBuilder, MatchesWholeImageMeanSubsamplingLevelByLevel) {
         for (auto [w, h] : sizes) {
             const RgbImage image = random_rgb(w, h, rng);
             for (auto [tw, th] : tiles) {
-                SCOPED_TRACE(::testing::Message() << w << "x" << h << " tiles " << tw << "x" << th << ", "
-                                                  << threads << " threads");
+                SCOPED_TRACE(::testing::Message()
+                             << w << "x" << h << " tiles " << tw << "x" << th << ", " << threads << " threads");
                 const Rgb8 white{255, 255, 255};
                 const auto reference = whole_image_levels(image, int(pyramid_level_sizes(w, h, tw, th).size()));
                 AssemblingRgbSink sink(reference, tw, th, white);
@@ -86,8 +86,8 @@ TEST(RgbPyramidBuilder, MatchesWholeImageMeanSubsamplingLevelByLevel) {
                 for (int y = 0; y < h; y += th) builder.feed(image.view().sub(0, y, w, std::min(th, h - y)));
                 ASSERT_TRUE(builder.complete());
                 for (std::size_t l = 0; l < reference.size(); ++l) {
-                    EXPECT_EQ(sink.next[l], ((reference[l].width() + tw - 1) / tw) *
-                                                ((reference[l].height() + th - 1) / th));
+                    EXPECT_EQ(sink.next[l],
+                              ((reference[l].width() + tw - 1) / tw) * ((reference[l].height() + th - 1) / th));
                     EXPECT_TRUE(sink.levels[l] == reference[l]) << "level " << l;
                 }
                 if (::testing::Test::HasFailure()) return;

@@ -21,9 +21,8 @@ constexpr double kDensities[] = {0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2
 
 // All levels of the builder's pyramid of `image`, reassembled from its tiles.
 std::vector<GrayImage> build(const GrayImage& image, int tile_width, int tile_height, ThreadPool& pool) {
-    testing::AssemblingSink sink(
-        testing::expected_level_sizes(image.width(), image.height(), tile_width, tile_height), tile_width,
-        tile_height);
+    testing::AssemblingSink sink(testing::expected_level_sizes(image.width(), image.height(), tile_width, tile_height),
+                                 tile_width, tile_height);
     PyramidBuilder builder({image.width(), image.height(), tile_width, tile_height}, sink, pool);
     for (int y = 0; y < image.height(); y += tile_height)
         builder.feed(image.view().sub(0, y, image.width(), std::min(tile_height, image.height() - y)));

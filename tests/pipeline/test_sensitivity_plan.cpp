@@ -101,8 +101,7 @@ TEST(SensitivityPlan, MissingLevelsInAnyOrder) {
     ASSERT_EQ(levels.size(), 9u);  // 100000 ... 391x313 fits 512
     const std::optional<int> expected[] = {
         1, 2, std::nullopt, std::nullopt, 0, std::nullopt, std::nullopt, std::nullopt, std::nullopt};
-    for (std::size_t k = 0; k < levels.size(); ++k)
-        EXPECT_EQ(levels[k].source_level, expected[k]) << "level " << k;
+    for (std::size_t k = 0; k < levels.size(); ++k) EXPECT_EQ(levels[k].source_level, expected[k]) << "level " << k;
     EXPECT_DOUBLE_EQ(*plan.start_levels[2].nominal_magnification, 2.5);
 }
 

@@ -104,19 +104,26 @@ TEST(StainMatrix, HDabInverseMatchesNumpy) {
 }
 
 TEST(StainMatrix, SingularMatrixIsInvalidArgument) {
-    EXPECT_EQ(code_of([] { StainMatrix({{"a", {1, 0, 0}}, {"b", {0, 1, 0}}, {"c", {1, 1, 0}}}); }),
+    EXPECT_EQ(code_of([] {
+                  StainMatrix({{"a", {1, 0, 0}}, {"b", {0, 1, 0}}, {"c", {1, 1, 0}}});
+              }),
               ErrorCode::InvalidArgument);
     EXPECT_EQ(code_of([] { StainMatrix({{"a", {1, 1, 0}}, {"b", {2, 2, 0}}}); }), ErrorCode::InvalidArgument);
-    EXPECT_EQ(code_of([] { StainMatrix({{"a", {1, 1, 0}}, {"b", {2, 2, 0}}}, ThirdVector::CrossProduct); }),
+    EXPECT_EQ(code_of([] {
+                  StainMatrix({{"a", {1, 1, 0}}, {"b", {2, 2, 0}}}, ThirdVector::CrossProduct);
+              }),
               ErrorCode::InvalidArgument);
-    EXPECT_NE(message_of([] { StainMatrix({{"a", {1, 0, 0}}, {"b", {0, 1, 0}}, {"c", {1, 1, 0}}}); })
-                  .find("singular"),
+    EXPECT_NE(message_of([] {
+                  StainMatrix({{"a", {1, 0, 0}}, {"b", {0, 1, 0}}, {"c", {1, 1, 0}}});
+              }).find("singular"),
               std::string::npos);
 }
 
 TEST(StainMatrix, RejectsBadVectorsAndNames) {
     EXPECT_EQ(code_of([] { StainMatrix({{"a", {1, 0, 0}}}); }), ErrorCode::InvalidArgument);
-    EXPECT_EQ(code_of([] { StainMatrix({{"a", {1, 0, 0}}, {"b", {0, 1, 0}}, {"c", {0, 0, 1}}, {"d", {1, 1, 1}}}); }),
+    EXPECT_EQ(code_of([] {
+                  StainMatrix({{"a", {1, 0, 0}}, {"b", {0, 1, 0}}, {"c", {0, 0, 1}}, {"d", {1, 1, 1}}});
+              }),
               ErrorCode::InvalidArgument);
     EXPECT_EQ(code_of([] { StainMatrix({{"a", {0, 0, 0}}, {"b", {0, 1, 0}}}); }), ErrorCode::InvalidArgument);
     EXPECT_EQ(code_of([] { StainMatrix({{"a", {-0.1, 1, 0}}, {"b", {0, 1, 1}}}); }), ErrorCode::InvalidArgument);
@@ -163,8 +170,8 @@ TEST(StainMatrix, ParsesTextForm) {
 }
 
 TEST(StainMatrix, MalformedTextIsInvalidArgument) {
-    for (const char* text : {"a:1,2", "a:1,2,3,4", "a:x,1,1;b:0,1,0", "a 1,2,3;b:1,0,0", "a:1,2,3;", "a:1,,3;b:0,1,0",
-                             "a:1,0,0"}) {
+    for (const char* text :
+         {"a:1,2", "a:1,2,3,4", "a:x,1,1;b:0,1,0", "a 1,2,3;b:1,0,0", "a:1,2,3;", "a:1,,3;b:0,1,0", "a:1,0,0"}) {
         EXPECT_EQ(code_of([&] { parse_stain_matrix(text); }), ErrorCode::InvalidArgument) << text;
     }
     EXPECT_NE(message_of([] { parse_stain_matrix("a:x,1,1;b:0,1,0"); }).find("'x'"), std::string::npos);

@@ -184,10 +184,10 @@ TEST_P(DeconvolutionAgreement, RenderedPixelsDeconvolveToTheGroundTruth) {
     EXPECT_LT(worst_hem, 0.08);
 }
 
-INSTANTIATE_TEST_SUITE_P(
-    StainVectors, DeconvolutionAgreement,
-    ::testing::Values(std::pair{OdVector{0.650f, 0.704f, 0.286f}, OdVector{0.268f, 0.570f, 0.776f}},
-                      std::pair{OdVector{0.2f, 0.9f, 0.4f}, OdVector{0.05f, 0.25f, 0.95f}}));
+INSTANTIATE_TEST_SUITE_P(StainVectors, DeconvolutionAgreement,
+                         ::testing::Values(std::pair{OdVector{0.650f, 0.704f, 0.286f},
+                                                     OdVector{0.268f, 0.570f, 0.776f}},
+                                           std::pair{OdVector{0.2f, 0.9f, 0.4f}, OdVector{0.05f, 0.25f, 0.95f}}));
 
 TEST(SyntheticSlide, ReportedObjectsAreWhereTheDabIs) {
     SyntheticSlideParams p = busy_params(1024, 1024, 3);

@@ -17,10 +17,8 @@ TEST(Sha256, MatchesPublishedVectors) {
 
 TEST(Sha256, PaddingBoundariesMatchHashlib) {
     // 55 bytes fit the length in the last block; 56 bytes need a second padding block; 1000 spans blocks.
-    EXPECT_EQ(to_hex(sha256(std::string(55, 'a'))),
-              "9f4390f8d30c2dd92ec9f095b65e2b9ae9b0a925a5258e241c9f1e910f734318");
-    EXPECT_EQ(to_hex(sha256(std::string(56, 'a'))),
-              "b35439a4ac6f0948b6d6f9e3c6af0f5f590ce20f1bde7090ef7970686ec6738a");
+    EXPECT_EQ(to_hex(sha256(std::string(55, 'a'))), "9f4390f8d30c2dd92ec9f095b65e2b9ae9b0a925a5258e241c9f1e910f734318");
+    EXPECT_EQ(to_hex(sha256(std::string(56, 'a'))), "b35439a4ac6f0948b6d6f9e3c6af0f5f590ce20f1bde7090ef7970686ec6738a");
     EXPECT_EQ(to_hex(sha256(std::string(1000, 'a'))),
               "41edece42d63e8d9bf515a9ba6932e1c20cbc9f5a5d134645adb5db1b9737ea3");
 }

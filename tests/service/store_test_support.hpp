@@ -73,8 +73,8 @@ inline InstanceMeta make_meta(const std::string& study, const std::string& serie
 
 // File contents: a one-line header naming the UIDs, then `payload_size` pseudo-random bytes from `seed`.
 inline std::string instance_bytes(const InstanceMeta& m, std::size_t payload_size, unsigned seed) {
-    std::string bytes = "FAKEDICOM " + m.study_instance_uid + " " + m.series_instance_uid + " " +
-                        m.sop_instance_uid + "\n";
+    std::string bytes =
+        "FAKEDICOM " + m.study_instance_uid + " " + m.series_instance_uid + " " + m.sop_instance_uid + "\n";
     std::mt19937 rng(seed);
     for (std::size_t i = 0; i < payload_size; ++i) bytes.push_back(char(rng() & 0xff));
     return bytes;

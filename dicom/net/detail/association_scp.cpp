@@ -47,8 +47,8 @@ std::optional<Refusal> check_received(const std::string& path, const T_DIMSE_C_S
     const std::string command_class = request.AffectedSOPClassUID;
     const std::string command_instance = request.AffectedSOPInstanceUID;
     if (command_class != negotiated_class) {
-        return Refusal{dimse::kSopClassNotSupported, "C-STORE of SOP class " + command_class +
-                                                         " on a presentation context for " + negotiated_class};
+        return Refusal{dimse::kSopClassNotSupported,
+                       "C-STORE of SOP class " + command_class + " on a presentation context for " + negotiated_class};
     }
     DcmFileFormat file;
     const OFCondition loaded =
@@ -229,9 +229,9 @@ OFCondition AssociationScp::handleIncomingCommand(T_DIMSE_Message* message, cons
 std::string AssociationScp::temp_file_name() {
     // The process id keeps names unique across restarts sharing the folder; leftovers of a crash are
     // never mistaken for a file being received.
-    return (fs::path(config_.temp_directory) / ("incoming-" + std::to_string(::getpid()) + "-" +
-                                                std::to_string(info_.id) + "-" + std::to_string(++file_counter_) +
-                                                ".part"))
+    return (fs::path(config_.temp_directory) /
+            ("incoming-" + std::to_string(::getpid()) + "-" + std::to_string(info_.id) + "-" +
+             std::to_string(++file_counter_) + ".part"))
         .string();
 }
 
@@ -255,9 +255,9 @@ OFCondition AssociationScp::handle_store(T_DIMSE_C_StoreRQ& request, const DcmPr
         return received;
     }
 
-    std::optional<Refusal> refusal =
-        write_error != 0 ? write_refusal(write_error, instance, config_.temp_directory)
-                         : check_received(instance.temp_path, request, context.abstractSyntax.c_str());
+    std::optional<Refusal> refusal = write_error != 0
+                                         ? write_refusal(write_error, instance, config_.temp_directory)
+                                         : check_received(instance.temp_path, request, context.abstractSyntax.c_str());
     if (!refusal) {
         try {
             handlers_.on_store(instance);
@@ -296,8 +296,8 @@ OFCondition AssociationScp::receive_data_set(const T_DIMSE_C_StoreRQ& request, T
 
     DrainingFileStream stream(path, meta_error);
     T_ASC_PresentationContextID data_context = context_id;
-    const OFCondition received = DIMSE_receiveDataSetInFile(assoc_, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()),
-                                                            &data_context, &stream, nullptr, nullptr);
+    const OFCondition received = DIMSE_receiveDataSetInFile(
+        assoc_, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &data_context, &stream, nullptr, nullptr);
     stream.close();
     write_error = stream.error();
     if (received.bad()) return received;
@@ -360,8 +360,8 @@ struct RetrieveRefusal {
 };
 
 // The files `identifier` asks for, or why the request is refused.
-std::vector<std::string> files_to_retrieve(DicomHandlers& handlers, DcmDataset& identifier,
-                                           const AssociationInfo& info, std::optional<RetrieveRefusal>& refusal) {
+std::vector<std::string> files_to_retrieve(DicomHandlers& handlers, DcmDataset& identifier, const AssociationInfo& info,
+                                           std::optional<RetrieveRefusal>& refusal) {
     try {
         Query query = query_from_identifier(identifier);
         query.calling_ae = info.calling_ae;
@@ -479,11 +479,12 @@ std::uint16_t AssociationScp::store_sub_operation(const std::string& path, std::
     request.Priority = DIMSE_PRIORITY_MEDIUM;
     T_DIMSE_C_StoreRSP response{};
     DcmDataset* detail = nullptr;
-    const OFCondition sent =
-        DIMSE_storeUser(assoc_, id, &request, decoded ? nullptr : path.c_str(), decoded ? decoded->getDataset() : nullptr,
-                        nullptr, nullptr, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &response, &detail);
+    const OFCondition sent = DIMSE_storeUser(assoc_, id, &request, decoded ? nullptr : path.c_str(),
+                                             decoded ? decoded->getDataset() : nullptr, nullptr, nullptr,
+                                             DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &response, &detail);
     delete detail;
-    if (sent.bad()) throw Error(ErrorCode::Io, "C-GET sub-operation for " + header.sop_instance_uid + ": " + sent.text());
+    if (sent.bad())
+        throw Error(ErrorCode::Io, "C-GET sub-operation for " + header.sop_instance_uid + ": " + sent.text());
     if (!is_dimse_success(response.DimseStatus))
         why = "the peer answered " + std::string(dimse_status_meaning(response.DimseStatus)) + " for " +
               header.sop_instance_uid;

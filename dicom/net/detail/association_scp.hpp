@@ -1,8 +1,8 @@
 // Private to the dicom/ module (includes DCMTK): the service of one accepted association, run on its own
 // thread by DicomServer. It answers C-ECHO, receives C-STORE to a file (a full disk refuses the instance,
-// not the association) and checks it before the handler sees it, answers Study Root C-FIND with pending responses and C-CANCEL, and serves Study Root C-MOVE
-// (C-STORE sub-operations over a new association to the destination) and C-GET (C-STORE sub-operations
-// on this association, in the storage contexts the peer proposed with the SCP role).
+// not the association) and checks it before the handler sees it, answers Study Root C-FIND with pending responses and
+// C-CANCEL, and serves Study Root C-MOVE (C-STORE sub-operations over a new association to the destination) and C-GET
+// (C-STORE sub-operations on this association, in the storage contexts the peer proposed with the SCP role).
 #pragma once
 
 #include <atomic>

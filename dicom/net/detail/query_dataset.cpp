@@ -11,10 +11,14 @@ namespace scalestain {
 
 const char* level_name(QueryLevel level) noexcept {
     switch (level) {
-        case QueryLevel::Patient: return "PATIENT";
-        case QueryLevel::Study: return "STUDY";
-        case QueryLevel::Series: return "SERIES";
-        case QueryLevel::Image: return "IMAGE";
+        case QueryLevel::Patient:
+            return "PATIENT";
+        case QueryLevel::Study:
+            return "STUDY";
+        case QueryLevel::Series:
+            return "SERIES";
+        case QueryLevel::Image:
+            return "IMAGE";
     }
     return "STUDY";
 }
@@ -22,14 +26,10 @@ const char* level_name(QueryLevel level) noexcept {
 Query query_from_identifier(DcmDataset& identifier) {
     Query query;
     const std::string level = dcmtk::get_string(identifier, DCM_QueryRetrieveLevel);
-    if (level == "PATIENT")
-        query.level = QueryLevel::Patient;
-    else if (level == "STUDY")
-        query.level = QueryLevel::Study;
-    else if (level == "SERIES")
-        query.level = QueryLevel::Series;
-    else if (level == "IMAGE")
-        query.level = QueryLevel::Image;
+    if (level == "PATIENT") query.level = QueryLevel::Patient;
+    else if (level == "STUDY") query.level = QueryLevel::Study;
+    else if (level == "SERIES") query.level = QueryLevel::Series;
+    else if (level == "IMAGE") query.level = QueryLevel::Image;
     else
         throw Error(ErrorCode::InvalidArgument, "query identifier has Query/Retrieve Level '" + level +
                                                     "' (expected PATIENT, STUDY, SERIES or IMAGE)");

@@ -23,8 +23,8 @@ void native_to_rgb(std::span<const std::uint8_t> bytes, std::string_view photome
                    RgbView out) {
     const std::size_t need = native_frame_bytes(photometric, out.width(), out.height());
     if (bytes.size() < need) {
-        throw Error(ErrorCode::CorruptData, "frame holds " + std::to_string(bytes.size()) + " bytes, " +
-                                                std::to_string(need) + " expected");
+        throw Error(ErrorCode::CorruptData,
+                    "frame holds " + std::to_string(bytes.size()) + " bytes, " + std::to_string(need) + " expected");
     }
     const int w = out.width();
     if (photometric == "YBR_FULL_422") {

@@ -43,8 +43,8 @@ void check_pixel_format(const std::string& path, const std::string& photometric,
 
 // Pixel spacing: shared functional groups, else the first frame's, else Imaged Volume size / matrix size.
 void read_spacing(DcmItem& ds, InstanceDescription& d) {
-    for (DcmItem* groups : {get_item(ds, DCM_SharedFunctionalGroupsSequence),
-                            get_item(ds, DCM_PerFrameFunctionalGroupsSequence)}) {
+    for (DcmItem* groups :
+         {get_item(ds, DCM_SharedFunctionalGroupsSequence), get_item(ds, DCM_PerFrameFunctionalGroupsSequence)}) {
         if (!groups) continue;
         if (DcmItem* measures = get_item(*groups, DCM_PixelMeasuresSequence)) {
             d.spacing_row = get_double(*measures, DCM_PixelSpacing, 0);
@@ -91,10 +91,9 @@ void place_tiled_full(const std::string& path, DcmItem& ds, InstanceDescription&
     if (offset < 0 || offset + d.instance.number_of_frames > capacity) {
         throw Error(ErrorCode::CorruptData,
                     path + ": " + std::to_string(d.instance.number_of_frames) + " frames (offset " +
-                        std::to_string(offset) + ") but a TILED_FULL matrix of " + std::to_string(across) +
-                        " x " + std::to_string(down) + " tiles x " + std::to_string(d.focal_planes) +
-                        " focal planes x " + std::to_string(paths) + " optical paths holds " +
-                        std::to_string(capacity));
+                        std::to_string(offset) + ") but a TILED_FULL matrix of " + std::to_string(across) + " x " +
+                        std::to_string(down) + " tiles x " + std::to_string(d.focal_planes) + " focal planes x " +
+                        std::to_string(paths) + " optical paths holds " + std::to_string(capacity));
     }
     for (int f = 0; f < d.instance.number_of_frames; ++f) {
         const long g = offset + f;
@@ -133,10 +132,10 @@ void place_tiled_sparse(const std::string& path, DcmItem& ds, InstanceDescriptio
             continue;
         }
         if ((*x - 1) % d.tile_columns != 0 || (*y - 1) % d.tile_rows != 0) {
-            throw Error(ErrorCode::Unsupported,
-                        path + ": frame " + std::to_string(f + 1) + " at column " + std::to_string(*x) +
-                            ", row " + std::to_string(*y) + " is not on the " + std::to_string(d.tile_columns) +
-                            " x " + std::to_string(d.tile_rows) + " tile grid");
+            throw Error(ErrorCode::Unsupported, path + ": frame " + std::to_string(f + 1) + " at column " +
+                                                    std::to_string(*x) + ", row " + std::to_string(*y) +
+                                                    " is not on the " + std::to_string(d.tile_columns) + " x " +
+                                                    std::to_string(d.tile_rows) + " tile grid");
         }
         FramePlacement p;
         p.frame = f;
@@ -177,8 +176,8 @@ InstanceDescription describe_instance(const std::string& path) {
     if (header.transfer_syntax_detected)
         d.notes.push_back("no Transfer Syntax UID in the file meta information: detected " + inst.transfer_syntax_uid);
     if (transfer_syntax_kind(inst.transfer_syntax_uid) == PixelEncoding::Unsupported) {
-        throw Error(ErrorCode::Unsupported, path + ": transfer syntax " + uid_with_name(inst.transfer_syntax_uid) +
-                                                " is not supported");
+        throw Error(ErrorCode::Unsupported,
+                    path + ": transfer syntax " + uid_with_name(inst.transfer_syntax_uid) + " is not supported");
     }
 
     inst.photometric_interpretation = get_string(ds, DCM_PhotometricInterpretation);
@@ -217,11 +216,10 @@ InstanceDescription describe_instance(const std::string& path) {
     }
     if (d.tile_columns <= 0 || d.tile_rows <= 0 || d.total_columns <= 0 || d.total_rows <= 0 ||
         inst.number_of_frames <= 0) {
-        throw Error(ErrorCode::CorruptData,
-                    path + ": geometry makes no sense (tile " + std::to_string(d.tile_columns) + " x " +
-                        std::to_string(d.tile_rows) + ", total pixel matrix " + std::to_string(d.total_columns) +
-                        " x " + std::to_string(d.total_rows) + ", " + std::to_string(inst.number_of_frames) +
-                        " frames)");
+        throw Error(ErrorCode::CorruptData, path + ": geometry makes no sense (tile " + std::to_string(d.tile_columns) +
+                                                " x " + std::to_string(d.tile_rows) + ", total pixel matrix " +
+                                                std::to_string(d.total_columns) + " x " + std::to_string(d.total_rows) +
+                                                ", " + std::to_string(inst.number_of_frames) + " frames)");
     }
     if (d.flavor != ImageFlavor::Volume) return d;  // listed only: no tile map needed
 
@@ -248,20 +246,16 @@ InstanceDescription describe_instance(const std::string& path) {
         d.organization = TileOrganization::TiledSparse;
     } else {
         std::string note = "Dimension Organization Type ";
-        if (organization.empty())
-            note.append("absent");
-        else
-            note.append("'").append(organization).append("'");
+        if (organization.empty()) note.append("absent");
+        else note.append("'").append(organization).append("'");
         d.organization = positions ? TileOrganization::TiledSparse : TileOrganization::TiledFull;
         d.order_assumed = !positions;
         note.append(positions ? ": frame positions given, read as TILED_SPARSE"
                               : " and no frame positions: assumed TILED_FULL order");
         d.notes.push_back(std::move(note));
     }
-    if (d.organization == TileOrganization::TiledFull)
-        place_tiled_full(path, ds, d);
-    else
-        place_tiled_sparse(path, ds, d);
+    if (d.organization == TileOrganization::TiledFull) place_tiled_full(path, ds, d);
+    else place_tiled_sparse(path, ds, d);
     return d;
 }
 

@@ -13,9 +13,9 @@ namespace scalestain {
 
 // One frame of an instance, placed on the tile grid of its level.
 struct FramePlacement {
-    int frame = 0;        // local to the instance, 0-based
-    int tile_index = 0;   // row * tiles_across + col
-    double plane_key = 0; // focal plane index (TILED_FULL) or Z offset (TILED_SPARSE)
+    int frame = 0;         // local to the instance, 0-based
+    int tile_index = 0;    // row * tiles_across + col
+    double plane_key = 0;  // focal plane index (TILED_FULL) or Z offset (TILED_SPARSE)
     std::string optical_path;
 };
 

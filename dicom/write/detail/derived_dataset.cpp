@@ -81,8 +81,8 @@ DerivedDatasetBuilder::DerivedDatasetBuilder(const DerivedSeriesSpec& spec, cons
     DcmDataset& d = common_;
     copy_source_modules(source, d);
 
-    const std::string title = "Scale Stain " + target_name(spec.stain) + ", sensitivity " +
-                              spec.stain.sensitivity_label;
+    const std::string title =
+        "Scale Stain " + target_name(spec.stain) + ", sensitivity " + spec.stain.sensitivity_label;
     put_wsi_series(d, {spec.study_instance_uid, uids.series_instance_uid, spec.frame_of_reference_uid,
                        spec.series_number, title, spec.content_datetime, "scalestain", spec.stain.software_version});
     put_source_references(d, spec.source_instances, spec.study_instance_uid);
@@ -119,8 +119,8 @@ std::unique_ptr<DcmDataset> DerivedDatasetBuilder::instance(const InstancePlacem
     WsiLevelInstance instance;
     instance.sop_instance_uid = uids_.instance_uids[std::size_t(p.level)][std::size_t(p.part)];
     instance.instance_number = p.instance_number;
-    instance.image_type = level.downsample == 1 ? "DERIVED\\PRIMARY\\VOLUME\\NONE"
-                                                : "DERIVED\\PRIMARY\\VOLUME\\RESAMPLED";
+    instance.image_type =
+        level.downsample == 1 ? "DERIVED\\PRIMARY\\VOLUME\\NONE" : "DERIVED\\PRIMARY\\VOLUME\\RESAMPLED";
     instance.frames = p.frames;
     instance.columns = level.columns;
     instance.rows = level.rows;
@@ -133,14 +133,14 @@ std::unique_ptr<DcmDataset> DerivedDatasetBuilder::instance(const InstancePlacem
     std::string description = "Scale Stain importance map of " + target_name(spec_.stain) + " (stain preset " +
                               spec_.stain.preset + "): colour deconvolution at source level " +
                               std::to_string(spec_.stain.start_level) + ", optical density " +
-                              ds(spec_.stain.od_background) + " to " + ds(spec_.stain.od_full) +
-                              " mapped to 0 to 255";
+                              ds(spec_.stain.od_background) + " to " + ds(spec_.stain.od_full) + " mapped to 0 to 255";
     if (level.downsample > 1)
         description += ", then maximum of 2x2 blocks down to 1/" + std::to_string(level.downsample);
     put(*d, DCM_DerivationDescription, description);
 
     if (p.parts > 1) {
-        put(*d, DCM_ConcatenationUID, derive_uid({"concatenation", uids_.series_instance_uid, std::to_string(p.level)}));
+        put(*d, DCM_ConcatenationUID,
+            derive_uid({"concatenation", uids_.series_instance_uid, std::to_string(p.level)}));
         put(*d, DCM_SOPInstanceUIDOfConcatenationSource,
             derive_uid({"concatenation-source", uids_.series_instance_uid, std::to_string(p.level)}));
         put_u16(*d, DCM_InConcatenationNumber, Uint16(p.part + 1));

@@ -16,10 +16,10 @@ namespace scalestain {
 // Where an instance sits in the series.
 struct InstancePlacement {
     int level = 0;
-    int part = 0;          // 0-based position in the level's concatenation
-    int parts = 1;         // instances the level is split into
-    int frames = 0;        // frames in this instance
-    int first_frame = 0;   // 0-based index of its first frame in the level
+    int part = 0;         // 0-based position in the level's concatenation
+    int parts = 1;        // instances the level is split into
+    int frames = 0;       // frames in this instance
+    int first_frame = 0;  // 0-based index of its first frame in the level
     int instance_number = 1;
 };
 

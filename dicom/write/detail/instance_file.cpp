@@ -27,7 +27,10 @@ void patch_compression_ratio(const std::string& path, std::size_t header_bytes, 
     if (std::fread(header.data(), 1, header.size(), file.get()) != header.size())
         throw Error(ErrorCode::Io, "cannot read back the header of " + path);
     // (0028,2112) DS in Explicit VR Little Endian; the placeholder ends its value.
-    const std::string tag("\x28\x00\x12\x21" "DS", 6);
+    const std::string tag(
+        "\x28\x00\x12\x21"
+        "DS",
+        6);
     const std::size_t at = header.find(tag);
     if (at == std::string::npos || at + 8 > header.size())
         throw Error(ErrorCode::Internal, "no Lossy Image Compression Ratio in the header of " + path);

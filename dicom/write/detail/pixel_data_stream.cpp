@@ -58,8 +58,8 @@ void PixelDataStream::write_frame(std::span<const std::uint8_t> frame) {
 void PixelDataStream::close() {
     if (!file_) return;
     if (written_ != frames_)
-        throw Error(ErrorCode::InvalidArgument, path_ + " received " + std::to_string(written_) + " of " +
-                                                    std::to_string(frames_) + " frames");
+        throw Error(ErrorCode::InvalidArgument,
+                    path_ + " received " + std::to_string(written_) + " of " + std::to_string(frames_) + " frames");
     if (encapsulated_) {
         std::vector<std::uint8_t> trailer;
         append_item_header(trailer, kSequenceEnd, 0);

@@ -41,8 +41,7 @@ void check_level_sizes(std::string_view series, std::string_view first_level,
 }
 
 void check_content_datetime(std::string_view series, const std::string& datetime) {
-    if (!datetime.empty() &&
-        (datetime.size() != 14 || datetime.find_first_not_of("0123456789") != std::string::npos))
+    if (!datetime.empty() && (datetime.size() != 14 || datetime.find_first_not_of("0123456789") != std::string::npos))
         invalid(series, "content date-time must be YYYYMMDDHHMMSS: " + datetime);
 }
 

@@ -23,37 +23,85 @@ using dcmtk::put;
 const DcmTagKey kCopied[] = {
     DCM_SpecificCharacterSet,
     // Patient
-    DCM_PatientName, DCM_PatientID, DCM_IssuerOfPatientID, DCM_IssuerOfPatientIDQualifiersSequence,
-    DCM_TypeOfPatientID, DCM_PatientBirthDate, DCM_PatientBirthTime, DCM_PatientSex, DCM_OtherPatientIDsSequence,
-    DCM_OtherPatientNames, DCM_EthnicGroup, DCM_PatientComments, DCM_PatientSpeciesDescription,
-    DCM_PatientSpeciesCodeSequence, DCM_PatientBreedDescription, DCM_PatientBreedCodeSequence,
-    DCM_BreedRegistrationSequence, DCM_ResponsiblePerson, DCM_ResponsiblePersonRole, DCM_ResponsibleOrganization,
-    DCM_PatientIdentityRemoved, DCM_DeidentificationMethod, DCM_DeidentificationMethodCodeSequence,
+    DCM_PatientName,
+    DCM_PatientID,
+    DCM_IssuerOfPatientID,
+    DCM_IssuerOfPatientIDQualifiersSequence,
+    DCM_TypeOfPatientID,
+    DCM_PatientBirthDate,
+    DCM_PatientBirthTime,
+    DCM_PatientSex,
+    DCM_OtherPatientIDsSequence,
+    DCM_OtherPatientNames,
+    DCM_EthnicGroup,
+    DCM_PatientComments,
+    DCM_PatientSpeciesDescription,
+    DCM_PatientSpeciesCodeSequence,
+    DCM_PatientBreedDescription,
+    DCM_PatientBreedCodeSequence,
+    DCM_BreedRegistrationSequence,
+    DCM_ResponsiblePerson,
+    DCM_ResponsiblePersonRole,
+    DCM_ResponsibleOrganization,
+    DCM_PatientIdentityRemoved,
+    DCM_DeidentificationMethod,
+    DCM_DeidentificationMethodCodeSequence,
     DCM_QualityControlSubject,
     // General Study
-    DCM_StudyDate, DCM_StudyTime, DCM_ReferringPhysicianName, DCM_ReferringPhysicianIdentificationSequence,
-    DCM_StudyID, DCM_AccessionNumber, DCM_IssuerOfAccessionNumberSequence, DCM_StudyDescription,
-    DCM_PhysiciansOfRecord, DCM_NameOfPhysiciansReadingStudy, DCM_ProcedureCodeSequence,
-    DCM_ReasonForPerformedProcedureCodeSequence, DCM_ReferencedStudySequence,
+    DCM_StudyDate,
+    DCM_StudyTime,
+    DCM_ReferringPhysicianName,
+    DCM_ReferringPhysicianIdentificationSequence,
+    DCM_StudyID,
+    DCM_AccessionNumber,
+    DCM_IssuerOfAccessionNumberSequence,
+    DCM_StudyDescription,
+    DCM_PhysiciansOfRecord,
+    DCM_NameOfPhysiciansReadingStudy,
+    DCM_ProcedureCodeSequence,
+    DCM_ReasonForPerformedProcedureCodeSequence,
+    DCM_ReferencedStudySequence,
     // Patient Study
-    DCM_AdmittingDiagnosesDescription, DCM_AdmittingDiagnosesCodeSequence, DCM_PatientAge, DCM_PatientSize,
-    DCM_PatientWeight, DCM_Occupation, DCM_AdditionalPatientHistory, DCM_PatientSexNeutered,
+    DCM_AdmittingDiagnosesDescription,
+    DCM_AdmittingDiagnosesCodeSequence,
+    DCM_PatientAge,
+    DCM_PatientSize,
+    DCM_PatientWeight,
+    DCM_Occupation,
+    DCM_AdditionalPatientHistory,
+    DCM_PatientSexNeutered,
     // Frame of Reference
     DCM_PositionReferenceIndicator,
     // Specimen
-    DCM_ContainerIdentifier, DCM_IssuerOfTheContainerIdentifierSequence, DCM_AlternateContainerIdentifierSequence,
-    DCM_ContainerTypeCodeSequence, DCM_ContainerDescription, DCM_ContainerComponentSequence,
+    DCM_ContainerIdentifier,
+    DCM_IssuerOfTheContainerIdentifierSequence,
+    DCM_AlternateContainerIdentifierSequence,
+    DCM_ContainerTypeCodeSequence,
+    DCM_ContainerDescription,
+    DCM_ContainerComponentSequence,
     DCM_SpecimenDescriptionSequence,
     // Acquisition: the derived pixels show what the source acquired
-    DCM_AcquisitionDateTime, DCM_AcquisitionDuration, DCM_AcquisitionContextSequence,
+    DCM_AcquisitionDateTime,
+    DCM_AcquisitionDuration,
+    DCM_AcquisitionContextSequence,
     // Whole Slide Microscopy Image
-    DCM_ImageOrientationSlide, DCM_FocusMethod, DCM_ExtendedDepthOfField,
+    DCM_ImageOrientationSlide,
+    DCM_FocusMethod,
+    DCM_ExtendedDepthOfField,
 };
 
 // Type 2 attributes that must be present, empty when the source does not know them.
 const DcmTagKey kType2[] = {
-    DCM_PatientName, DCM_PatientID, DCM_PatientBirthDate, DCM_PatientSex, DCM_StudyDate, DCM_StudyTime,
-    DCM_ReferringPhysicianName, DCM_StudyID, DCM_AccessionNumber, DCM_PositionReferenceIndicator,
+    DCM_PatientName,
+    DCM_PatientID,
+    DCM_PatientBirthDate,
+    DCM_PatientSex,
+    DCM_StudyDate,
+    DCM_StudyTime,
+    DCM_ReferringPhysicianName,
+    DCM_StudyID,
+    DCM_AccessionNumber,
+    DCM_PositionReferenceIndicator,
 };
 const DcmTagKey kType2Sequences[] = {
     DCM_IssuerOfTheContainerIdentifierSequence,
@@ -72,8 +120,8 @@ std::unique_ptr<DcmFileFormat> load_source_header(const std::string& path) {
     auto file = std::make_unique<DcmFileFormat>();
     // Up to Pixel Data only: every module copied lies before it, and loading the pixel items (each one
     // smaller than any read limit) would read the whole level into memory, once per derived series.
-    const OFCondition cond = file->loadFileUntilTag(path.c_str(), EXS_Unknown, EGL_noChange, 64 * 1024,
-                                                    ERM_autoDetect, DCM_PixelData);
+    const OFCondition cond =
+        file->loadFileUntilTag(path.c_str(), EXS_Unknown, EGL_noChange, 64 * 1024, ERM_autoDetect, DCM_PixelData);
     if (cond.bad())
         throw Error(ErrorCode::CorruptData, "cannot read representative source " + path + ": " + cond.text());
     return file;

@@ -72,9 +72,12 @@ void put_pixel_description(DcmItem& d, const SourceSeriesSpec& spec) {
 
 const char* source_photometric(FrameCodec codec) noexcept {
     switch (codec) {
-        case FrameCodec::JpegBaseline: return "YBR_FULL_422";
-        case FrameCodec::Jpeg2000Lossless: return "YBR_RCT";
-        default: return "RGB";
+        case FrameCodec::JpegBaseline:
+            return "YBR_FULL_422";
+        case FrameCodec::Jpeg2000Lossless:
+            return "YBR_RCT";
+        default:
+            return "RGB";
     }
 }
 
@@ -117,7 +120,8 @@ std::unique_ptr<DcmDataset> source_instance_dataset(const SourceSeriesSpec& spec
         put(d, DCM_DerivationDescription, from->derivation_descriptions[std::size_t(level_index)]);
         put_source_references(d, from->source_instances, uids.study_instance_uid);
     } else if (level.downsample > 1) {
-        put(d, DCM_DerivationDescription, "mean of 2x2 blocks of the base level, down to 1/" + std::to_string(level.downsample));
+        put(d, DCM_DerivationDescription,
+            "mean of 2x2 blocks of the base level, down to 1/" + std::to_string(level.downsample));
     }
     put_pixel_description(d, spec);
     put_lossy_compression(d, std::move(history), spec.codec);

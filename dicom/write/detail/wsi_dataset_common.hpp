@@ -88,8 +88,7 @@ DcmItem& put_single_optical_path(DcmItem& dataset, std::string_view description,
 
 // Image Pixel of 8-bit unsigned samples: Samples per Pixel, Photometric Interpretation, Rows and Columns of
 // a frame, Bits Allocated and Stored 8, High Bit 7, Pixel Representation 0.
-void put_image_pixel_8bit(DcmItem& dataset, int samples_per_pixel, std::string_view photometric, int columns,
-                          int rows);
+void put_image_pixel_8bit(DcmItem& dataset, int samples_per_pixel, std::string_view photometric, int columns, int rows);
 
 // The lossy compression history of the representative source `source`, read from the file at `path` (its
 // size estimates a missing ratio, see source_lossy_history). Never throws.

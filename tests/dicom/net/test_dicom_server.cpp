@@ -56,11 +56,27 @@ public:
     }
 
     std::string stored_path(const std::string& uid) const { return store_dir_ + "/" + uid + ".dcm"; }
-    std::vector<IncomingInstance> stored() const { std::lock_guard lock(mutex_); return stored_; }
-    std::vector<std::pair<AssociationInfo, std::string>> rejected() const { std::lock_guard lock(mutex_); return rejected_; }
-    std::vector<std::pair<AssociationInfo, std::string>> ended() const { std::lock_guard lock(mutex_); return ended_; }
-    struct Refusal { IncomingInstance instance; std::uint16_t status; std::string why; };
-    std::vector<Refusal> refused() const { std::lock_guard lock(mutex_); return refused_; }
+    std::vector<IncomingInstance> stored() const {
+        std::lock_guard lock(mutex_);
+        return stored_;
+    }
+    std::vector<std::pair<AssociationInfo, std::string>> rejected() const {
+        std::lock_guard lock(mutex_);
+        return rejected_;
+    }
+    std::vector<std::pair<AssociationInfo, std::string>> ended() const {
+        std::lock_guard lock(mutex_);
+        return ended_;
+    }
+    struct Refusal {
+        IncomingInstance instance;
+        std::uint16_t status;
+        std::string why;
+    };
+    std::vector<Refusal> refused() const {
+        std::lock_guard lock(mutex_);
+        return refused_;
+    }
 
     std::function<void(const IncomingInstance&)> before_store;
 
@@ -123,7 +139,7 @@ TEST_F(DicomServerTest, AnswersEcho) {
 
 TEST_F(DicomServerTest, StoresEveryTransferSyntaxBitPreserving) {
     start();
-    const std::vector<std::string> files = {"hd_sm_image.dcm", "w2d_raw.dicom", "ezwsi_camelyon.dcm",
+    const std::vector<std::string> files = {"hd_sm_image.dcm",      "w2d_raw.dicom",          "ezwsi_camelyon.dcm",
                                             "gmi_camelyon_j2k.dcm", "hd_sm_image_jpegls.dcm", "w2d_jpeg.dicom"};
     std::string args;
     for (const auto& f : files) args += " " + data_file(f);
@@ -177,8 +193,8 @@ TEST_F(DicomServerTest, RejectsUnknownCallingAndCalledAe) {
     EXPECT_NE(bad.exit_code, 0);
     EXPECT_NE(bad.output.find("Calling AE Title Not Recognized"), std::string::npos) << bad.output;
     EXPECT_EQ(net_test::run("echoscu " + peer("GOODSCU")).exit_code, 0);
-    const auto wrong_called = net_test::run("echoscu -aet GOODSCU -aec OTHER 127.0.0.1 " +
-                                            std::to_string(server_->bound_port()));
+    const auto wrong_called =
+        net_test::run("echoscu -aet GOODSCU -aec OTHER 127.0.0.1 " + std::to_string(server_->bound_port()));
     EXPECT_NE(wrong_called.exit_code, 0);
     EXPECT_NE(wrong_called.output.find("Called AE Title Not Recognized"), std::string::npos) << wrong_called.output;
     const auto rejected = handlers_.rejected();
@@ -306,7 +322,8 @@ TEST(DicomServerFind, AnswersStudyRootFindWithPendingMatches) {
     DicomServer server(config, handlers);
     server.start();
     const std::string peer = "-aet TESTSCU -aec SCALESTAIN 127.0.0.1 " + std::to_string(server.bound_port());
-    const auto found = net_test::run("findscu -v -S -k QueryRetrieveLevel=STUDY -k PatientID=PAT-7 -k StudyInstanceUID " + peer);
+    const auto found =
+        net_test::run("findscu -v -S -k QueryRetrieveLevel=STUDY -k PatientID=PAT-7 -k StudyInstanceUID " + peer);
     EXPECT_EQ(found.exit_code, 0) << found.output;
     EXPECT_NE(found.output.find("Find Response: 1 (Pending)"), std::string::npos) << found.output;
     EXPECT_NE(found.output.find("Find Response: 2 (Pending)"), std::string::npos) << found.output;

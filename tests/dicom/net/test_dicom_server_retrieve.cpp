@@ -169,8 +169,8 @@ TEST_F(DicomServerRetrieveTest, DestinationDownFailsEverySubOperationWithA702) {
 }
 
 TEST_F(DicomServerRetrieveTest, RetrieveWithoutUniqueKeyIsRefusedWithTheHandlersStatus) {
-    const auto moved = net_test::run("movescu -d " + peer("-aet MOVESCU -aem DEST") +
-                                     " -k QueryRetrieveLevel=SERIES -k Modality=SM");
+    const auto moved =
+        net_test::run("movescu -d " + peer("-aet MOVESCU -aem DEST") + " -k QueryRetrieveLevel=SERIES -k Modality=SM");
     EXPECT_NE(moved.output.find("0xa900"), std::string::npos) << moved.output;
 }
 
@@ -212,20 +212,20 @@ TEST_F(DicomServerRetrieveTest, GetDeliversEachStoredSyntaxUnchangedWhenThePeerL
 
     // getscu offers one storage context per SOP class, led by the syntax its option prefers.
     const std::vector<std::pair<std::string, std::string>> cases = {
-        {data_file("w2d_jpeg.dicom"), "+xy"},      // JPEG baseline
-        {data_file("w2d_jpeg2000.dicom"), "+xv"},  // JPEG 2000 lossless
+        {data_file("w2d_jpeg.dicom"), "+xy"},          // JPEG baseline
+        {data_file("w2d_jpeg2000.dicom"), "+xv"},      // JPEG 2000 lossless
         {data_file("hd_sm_image_jpegls.dcm"), "+xt"},  // JPEG-LS lossless
-        {rle, "+xr"},                              // RLE lossless
-        {data_file("hd_sm_image.dcm"), ""},        // Explicit VR Little Endian (getscu's default)
+        {rle, "+xr"},                                  // RLE lossless
+        {data_file("hd_sm_image.dcm"), ""},            // Explicit VR Little Endian (getscu's default)
     };
     for (std::size_t i = 0; i < cases.size(); ++i) {
         const auto& [file, option] = cases[i];
         SCOPED_TRACE(file);
         const std::string out = temp_.file("got-" + std::to_string(i));
         fs::create_directories(out);
-        const auto got = net_test::run("getscu -v +B " + option + " -od " + out + " " + peer("-aet GETSCU") +
-                                       " -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID=" +
-                                       read_instance_header(file).sop_instance_uid);
+        const auto got = net_test::run(
+            "getscu -v +B " + option + " -od " + out + " " + peer("-aet GETSCU") +
+            " -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID=" + read_instance_header(file).sop_instance_uid);
         ASSERT_EQ(got.exit_code, 0) << got.output;
         EXPECT_EQ(by_uid(files_in(out)), by_uid({file})) << got.output;
         EXPECT_NE(got.output.find("Received C-GET Response (Success)"), std::string::npos) << got.output;

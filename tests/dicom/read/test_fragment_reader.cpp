@@ -39,7 +39,8 @@ struct Indexed {
         DcmElement* element = nullptr;
         slide_files::require(ds.findAndGetElement(DCM_PixelData, element).good());
         DcmPixelSequence* seq = nullptr;
-        slide_files::require(static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(xfer, nullptr, seq).good());
+        slide_files::require(
+            static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(xfer, nullptr, seq).good());
         long frames = 0;
         slide_files::require(ds.findAndGetLongInt(DCM_NumberOfFrames, frames).good());
         index = index_fragments(*seq, ds, int(frames), encoding, cache);
@@ -113,8 +114,14 @@ std::vector<std::vector<std::uint8_t>> write_odd_split(const std::string& target
     std::vector<std::vector<std::uint8_t>> frames;
     std::vector<std::uint8_t> out(bytes.begin(), bytes.begin() + std::ptrdiff_t(start));
     auto item = [&out](const std::uint8_t* value, std::uint32_t length) {
-        const std::uint8_t header[8] = {0xFE, 0xFF, 0x00, 0xE0, std::uint8_t(length), std::uint8_t(length >> 8),
-                                        std::uint8_t(length >> 16), std::uint8_t(length >> 24)};
+        const std::uint8_t header[8] = {0xFE,
+                                        0xFF,
+                                        0x00,
+                                        0xE0,
+                                        std::uint8_t(length),
+                                        std::uint8_t(length >> 8),
+                                        std::uint8_t(length >> 16),
+                                        std::uint8_t(length >> 24)};
         out.insert(out.end(), header, header + 8);
         out.insert(out.end(), value, value + length);
     };
@@ -128,7 +135,8 @@ std::vector<std::vector<std::uint8_t>> write_odd_split(const std::string& target
     }
     const std::uint8_t delimiter[8] = {0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0};
     out.insert(out.end(), delimiter, delimiter + 8);
-    std::ofstream(target, std::ios::binary).write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size()));
+    std::ofstream(target, std::ios::binary)
+        .write(reinterpret_cast<const char*>(out.data()), std::streamsize(out.size()));
     return frames;
 }
 

@@ -30,8 +30,7 @@ WsiLevel base_level(const std::vector<std::string>& paths) {
 }
 
 // The whole total pixel matrix of a level; counts broken frames into *broken when given.
-RgbImage read_whole(const WsiLevel& level, int* broken = nullptr,
-                    FrameSource::ProblemHandler handler = {}) {
+RgbImage read_whole(const WsiLevel& level, int* broken = nullptr, FrameSource::ProblemHandler handler = {}) {
     FrameSource source(std::move(handler));
     RgbImage image(level.total_columns, level.total_rows);
     const int b = source.read_region(level, 0, 0, image.view());
@@ -123,8 +122,8 @@ TEST(FrameSource, OtherTransferSyntaxesEqualUncompressed) {
         EXPECT_EQ(d.max, 0) << name;
     }
     // Near-lossless JPEG-LS keeps every sample within the requested deviation.
-    ASSERT_TRUE(run_tool("dcmcjpls --encode-nearlossless --max-deviation 2 " + raw_path + " " +
-                         dir.file("jpegls_near.dcm")));
+    ASSERT_TRUE(
+        run_tool("dcmcjpls --encode-nearlossless --max-deviation 2 " + raw_path + " " + dir.file("jpegls_near.dcm")));
     const WsiLevel near = base_level({dir.file("jpegls_near.dcm")});
     EXPECT_EQ(near.transfer_syntax_uid, "1.2.840.10008.1.2.4.81");
     const Difference d = compare(reference, read_whole(near));
@@ -181,9 +180,8 @@ TEST(FrameSource, FragmentedJpegFramesWithAnyOffsetTable) {
         DcmElement* element = nullptr;
         slide_files::require(ds.findAndGetElement(DCM_PixelData, element).good());
         DcmPixelSequence* seq = nullptr;
-        slide_files::require(static_cast<DcmPixelData*>(element)
-                                 ->getEncapsulatedRepresentation(EXS_JPEGProcess1, nullptr, seq)
-                                 .good());
+        slide_files::require(
+            static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGProcess1, nullptr, seq).good());
         DcmPixelItem* table = nullptr;
         slide_files::require(seq->getItem(table, 0).good());
         Uint8* bytes = nullptr;
@@ -212,7 +210,8 @@ TEST(FrameSource, FragmentedJpegFramesWithAnyOffsetTable) {
     DcmElement* element = nullptr;
     ASSERT_TRUE(file.getDataset()->findAndGetElement(DCM_PixelData, element).good());
     DcmPixelSequence* seq = nullptr;
-    ASSERT_TRUE(static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGProcess1, nullptr, seq).good());
+    ASSERT_TRUE(
+        static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGProcess1, nullptr, seq).good());
     EXPECT_GT(seq->card(), 13ul);
 }
 
@@ -247,7 +246,8 @@ TEST(FrameSource, NonStandardFileDecodesEveryFrame) {
     if (!slide_files::shared_exists("pathml_small_dicom.dcm"))
         GTEST_SKIP() << "shared file " << slide_files::shared_path("pathml_small_dicom.dcm") << " absent";
     int broken = -1;
-    const MeanColour m = mean_colour(read_whole(base_level({slide_files::shared_path("pathml_small_dicom.dcm")}), &broken));
+    const MeanColour m =
+        mean_colour(read_whole(base_level({slide_files::shared_path("pathml_small_dicom.dcm")}), &broken));
     EXPECT_EQ(broken, 0);
     EXPECT_GT(m.r, m.g);
 }
@@ -280,9 +280,8 @@ TEST(FrameSource, BrokenFrameIsReportedAndFilledWithBackground) {
         DcmElement* element = nullptr;
         slide_files::require(ds.findAndGetElement(DCM_PixelData, element).good());
         DcmPixelSequence* seq = nullptr;
-        slide_files::require(static_cast<DcmPixelData*>(element)
-                                 ->getEncapsulatedRepresentation(EXS_JPEGProcess1, nullptr, seq)
-                                 .good());
+        slide_files::require(
+            static_cast<DcmPixelData*>(element)->getEncapsulatedRepresentation(EXS_JPEGProcess1, nullptr, seq).good());
         DcmPixelItem* item = nullptr;
         slide_files::require(seq->getItem(item, 3).good());
         const std::vector<Uint8> junk(1000, 0x5A);

@@ -37,8 +37,7 @@ TEST(JpegColourRule, AdobeTransformFlagDecides) {
 }
 
 TEST(JpegColourRule, JfifMeansYCbCrWhateverTheLabel) {
-    EXPECT_EQ(jpeg_components_of(stream({kSoi, kJfif, sof(1, 0x11, 2, 0x11, 3, 0x11)}), "RGB"),
-              JpegComponents::YCbCr);
+    EXPECT_EQ(jpeg_components_of(stream({kSoi, kJfif, sof(1, 0x11, 2, 0x11, 3, 0x11)}), "RGB"), JpegComponents::YCbCr);
 }
 
 TEST(JpegColourRule, ComponentIdsRgbMeanRgb) {

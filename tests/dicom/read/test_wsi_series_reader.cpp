@@ -194,7 +194,7 @@ TEST(WsiSeriesReader, ConcatenationMergesIntoOneLevel) {
     EXPECT_EQ(l.tile(2, 1).frame, 6);
     EXPECT_EQ(l.tile(3, 1).instance, 1);  // global frame 7
     EXPECT_EQ(l.tile(3, 1).frame, 0);
-    EXPECT_EQ(l.tile(3, 2).frame, 4);     // global frame 11
+    EXPECT_EQ(l.tile(3, 2).frame, 4);  // global frame 11
 }
 
 // The 12 frames of w2d_raw as one row of 4 tiles (957 x 256) seen through 3 optical paths or 3 planes.

@@ -102,8 +102,7 @@ std::vector<std::uint8_t> feed(DerivedSeriesWriter& writer, const DerivedSeriesS
                         tile.at(x, y) = pixel_value(int(l), tx * spec.tile_columns + x, ty * spec.tile_rows + y);
                 writer.add_tile(int(l), tile.view());
                 for (int y = 0; y < spec.tile_rows; ++y)
-                    for (int x = 0; x < spec.tile_columns; ++x)
-                        expected.push_back(x < w && y < h ? tile.at(x, y) : 0);
+                    for (int x = 0; x < spec.tile_columns; ++x) expected.push_back(x < w && y < h ? tile.at(x, y) : 0);
             }
         }
     }
@@ -116,7 +115,8 @@ int tiles(const DerivedSeriesSpec& spec, int level) {
 }
 
 void write_bytes(const fs::path& path, const std::vector<std::uint8_t>& bytes) {
-    std::ofstream(path, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
+    std::ofstream(path, std::ios::binary)
+        .write(reinterpret_cast<const char*>(bytes.data()), std::streamsize(bytes.size()));
 }
 
 std::vector<std::uint8_t> read_bytes(const fs::path& path) {
@@ -134,7 +134,8 @@ std::string reassemble(const std::vector<std::string>& parts, const fs::path& wh
         "parts = sorted((pydicom.dcmread(f) for f in sys.argv[2:]), key=lambda d: int(d.InConcatenationNumber))\n"
         "d = parts[0]\n"
         "if d.file_meta.TransferSyntaxUID.is_compressed:\n"
-        "  d.PixelData = encapsulate([f for p in parts for f in generate_pixel_data_frame(p.PixelData, int(p.NumberOfFrames))], has_bot=True)\n"
+        "  d.PixelData = encapsulate([f for p in parts for f in generate_pixel_data_frame(p.PixelData, "
+        "int(p.NumberOfFrames))], has_bot=True)\n"
         "else:\n"
         "  d.PixelData = b\"\".join(p.PixelData for p in parts)\n"
         "d.NumberOfFrames = sum(int(p.NumberOfFrames) for p in parts)\n"
@@ -151,13 +152,14 @@ std::string reassemble(const std::vector<std::string>& parts, const fs::path& wh
 // Decodes the frames of `files` (in order) with pydicom and prints the largest absolute difference from
 // the bytes of `expected`, or a reason it could not compare.
 std::string pydicom_max_difference(const fs::path& expected, const std::vector<std::string>& files) {
-    std::string command = "/usr/bin/python3 -c '"
-                          "import sys, numpy as np, pydicom\n"
-                          "want = np.fromfile(sys.argv[1], dtype=np.uint8).astype(int)\n"
-                          "got = np.concatenate([pydicom.dcmread(f).pixel_array.reshape(-1) for f in sys.argv[2:]])\n"
-                          "print(\"size\", got.size, want.size) if got.size != want.size else "
-                          "print(\"maxdiff\", int(np.abs(got.astype(int) - want).max()))' " +
-                          expected.string();
+    std::string command =
+        "/usr/bin/python3 -c '"
+        "import sys, numpy as np, pydicom\n"
+        "want = np.fromfile(sys.argv[1], dtype=np.uint8).astype(int)\n"
+        "got = np.concatenate([pydicom.dcmread(f).pixel_array.reshape(-1) for f in sys.argv[2:]])\n"
+        "print(\"size\", got.size, want.size) if got.size != want.size else "
+        "print(\"maxdiff\", int(np.abs(got.astype(int) - want).max()))' " +
+        expected.string();
     for (const std::string& f : files) command += " " + f;
     return test::run(command);
 }
@@ -203,9 +205,8 @@ std::string dump(const std::string& path) { return test::run("/usr/bin/dcmdump +
 class DerivedSeriesWriterTest : public ::testing::Test {
 protected:
     void SetUp() override {
-        dir_ = fs::temp_directory_path() /
-               ("scalestain_writer_" + std::to_string(::getpid()) + "_" +
-                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        dir_ = fs::temp_directory_path() / ("scalestain_writer_" + std::to_string(::getpid()) + "_" +
+                                            ::testing::UnitTest::GetInstance()->current_test_info()->name());
         fs::remove_all(dir_);
         fs::create_directories(dir_);
     }
@@ -273,11 +274,15 @@ TEST_F(DerivedSeriesWriterTest, AttributesDescribeTheDerivedLevels) {
     const std::string out = test::run(script + written[0].path + " " + written[1].path);
     EXPECT_EQ(out,
               "1.2.840.10008.5.1.4.1.1.77.1.6 DERIVED\\PRIMARY\\VOLUME\\NONE MONOCHROME2 8 600 300 6 "
-              "0.028968/0.028969 " + camelyon_ref().study_instance_uid + " 688425 TILED_FULL GO-1692287590758-1-A-0 "
-              "Scale_Stain_DAB,_sensitivity_40x True 644438 644438 00 1 7\n"
-              "1.2.840.10008.5.1.4.1.1.77.1.6 DERIVED\\PRIMARY\\VOLUME\\RESAMPLED MONOCHROME2 8 300 150 2 "
-              "0.057936/0.057938 " + camelyon_ref().study_instance_uid + " 688425 TILED_FULL GO-1692287590758-1-A-0 "
-              "Scale_Stain_DAB,_sensitivity_40x True 644438 644438 00 2 7\n");
+              "0.028968/0.028969 " +
+                  camelyon_ref().study_instance_uid +
+                  " 688425 TILED_FULL GO-1692287590758-1-A-0 "
+                  "Scale_Stain_DAB,_sensitivity_40x True 644438 644438 00 1 7\n"
+                  "1.2.840.10008.5.1.4.1.1.77.1.6 DERIVED\\PRIMARY\\VOLUME\\RESAMPLED MONOCHROME2 8 300 150 2 "
+                  "0.057936/0.057938 " +
+                  camelyon_ref().study_instance_uid +
+                  " 688425 TILED_FULL GO-1692287590758-1-A-0 "
+                  "Scale_Stain_DAB,_sensitivity_40x True 644438 644438 00 2 7\n");
     const std::string text = dump(written[0].path);
     // The stain as a coded Staining step: hematoxylin has a CID 8112 code, DAB does not and is text.
     EXPECT_NE(text.find("(0008,0100) SH [127790008]"), std::string::npos);

@@ -95,7 +95,8 @@ void check_series(const SourceSeriesSpec& spec, const std::vector<SourceInstance
         const int down = (level.rows + spec.tile_rows - 1) / spec.tile_rows;
         const bool holes = instance.frames < across * down;
         EXPECT_EQ(holes, spec.sparse && across * down > 1);
-        EXPECT_EQ(test::dciodvfy_errors(instance.path), holes ? test::dciodvfy_tile_count_error(instance.frames, across, down) : "")
+        EXPECT_EQ(test::dciodvfy_errors(instance.path),
+                  holes ? test::dciodvfy_tile_count_error(instance.frames, across, down) : "")
             << instance.path;
     }
     for (const auto& entry : fs::directory_iterator(spec.output_directory))
@@ -133,7 +134,8 @@ void check_series(const SourceSeriesSpec& spec, const std::vector<SourceInstance
                     for (int x = 0; x < inside_w; ++x) {
                         const Rgb8 e = expected_pixel(int(l), col * spec.tile_columns + x, row * spec.tile_rows + y);
                         const Rgb8 a = tile.at(x, y);
-                        max_error = std::max({max_error, std::abs(a.r - e.r), std::abs(a.g - e.g), std::abs(a.b - e.b)});
+                        max_error =
+                            std::max({max_error, std::abs(a.r - e.r), std::abs(a.g - e.g), std::abs(a.b - e.b)});
                     }
             }
         EXPECT_LE(max_error, tolerance);
@@ -234,7 +236,8 @@ TEST(SrgbProfile, LittleCmsReadsItAsAnRgbDisplayProfile) {
         "t = ImageCms.buildTransform(p, ImageCms.createProfile(\"sRGB\"), \"RGB\", \"RGB\")\n"
         "from PIL import Image\n"
         "im = ImageCms.applyTransform(Image.new(\"RGB\", (1, 1), (200, 120, 40)), t)\n"
-        "print(ImageCms.getProfileDescription(p).strip(), p.profile.xcolor_space, p.profile.device_class, im.getpixel((0, 0)))' " +
+        "print(ImageCms.getProfileDescription(p).strip(), p.profile.xcolor_space, p.profile.device_class, "
+        "im.getpixel((0, 0)))' " +
         file.string());
     // Identical to Little CMS's built-in sRGB: a colour maps to itself within rounding.
     EXPECT_NE(out.find("sRGB IEC61966-2.1 RGB  mntr"), std::string::npos) << out;

@@ -25,8 +25,9 @@ TEST(IndexDb, MigratesAnEmptyFileToTheCurrentSchema) {
     Database db = open_index(index_path_for(dir.path()));
     EXPECT_EQ(index_path_for(dir.path()), dir / "index.sqlite");
     EXPECT_EQ(schema_version(db), kIndexSchemaVersion);
-    const std::set<std::string> expected = {"schema_version", "studies", "series", "instances", "conflicts",
-                                            "series_activity", "jobs", "job_derived_series", "outbox"};
+    const std::set<std::string> expected = {"schema_version", "studies",         "series", "instances",
+                                            "conflicts",      "series_activity", "jobs",   "job_derived_series",
+                                            "outbox"};
     EXPECT_EQ(tables(db), expected);
 }
 
@@ -62,8 +63,7 @@ TEST(IndexDb, RefusesAFileFromANewerSchema) {
 TEST(IndexDb, SchemaEnforcesStatesAndOneQueuedJobPerSeries) {
     TempDir dir;
     Database db = open_index(dir / "i.sqlite");
-    EXPECT_THROW(db.exec("INSERT INTO jobs (series_instance_uid, state, created_at) VALUES ('1.2', 'lost', 0)"),
-                 Error);
+    EXPECT_THROW(db.exec("INSERT INTO jobs (series_instance_uid, state, created_at) VALUES ('1.2', 'lost', 0)"), Error);
     db.exec("INSERT INTO jobs (series_instance_uid, state, created_at) VALUES ('1.2', 'queued', 0)");
     EXPECT_THROW(db.exec("INSERT INTO jobs (series_instance_uid, state, created_at) VALUES ('1.2', 'queued', 0)"),
                  Error);

@@ -20,8 +20,12 @@ TEST(LogFormat, LogfmtLeavesPlainValuesBareAndQuotesTheRest) {
                               {{"sop", "1.2.840.1"}, {"bytes", 5120}, {"ok", true}}),
               "ts=2024-05-01T12:00:00.123Z level=info event=instance_stored sop=1.2.840.1 bytes=5120 ok=true");
     EXPECT_EQ(format_log_line(LogFormat::Logfmt, kTs, LogLevel::Warn, "e",
-                              {{"a", "two words"}, {"b", ""}, {"c", "x=y"}, {"d", "say \"hi\""},
-                               {"e", "line\nbreak\\"}, {"f", "back\\slash"}}),
+                              {{"a", "two words"},
+                               {"b", ""},
+                               {"c", "x=y"},
+                               {"d", "say \"hi\""},
+                               {"e", "line\nbreak\\"},
+                               {"f", "back\\slash"}}),
               "ts=2024-05-01T12:00:00.123Z level=warn event=e a=\"two words\" b=\"\" c=\"x=y\" "
               "d=\"say \\\"hi\\\"\" e=\"line\\nbreak\\\\\" f=back\\slash");
 }

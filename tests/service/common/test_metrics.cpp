@@ -55,7 +55,7 @@ TEST(Metrics, CallbackGaugesAreComputedAtRenderAndFailingOnesLeftOut) {
     MetricsRegistry r;
     double free_bytes = 1e12;
     r.callback_gauge("demo_free_bytes", "Free", [&] { return free_bytes; });
-    r.callback_gauge("demo_broken", "Broken", [] () -> double { throw std::runtime_error("no disk"); });
+    r.callback_gauge("demo_broken", "Broken", []() -> double { throw std::runtime_error("no disk"); });
     r.callback_gauge("demo_unset", "Not set yet");
     EXPECT_EQ(r.render(),
               "# HELP demo_free_bytes Free\n# TYPE demo_free_bytes gauge\ndemo_free_bytes 1000000000000\n"

@@ -84,8 +84,7 @@ TEST(Sqlite, TransactionRollsBackUnlessCommitted) {
             Transaction tx(db);
             db.exec("INSERT INTO t VALUES (3)");
             throw std::runtime_error("abandon");
-        } catch (const std::runtime_error&) {
-        }
+        } catch (const std::runtime_error&) {}
     }
     Database reopened(dir / "a.sqlite");
     EXPECT_EQ(scalar(reopened, "SELECT count(*) FROM t"), 1);

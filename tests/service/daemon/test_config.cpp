@@ -17,9 +17,9 @@ namespace {
 class ConfigTest : public ::testing::Test {
 protected:
     void SetUp() override {
-        dir_ = std::filesystem::temp_directory_path() /
-               ("scalestain_config_" + std::to_string(::getpid()) + "_" +
-                ::testing::UnitTest::GetInstance()->current_test_info()->name());
+        dir_ =
+            std::filesystem::temp_directory_path() / ("scalestain_config_" + std::to_string(::getpid()) + "_" +
+                                                      ::testing::UnitTest::GetInstance()->current_test_info()->name());
         std::filesystem::create_directories(dir_);
     }
     void TearDown() override { std::filesystem::remove_all(dir_); }
@@ -84,9 +84,9 @@ workers = 2
 ae_title = "PACS"
 host = "10.0.0.5"
 )");
-    const Config c = load_config(path, {"dicom.port=5555", "destinations.pacs.host=127.0.0.1",
-                                        "dicom.allowed_calling_aes=[\"A\",\"B\"]", "log.format=json",
-                                        "destinations.archive={ae_title=\"ARCH\",host=\"h\",port=11113}"});
+    const Config c = load_config(
+        path, {"dicom.port=5555", "destinations.pacs.host=127.0.0.1", "dicom.allowed_calling_aes=[\"A\",\"B\"]",
+               "log.format=json", "destinations.archive={ae_title=\"ARCH\",host=\"h\",port=11113}"});
     EXPECT_EQ(c.dicom.port, 5555);
     EXPECT_EQ(c.dicom.ae_title, "FROMFILE");
     EXPECT_EQ(c.jobs.workers, 2);
@@ -130,18 +130,24 @@ TEST_F(ConfigTest, ErrorsNameTheKeyAndWhereItCameFrom) {
               "--set dicom.port=-1: dicom.port: expected an integer from 0 to 65535, got -1");
     EXPECT_EQ(error_of("", {"http.port=\"x\""}),
               "--set http.port=\"x\": http.port: expected an integer from 0 to 65535, got \"x\"");
-    EXPECT_EQ(error_of("", {"dicom.prot=1"}).rfind("--set dicom.prot=1: dicom.prot: unknown key (known keys here: ae_title, port,", 0), 0u);
-    EXPECT_EQ(error_of("", {"dicom.port"}), "--set dicom.port: expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
+    EXPECT_EQ(error_of("", {"dicom.prot=1"})
+                  .rfind("--set dicom.prot=1: dicom.prot: unknown key (known keys here: ae_title, port,", 0),
+              0u);
+    EXPECT_EQ(error_of("", {"dicom.port"}),
+              "--set dicom.port: expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
     EXPECT_EQ(error_of("", {"processing.skip_he=1"}),
               "--set processing.skip_he=1: processing.skip_he: expected true or false, got 1");
     EXPECT_EQ(error_of("", {"dicom.allowed_calling_aes=[1]"}),
-              "--set dicom.allowed_calling_aes=[1]: dicom.allowed_calling_aes: expected an array of strings, got an element 1");
+              "--set dicom.allowed_calling_aes=[1]: dicom.allowed_calling_aes: expected an array of strings, got an "
+              "element 1");
     EXPECT_EQ(error_of("", {"dicom.ae_title=MUCH_TOO_LONG_AE_TITLE"}),
               "--set dicom.ae_title=MUCH_TOO_LONG_AE_TITLE: dicom.ae_title: 'MUCH_TOO_LONG_AE_TITLE' is no AE title "
               "(1 to 16 printable characters, no '\\')");
-    EXPECT_EQ(error_of("", {"jobs.workers=0"}), "--set jobs.workers=0: jobs.workers: expected an integer from 1 to 1024, got 0");
-    EXPECT_EQ(error_of("", {"outbox.retry_initial_seconds=100", "outbox.retry_max_seconds=50"}),
-              "--set outbox.retry_max_seconds=50: outbox.retry_max_seconds: must be at least retry_initial_seconds (100)");
+    EXPECT_EQ(error_of("", {"jobs.workers=0"}),
+              "--set jobs.workers=0: jobs.workers: expected an integer from 1 to 1024, got 0");
+    EXPECT_EQ(
+        error_of("", {"outbox.retry_initial_seconds=100", "outbox.retry_max_seconds=50"}),
+        "--set outbox.retry_max_seconds=50: outbox.retry_max_seconds: must be at least retry_initial_seconds (100)");
     EXPECT_EQ(error_of("", {"log.level=loud"}),
               "--set log.level=loud: log.level: unknown log level 'loud' (expected debug, info, warn or error)");
     EXPECT_EQ(error_of("", {"dicom=3"}), "--set dicom=3: dicom: expected a table, got 3");
@@ -186,8 +192,8 @@ TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
 }
 
 TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
-    const Config c = load_config(write(
-        "[processing]\nod_full = 1.5\n[[processing.rules]]\ncoded_stain = \"C1*\"\nod_background = 0.08\n"));
+    const Config c = load_config(
+        write("[processing]\nod_full = 1.5\n[[processing.rules]]\ncoded_stain = \"C1*\"\nod_background = 0.08\n"));
     ASSERT_EQ(c.processing.rules.size(), 1u);
     EXPECT_EQ(c.processing.rules[0].od_background, 0.08);  // the rule's only action
     EXPECT_FALSE(c.processing.rules[0].od_full.has_value());
@@ -195,17 +201,22 @@ TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
     const auto high = write("[[processing.rules]]\nstain = \"H-DAB\"\nod_background = 2\n");
     EXPECT_EQ(error_of(high), high + ":3: processing.rules[0].od_background: must be below od_full (1.2)");
     const auto both = write("[[processing.rules]]\nskip = true\nod_full = 2\n");
-    EXPECT_EQ(error_of(both), both + ":2: processing.rules[0].skip: a rule either skips or sets stain, channel, "
-                                     "od_background or od_full, not both");
+    EXPECT_EQ(error_of(both), both +
+                                  ":2: processing.rules[0].skip: a rule either skips or sets stain, channel, "
+                                  "od_background or od_full, not both");
 }
 
 TEST_F(ConfigTest, RuleErrorsPointAtTheRule) {
-    const auto path = write("[[processing.rules]]\ncalling_ae = \"A\"\nskip = true\n\n[[processing.rules]]\nskip = true\nstain = \"H-E\"\n");
-    EXPECT_EQ(error_of(path), path + ":6: processing.rules[1].skip: a rule either skips or sets stain, channel, "
-                                     "od_background or od_full, not both");
+    const auto path = write(
+        "[[processing.rules]]\ncalling_ae = \"A\"\nskip = true\n\n[[processing.rules]]\nskip = true\nstain = "
+        "\"H-E\"\n");
+    EXPECT_EQ(error_of(path), path +
+                                  ":6: processing.rules[1].skip: a rule either skips or sets stain, channel, "
+                                  "od_background or od_full, not both");
     const auto no_action = write("[[processing.rules]]\ncalling_ae = \"A\"\n");
-    EXPECT_EQ(error_of(no_action), no_action + ":1: processing.rules[0]: a rule needs an action: skip = true, stain, "
-                                               "channel, od_background or od_full");
+    EXPECT_EQ(error_of(no_action), no_action +
+                                       ":1: processing.rules[0]: a rule needs an action: skip = true, stain, "
+                                       "channel, od_background or od_full");
     // H-E has no dab channel, and the rule leaves the channel at the default "dab".
     const auto mismatch = write("[[processing.rules]]\nstain = \"H-E\"\n");
     const std::string message = error_of(mismatch);

@@ -51,9 +51,9 @@ class QueryHandlerTest : public ::testing::Test {
 protected:
     void SetUp() override {
         InstanceStore store(dir_.path());
-        for (const char* name : {"hd_sm_image.dcm", "hd_sm_image_grayscale.dcm", "hd_sm_image_jpegls.dcm",
-                                 "hd_sm_annotations.dcm", "gmi_camelyon_j2k.dcm", "gmi_camelyon_jpeg.dcm",
-                                 "w2d_raw.dicom", "w2d_jpeg.dicom"})
+        for (const char* name :
+             {"hd_sm_image.dcm", "hd_sm_image_grayscale.dcm", "hd_sm_image_jpegls.dcm", "hd_sm_annotations.dcm",
+              "gmi_camelyon_j2k.dcm", "gmi_camelyon_jpeg.dcm", "w2d_raw.dicom", "w2d_jpeg.dicom"})
             test::store_data_file(store, name);
         catalog_ = std::make_unique<InstanceCatalog>(dir_.path());
         std::map<std::string, Destination> destinations;
@@ -181,8 +181,7 @@ TEST_F(QueryHandlerTest, SeriesLevel) {
         column(QueryLevel::Series, {series_uid(), key(0x0008, 0x103E, "LO", "*test1?")}, 0x0008, 0x103E);
     EXPECT_EQ(std::multiset<std::string>(described.begin(), described.end()),
               (std::multiset<std::string>{"test12", "test13"}));
-    EXPECT_EQ(column(QueryLevel::Series, {series_uid(), key(0x0008, 0x103E, "LO", "congo*")}, 0x0008, 0x103E),
-              Uids{});
+    EXPECT_EQ(column(QueryLevel::Series, {series_uid(), key(0x0008, 0x103E, "LO", "congo*")}, 0x0008, 0x103E), Uids{});
     EXPECT_EQ(column(QueryLevel::Series, {series_uid(kSeriesGray + "\\" + kSeriesSm)}, 0x0020, 0x000E).size(), 2u);
     // Relational: a series found by a study attribute without the study's UID.
     EXPECT_EQ(column(QueryLevel::Series, {series_uid(), study_uid(), key(0x0008, 0x0050, "SH", "GO-1692287590758")},
@@ -226,8 +225,8 @@ TEST_F(QueryHandlerTest, RetrieveResolvesTheStoredFilesOfAStudySeriesOrImages) {
     EXPECT_EQ(contents, (std::set<std::string>{test::read_bytes(test::data_file("hd_sm_image.dcm")),
                                                test::read_bytes(test::data_file("hd_sm_image_jpegls.dcm"))}));
     EXPECT_TRUE(handler_->retrieve_files(Query{QueryLevel::Series, {series_uid("1.2.3")}, "", 0}).empty());
-    for (const Query& bad : {Query{QueryLevel::Series, {study_uid(kStudyA)}, "", 0},
-                             Query{QueryLevel::Study, {study_uid("")}, "", 0}}) {
+    for (const Query& bad :
+         {Query{QueryLevel::Series, {study_uid(kStudyA)}, "", 0}, Query{QueryLevel::Study, {study_uid("")}, "", 0}}) {
         try {
             handler_->retrieve_files(bad);
             FAIL() << "retrieved without the level's unique key";

@@ -138,7 +138,7 @@ TEST_F(ForwarderTest, UnconfiguredDestinationIsAFailureWithItsReason) {
     EXPECT_EQ(entry.attempts, 1);
     EXPECT_EQ(entry.last_error, "destination 'gone' is not configured");
     EXPECT_EQ(to_index_time(entry.next_attempt_at), to_index_time(now + 1s));  // retry_initial
-    EXPECT_EQ(f->run_once(now).failed, 0u);  // not due again before the backoff
+    EXPECT_EQ(f->run_once(now).failed, 0u);                                    // not due again before the backoff
 }
 
 }  // namespace

@@ -247,7 +247,8 @@ TEST(HttpServer, BindFailuresNameTheAddress) {
         FAIL() << "a second server bound the same port";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ErrorCode::Io);
-        EXPECT_NE(std::string(e.what()).find("127.0.0.1:" + std::to_string(first.port())), std::string::npos) << e.what();
+        EXPECT_NE(std::string(e.what()).find("127.0.0.1:" + std::to_string(first.port())), std::string::npos)
+            << e.what();
     }
     HttpServerOptions bad = small_limits();
     bad.bind = "not-an-address";

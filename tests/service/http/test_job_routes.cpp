@@ -42,14 +42,15 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
         ",\"state\":\"done\",\"series\":\"1.2.3\",\"attempts\":1,\"progress\":1,\"error\":\"\","
         "\"derived_series\":[\"1.2.9\"],\"plan\":{\"stain\":\"H-DAB\",\"channel\":\"dab\","
         "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null},\"created_at_ms\":" +
-        std::to_string(to_index_time(done.created_at)) + ",\"started_at_ms\":" +
-        std::to_string(to_index_time(*done.started_at)) + ",\"finished_at_ms\":" +
-        std::to_string(to_index_time(*done.finished_at)) + "}";
+        std::to_string(to_index_time(done.created_at)) +
+        ",\"started_at_ms\":" + std::to_string(to_index_time(*done.started_at)) +
+        ",\"finished_at_ms\":" + std::to_string(to_index_time(*done.finished_at)) + "}";
     EXPECT_EQ(r.body, expected);
 }
 
 TEST_F(JobRoutesTest, APlanWithARulesRangeShowsIt) {
-    const std::int64_t id = queue.enqueue_or_requeue("1.2.4", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.08, 1.5}});
+    const std::int64_t id =
+        queue.enqueue_or_requeue("1.2.4", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.08, 1.5}});
     const std::string json = job_json(queue.get(id));
     EXPECT_NE(json.find("\"rule\":\"processing.rules[0]\",\"od_background\":0.08,\"od_full\":1.5}"), std::string::npos)
         << json;
@@ -90,9 +91,9 @@ TEST_F(JobRoutesTest, ListFiltersByStateAndSeriesAndLimits) {
 }
 
 TEST_F(JobRoutesTest, BadParametersAre400AndUnknownIds404) {
-    for (const char* target : {"/api/v1/jobs?state=finished", "/api/v1/jobs?limit=0", "/api/v1/jobs?limit=1001",
-                               "/api/v1/jobs?limit=ten", "/api/v1/jobs?colour=red", "/api/v1/jobs/abc",
-                               "/api/v1/jobs/-1"}) {
+    for (const char* target :
+         {"/api/v1/jobs?state=finished", "/api/v1/jobs?limit=0", "/api/v1/jobs?limit=1001", "/api/v1/jobs?limit=ten",
+          "/api/v1/jobs?colour=red", "/api/v1/jobs/abc", "/api/v1/jobs/-1"}) {
         const HttpResponse r = get(router, target);
         EXPECT_EQ(r.status, 400) << target;
         EXPECT_NE(r.body.find("\"invalid_argument\""), std::string::npos) << target << " " << r.body;

@@ -66,7 +66,8 @@ TEST(JobQueue, APlanKeepsItsImportanceRange) {
     TempDir dir;
     {
         JobQueue q(dir.path(), 3);
-        const std::int64_t with = q.enqueue_or_requeue("1.2", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.07, 1.6}});
+        const std::int64_t with =
+            q.enqueue_or_requeue("1.2", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.07, 1.6}});
         const std::int64_t without = q.enqueue_or_requeue("1.3", {"H-DAB", "dab", ""});
         EXPECT_EQ(q.get(with).plan.range, (ImportanceRange{0.07, 1.6}));
         EXPECT_FALSE(q.get(without).plan.range.has_value());

@@ -274,9 +274,7 @@ TEST(InstanceStore, RecoveryDeletesTempFilesAndIndexesRenamedButUnindexedFiles) 
 TEST(InstanceStore, RecoveryDoesNotIndexAFileWhoseHeaderDisagreesWithItsPlace) {
     TempDir dir;
     const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.7");
-    {
-        InstanceStore store(dir.path());
-    }
+    { InstanceStore store(dir.path()); }
     fs::create_directories(dir / "instances/1.2/1.2.1");
     test::write_bytes(dir / "instances/1.2/1.2.1/1.2.1.8.dcm", test::instance_bytes(meta, 10, 1));
     InstanceStore store(dir.path());
