@@ -16,6 +16,8 @@ packages=(
   python3 python3-numpy python3-scipy python3-skimage python3-pil python3-pydicom dicom3tools
   # peers for integration tests and the benchmark comparison
   orthanc orthanc-wsi
+  # viewer checks (tests/browser): Orthanc's DICOMweb, Chromium driven by npm's playwright-core
+  orthanc-dicomweb chromium nodejs
   # the demo (HTTP job API), and checks of deploy/ (promtool from prometheus, systemd-analyze from systemd)
   curl jq prometheus systemd
 )
@@ -27,8 +29,19 @@ missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# The browser tests' npm packages (pinned in tests/browser/package-lock.json); npm comes with nodejs from some
+# sources, from Debian's npm package otherwise.
+root=$(cd "$(dirname "$0")/.." && pwd)
+browser_npm() {
+  command -v npm >/dev/null 2>&1 || $SUDO apt-get install -y -q --no-install-recommends npm
+  if [[ ! -d "$root/tests/browser/node_modules/dicom-microscopy-viewer" ]]; then
+    (cd "$root/tests/browser" && npm ci --no-audit --no-fund)
+  fi
+}
+
 if ((${#missing[@]} == 0)); then
   echo "install-deps: all ${#packages[@]} packages already installed"
+  browser_npm
   exit 0
 fi
 
@@ -43,3 +56,4 @@ for service in orthanc prometheus; do
     $SUDO systemctl stop "$service" || true
   fi
 done
+browser_npm

@@ -60,3 +60,16 @@ endforeach()
 if(SCALESTAIN_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
+
+# Viewer checks of the derived series (Orthanc's WSI plugin above, registered by the loop over
+# integration/test_*.py; dicom-microscopy-viewer in Chromium here). SCALESTAIN_VIEWER_CODEC is the codec they
+# convert with: empty = the CLI's default. RLE, the default now, is not decoded by either viewer, hence j2k.
+set(SCALESTAIN_VIEWER_CODEC "j2k" CACHE STRING "codec of the viewer tests' derived series (empty: the CLI's default)")
+set_tests_properties(integration.test_orthanc_wsi_tiles PROPERTIES
+  ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")
+add_test(NAME browser.test_viewer_dicomweb
+  COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_viewer_dicomweb.py
+    --cli $<TARGET_FILE:scalestain> --data ${SCALESTAIN_TEST_DATA} --shared ${SCALESTAIN_SHARED_DATA}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_viewer_dicomweb)
+set_tests_properties(browser.test_viewer_dicomweb PROPERTIES SKIP_RETURN_CODE 77 LABELS browser RUN_SERIAL TRUE
+  TIMEOUT 600 ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")

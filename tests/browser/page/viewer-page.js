@@ -1,0 +1,91 @@
+// Displays one series (?study=UID&series=UID) from the DICOMweb server behind /dicom-web the way Slim does:
+// dicomweb-client retrieves the series metadata, every VOLUME/THUMBNAIL instance becomes a
+// VLWholeSlideMicroscopyImage, a VolumeImageViewer renders them and every optical path is shown.
+// window.viewerState tells the test driver how far it got; window.viewerGeometry() maps base-level pixel
+// positions of the slide to positions in the page, from the OpenLayers view's extent.
+/* global DICOMwebClient, dicomMicroscopyViewer */
+window.viewerState = { status: 'starting', errors: [], events: [], rendercomplete: 0, images: 0 }
+
+function note(message) {
+  window.viewerState.events.push(message)
+}
+
+function failed(message) {
+  window.viewerState.errors.push(String(message))
+  window.viewerState.status = 'error'
+}
+
+async function main() {
+  const params = new URLSearchParams(window.location.search)
+  const studyInstanceUID = params.get('study')
+  const seriesInstanceUID = params.get('series')
+  const client = new DICOMwebClient.api.DICOMwebClient({ url: `${window.location.origin}/dicom-web` })
+  const metadata = await client.retrieveSeriesMetadata({ studyInstanceUID, seriesInstanceUID })
+  const images = []
+  for (const m of metadata) {
+    const image = new dicomMicroscopyViewer.metadata.VLWholeSlideMicroscopyImage({ metadata: m })
+    const flavor = image.ImageType[2]
+    if (flavor === 'VOLUME' || flavor === 'THUMBNAIL') images.push(image)
+  }
+  window.viewerState.images = images.length
+  note(`${metadata.length} instances, ${images.length} VOLUME/THUMBNAIL`)
+  if (images.length === 0) throw new Error('the series has no VOLUME or THUMBNAIL instance')
+
+  const container = document.getElementById('viewport')
+  for (const name of ['loading_started', 'loading_ended', 'loading_error', 'frame_loading_error']) {
+    container.addEventListener(`dicommicroscopyviewer_${name}`, (event) => {
+      note(name)
+      if (name.endsWith('error')) failed(`${name}: ${JSON.stringify(event.detail && event.detail.payload)}`)
+    })
+  }
+  const viewer = new dicomMicroscopyViewer.viewer.VolumeImageViewer({
+    client,
+    metadata: images,
+    errorInterceptor: (error) => {
+      failed(`viewer: ${error && error.message ? error.message : error}`)
+      return error
+    },
+  })
+  viewer.render({ container })
+  for (const opticalPath of viewer.getAllOpticalPaths()) {
+    viewer.showOpticalPath(opticalPath.identifier)
+    note(`showing optical path ${opticalPath.identifier}`)
+  }
+  const map = viewer.getMap()
+  map.on('rendercomplete', () => {
+    window.viewerState.rendercomplete += 1
+  })
+  window.viewer = viewer
+  // Page positions (CSS pixels) of base level pixel positions [column, row] of the displayed series, through
+  // the OpenLayers view (its extent, resolution and rotation: the viewer shows the slide coordinate system,
+  // so Image Orientation (Slide) may turn the image). The tile source's y axis is -(row + 1).
+  window.viewerGeometry = (points) => {
+    const view = map.getView()
+    const rect = map.getTargetElement().getBoundingClientRect()
+    return {
+      extent: view.calculateExtent(map.getSize()),
+      rotation: view.getRotation(),
+      resolution: view.getResolution(),
+      devicePixelRatio: window.devicePixelRatio,
+      // The viewer's controls (overview map, its toggle, scale line) drawn over the image.
+      controls: [...document.querySelectorAll('.ol-overlaycontainer-stopevent > *')].map((e) => {
+        const r = e.getBoundingClientRect()
+        return [r.left, r.top, r.right, r.bottom]
+      }).filter(([l, t, r, b]) => r > l && b > t && (r - l) * (b - t) < 0.1 * window.innerWidth * window.innerHeight),
+      points: points.map(([col, row]) => {
+        const [x, y] = map.getPixelFromCoordinate([col + 0.5, -(row + 0.5) - 1])
+        return [x + rect.left, y + rect.top]
+      }),
+    }
+  }
+  window.viewerState.status = 'rendering'
+}
+
+// The library's web worker bundle is a UMD build that assigns to `this`, undefined where it runs: its
+// TypeError is reported here though frames are decoded; it is noted, not counted as a failure.
+window.addEventListener('error', (event) => {
+  if (/setting 'dicomMicroscopyViewer'/.test(event.message)) note(`library worker: ${event.message}`)
+  else failed(`page: ${event.message}`)
+})
+window.addEventListener('unhandledrejection', (event) => failed(`page: ${event.reason}`))
+main().catch((error) => failed(error && error.stack ? error.stack : error))
