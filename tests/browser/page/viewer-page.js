@@ -68,7 +68,7 @@ async function main() {
       resolution: view.getResolution(),
       devicePixelRatio: window.devicePixelRatio,
       // The viewer's controls (overview map, its toggle, scale line) drawn over the image.
-      controls: [...document.querySelectorAll('.ol-overlaycontainer-stopevent > *')].map((e) => {
+      controls: [...document.querySelectorAll('.ol-overlaycontainer-stopevent *')].map((e) => {
         const r = e.getBoundingClientRect()
         return [r.left, r.top, r.right, r.bottom]
       }).filter(([l, t, r, b]) => r > l && b > t && (r - l) * (b - t) < 0.1 * window.innerWidth * window.innerHeight),
