@@ -1,0 +1,257 @@
+// scalestain viewer: a source slide from DICOMweb with the Scale Stain of a chosen sensitivity blended
+// over it live on the GPU (one WebGL fragment shader, the formula of pipeline/blend.hpp), the paper's
+// triangle parameter picker, the view's state in the URL, a scale bar and a "seen" layer.
+import 'ol/ol.css'
+import Map from 'ol/Map.js'
+import View from 'ol/View.js'
+import TileLayer from 'ol/layer/WebGLTile.js'
+import DataTile from 'ol/source/DataTile.js'
+import TileGrid from 'ol/tilegrid/TileGrid.js'
+import Projection from 'ol/proj/Projection.js'
+import ScaleLine from 'ol/control/ScaleLine.js'
+import VectorLayer from 'ol/layer/Vector.js'
+import VectorSource from 'ol/source/Vector.js'
+import Feature from 'ol/Feature.js'
+import { fromExtent } from 'ol/geom/Polygon.js'
+import { Fill, Stroke, Style } from 'ol/style.js'
+import { defaults as defaultInteractions } from 'ol/interaction/defaults.js'
+import { DicomWeb, value } from './dicomweb.js'
+import { loadSlide, zoomFade, hex, parseHex } from './slide.js'
+import { TrianglePicker } from './picker.js'
+import { decodeJpeg, decodeMap } from './decode.js'
+
+const params = new URLSearchParams(location.search)
+const client = new DicomWeb(params.get('dicomweb') || '/dicom-web')
+const state = (window.viewerState = { status: 'starting', errors: [], tilesLoading: 0, tilesLoaded: 0,
+  tileErrors: 0, rendercomplete: 0 })
+const $ = (id) => document.getElementById(id)
+
+function fail(e) {
+  state.status = 'error'
+  state.errors.push(String(e && e.message ? e.message : e))
+  $('status').textContent = 'Error: ' + state.errors.join('; ')
+  console.error(e)
+}
+
+// --- The blend, as a WebGL tile style: band 1-3 the source RGB, band 4 the importance (all 0..1). ------
+// f = blend * zoom_fade;  alpha' = importance * min(1, 2f);  background = lerp(original, white, max(0, 2f - 1))
+// out = background * (1 - alpha') + colour * alpha'
+const F = ['*', ['var', 'blend'], ['var', 'fade']]
+// (f >= 0, so min(1, 2f) and max(0, 2f - 1) are clamps to [0, 1])
+const ALPHA = ['*', ['band', 4], ['clamp', ['*', 2, F], 0, 1]]
+const WHITE = ['clamp', ['-', ['*', 2, F], 1], 0, 1]
+const component = (band, colour) => {
+  const original = ['band', band]
+  const background = ['+', original, ['*', ['-', 1, original], WHITE]]
+  return ['+', ['*', background, ['-', 1, ALPHA]], ['*', ['/', ['var', colour], 255], ALPHA]]
+}
+const BLEND_STYLE = {
+  variables: { blend: 0, fade: 0, red: 138, green: 69, blue: 43 },
+  color: ['array', component(1, 'red'), component(2, 'green'), component(3, 'blue'), 1],
+}
+
+// --- Tiles: source RGB and importance map of the same level, in one RGBA texture. ------------------------
+class LruCache {
+  constructor(limit) { this.limit = limit; this.map = new globalThis.Map() }
+  get(key, make) {
+    let v = this.map.get(key)
+    if (v) { this.map.delete(key); this.map.set(key, v); return v }
+    v = make()
+    v.catch(() => this.map.delete(key))
+    this.map.set(key, v)
+    while (this.map.size > this.limit) this.map.delete(this.map.keys().next().value)
+    return v
+  }
+}
+
+const sourceTiles = new LruCache(800)
+const mapTiles = new LruCache(800)
+
+function frameNumber(level, x, y) {
+  return x < level.across && y < level.down ? y * level.across + x + 1 : 0
+}
+
+function tileSource(slide, derived, grid, projection) {
+  const levels = [...slide.levels].reverse()
+  return new DataTile({
+    projection,
+    tileGrid: grid,
+    bandCount: 4,
+    interpolate: true,
+    transition: 0,
+    wrapX: false,
+    loader: async (z, x, y) => {
+      const level = levels[z]
+      const [w, h] = [level.tileWidth, level.tileHeight]
+      const out = new Uint8Array(w * h * 4)
+      const n = frameNumber(level, x, y)
+      if (!n) return out
+      const rgbaPromise = sourceTiles.get(`${z}/${x}/${y}`, async () =>
+        decodeJpeg(await client.frame(slide.study, slide.uid, level.sop, n), w, h))
+      const mapLevel = derived && derived.levels.find((m) => m.columns === level.columns && m.rows === level.rows &&
+        m.tileWidth === w && m.tileHeight === h)
+      const grayPromise = mapLevel ? mapTiles.get(`${derived.uid}/${z}/${x}/${y}`, async () =>
+        decodeMap(await client.frame(slide.study, derived.uid, mapLevel.sop, n), w, h)) : null
+      const [rgba, gray] = await Promise.all([rgbaPromise, grayPromise])
+      out.set(rgba)
+      if (gray) for (let i = 0; i < w * h; i++) out[4 * i + 3] = gray[i]
+      else for (let i = 0; i < w * h; i++) out[4 * i + 3] = 0
+      return out
+    },
+  })
+}
+
+// --- The view's state in the URL. ------------------------------------------------------------------------
+function writeUrl(view, slide, derived, blend) {
+  const p = new URLSearchParams(location.search)
+  p.set('study', slide.study)
+  p.set('series', slide.uid)
+  if (derived) p.set('sensitivity', derived.label)
+  p.set('blend', blend.toFixed(2))
+  const [cx, cy] = view.getCenter()
+  p.set('x', cx.toFixed(1))
+  p.set('y', (-cy).toFixed(1))
+  p.set('res', Number(view.getResolution().toPrecision(6)).toString())
+  history.replaceState(null, '', '?' + p.toString())
+}
+
+async function showStudies() {
+  $('status').textContent = 'Studies'
+  const list = $('studies')
+  list.hidden = false
+  const studies = await client.studies()
+  if (!studies.length) list.textContent = 'No slide microscopy study on this DICOMweb server.'
+  for (const s of studies) {
+    const uid = value(s, '0020000D')
+    const a = document.createElement('a')
+    const name = value(s, '00100010')
+    a.textContent = `${(name && name.Alphabetic) || value(s, '00100020') || ''} ${value(s, '00081030') || ''} ${uid}`
+    a.href = `?study=${encodeURIComponent(uid)}` + (params.get('dicomweb') ? `&dicomweb=${encodeURIComponent(params.get('dicomweb'))}` : '')
+    const li = document.createElement('li')
+    li.append(a)
+    list.append(li)
+  }
+  state.status = 'studies'
+}
+
+async function showSlide(study) {
+  $('status').textContent = 'Loading slide metadata'
+  const slide = await loadSlide(client, study, params.get('series'))
+  const base = slide.levels[0]
+  const extent = [0, -slide.height, slide.width, 0]
+  const spacingMm = slide.spacing ? slide.spacing[1] : null
+  const projection = new Projection({ code: 'scalestain-slide', units: spacingMm ? 'm' : 'pixels', extent,
+    metersPerUnit: spacingMm ? spacingMm / 1000 : undefined,
+    getPointResolution: (r) => (spacingMm ? (r * spacingMm) / 1000 : r) }) // in metres: the scale bar's unit
+  const levels = [...slide.levels].reverse()
+  const grid = new TileGrid({ extent, origin: [0, 0], resolutions: levels.map((l) => l.downsample),
+    tileSizes: levels.map((l) => [l.tileWidth, l.tileHeight]) })
+  const coarsest = levels[0].downsample
+
+  const view = new View({ projection, extent, constrainOnlyCenter: true, showFullExtent: true,
+    maxResolution: coarsest * 2, minResolution: base.downsample / 4, smoothResolutionConstraint: false })
+  const layer = new TileLayer({ style: BLEND_STYLE, cacheSize: 1024 })
+  const seenSource = new VectorSource()
+  const seen = new VectorLayer({ source: seenSource, visible: params.get('seen') === '1',
+    style: new Style({ fill: new Fill({ color: 'rgba(0, 160, 255, 0.18)' }), stroke: new Stroke({ color: 'rgba(0, 120, 220, 0.5)', width: 1 }) }) })
+  const controls = spacingMm ? [new ScaleLine({ units: 'metric', bar: true, steps: 2, text: false, minWidth: 100 })] : []
+  const map = new Map({ target: 'map', layers: [layer, seen], view, controls,
+    interactions: defaultInteractions({ keyboard: true }), pixelRatio: 1 })
+
+  // Sensitivity, blend, colour
+  const derivedList = slide.derived
+  let index = Math.max(0, derivedList.findIndex((d) => d.label === params.get('sensitivity')))
+  let blend = params.has('blend') ? Math.min(1, Math.max(0, Number(params.get('blend')) || 0)) : (derivedList.length ? 0.5 : 0)
+  const sources = new globalThis.Map()
+  const sourceFor = (i) => {
+    const key = derivedList[i] ? i : -1
+    if (!sources.has(key)) {
+      const s = tileSource(slide, derivedList[i], grid, projection)
+      s.on('tileloadstart', () => { state.tilesLoading++ })
+      s.on('tileloadend', () => { state.tilesLoading--; state.tilesLoaded++ })
+      s.on('tileloaderror', () => { state.tilesLoading--; state.tileErrors++ })
+      sources.set(key, s)
+    }
+    return sources.get(key)
+  }
+  const colourInput = $('colour')
+  let colourOverride = parseHex(params.get('colour'))
+  const picker = new TrianglePicker($('picker'), (v) => {
+    blend = v.blend
+    if (v.index !== index) { index = v.index; layer.setSource(sourceFor(index)) }
+    apply()
+  })
+  const current = () => derivedList[index]
+  const colour = () => colourOverride || (current() ? current().colour : [138, 69, 43])
+  function apply() {
+    const d = current()
+    const fade = d ? zoomFade(view.getResolution(), d.startDownsample, d.overviewDownsample) : 0
+    const [red, green, blue] = colour()
+    layer.updateStyleVariables({ blend, fade, red, green, blue })
+    colourInput.value = hex(colour())
+    $('readout').textContent = d
+      ? `Scale Stain ${d.stainName}, visible at ${d.label}; blend ${blend.toFixed(2)}; at this zoom ${(blend * fade).toFixed(2)}`
+      : 'No Scale Stain series derived from this slide'
+    state.blend = blend
+    state.fade = fade
+    state.sensitivity = d ? d.label : null
+    state.colour = colour()
+    scheduleUrl()
+  }
+  let urlTimer = null
+  function scheduleUrl() {
+    clearTimeout(urlTimer)
+    urlTimer = setTimeout(() => { writeUrl(view, slide, current(), blend); state.url = location.href }, 150)
+  }
+  colourInput.addEventListener('input', () => { colourOverride = parseHex(colourInput.value); apply() })
+  const d0 = current()
+  picker.configure(derivedList.map((d) => d.label), {
+    counter: d0 ? d0.counterColour : [57, 50, 132], stain: d0 ? d0.colour : [138, 69, 43] })
+  picker.set(blend, index)
+  layer.setSource(sourceFor(index))
+
+  // View: from the URL, else the whole slide
+  const res = Number(params.get('res'))
+  if (params.has('x') && params.has('y') && res > 0) {
+    view.setCenter([Number(params.get('x')), -Number(params.get('y'))])
+    view.setResolution(res)
+  } else {
+    view.fit(extent, { size: map.getSize() })
+  }
+  view.on('change:resolution', apply)
+  map.on('moveend', () => { apply(); markSeen() })
+  map.on('rendercomplete', () => { state.rendercomplete++ })
+  apply()
+
+  // Seen: where the view was at 10x or more (base magnification from the derived series' start level)
+  const baseMagnification = derivedList.length && derivedList[0].magnification
+    ? derivedList[0].magnification * derivedList[0].startDownsample : 40
+  function markSeen() {
+    if (view.getResolution() > baseMagnification / 10) return
+    seenSource.addFeature(new Feature(fromExtent(view.calculateExtent(map.getSize()))))
+  }
+  document.addEventListener('keydown', (e) => {
+    if (e.target instanceof HTMLInputElement) return
+    if (e.key === 's' || e.key === 'S') {
+      seen.setVisible(!seen.getVisible())
+      $('seen-state').textContent = seen.getVisible() ? 'shown' : 'hidden'
+    }
+  })
+  $('seen-state').textContent = seen.getVisible() ? 'shown' : 'hidden'
+  $('title').textContent = slide.description || 'Slide'
+  $('status').textContent = `${slide.width} x ${slide.height} px, ${slide.levels.length} levels, ` +
+    `${derivedList.length} Scale Stain series`
+  state.status = 'rendering'
+  window.scalestainViewer = { map, view, slide, picker, layer }
+}
+
+async function main() {
+  try {
+    const study = params.get('study')
+    if (study) await showSlide(study)
+    else await showStudies()
+  } catch (e) {
+    fail(e)
+  }
+}
+main()
