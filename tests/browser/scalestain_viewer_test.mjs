@@ -8,7 +8,8 @@
 // node scalestain_viewer_test.mjs --dicomweb http://127.0.0.1:PORT/dicom-web --dist DIR --scenario S.json
 //   --out RESULTS.json [--chromium /usr/bin/chromium] [--timeout SECONDS]
 // Scenario: [{"name", "query" | "urlOf": step name, "drag": [[b0, t0], [b1, t1]] (picker blend, depth 0..1),
-//             "keys": ["ArrowRight", ...], "screenshot": PATH}]
+//             "keys": ["ArrowRight", ...], "screenshot": PATH (the map),
+//             "pageScreenshot": PATH (the whole page, optional)}]
 import fs from 'node:fs'
 import http from 'node:http'
 import path from 'node:path'
@@ -90,8 +91,15 @@ async function report(page, state, step) {
   const info = await page.evaluate(() => {
     const v = window.scalestainViewer
     const box = (sel) => { const e = document.querySelector(sel); if (!e) return null; const r = e.getBoundingClientRect(); return [r.left, r.top, r.width, r.height] }
+    // The scale bar with its labels (positioned outside the bar's own box)
+    const union = (sel) => {
+      const rs = [...document.querySelectorAll(sel)].map((e) => e.getBoundingClientRect()).filter((r) => r.width && r.height)
+      if (!rs.length) return null
+      const l = Math.min(...rs.map((r) => r.left)), t = Math.min(...rs.map((r) => r.top))
+      return [l, t, Math.max(...rs.map((r) => r.right)) - l, Math.max(...rs.map((r) => r.bottom)) - t]
+    }
     return { center: v ? v.view.getCenter() : null, resolution: v ? v.view.getResolution() : null,
-      mapBox: box('#map'), scaleBox: box('.ol-scale-line'), url: location.href, readout: document.getElementById('readout').textContent }
+      mapBox: box('#map'), scaleBox: union('.ol-scale-bar, .ol-scale-bar *, .ol-scale-line, .ol-scale-line *'), url: location.href, readout: document.getElementById('readout').textContent }
   })
   return { name: step.name, screenshot: step.screenshot, state, ...info }
 }
@@ -137,6 +145,7 @@ async function main() {
       }
       await sleep(300)
       await page.locator('#map').screenshot({ path: step.screenshot })
+      if (step.pageScreenshot) await page.screenshot({ path: step.pageScreenshot })
       const r = await report(page, state, step)
       r.console = console_
       results.push(r)
