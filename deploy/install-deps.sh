@@ -38,10 +38,19 @@ browser_npm() {
     (cd "$root/tests/browser" && npm ci --no-audit --no-fund)
   fi
 }
+# The browser viewer (service/viewer): its npm packages (pinned in its package-lock.json) and its bundle, the
+# static files in service/viewer/dist that the daemon serves; rebuilt on every run (a second, seconds at most).
+viewer_npm() {
+  if [[ ! -d "$root/service/viewer/node_modules/ol" ]]; then
+    (cd "$root/service/viewer" && npm ci --no-audit --no-fund)
+  fi
+  (cd "$root/service/viewer" && npm run --silent build)
+}
 
 if ((${#missing[@]} == 0)); then
   echo "install-deps: all ${#packages[@]} packages already installed"
   browser_npm
+  viewer_npm
   exit 0
 fi
 
@@ -57,3 +66,4 @@ for service in orthanc prometheus; do
   fi
 done
 browser_npm
+viewer_npm

@@ -90,3 +90,12 @@ add_test(NAME browser.test_viewer_dicomweb
     --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_viewer_dicomweb)
 set_tests_properties(browser.test_viewer_dicomweb PROPERTIES SKIP_RETURN_CODE 77 LABELS browser RUN_SERIAL TRUE
   TIMEOUT 600 ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")
+# The Scale Stain viewer (service/viewer, its bundle in service/viewer/dist) over Orthanc's DICOMweb: its GPU
+# blend against the formula computed from the DICOM files, the picker, the URL state. J2K maps (decoded in the
+# browser by OpenJPEG's WebAssembly build) whatever SCALESTAIN_VIEWER_CODEC says.
+add_test(NAME browser.test_scalestain_viewer
+  COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_scalestain_viewer.py
+    --cli $<TARGET_FILE:scalestain> --data ${SCALESTAIN_TEST_DATA} --shared ${SCALESTAIN_SHARED_DATA}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_scalestain_viewer)
+set_tests_properties(browser.test_scalestain_viewer PROPERTIES SKIP_RETURN_CODE 77 LABELS browser RUN_SERIAL TRUE
+  TIMEOUT 600)

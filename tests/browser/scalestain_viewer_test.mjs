@@ -8,7 +8,7 @@
 // node scalestain_viewer_test.mjs --dicomweb http://127.0.0.1:PORT/dicom-web --dist DIR --scenario S.json
 //   --out RESULTS.json [--chromium /usr/bin/chromium] [--timeout SECONDS]
 // Scenario: [{"name", "query" | "urlOf": step name, "drag": [[b0, t0], [b1, t1]] (picker blend, depth 0..1),
-//             "keys": ["ArrowRight", ...], "screenshot": PATH (the map),
+//             "focus": CSS selector, "keys": ["ArrowRight", ...], "screenshot": PATH (the map),
 //             "pageScreenshot": PATH (the whole page, optional)}]
 import fs from 'node:fs'
 import http from 'node:http'
@@ -139,6 +139,7 @@ async function main() {
           for (let i = 1; i <= 10; i++) await page.mouse.move(x0 + ((x1 - x0) * i) / 10, y0 + ((y1 - y0) * i) / 10)
           await page.mouse.up()
         }
+        if (step.focus) await page.focus(step.focus)
         for (const key of step.keys || []) await page.keyboard.press(key)
         await sleep(400) // the URL is written 150 ms after the last change
         state = await waitDrawn(page, traffic, before, deadline)

@@ -234,6 +234,10 @@ def body(args, procs):
                      "drag": [[0.2, 0.0], [0.9, 1.0]], "screenshot": os.path.join(work, "viewer-drag.png"),
                      "pageScreenshot": os.path.join(work, "page-drag.png")})
     scenario.append({"name": "restored", "urlOf": "drag", "screenshot": os.path.join(work, "viewer-restored.png")})
+    scenario.append({"name": "keys", "query": f"{base}&sensitivity=40x&blend=0.5&{view8}", "focus": "#picker",
+                     "keys": ["ArrowDown", "ArrowLeft", "ArrowLeft"], "screenshot": os.path.join(work, "viewer-keys.png")})
+    scenario.append({"name": "seen", "query": f"{base}&sensitivity=40x&blend=0&x=1024&y=768&res=1", "keys": ["s"],
+                     "screenshot": os.path.join(work, "viewer-seen.png")})
     scenario.append({"name": "studies", "query": "", "screenshot": os.path.join(work, "viewer-studies.png"),
                      "pageScreenshot": os.path.join(work, "page-studies.png")})
     scenario_path = os.path.join(work, "scenario.json")
@@ -290,6 +294,26 @@ def body(args, procs):
         failures.append("restored from the URL: the screenshot differs from the one before")
     else:
         print(f"restored from the URL: the same view, largest pixel difference {np.abs(a - b).max()}")
+
+    # The picker by keyboard: down one sensitivity, blend 0.1 less.
+    keys = results["keys"]
+    print(f"keys: {keys['state']['sensitivity']}, blend {keys['state']['blend']}, URL {keys['url']}")
+    if keys["state"]["sensitivity"] != "20x" or abs(keys["state"]["blend"] - 0.4) > 1e-9 or \
+            "sensitivity=20x" not in keys["url"] or "blend=0.40" not in keys["url"]:
+        failures.append(f"picker keys: sensitivity {keys['state']['sensitivity']}, blend {keys['state']['blend']}, "
+                        f"URL {keys['url']} (expected 20x, 0.4)")
+    compare(keys, levels, "20x", 0.4, 8, failures)
+
+    # The seen layer: the view at 40x (>= 10x) is marked, and S shows the mark over it.
+    seen = results["seen"]
+    shot = screenshot_array(seen).astype(int)
+    original = levels.source[levels.base].astype(int)
+    rows, cols, v, u = sample_grid(seen, shot, levels.base, 1, original.shape[0])
+    tinted = float((np.abs(shot[rows, cols] - original[v, u]).max(axis=1) > TOLERANCE).mean())
+    print(f"seen: {seen['state'].get('seenAreas')} areas marked, layer shown {seen['state'].get('seenVisible')}, "
+          f"{tinted:.1%} of the view tinted")
+    if not seen["state"].get("seenVisible") or not seen["state"].get("seenAreas") or tinted < 0.9:
+        failures.append("seen layer: the view at 40x is not shown as seen after S")
     if failures:
         lib.fail("\n  ".join(failures))
 

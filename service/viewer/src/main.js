@@ -16,7 +16,7 @@ import { fromExtent } from 'ol/geom/Polygon.js'
 import { Fill, Stroke, Style } from 'ol/style.js'
 import { defaults as defaultInteractions } from 'ol/interaction/defaults.js'
 import { DicomWeb, value } from './dicomweb.js'
-import { loadSlide, zoomFade, hex, parseHex } from './slide.js'
+import { loadSlide, zoomFade, hex, parseHex, isDerived } from './slide.js'
 import { TrianglePicker } from './picker.js'
 import { decodeJpeg, decodeMap } from './decode.js'
 
@@ -115,28 +115,66 @@ function writeUrl(view, slide, derived, blend) {
   history.replaceState(null, '', '?' + p.toString())
 }
 
+// Keeps the DICOMweb base URL of this page in links to other views.
+function link(query) {
+  const q = new URLSearchParams(query)
+  if (params.get('dicomweb')) q.set('dicomweb', params.get('dicomweb'))
+  return '?' + q.toString()
+}
+
+function listItem(list, text, href, detail) {
+  const li = document.createElement('li')
+  const a = document.createElement('a')
+  a.textContent = text
+  a.href = href
+  li.append(a)
+  if (detail) {
+    const small = document.createElement('div')
+    small.className = 'detail'
+    small.textContent = detail
+    li.append(small)
+  }
+  list.append(li)
+}
+
 async function showStudies() {
-  $('status').textContent = 'Studies'
+  $('status').textContent = 'Slide microscopy studies'
   const list = $('studies')
   list.hidden = false
   const studies = await client.studies()
   if (!studies.length) list.textContent = 'No slide microscopy study on this DICOMweb server.'
   for (const s of studies) {
     const uid = value(s, '0020000D')
-    const a = document.createElement('a')
     const name = value(s, '00100010')
-    a.textContent = `${(name && name.Alphabetic) || value(s, '00100020') || ''} ${value(s, '00081030') || ''} ${uid}`
-    a.href = `?study=${encodeURIComponent(uid)}` + (params.get('dicomweb') ? `&dicomweb=${encodeURIComponent(params.get('dicomweb'))}` : '')
-    const li = document.createElement('li')
-    li.append(a)
-    list.append(li)
+    const patient = ((name && name.Alphabetic) || '').replace(/\^+/g, ' ').trim()
+    const date = value(s, '00080020') || ''
+    listItem(list, [patient || value(s, '00100020'), value(s, '00081030')].filter(Boolean).join(', ') || uid,
+      link({ study: uid }), [date.replace(/(\d{4})(\d\d)(\d\d)/, '$1-$2-$3'), uid].filter(Boolean).join('  '))
+  }
+  state.status = 'studies'
+}
+
+// A study with several source slides and no series chosen: the list of its slides.
+async function showSeriesChoice(study, sources) {
+  $('status').textContent = 'Slides of the study'
+  const list = $('studies')
+  list.hidden = false
+  for (const s of sources) {
+    const uid = value(s, '0020000E')
+    listItem(list, value(s, '0008103E') || uid, link({ study, series: uid }), uid)
   }
   state.status = 'studies'
 }
 
 async function showSlide(study) {
   $('status').textContent = 'Loading slide metadata'
+  if (!params.get('series')) {
+    const sources = (await client.series(study)).filter((s) => !isDerived(s))
+    if (sources.length > 1) return showSeriesChoice(study, sources)
+  }
   const slide = await loadSlide(client, study, params.get('series'))
+  $('controls').hidden = false
+  $('all-studies').href = link({})
   const base = slide.levels[0]
   const extent = [0, -slide.height, slide.width, 0]
   const spacingMm = slide.spacing ? slide.spacing[1] : null
@@ -229,11 +267,15 @@ async function showSlide(study) {
   function markSeen() {
     if (view.getResolution() > baseMagnification / 10) return
     seenSource.addFeature(new Feature(fromExtent(view.calculateExtent(map.getSize()))))
+    state.seenAreas = seenSource.getFeatures().length
   }
+  state.seenAreas = 0
+  state.seenVisible = seen.getVisible()
   document.addEventListener('keydown', (e) => {
     if (e.target instanceof HTMLInputElement) return
     if (e.key === 's' || e.key === 'S') {
       seen.setVisible(!seen.getVisible())
+      state.seenVisible = seen.getVisible()
       $('seen-state').textContent = seen.getVisible() ? 'shown' : 'hidden'
     }
   })
