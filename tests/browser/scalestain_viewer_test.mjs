@@ -8,7 +8,7 @@
 // node scalestain_viewer_test.mjs --dicomweb http://127.0.0.1:PORT/dicom-web --dist DIR --scenario S.json
 //   --out RESULTS.json [--chromium /usr/bin/chromium] [--timeout SECONDS]
 // Scenario: [{"name", "query" | "urlOf": step name, "drag": [[b0, t0], [b1, t1]] (picker blend, depth 0..1),
-//             "focus": CSS selector, "keys": ["ArrowRight", ...], "screenshot": PATH (the map),
+//             "click": CSS selector of a link, "focus": CSS selector, "keys": ["ArrowRight", ...], "screenshot": PATH (the map),
 //             "pageScreenshot": PATH (the whole page, optional)}]
 import fs from 'node:fs'
 import http from 'node:http'
@@ -123,6 +123,11 @@ async function main() {
         : `http://127.0.0.1:${port}/?${step.query}`
       await page.goto(url)
       let state = await waitDrawn(page, traffic, 0, deadline)
+      if (step.click) {
+        // A link to another view of the viewer (the study list's first entry)
+        await Promise.all([page.waitForNavigation(), page.click(step.click)])
+        state = await waitDrawn(page, traffic, 0, deadline)
+      }
       if (step.drag || step.keys) {
         const before = state.rendercomplete
         if (step.drag) {

@@ -239,6 +239,7 @@ def body(args, procs):
     scenario.append({"name": "seen", "query": f"{base}&sensitivity=40x&blend=0&x=1024&y=768&res=1", "keys": ["s"],
                      "screenshot": os.path.join(work, "viewer-seen.png")})
     scenario.append({"name": "studies", "query": "", "screenshot": os.path.join(work, "viewer-studies.png"),
+                     "click": "#studies a",
                      "pageScreenshot": os.path.join(work, "page-studies.png")})
     scenario_path = os.path.join(work, "scenario.json")
     results_path = os.path.join(work, "results.json")
@@ -314,6 +315,14 @@ def body(args, procs):
           f"{tinted:.1%} of the view tinted")
     if not seen["state"].get("seenVisible") or not seen["state"].get("seenAreas") or tinted < 0.9:
         failures.append("seen layer: the view at 40x is not shown as seen after S")
+
+    # The study list: its entry opens the slide, whole, with its Scale Stain series.
+    opened = results["studies"]
+    print(f"study list -> {opened['state']['status']}, sensitivity {opened['state'].get('sensitivity')}, "
+          f"URL {opened['url']}")
+    if opened["state"]["status"] != "rendering" or f"study={slide.study_uid}" not in opened["url"] or \
+            not opened["state"].get("sensitivity"):
+        failures.append(f"the study list's entry did not open the slide: {opened['state']}")
     if failures:
         lib.fail("\n  ".join(failures))
 

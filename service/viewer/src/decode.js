@@ -2,6 +2,23 @@
 // tiles (8-bit MONOCHROME2) from JPEG 2000 by OpenJPEG compiled to WebAssembly, or uncompressed.
 import OpenJPEGWASM from '@cornerstonejs/codec-openjpeg/decodewasmjs'
 
+// A source tile as RGBA: JPEG (the usual), JPEG 2000 or uncompressed RGB.
+export async function decodeSource(bytes, width, height) {
+  if (bytes[0] === 0xff && bytes[1] === 0xd8) return decodeJpeg(bytes, width, height)
+  const out = new Uint8ClampedArray(width * height * 4)
+  let rgb = null
+  if (bytes.length === width * height * 3) rgb = bytes
+  else if (isJ2k(bytes)) rgb = await decodeJ2k(bytes, width, height, 3)
+  else throw new Error(`source frame of ${bytes.length} bytes is neither JPEG, JPEG 2000 nor uncompressed RGB`)
+  for (let i = 0; i < width * height; i++) {
+    out[4 * i] = rgb[3 * i]
+    out[4 * i + 1] = rgb[3 * i + 1]
+    out[4 * i + 2] = rgb[3 * i + 2]
+    out[4 * i + 3] = 255
+  }
+  return out
+}
+
 export async function decodeJpeg(bytes, width, height) {
   const bitmap = await createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }),
     { colorSpaceConversion: 'none', premultiplyAlpha: 'none' })
@@ -27,15 +44,22 @@ const isJ2k = (b) => (b[0] === 0xff && b[1] === 0x4f && b[2] === 0xff && b[3] ==
 export async function decodeMap(bytes, width, height) {
   if (bytes.length === width * height) return bytes
   if (!isJ2k(bytes)) throw new Error(`importance map frame of ${bytes.length} bytes is neither JPEG 2000 nor raw`)
+  return decodeJ2k(bytes, width, height, 1)
+}
+
+// JPEG 2000 of `components` 8-bit components, interleaved, cropped or padded to width x height.
+async function decodeJ2k(bytes, width, height, components) {
   const { decoder } = await openjpeg()
   decoder.getEncodedBuffer(bytes.length).set(bytes)
   decoder.decode()
   const info = decoder.getFrameInfo()
-  if (info.componentCount !== 1 || info.bitsPerSample !== 8)
-    throw new Error(`importance map frame: ${info.componentCount} components of ${info.bitsPerSample} bits`)
+  if (info.componentCount !== components || info.bitsPerSample !== 8)
+    throw new Error(`JPEG 2000 frame: ${info.componentCount} components of ${info.bitsPerSample} bits, ` +
+      `expected ${components} of 8`)
   const decoded = decoder.getDecodedBuffer()
-  const out = new Uint8Array(width * height)
+  const out = new Uint8Array(width * height * components)
+  const row = Math.min(width, info.width) * components
   for (let y = 0; y < Math.min(height, info.height); y++)
-    out.set(decoded.subarray(y * info.width, y * info.width + Math.min(width, info.width)), y * width)
+    out.set(decoded.subarray(y * info.width * components, y * info.width * components + row), y * width * components)
   return out
 }

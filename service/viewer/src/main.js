@@ -16,9 +16,9 @@ import { fromExtent } from 'ol/geom/Polygon.js'
 import { Fill, Stroke, Style } from 'ol/style.js'
 import { defaults as defaultInteractions } from 'ol/interaction/defaults.js'
 import { DicomWeb, value } from './dicomweb.js'
-import { loadSlide, zoomFade, hex, parseHex, isDerived } from './slide.js'
+import { loadSlide, zoomFade, hex, parseHex, isDerived, framePart } from './slide.js'
 import { TrianglePicker } from './picker.js'
-import { decodeJpeg, decodeMap } from './decode.js'
+import { decodeSource, decodeMap } from './decode.js'
 
 const params = new URLSearchParams(location.search)
 const client = new DicomWeb(params.get('dicomweb') || '/dicom-web')
@@ -85,13 +85,16 @@ function tileSource(slide, derived, grid, projection) {
       const [w, h] = [level.tileWidth, level.tileHeight]
       const out = new Uint8Array(w * h * 4)
       const n = frameNumber(level, x, y)
-      if (!n) return out
+      const at = n && framePart(level, n)
+      if (!at) return out
       const rgbaPromise = sourceTiles.get(`${z}/${x}/${y}`, async () =>
-        decodeJpeg(await client.frame(slide.study, slide.uid, level.sop, n), w, h))
+        decodeSource(await client.frame(slide.study, slide.uid, at[0], at[1]), w, h))
+      // The map of the same level (same size and tiling), where the derived series has one
       const mapLevel = derived && derived.levels.find((m) => m.columns === level.columns && m.rows === level.rows &&
         m.tileWidth === w && m.tileHeight === h)
-      const grayPromise = mapLevel ? mapTiles.get(`${derived.uid}/${z}/${x}/${y}`, async () =>
-        decodeMap(await client.frame(slide.study, derived.uid, mapLevel.sop, n), w, h)) : null
+      const mapAt = mapLevel && framePart(mapLevel, n)
+      const grayPromise = mapAt ? mapTiles.get(`${derived.uid}/${z}/${x}/${y}`, async () =>
+        decodeMap(await client.frame(slide.study, derived.uid, mapAt[0], mapAt[1]), w, h)) : null
       const [rgba, gray] = await Promise.all([rgbaPromise, grayPromise])
       out.set(rgba)
       if (gray) for (let i = 0; i < w * h; i++) out[4 * i + 3] = gray[i]

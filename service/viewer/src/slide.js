@@ -4,31 +4,38 @@ import { value, values } from './dicomweb.js'
 
 const PRIVATE_CREATOR = 'SCALESTAIN 1.0'
 
-// The pyramid levels of a VL Whole Slide Microscopy series (VOLUME images), largest first; one entry per
-// size (the first instance of a concatenation is enough for TILED_FULL frame numbers when it holds them all).
+// The pyramid levels of a VL Whole Slide Microscopy series (VOLUME images), largest first. A level split into
+// a concatenation is one level of several parts, each holding frames offset+1 .. offset+frames.
 export function levelsOf(instances) {
   const bySize = new Map()
   for (const ds of instances) {
     const type = values(ds, '00080008')
     if (type.length > 2 && type[2] !== 'VOLUME') continue
-    const level = {
-      sop: value(ds, '00080018'),
-      columns: Number(value(ds, '00480006')),
-      rows: Number(value(ds, '00480007')),
-      tileWidth: Number(value(ds, '00280011')),
-      tileHeight: Number(value(ds, '00280010')),
-      frames: Number(value(ds, '00280008') || 1),
-      spacing: pixelSpacing(ds),
-      dataset: ds,
+    const columns = Number(value(ds, '00480006'))
+    const rows = Number(value(ds, '00480007'))
+    const tileWidth = Number(value(ds, '00280011'))
+    const tileHeight = Number(value(ds, '00280010'))
+    if (!columns || !rows || !tileWidth || !tileHeight) continue
+    const key = `${columns}x${rows}`
+    const part = { sop: value(ds, '00080018'), offset: Number(value(ds, '00209228') || 0),
+      frames: Number(value(ds, '00280008') || 1), concatenation: value(ds, '00209161') || null }
+    let level = bySize.get(key)
+    if (!level) {
+      level = { columns, rows, tileWidth, tileHeight, spacing: pixelSpacing(ds), parts: [],
+        across: Math.ceil(columns / tileWidth), down: Math.ceil(rows / tileHeight) }
+      bySize.set(key, level)
     }
-    if (!level.columns || !level.rows || !level.tileWidth) continue
-    level.across = Math.ceil(level.columns / level.tileWidth)
-    level.down = Math.ceil(level.rows / level.tileHeight)
-    const key = `${level.columns}x${level.rows}`
-    const known = bySize.get(key)
-    if (!known || known.frames < level.frames) bySize.set(key, level)
+    // One copy per frame range: a second instance of the same size and range (another pyramid) is left out.
+    if (!level.parts.some((p) => p.offset === part.offset)) level.parts.push(part)
   }
+  for (const level of bySize.values()) level.parts.sort((a, b) => a.offset - b.offset)
   return [...bySize.values()].sort((a, b) => b.columns - a.columns)
+}
+
+// The instance and its own frame number holding frame `number` (1-based, TILED_FULL order) of a level.
+export function framePart(level, number) {
+  for (const p of level.parts) if (number > p.offset && number <= p.offset + p.frames) return [p.sop, number - p.offset]
+  return null
 }
 
 function pixelSpacing(ds) {
