@@ -257,6 +257,15 @@ def body(args, procs):
         results = {x["name"]: x for x in json.load(f)}
 
     failures = []
+    # The zoom fade the page applies, at every view: zoom_fade at the view's resolution.
+    for result in results.values():
+        d = levels.derived.get(result["state"].get("sensitivity") or "")
+        if d is None:
+            continue
+        want = zoom_fade(result["resolution"], d["start"], d["overview"])
+        if abs(result["state"]["fade"] - want) > 1e-6:
+            failures.append(f"{result['name']}: zoom fade {result['state']['fade']} at x{result['resolution']}, "
+                            f"zoom_fade gives {want}")
     compare(results["blend0"], levels, "40x", 0.0, 2, failures)
     compare(results["blend05"], levels, "40x", 0.5, 2, failures)
     compare(results["blend1"], levels, "40x", 1.0, 8, failures)

@@ -197,7 +197,7 @@ async function showSlide(study) {
     style: new Style({ fill: new Fill({ color: 'rgba(0, 160, 255, 0.18)' }), stroke: new Stroke({ color: 'rgba(0, 120, 220, 0.5)', width: 1 }) }) })
   const controls = spacingMm ? [new ScaleLine({ units: 'metric', bar: true, steps: 2, text: false, minWidth: 100 })] : []
   const map = new Map({ target: 'map', layers: [layer, seen], view, controls,
-    interactions: defaultInteractions({ keyboard: true }), pixelRatio: 1 })
+    interactions: defaultInteractions({ keyboard: true }) })
 
   // Sensitivity, blend, colour
   const derivedList = slide.derived
