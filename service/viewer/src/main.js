@@ -93,8 +93,32 @@ function tileSource(slide, derived, grid, projection) {
       const mapLevel = derived && derived.levels.find((m) => m.columns === level.columns && m.rows === level.rows &&
         m.tileWidth === w && m.tileHeight === h)
       const mapAt = mapLevel && framePart(mapLevel, n)
-      const grayPromise = mapAt ? mapTiles.get(`${derived.uid}/${z}/${x}/${y}`, async () =>
-        decodeMap(await client.frame(slide.study, derived.uid, mapAt[0], mapAt[1]), w, h)) : null
+      const mapTile = (m, at, key) => mapTiles.get(`${derived.uid}/${key}`, async () =>
+        decodeMap(await client.frame(slide.study, derived.uid, at[0], at[1]), w, h))
+      let grayPromise = mapAt ? mapTile(mapLevel, mapAt, `${z}/${x}/${y}`) : null
+      if (!mapLevel && derived && level.downsample > derived.startDownsample * 1.0001) {
+        // Between the start level and the series' first level (the start level's own map is not stored): the
+        // first coarser map level, enlarged, so the blend fades in without a jump at the next level.
+        const coarser = derived.levels.filter((m) => m.downsample > level.downsample && m.tileWidth === w &&
+          m.tileHeight === h).sort((a, b) => a.downsample - b.downsample)[0]
+        const r = coarser && Math.round(coarser.downsample / level.downsample)
+        if (r && r <= 8 && Math.abs(coarser.downsample / level.downsample - r) < 0.01) {
+          const cn = frameNumber(coarser, Math.floor(x / r), Math.floor(y / r))
+          const cat = cn && framePart(coarser, cn)
+          if (cat) {
+            const ox = ((x % r) * w) / r
+            const oy = ((y % r) * h) / r
+            grayPromise = mapTile(coarser, cat, `c${r}/${cn}`).then((g) => {
+              const up = new Uint8Array(w * h)
+              for (let j = 0; j < h; j++) {
+                const src = (oy + Math.floor(j / r)) * w + ox
+                for (let i = 0; i < w; i++) up[j * w + i] = g[src + Math.floor(i / r)]
+              }
+              return up
+            })
+          }
+        }
+      }
       const [rgba, gray] = await Promise.all([rgbaPromise, grayPromise])
       out.set(rgba)
       if (gray) for (let i = 0; i < w * h; i++) out[4 * i + 3] = gray[i]
