@@ -129,12 +129,14 @@ function tileSource(slide, derived, grid, projection) {
 }
 
 // --- The view's state in the URL. ------------------------------------------------------------------------
-function writeUrl(view, slide, derived, blend) {
+function writeUrl(view, slide, derived, blend, colourOverride) {
   const p = new URLSearchParams(location.search)
   p.set('study', slide.study)
   p.set('series', slide.uid)
   if (derived) p.set('sensitivity', derived.label)
   p.set('blend', blend.toFixed(2))
+  if (colourOverride) p.set('colour', hex(colourOverride))
+  else p.delete('colour')
   const [cx, cy] = view.getCenter()
   p.set('x', cx.toFixed(1))
   p.set('y', (-cy).toFixed(1))
@@ -266,7 +268,7 @@ async function showSlide(study) {
   let urlTimer = null
   function scheduleUrl() {
     clearTimeout(urlTimer)
-    urlTimer = setTimeout(() => { writeUrl(view, slide, current(), blend); state.url = location.href }, 150)
+    urlTimer = setTimeout(() => { writeUrl(view, slide, current(), blend, colourOverride); state.url = location.href }, 150)
   }
   colourInput.addEventListener('input', () => { colourOverride = parseHex(colourInput.value); apply() })
   const d0 = current()
@@ -291,12 +293,18 @@ async function showSlide(study) {
   // Seen: where the view was at 10x or more (base magnification from the derived series' start level)
   const baseMagnification = derivedList.length && derivedList[0].magnification
     ? derivedList[0].magnification * derivedList[0].startDownsample : 40
+  const seenKey = `scalestain-seen/${slide.uid}`
+  const seenExtents = JSON.parse(sessionStorage.getItem(seenKey) || '[]')
+  for (const e of seenExtents) seenSource.addFeature(new Feature(fromExtent(e)))
   function markSeen() {
     if (view.getResolution() > baseMagnification / 10) return
-    seenSource.addFeature(new Feature(fromExtent(view.calculateExtent(map.getSize()))))
+    const e = view.calculateExtent(map.getSize()).map((v) => Math.round(v))
+    seenSource.addFeature(new Feature(fromExtent(e)))
+    seenExtents.push(e)
+    try { sessionStorage.setItem(seenKey, JSON.stringify(seenExtents.slice(-2000))) } catch { /* full: kept in memory */ }
     state.seenAreas = seenSource.getFeatures().length
   }
-  state.seenAreas = 0
+  state.seenAreas = seenSource.getFeatures().length
   state.seenVisible = seen.getVisible()
   document.addEventListener('keydown', (e) => {
     if (e.target instanceof HTMLInputElement) return
