@@ -11,10 +11,10 @@ from the DICOM files (pydicom + numpy decode the source's JPEG and the map's JPE
   - a drag on the triangle picker changes the sensitivity and blend shown and the URL, and loading that URL
     restores the same view, pixel for pixel.
 
-synth -> convert --codec j2k -> upload to Orthanc (tests/integration/orthanc_viewer_testlib.py) ->
+synth -> convert --codec j2k (or --codec CODEC: rle, uncompressed) -> upload to Orthanc (tests/integration/orthanc_viewer_testlib.py) ->
 scalestain_viewer_test.mjs (playwright-core, screenshots) -> the checks here. Screenshots stay in WORK.
 
-Run: /usr/bin/python3 tests/browser/test_scalestain_viewer.py --cli BUILD/scalestain --work DIR
+Run: /usr/bin/python3 tests/browser/test_scalestain_viewer.py --cli BUILD/scalestain --work DIR [--codec rle]
 Needs `npm ci` and the bundle in service/viewer and `npm ci` in tests/browser (deploy/install-deps.sh runs
 them), the chromium and orthanc-dicomweb packages; a missing one fails the test.
 """
@@ -208,7 +208,7 @@ def body(args, procs):
     import numpy as np
     work = lib.fresh_dir(args.work)
     started = time.monotonic()
-    slide = vlib.Slide(args.cli, work, "j2k", WIDTH, HEIGHT, SEED)
+    slide = vlib.Slide(args.cli, work, args.codec or "j2k", WIDTH, HEIGHT, SEED)
     orthanc = vlib.PluginOrthanc(procs, work, plugins)
     orthanc.upload(slide.all_files())
     levels = Levels(slide, work)

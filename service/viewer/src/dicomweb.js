@@ -34,7 +34,9 @@ export class DicomWeb {
     if (!answer.ok) throw new Error(`DICOMweb frame ${number} of ${sop}: HTTP ${answer.status}`)
     const body = new Uint8Array(await answer.arrayBuffer())
     const type = answer.headers.get('Content-Type') || ''
-    return type.toLowerCase().startsWith('multipart/') ? firstPart(body, type) : body
+    if (!type.toLowerCase().startsWith('multipart/')) return { bytes: body, syntax: syntaxOf(type) }
+    const part = firstPart(body, type)
+    return { bytes: part.body, syntax: syntaxOf(part.headers) || syntaxOf(type) }
   }
 }
 
@@ -46,7 +48,13 @@ function indexOf(haystack, needle, from) {
   return -1
 }
 
-// The body of the first part of a multipart/related answer.
+// The transfer syntax UID a Content-Type names (transfer-syntax=...), or null.
+function syntaxOf(text) {
+  const m = /transfer-syntax=([0-9.]+)/i.exec(text || '')
+  return m ? m[1] : null
+}
+
+// The headers (text) and body of the first part of a multipart/related answer.
 export function firstPart(body, contentType) {
   const match = /boundary="?([^";]+)"?/i.exec(contentType)
   if (!match) throw new Error(`multipart answer without boundary: ${contentType}`)
@@ -58,7 +66,8 @@ export function firstPart(body, contentType) {
   if (headersEnd < 0) throw new Error('multipart part without headers')
   const start = headersEnd + 4
   const end = indexOf(body, enc.encode('\r\n--' + match[1]), start)
-  return body.subarray(start, end < 0 ? body.length : end)
+  return { headers: new TextDecoder().decode(body.subarray(first, headersEnd)),
+    body: body.subarray(start, end < 0 ? body.length : end) }
 }
 
 // The first value of an attribute of a DICOM JSON data set ("GGGGEEEE" keys).

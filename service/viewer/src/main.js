@@ -67,6 +67,18 @@ class LruCache {
 const sourceTiles = new LruCache(800)
 const mapTiles = new LruCache(800)
 
+let mapProblemShown = false
+function mapProblem(e) {
+  console.warn(e)
+  state.mapErrors = (state.mapErrors || 0) + 1
+  if (mapProblemShown) return
+  mapProblemShown = true
+  const p = document.createElement('p')
+  p.className = 'problem'
+  p.textContent = `Some Scale Stain tiles cannot be shown: ${e.message || e}`
+  $('controls').append(p)
+}
+
 function frameNumber(level, x, y) {
   return x < level.across && y < level.down ? y * level.across + x + 1 : 0
 }
@@ -119,7 +131,11 @@ function tileSource(slide, derived, grid, projection) {
           }
         }
       }
-      const [rgba, gray] = await Promise.all([rgbaPromise, grayPromise])
+      // A map tile that cannot be decoded leaves the original alone (and says so once)
+      const [rgba, gray] = await Promise.all([rgbaPromise, grayPromise && grayPromise.catch((e) => {
+        mapProblem(e)
+        return null
+      })])
       out.set(rgba)
       if (gray) for (let i = 0; i < w * h; i++) out[4 * i + 3] = gray[i]
       else for (let i = 0; i < w * h; i++) out[4 * i + 3] = 0
