@@ -72,7 +72,7 @@ while IFS= read -r file; do
       fail "$file:$lineno: $mod may not include $header (module $target)"
     fi
   done < <(grep -nE '^[[:space:]]*#include' "$file")
-done < <(find pipeline dicom platform convert service -name '*.[ch]pp' | sort)
+done < <(find pipeline dicom platform convert service -name '*.[ch]pp' -not -path '*/node_modules/*' | sort)
 
 if ((failures > 0)); then
   echo "$failures include(s) cross a module boundary"
