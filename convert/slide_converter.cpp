@@ -248,14 +248,15 @@ std::string sensitivity_label(double nominal_magnification) {
     return buf;
 }
 
-ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options) {
+ConversionResult convert_series(const WsiSeries& series, const ConversionParams& params,
+                                const ConversionOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
     if (series.levels.empty())
         throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
 
-    const StainMatrix matrix = stain_matrix_from_spec(options.stain);
-    const Deconvolver deconvolver(matrix, options.channel, options.range);
-    const std::string preset = preset_name(options.stain);
+    const StainMatrix matrix = stain_matrix_from_spec(params.stain);
+    const Deconvolver deconvolver(matrix, params.channel, params.range);
+    const std::string preset = preset_name(params.stain);
 
     NoteSink note(options.on_note);
     for (const std::string& n : series.notes) note(n);
@@ -324,8 +325,8 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         spec.stain.channel_names = matrix.channel_names();
         spec.stain.od_vectors = matrix.rows();
         spec.stain.target_channel = int(deconvolver.channel());
-        spec.stain.od_background = options.range.od_background;
-        spec.stain.od_full = options.range.od_full;
+        spec.stain.od_background = params.range.od_background;
+        spec.stain.od_full = params.range.od_full;
         spec.stain.start_level = start.source_level;
         spec.stain.start_pixel_spacing_row_mm = spacing_row;
         spec.stain.start_pixel_spacing_column_mm = spacing_col;
@@ -333,14 +334,14 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         spec.stain.software_version = SCALESTAIN_VERSION;
         spec.stain.sensitivity_label = out.sensitivity_label;
         spec.series_number = 9000 + start.source_level;
-        spec.codec = options.codec;
-        spec.jpeg_quality = options.jpeg_quality;
-        spec.max_instance_bytes = options.max_instance_bytes;
+        spec.codec = params.codec;
+        spec.jpeg_quality = params.jpeg_quality;
+        spec.max_instance_bytes = params.max_instance_bytes;
         spec.output_directory = folder.string();
         spec.content_datetime = options.content_datetime;
 
         // The preview blends every level, the start level included, so it takes the whole spec.
-        const int first_level = options.omit_start_level ? 1 : 0;
+        const int first_level = params.omit_start_level ? 1 : 0;
         DerivedSeriesSpec written = spec;
         written.levels.erase(written.levels.begin(), written.levels.begin() + first_level);
         DerivedSeriesWriter writer(written);

@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "dicom/write/derived_series_writer.hpp"
-#include "dicom/core/wsi_level.hpp"
-#include "pipeline/deconvolver.hpp"
+#include "convert/conversion_params.hpp"
 #include "convert/preview_series.hpp"
+#include "dicom/core/wsi_level.hpp"
+#include "dicom/write/derived_series_writer.hpp"
 #include "pipeline/error.hpp"
 
 namespace scalestain {
@@ -26,21 +26,11 @@ struct ConversionProgress {
     std::uint64_t strips_total = 0;
 };
 
+// How and where a conversion runs; what it computes is its ConversionParams.
 struct ConversionOptions {
-    std::string stain = "H-DAB";  // preset name or custom vectors (stain_matrix_from_spec)
-    std::string channel = "dab";
-    ImportanceRange range{};
-    FrameCodec codec = FrameCodec::RleLossless;  // fastest lossless; see dicom/write/frame_encoder.hpp
-    int jpeg_quality = 90;
     unsigned threads = 0;          // 0: one per core
     std::string output_directory;  // each pyramid goes into a folder "sensitivity-<label>" inside it
     std::string content_datetime;  // "YYYYMMDDHHMMSS"; empty: now (tests fix it for byte-identical output)
-    std::uint64_t max_instance_bytes = std::uint64_t(1) << 30;
-    // Leave each pyramid's start level out of its derived series (the paper's storage saving, on by
-    // default: the start level holds three quarters of a pyramid's pixels, and a viewer never blends it,
-    // since the blending fades to nothing there; its map is one deconvolution of the source's own tiles
-    // away). The series then starts at the first max-subsampled level.
-    bool omit_start_level = true;
     // Also write the blended RGB preview (preview_series.hpp) of the pyramid with this sensitivity label,
     // into a folder "preview-<label>" next to the pyramid's.
     std::optional<PreviewOptions> preview;
@@ -83,12 +73,14 @@ struct ConversionResult {
 // The sensitivity label of a magnification: "40x", "2.5x", "0.625x".
 std::string sensitivity_label(double nominal_magnification);
 
-// Converts `series` (its VOLUME levels) into derived series under options.output_directory; every written
+// Converts `series` (its VOLUME levels) into the derived series `params` describe, under
+// options.output_directory; every written
 // file is flushed to disk before this returns. Throws Error: InvalidArgument/NotFound for bad stain options,
 // Unsupported when the series has no level to start from, and whatever reading or writing throws (Io,
 // ResourceExhausted); ConversionCancelled once options.cancel is set. Broken frames do not throw: they
 // are reported through on_note and read as background.
 // A preview whose label the series does not yield throws Error(NotFound) listing the labels, before any work.
-ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options);
+ConversionResult convert_series(const WsiSeries& series, const ConversionParams& params,
+                                const ConversionOptions& options);
 
 }  // namespace scalestain

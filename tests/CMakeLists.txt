@@ -20,8 +20,10 @@ function(scalestain_add_gtests dir library)
     set(target ${stem}_${name})
     add_executable(${target} ${src})
     target_link_libraries(${target} PRIVATE ${library} ${ARGN} GTest::gtest GTest::gtest_main)
-    # Test support headers (tests/<layer>/*_support.hpp) are shared by the layer's module folders.
-    target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/${layer})
+    # Test support headers: tests/test_support/ for every test, tests/<layer>/*_support.hpp for the layer's
+    # module folders.
+    target_include_directories(${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/test_support
+      ${CMAKE_CURRENT_SOURCE_DIR}/${layer})
     target_compile_definitions(${target} PRIVATE
       SCALESTAIN_TEST_DATA="${SCALESTAIN_TEST_DATA}"
       SCALESTAIN_SHARED_DATA="${SCALESTAIN_SHARED_DATA}")

@@ -48,6 +48,9 @@ struct DerivedLevel {
     int downsample = 1;
 };
 
+// The default DerivedSeriesSpec::max_instance_bytes: 1 GiB.
+inline constexpr std::uint64_t kDefaultMaxInstanceBytes = std::uint64_t(1) << 30;
+
 struct DerivedSeriesSpec {
     std::string representative_source_path;           // re-read to copy Patient, Study, Specimen, ... modules
     std::vector<SourceInstanceRef> source_instances;  // at least one
@@ -62,13 +65,13 @@ struct DerivedSeriesSpec {
     int tile_rows = 256;
     StainMetadata stain;  // also gives the sensitivity label and software version
     int series_number = 1;
-    FrameCodec codec = FrameCodec::RleLossless;  // the fastest codec that compresses (frame_encoder.hpp)
-    int jpeg_quality = 90;                       // JpegBaseline only
+    FrameCodec codec = kDefaultFrameCodec;   // frame_encoder.hpp
+    int jpeg_quality = kDefaultJpegQuality;  // JpegBaseline only
     // Upper bound, in bytes, of the pixel data of one instance; a level needing more becomes a
     // concatenation. The frame count per instance is fixed up front from a worst-case frame size
     // (raw size plus codec overhead), so an instance stays below this bound. At most 3 GiB: Basic Offset
     // Table offsets are 32-bit.
-    std::uint64_t max_instance_bytes = std::uint64_t(1) << 30;
+    std::uint64_t max_instance_bytes = kDefaultMaxInstanceBytes;
     // Section thickness, um, written as Imaged Volume Depth and Slice Thickness when the source states
     // neither (both are required): 4 um, a common thickness of paraffin sections.
     double assumed_section_thickness_um = 4.0;

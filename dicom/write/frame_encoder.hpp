@@ -35,6 +35,11 @@ enum class FrameCodec {
     RleLossless,       // RLE Lossless (PS3.5 Annex G): PackBits, pipeline/codec_rle.hpp
 };
 
+// The codec of derived frames when none is chosen (see above).
+inline constexpr FrameCodec kDefaultFrameCodec = FrameCodec::RleLossless;
+// The quality of JpegBaseline frames when none is chosen.
+inline constexpr int kDefaultJpegQuality = 90;
+
 // "uncompressed", "j2k", "jpegls", "jpeg", "rle": the names used by options and logs.
 std::string_view to_string(FrameCodec codec) noexcept;
 // The codec named `name` (as to_string, case-sensitive). Throws Error(InvalidArgument) listing the names.
@@ -59,6 +64,6 @@ public:
 
 // An encoder for `codec`; `jpeg_quality` (1..100) is used by JpegBaseline only.
 // Throws Error(InvalidArgument) for a quality out of range or a value outside the enum.
-std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality = 90);
+std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality = kDefaultJpegQuality);
 
 }  // namespace scalestain

@@ -80,7 +80,7 @@ std::optional<PreviewOptions> preview_from(const CommandLine& cl) {
     preview.blend = std::strtod(blend.c_str(), &end);
     if (blend.empty() || end != blend.c_str() + blend.size() || !(preview.blend >= 0.0 && preview.blend <= 1.0))
         throw bad("has a blending factor outside [0, 1]");
-    preview.jpeg_quality = int(cl.integer_or("preview-quality", 90, 1, 100));
+    preview.jpeg_quality = int(cl.integer_or("preview-quality", preview.jpeg_quality, 1, 100));
     return preview;
 }
 
@@ -105,7 +105,7 @@ int run_convert(const Args& args) {
             "  --codec NAME           derived frames: rle (RLE lossless, the default: fastest, and small on\n"
             "                         sparse stains), jpegls or j2k (lossless, smaller on dense stains but\n"
             "                         20-50x slower), uncompressed, or jpeg (lossy, see --jpeg-quality)\n"
-            "  --jpeg-quality Q       1..100, for --codec jpeg (default 90)\n"
+            "  --jpeg-quality Q       1..100, for --codec jpeg (default %d)\n"
             "  --threads N            worker threads (default: one per core)\n"
             "  --optical-path ID      optical path to process when a level has several (default: the first)\n"
             "  --focal-plane N        focal plane to process, 0-based (default 0)\n"
@@ -113,32 +113,33 @@ int run_convert(const Args& args) {
             "                         e.g. 10x or 'level 2'): the map in the stain's colour over the original,\n"
             "                         blending factor BLEND (0..1) at the overview, fading to the original\n"
             "                         at the start level, in DIR/<series UID>/preview-<S>/\n"
-            "  --preview-quality Q    JPEG quality of the preview, 1..100 (default 90)\n"
+            "  --preview-quality Q    JPEG quality of the preview, 1..100 (default %d)\n"
             "  --keep-start-level     also write each pyramid's start level, the full-resolution map (four\n"
             "                         times the pixels, about three times the bytes; by default it is left\n"
             "                         out, as viewers never blend it: the blending has faded out there)\n"
             "  --quiet                no progress bar and no per-series lines, only the summary\n"
             "  --content-datetime T   Content Date/Time of the derived instances, YYYYMMDDHHMMSS (default:\n"
             "                         now); fixed, the same input gives byte-identical files\n",
-            kUsage, stain_options_help().c_str());
+            kUsage, stain_options_help().c_str(), kDefaultJpegQuality, PreviewOptions{}.jpeg_quality);
         return 0;
     }
     if (cl.positionals().empty())
         throw Error(ErrorCode::InvalidArgument, std::string("no input given (usage: ") + kUsage + ")");
 
-    ConversionOptions options;
-    options.stain = cl.required("stain");
-    options.channel = cl.required("channel");
+    ConversionParams params;
+    params.stain = cl.required("stain");
+    params.channel = cl.required("channel");
     const Deconvolver check = deconvolver_from(cl);  // validates stain, channel and range before any work
-    options.range = check.range();
-    if (const auto codec = cl.value("codec")) options.codec = frame_codec_from_string(*codec);
-    options.jpeg_quality = int(cl.integer_or("jpeg-quality", 90, 1, 100));
+    params.range = check.range();
+    if (const auto codec = cl.value("codec")) params.codec = frame_codec_from_string(*codec);
+    params.jpeg_quality = int(cl.integer_or("jpeg-quality", params.jpeg_quality, 1, 100));
+    params.omit_start_level = !cl.flag("keep-start-level");
+    ConversionOptions options;
     options.threads = unsigned(cl.integer_or("threads", 0, 0, 256));
     options.content_datetime = content_datetime_from(cl);
     options.preview = preview_from(cl);
     const std::filesystem::path out_root = cl.required("out");
     const bool quiet = cl.flag("quiet");
-    options.omit_start_level = !cl.flag("keep-start-level");
 
     ScanOptions scan;
     scan.optical_path = cl.value_or("optical-path", "");
@@ -173,7 +174,7 @@ int run_convert(const Args& args) {
             std::fprintf(stderr, "note: %s\n", note.c_str());
         };
         try {
-            const ConversionResult r = convert_series(series, options);
+            const ConversionResult r = convert_series(series, params, options);
             bar.clear();
             for (const ConvertedPyramid& p : r.pyramids) {
                 std::uint64_t n = 0;

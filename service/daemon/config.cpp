@@ -234,12 +234,13 @@ StorageConfig read_storage(const Section& s) {
 }
 
 JobsConfig read_jobs(const Section& s) {
-    s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts"});
+    s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts", "strip_delay_ms"});
     JobsConfig c;
     c.stable_seconds = int(s.integer("stable_seconds", c.stable_seconds, 0, kMaxSeconds));
     c.workers = int(s.integer("workers", c.workers, 1, 1024));
     c.threads_per_job = int(s.integer("threads_per_job", c.threads_per_job, 0, 1024));
     c.max_attempts = int(s.integer("max_attempts", c.max_attempts, 1, 1000));
+    c.strip_delay_ms = int(s.integer("strip_delay_ms", c.strip_delay_ms, 0, 60000));
     return c;
 }
 
@@ -283,14 +284,9 @@ ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
              "a rule needs an action: skip = true, stain, channel, od_background or od_full");
     if (!r.skip) {
         // What the rule leaves out comes from the defaults, so the whole must fit together.
-        const std::string stain = r.stain.empty() ? processing.default_stain : r.stain;
-        const std::string channel = r.channel.empty() ? processing.default_channel : r.channel;
-        check_stain(s, "stain", stain, "channel", channel);
-        if (has_range)
-            check_range(s,
-                        {r.od_background.value_or(processing.range.od_background),
-                         r.od_full.value_or(processing.range.od_full)},
-                        stain, channel);
+        const ConversionParams params = r.applied_to(processing.defaults);
+        check_stain(s, "stain", params.stain, "channel", params.channel);
+        if (has_range) check_range(s, params.range, params.stain, params.channel);
     }
     return r;
 }
@@ -299,23 +295,24 @@ ProcessingConfig read_processing(const Section& s) {
     s.expect_only({"default_stain", "default_channel", "codec", "jpeg_quality", "skip_he", "omit_start_level",
                    "od_background", "od_full", "rules"});
     ProcessingConfig c;
-    c.default_stain = s.string("default_stain", c.default_stain);
-    c.default_channel = s.string("default_channel", c.default_channel);
-    check_stain(s, "default_stain", c.default_stain, "default_channel", c.default_channel);
+    ConversionParams& d = c.defaults;
+    d.stain = s.string("default_stain", d.stain);
+    d.channel = s.string("default_channel", d.channel);
+    check_stain(s, "default_stain", d.stain, "default_channel", d.channel);
     if (s.node("codec")) {
         const std::string codec = s.string("codec", "");
         try {
-            c.codec = frame_codec_from_string(codec);
+            d.codec = frame_codec_from_string(codec);
         } catch (const Error& e) {
             fail(s.origin(), s.key("codec"), s.node("codec"), e.what());
         }
     }
-    c.jpeg_quality = int(s.integer("jpeg_quality", c.jpeg_quality, 1, 100));
+    d.jpeg_quality = int(s.integer("jpeg_quality", d.jpeg_quality, 1, 100));
     c.skip_he = s.boolean("skip_he", c.skip_he);
-    c.omit_start_level = s.boolean("omit_start_level", c.omit_start_level);
-    c.range.od_background = s.real("od_background", c.range.od_background, -10.0, 10.0);
-    c.range.od_full = s.real("od_full", c.range.od_full, -10.0, 10.0);
-    check_range(s, c.range, c.default_stain, c.default_channel);
+    d.omit_start_level = s.boolean("omit_start_level", d.omit_start_level);
+    d.range.od_background = s.real("od_background", d.range.od_background, -10.0, 10.0);
+    d.range.od_full = s.real("od_full", d.range.od_full, -10.0, 10.0);
+    check_range(s, d.range, d.stain, d.channel);
     if (const auto* n = s.node("rules")) {
         const auto* rules = n->as_array();
         if (!rules)
@@ -483,6 +480,7 @@ std::string to_toml(const Config& c) {
         if (r.od_full) t.insert("od_full", *r.od_full);
         rules.push_back(std::move(t));
     }
+    const ConversionParams& p = c.processing.defaults;
     toml::table destinations;
     for (const auto& [name, d] : c.destinations)
         destinations.insert(name, toml::table{{"ae_title", d.ae_title}, {"host", d.host}, {"port", d.port}});
@@ -499,15 +497,16 @@ std::string to_toml(const Config& c) {
         {"jobs", toml::table{{"stable_seconds", c.jobs.stable_seconds},
                              {"workers", c.jobs.workers},
                              {"threads_per_job", c.jobs.threads_per_job},
-                             {"max_attempts", c.jobs.max_attempts}}},
-        {"processing", toml::table{{"default_stain", c.processing.default_stain},
-                                   {"default_channel", c.processing.default_channel},
-                                   {"codec", std::string(to_string(c.processing.codec))},
-                                   {"jpeg_quality", c.processing.jpeg_quality},
+                             {"max_attempts", c.jobs.max_attempts},
+                             {"strip_delay_ms", c.jobs.strip_delay_ms}}},
+        {"processing", toml::table{{"default_stain", p.stain},
+                                   {"default_channel", p.channel},
+                                   {"codec", std::string(to_string(p.codec))},
+                                   {"jpeg_quality", p.jpeg_quality},
                                    {"skip_he", c.processing.skip_he},
-                                   {"omit_start_level", c.processing.omit_start_level},
-                                   {"od_background", c.processing.range.od_background},
-                                   {"od_full", c.processing.range.od_full},
+                                   {"omit_start_level", p.omit_start_level},
+                                   {"od_background", p.range.od_background},
+                                   {"od_full", p.range.od_full},
                                    {"rules", std::move(rules)}}},
         {"destinations", std::move(destinations)},
         {"outbox", toml::table{{"retry_initial_seconds", c.outbox.retry_initial_seconds},

@@ -35,6 +35,9 @@ struct JobsConfig {
     int workers = 1;          // series converted at once
     int threads_per_job = 0;  // 0: one per core
     int max_attempts = 3;
+    // A pause after every strip of a conversion (0..60000 ms; 0: none): a throttle on a machine shared
+    // with other work, and a way for fault tests to have a job certainly running when they strike.
+    int strip_delay_ms = 0;
 
     bool operator==(const JobsConfig&) const = default;
 };

@@ -115,12 +115,8 @@ void Daemon::start_processing() {
     JobWorkerOptions w;
     w.workers = config_.jobs.workers;
     w.threads_per_job = unsigned(config_.jobs.threads_per_job);
-    w.default_stain = config_.processing.default_stain;
-    w.default_channel = config_.processing.default_channel;
-    w.codec = config_.processing.codec;
-    w.jpeg_quality = config_.processing.jpeg_quality;
-    w.omit_start_level = config_.processing.omit_start_level;
-    w.range = config_.processing.range;
+    w.defaults = config_.processing.defaults;
+    w.strip_delay = std::chrono::milliseconds(config_.jobs.strip_delay_ms);
     for (const auto& [name, destination] : config_.destinations) w.destinations.push_back(name);
     w.on_outbox_enqueued = [forwarder = forwarder_.get()] { forwarder->wake(); };
     workers_ = std::make_unique<JobWorkers>(*store_, *catalog_, *queue_, *outbox_, metrics_, std::move(w));

@@ -53,6 +53,15 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The defaults with the stain, channel and importance mapping the job's plan sets in place of theirs.
+ConversionParams planned(const ConversionParams& defaults, const JobPlan& plan) {
+    ConversionParams p = defaults;
+    if (!plan.stain.empty()) p.stain = plan.stain;
+    if (!plan.channel.empty()) p.channel = plan.channel;
+    if (plan.range) p.range = *plan.range;
+    return p;
+}
+
 std::string joined(const std::vector<std::string>& items) {
     std::string out;
     for (const std::string& s : items) out += (out.empty() ? "" : ",") + s;
@@ -137,15 +146,20 @@ std::optional<Job> JobWorkers::run_one() {
     return queue_.get(job->id);
 }
 
+void JobWorkers::pause_after_strip() {
+    if (options_.strip_delay.count() <= 0) return;
+    std::unique_lock lock(mutex_);
+    wake_.wait_for(lock, options_.strip_delay, [this] { return stopping_.load(); });
+}
+
 void JobWorkers::run(const Job& job) {
     const auto t0 = std::chrono::steady_clock::now();
-    const std::string stain = job.plan.stain.empty() ? options_.default_stain : job.plan.stain;
-    const std::string channel = job.plan.channel.empty() ? options_.default_channel : job.plan.channel;
+    const ConversionParams params = planned(options_.defaults, job.plan);
     log_info("job_started", {{"job", job.id},
                              {"series", job.series_instance_uid},
                              {"attempt", job.attempts},
-                             {"stain", stain},
-                             {"channel", channel},
+                             {"stain", params.stain},
+                             {"channel", params.channel},
                              {"rule", job.plan.rule.empty() ? std::string("defaults") : job.plan.rule}});
     publish_job_counts(queue_, metrics_);
     try {
@@ -162,12 +176,6 @@ void JobWorkers::run(const Job& job) {
         const StagingFolder staging(fs::path(store_.root()) / kTempFolder / ("job-" + std::to_string(job.id)));
 
         ConversionOptions o;
-        o.stain = stain;
-        o.channel = channel;
-        o.codec = options_.codec;
-        o.jpeg_quality = options_.jpeg_quality;
-        o.omit_start_level = options_.omit_start_level;
-        o.range = job.plan.range.value_or(options_.range);
         o.threads = options_.threads_per_job;
         o.output_directory = staging.path().string();
         o.content_datetime = derived_content_datetime(first_received);
@@ -177,14 +185,16 @@ void JobWorkers::run(const Job& job) {
         o.on_progress = [&](const ConversionProgress& p) {
             const double fraction =
                 p.strips_total ? kConversionShare * double(p.strips_done) / double(p.strips_total) : 0;
-            if (int(fraction * 100) == last_percent) return;
-            last_percent = int(fraction * 100);
-            queue_.progress(job.id, fraction);
+            if (int(fraction * 100) != last_percent) {
+                last_percent = int(fraction * 100);
+                queue_.progress(job.id, fraction);
+            }
+            pause_after_strip();
         };
         o.on_note = [&job](const std::string& note) {
             log_info("conversion_note", {{"job", job.id}, {"series", job.series_instance_uid}, {"note", note}});
         };
-        const ConversionResult result = convert_series(series, o);
+        const ConversionResult result = convert_series(series, params, o);
 
         std::vector<std::string> derived;
         std::size_t stored_count = 0;

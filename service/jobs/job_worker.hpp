@@ -16,9 +16,7 @@
 #include <thread>
 #include <vector>
 
-#include "dicom/write/frame_encoder.hpp"
-#include "pipeline/deconvolver.hpp"
-#include "convert/slide_converter.hpp"
+#include "convert/conversion_params.hpp"
 #include "service/jobs/job_queue.hpp"
 
 namespace scalestain {
@@ -29,15 +27,13 @@ class Outbox;
 struct DaemonMetrics;
 
 struct JobWorkerOptions {
-    int workers = 1;                      // threads claiming jobs
-    unsigned threads_per_job = 0;         // pixel threads of each conversion; 0: one per core
-    std::string default_stain = "H-DAB";  // for jobs whose plan names none
-    std::string default_channel = "dab";
-    FrameCodec codec = ConversionOptions{}.codec;
-    int jpeg_quality = 90;
-    bool omit_start_level = ConversionOptions{}.omit_start_level;  // processing.omit_start_level
-    ImportanceRange range{};                                       // processing.od_background, od_full
-    std::vector<std::string> destinations;                         // names the outbox sends each derived instance to
+    int workers = 1;               // threads claiming jobs
+    unsigned threads_per_job = 0;  // pixel threads of each conversion; 0: one per core
+    // What a job computes ([processing]), with the stain, channel and importance mapping of its plan (the
+    // rule that decided it) in place of these where the plan sets them.
+    ConversionParams defaults;
+    std::chrono::milliseconds strip_delay{0};   // pause after every strip (jobs.strip_delay_ms); stop() ends it
+    std::vector<std::string> destinations;      // names the outbox sends each derived instance to
     std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()
     // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can
     // start at once. Must be thread-safe.
@@ -67,8 +63,8 @@ public:
     // Makes idle workers look for a job now (the scheduler queued one). Thread-safe.
     void wake();
     // Cancels running conversions at their next strip (their jobs go back to queued through
-    // JobQueue::fail with reason "interrupted: daemon stopping", which counts the attempt) and joins the
-    // threads. Idempotent; thread-safe.
+    // JobQueue::release with reason "interrupted: daemon stopping", which gives the attempt back: a
+    // shutdown is not the job's failure) and joins the threads. Idempotent; thread-safe.
     void stop();
 
     // Claims one job and runs it on the calling thread, as a worker thread does (after stop(), the
@@ -80,6 +76,7 @@ public:
 private:
     void loop();
     void run(const Job& job);
+    void pause_after_strip();
 
     InstanceStore& store_;
     InstanceCatalog& catalog_;

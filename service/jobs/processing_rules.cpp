@@ -92,11 +92,10 @@ ProcessingDecision ProcessingRules::decide(const SeriesFacts& facts) const {
         d.rule_index = int(i);
         d.skip = rule.skip;
         if (!rule.skip) {
-            d.stain = rule.stain.empty() ? config_.default_stain : rule.stain;
-            d.channel = rule.channel.empty() ? config_.default_channel : rule.channel;
-            if (rule.od_background || rule.od_full)
-                d.range = ImportanceRange{rule.od_background.value_or(config_.range.od_background),
-                                          rule.od_full.value_or(config_.range.od_full)};
+            const ConversionParams params = rule.applied_to(config_.defaults);
+            d.stain = params.stain;
+            d.channel = params.channel;
+            if (rule.od_background || rule.od_full) d.range = params.range;
         }
         return d;
     }
@@ -106,8 +105,8 @@ ProcessingDecision ProcessingRules::decide(const SeriesFacts& facts) const {
         d.rule = "processing.skip_he";
         return d;
     }
-    d.stain = config_.default_stain;
-    d.channel = config_.default_channel;
+    d.stain = config_.defaults.stain;
+    d.channel = config_.defaults.channel;
     return d;
 }
 

@@ -4,42 +4,30 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <random>
 #include <string>
 #include <vector>
 
 #include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
 #include "convert/slide_converter.hpp"
+#include "temp_dir.hpp"
 
 namespace scalestain {
 namespace {
 
+using test::TempDir;
+
 const std::string kSlide = std::string(SCALESTAIN_TEST_DATA) + "/dicom/w2d_raw.dicom";
 
-// A fresh folder under the system temp folder, removed with its contents on destruction.
-class TempDir {
-public:
-    TempDir() {
-        std::random_device rd;
-        path_ = std::filesystem::temp_directory_path() / ("scalestain-converter-" + std::to_string(rd()));
-        std::filesystem::create_directories(path_);
-    }
-    ~TempDir() {
-        std::error_code ec;
-        std::filesystem::remove_all(path_, ec);
-    }
-    TempDir(const TempDir&) = delete;
-    TempDir& operator=(const TempDir&) = delete;
-    std::string path(const std::string& sub = {}) const { return (path_ / sub).string(); }
-
-private:
-    std::filesystem::path path_;
-};
+// H-DAB's DAB (the defaults), uncompressed so that the tests spend no time encoding.
+ConversionParams uncompressed() {
+    ConversionParams p;
+    p.codec = FrameCodec::Uncompressed;
+    return p;
+}
 
 ConversionOptions options_into(const std::string& folder) {
     ConversionOptions o;
-    o.codec = FrameCodec::Uncompressed;
     o.threads = 2;
     o.output_directory = folder;
     o.content_datetime = "20240229123456";
@@ -60,7 +48,7 @@ TEST(ConvertSeries, WritesThePlannedPyramidAndReportsProgress) {
     ConversionOptions o = options_into(dir.path());
     std::vector<ConversionProgress> seen;
     o.on_progress = [&seen](const ConversionProgress& p) { seen.push_back(p); };
-    const ConversionResult r = convert_series(series, o);
+    const ConversionResult r = convert_series(series, uncompressed(), o);
 
     // 957x715 halves (ceil) to 479x358 and 240x179, the first that fits in a 256 px tile: 12 + 4 + 1 tiles,
     // of which the start level's 12 are left out by default.
@@ -88,10 +76,10 @@ TEST(ConvertSeries, WritesThePlannedPyramidAndReportsProgress) {
 TEST(ConvertSeries, RefusesAnUnknownChannelBeforeWritingAnything) {
     const WsiSeries series = read_single_series({kSlide});
     TempDir dir;
-    ConversionOptions o = options_into(dir.path());
-    o.channel = "eosin";  // H-DAB has hematoxylin, dab and residual
+    ConversionParams p = uncompressed();
+    p.channel = "eosin";  // H-DAB has hematoxylin, dab and residual
     try {
-        convert_series(series, o);
+        convert_series(series, p, options_into(dir.path()));
         FAIL() << "an unknown channel was accepted";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ErrorCode::NotFound);
@@ -105,7 +93,7 @@ TEST(ConvertSeries, RefusesASeriesWithoutLevels) {
     series.levels.clear();
     TempDir dir;
     try {
-        convert_series(series, options_into(dir.path()));
+        convert_series(series, uncompressed(), options_into(dir.path()));
         FAIL() << "a series without levels was accepted";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ErrorCode::Unsupported);
@@ -121,8 +109,8 @@ TEST(ConvertSeries, GivesASourceWithoutFrameOfReferenceAStableOne) {
     std::vector<std::string> notes;
     ConversionOptions oa = options_into(a.path());
     oa.on_note = [&notes](const std::string& n) { notes.push_back(n); };
-    const ConversionResult ra = convert_series(series, oa);
-    const ConversionResult rb = convert_series(series, options_into(b.path()));
+    const ConversionResult ra = convert_series(series, uncompressed(), oa);
+    const ConversionResult rb = convert_series(series, uncompressed(), options_into(b.path()));
     ASSERT_EQ(ra.pyramids.size(), 1u);
     ASSERT_EQ(rb.pyramids.size(), 1u);
     EXPECT_EQ(ra.pyramids[0].series_instance_uid, rb.pyramids[0].series_instance_uid);

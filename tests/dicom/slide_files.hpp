@@ -1,4 +1,4 @@
-// Test helpers for the slide reader tests: where the test files are, a scratch folder, and variants of
+// Test helpers for the slide reader tests: where the test files are, a scratch folder (temp_dir.hpp), and variants of
 // real files written with DCMTK (edited attributes) or with DCMTK's command-line tools (other transfer
 // syntaxes), so that every layout the reader handles is checked against pixels of a real slide.
 #pragma once
@@ -15,6 +15,8 @@
 #include <dcmtk/dcmdata/dcfilefo.h>
 #include <dcmtk/dcmdata/dcuid.h>
 
+#include "temp_dir.hpp"
+
 namespace slide_files {
 
 // Throws when a DCMTK call made while building a test file fails.
@@ -26,26 +28,7 @@ inline std::string data_file(const std::string& name) { return std::string(SCALE
 inline std::string shared_path(const std::string& name) { return std::string(SCALESTAIN_SHARED_DATA) + "/" + name; }
 inline bool shared_exists(const std::string& name) { return std::filesystem::exists(shared_path(name)); }
 
-// A fresh folder under the system temp folder, removed with everything in it on destruction.
-class TempDir {
-public:
-    TempDir() {
-        std::string pattern = (std::filesystem::temp_directory_path() / "scalestain-reader-XXXXXX").string();
-        if (!mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp failed");
-        path_ = pattern;
-    }
-    ~TempDir() {
-        std::error_code ec;
-        std::filesystem::remove_all(path_, ec);
-    }
-    TempDir(const TempDir&) = delete;
-    TempDir& operator=(const TempDir&) = delete;
-    std::string file(const std::string& name) const { return (path_ / name).string(); }
-    std::string path() const { return path_.string(); }
-
-private:
-    std::filesystem::path path_;
-};
+using TempDir = scalestain::test::TempDir;
 
 // Loads `source` completely, lets `edit` change its dataset, and saves it to `target` in the source's
 // transfer syntax. Throws std::runtime_error when DCMTK fails.

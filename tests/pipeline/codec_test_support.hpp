@@ -12,6 +12,8 @@
 #include <source_location>
 #include <span>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 #include "pipeline/error.hpp"
@@ -62,5 +64,17 @@ void expect_error(ErrorCode code, const std::string& prefix, F&& f,
         EXPECT_EQ(std::string(e.what()).rfind(prefix, 0), 0u) << e.what();
     }
 }
+
+// expect_error with the message prefix of one codec, for the test file of that codec:
+//   constexpr codec_test::ErrorsOf expect_error{"PNG: "};
+//   expect_error(ErrorCode::CorruptData, [] { decode_png_gray({}); });
+struct ErrorsOf {
+    std::string_view prefix;
+
+    template <typename F>
+    void operator()(ErrorCode code, F&& f, std::source_location where = std::source_location::current()) const {
+        expect_error(code, std::string(prefix), std::forward<F>(f), where);
+    }
+};
 
 }  // namespace scalestain::codec_test

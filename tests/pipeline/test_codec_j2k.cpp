@@ -29,10 +29,7 @@ namespace {
 
 using codec_test::Bytes;
 
-template <typename F>
-void expect_error(ErrorCode code, F&& f, std::source_location where = std::source_location::current()) {
-    codec_test::expect_error(code, "JPEG 2000: ", std::forward<F>(f), where);
-}
+constexpr codec_test::ErrorsOf expect_error{"JPEG 2000: "};
 
 GrayImage random_gray(int w, int h, unsigned seed) {
     std::mt19937 rng(seed);

@@ -22,10 +22,7 @@ namespace {
 
 using codec_test::Bytes;
 
-template <typename F>
-void expect_error(ErrorCode code, F&& f, std::source_location where = std::source_location::current()) {
-    codec_test::expect_error(code, "JPEG: ", std::forward<F>(f), where);
-}
+constexpr codec_test::ErrorsOf expect_error{"JPEG: "};
 
 // Smooth colour ramps with a little texture: what tiles look like to a DCT codec, unlike white noise.
 RgbImage smooth_rgb(int w, int h) {

@@ -105,10 +105,7 @@ RgbImage random_rgb(int w, int h, unsigned seed) {
     return image;
 }
 
-template <typename F>
-void expect_error(ErrorCode code, F&& f, std::source_location where = std::source_location::current()) {
-    codec_test::expect_error(code, "PNG: ", std::forward<F>(f), where);
-}
+constexpr codec_test::ErrorsOf expect_error{"PNG: "};
 
 // --- Round trips
 

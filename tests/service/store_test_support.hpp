@@ -1,5 +1,5 @@
-// Helpers for the store tests: the code of a thrown Error, a temporary folder, instance files with a tiny
-// text header that a fake header reader parses, and byte comparison.
+// Helpers for the store tests: the code of a thrown Error, a temporary folder (temp_dir.hpp), instance files with a
+// tiny text header that a fake header reader parses, and byte comparison.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -15,6 +15,7 @@
 
 #include "pipeline/error.hpp"
 #include "service/store/instance_records.hpp"
+#include "temp_dir.hpp"
 
 namespace scalestain::test {
 
@@ -29,26 +30,6 @@ ErrorCode code_of(Fn&& fn) {
     ADD_FAILURE() << "no Error thrown";
     return ErrorCode::Internal;
 }
-
-class TempDir {
-public:
-    TempDir() {
-        std::string pattern = (std::filesystem::temp_directory_path() / "scalestain-store-XXXXXX").string();
-        if (!::mkdtemp(pattern.data())) throw std::runtime_error("mkdtemp failed");
-        path_ = pattern;
-    }
-    ~TempDir() {
-        std::error_code ec;
-        std::filesystem::remove_all(path_, ec);
-    }
-    TempDir(const TempDir&) = delete;
-    TempDir& operator=(const TempDir&) = delete;
-    const std::string& path() const { return path_; }
-    std::string operator/(const std::string& name) const { return (std::filesystem::path(path_) / name).string(); }
-
-private:
-    std::string path_;
-};
 
 inline InstanceMeta make_meta(const std::string& study, const std::string& series, const std::string& sop) {
     InstanceMeta m;

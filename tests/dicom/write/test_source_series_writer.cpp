@@ -20,20 +20,14 @@
 #include "dicom/write/srgb_profile.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
+#include "temp_dir.hpp"
 
 namespace scalestain {
 namespace {
 
 namespace fs = std::filesystem;
 
-struct TempDir {
-    fs::path path;
-    TempDir() {
-        std::string tmpl = (fs::temp_directory_path() / "source_series_XXXXXX").string();
-        path = mkdtemp(tmpl.data());
-    }
-    ~TempDir() { fs::remove_all(path); }
-};
+using test::TempDir;
 
 // Pixel (x, y) of level `level`: smooth ramps (JPEG keeps them within a few levels) that differ between
 // tiles and levels, so a swapped or misplaced tile shows.
@@ -144,13 +138,13 @@ void check_series(const SourceSeriesSpec& spec, const std::vector<SourceInstance
 
 TEST(SourceSeriesWriter, UncompressedTiledFull) {
     TempDir dir;
-    const SourceSeriesSpec spec = small_spec(dir.path, FrameCodec::Uncompressed, false);
+    const SourceSeriesSpec spec = small_spec(dir.path(), FrameCodec::Uncompressed, false);
     check_series(spec, write_series(spec), 0);
 }
 
 TEST(SourceSeriesWriter, UncompressedTiledSparseOmitsSkippedTiles) {
     TempDir dir;
-    const SourceSeriesSpec spec = small_spec(dir.path, FrameCodec::Uncompressed, true);
+    const SourceSeriesSpec spec = small_spec(dir.path(), FrameCodec::Uncompressed, true);
     const auto written = write_series(spec);
     EXPECT_EQ(written[0].frames, 5);  // 3 x 3 tiles, 4 of them with odd col + row
     check_series(spec, written, 0);
@@ -158,19 +152,19 @@ TEST(SourceSeriesWriter, UncompressedTiledSparseOmitsSkippedTiles) {
 
 TEST(SourceSeriesWriter, JpegTiledFull) {
     TempDir dir;
-    const SourceSeriesSpec spec = small_spec(dir.path, FrameCodec::JpegBaseline, false);
+    const SourceSeriesSpec spec = small_spec(dir.path(), FrameCodec::JpegBaseline, false);
     check_series(spec, write_series(spec), 6);
 }
 
 TEST(SourceSeriesWriter, Jpeg2000LosslessTiledSparse) {
     TempDir dir;
-    const SourceSeriesSpec spec = small_spec(dir.path, FrameCodec::Jpeg2000Lossless, true);
+    const SourceSeriesSpec spec = small_spec(dir.path(), FrameCodec::Jpeg2000Lossless, true);
     check_series(spec, write_series(spec), 0);
 }
 
 TEST(SourceSeriesWriter, SameSpecSameUids) {
     TempDir dir;
-    const SourceSeriesSpec a = small_spec(dir.path, FrameCodec::JpegBaseline, false);
+    const SourceSeriesSpec a = small_spec(dir.path(), FrameCodec::JpegBaseline, false);
     SourceSeriesSpec b = a;
     EXPECT_EQ(source_series_uids(a).series_instance_uid, source_series_uids(b).series_instance_uid);
     b.identity += ";seed=2";
@@ -190,18 +184,18 @@ TEST(SourceSeriesWriter, RejectsBadSpecsAndMisuse) {
         }
         return ErrorCode::Internal;
     };
-    SourceSeriesSpec spec = small_spec(dir.path, FrameCodec::Uncompressed, false);
+    SourceSeriesSpec spec = small_spec(dir.path(), FrameCodec::Uncompressed, false);
     spec.levels[1].columns = 151;
     EXPECT_EQ(code_of([&] { SourceSeriesWriter w(spec); }), ErrorCode::InvalidArgument);
-    spec = small_spec(dir.path, FrameCodec::RleLossless, false);
+    spec = small_spec(dir.path(), FrameCodec::RleLossless, false);
     EXPECT_EQ(code_of([&] { SourceSeriesWriter w(spec); }), ErrorCode::InvalidArgument);
-    spec = small_spec(dir.path, FrameCodec::Uncompressed, false);
+    spec = small_spec(dir.path(), FrameCodec::Uncompressed, false);
     spec.icc_profile.clear();
     EXPECT_EQ(code_of([&] { SourceSeriesWriter w(spec); }), ErrorCode::InvalidArgument);
-    spec = small_spec(dir.path / "missing", FrameCodec::Uncompressed, false);
+    spec = small_spec(dir / "missing", FrameCodec::Uncompressed, false);
     EXPECT_EQ(code_of([&] { SourceSeriesWriter w(spec); }), ErrorCode::NotFound);
 
-    spec = small_spec(dir.path, FrameCodec::Uncompressed, false);
+    spec = small_spec(dir.path(), FrameCodec::Uncompressed, false);
     {
         SourceSeriesWriter writer(spec);
         EXPECT_EQ(code_of([&] { writer.skip_frame(0); }), ErrorCode::InvalidArgument);  // TILED_FULL
@@ -212,15 +206,15 @@ TEST(SourceSeriesWriter, RejectsBadSpecsAndMisuse) {
     }
     // The completed level stays; the unfinished ones leave nothing behind.
     int files = 0;
-    for (const auto& entry : fs::directory_iterator(dir.path)) {
+    for (const auto& entry : fs::directory_iterator(dir.path())) {
         EXPECT_EQ(entry.path().extension(), ".dcm") << entry.path();
         ++files;
     }
     EXPECT_EQ(files, 1);
-    fs::remove_all(dir.path);
-    fs::create_directory(dir.path);
+    fs::remove_all(dir.path());
+    fs::create_directory(dir.path());
 
-    spec = small_spec(dir.path, FrameCodec::Uncompressed, true);
+    spec = small_spec(dir.path(), FrameCodec::Uncompressed, true);
     SourceSeriesWriter sparse(spec);
     EXPECT_EQ(code_of([&] { sparse.skip_frame(2); }), ErrorCode::InvalidArgument);  // its only tile
 }
@@ -228,7 +222,7 @@ TEST(SourceSeriesWriter, RejectsBadSpecsAndMisuse) {
 TEST(SrgbProfile, LittleCmsReadsItAsAnRgbDisplayProfile) {
     TempDir dir;
     const std::vector<std::uint8_t> icc = srgb_icc_profile();
-    const fs::path file = dir.path / "srgb.icc";
+    const fs::path file = dir / "srgb.icc";
     std::ofstream(file, std::ios::binary).write(reinterpret_cast<const char*>(icc.data()), std::streamsize(icc.size()));
     const std::string out = test::run(
         "/usr/bin/python3 -c 'import sys\nfrom PIL import ImageCms\n"

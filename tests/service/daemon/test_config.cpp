@@ -60,12 +60,13 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.jobs.workers, 1);
     EXPECT_EQ(c.jobs.threads_per_job, 0);
     EXPECT_EQ(c.jobs.max_attempts, 3);
-    EXPECT_EQ(c.processing.default_stain, "H-DAB");
-    EXPECT_EQ(c.processing.default_channel, "dab");
+    EXPECT_EQ(c.jobs.strip_delay_ms, 0);
+    EXPECT_EQ(c.processing.defaults.stain, "H-DAB");
+    EXPECT_EQ(c.processing.defaults.channel, "dab");
     EXPECT_TRUE(c.processing.skip_he);
-    EXPECT_TRUE(c.processing.omit_start_level);
-    EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.15);
-    EXPECT_DOUBLE_EQ(c.processing.range.od_full, 1.2);
+    EXPECT_TRUE(c.processing.defaults.omit_start_level);
+    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_background, 0.15);
+    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_full, 1.2);
     EXPECT_TRUE(c.processing.rules.empty());
     EXPECT_TRUE(c.destinations.empty());
     EXPECT_EQ(c.log.level, LogLevel::Info);
@@ -175,9 +176,9 @@ TEST_F(ConfigTest, StainCodecAndDestinationErrors) {
 
 TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
     const Config c = load_config(write("[processing]\nod_background = 0.08\nod_full = 2\n"));
-    EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.08);
-    EXPECT_DOUBLE_EQ(c.processing.range.od_full, 2.0);  // an integer is a number too
-    EXPECT_DOUBLE_EQ(load_config("", {"processing.od_background=0.3"}).processing.range.od_background, 0.3);
+    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_background, 0.08);
+    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_full, 2.0);  // an integer is a number too
+    EXPECT_DOUBLE_EQ(load_config("", {"processing.od_background=0.3"}).processing.defaults.range.od_background, 0.3);
     EXPECT_EQ(error_of("", {"processing.od_background=1.5"}),
               "--set processing.od_background=1.5: processing.od_background: must be below od_full (1.2)");
     const std::string narrow = error_of("", {"processing.od_background=0.1", "processing.od_full=0.1000000001"});
@@ -238,11 +239,12 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.storage.path = "/tmp/with \"quotes\" and \\";
     c.storage.min_free_bytes = 12345;
     c.jobs.threads_per_job = 4;
-    c.processing.codec = FrameCodec::JpegBaseline;
-    c.processing.jpeg_quality = 75;
+    c.jobs.strip_delay_ms = 250;
+    c.processing.defaults.codec = FrameCodec::JpegBaseline;
+    c.processing.defaults.jpeg_quality = 75;
     c.processing.skip_he = false;
-    c.processing.omit_start_level = false;
-    c.processing.range = {0.07, 1.75};
+    c.processing.defaults.omit_start_level = false;
+    c.processing.defaults.range = {0.07, 1.75};
     c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
     c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
     c.processing.rules.push_back(ProcessingRule{"ZN*", "", "", "", false, "", "", 0.3, std::nullopt});

@@ -125,8 +125,8 @@ TEST_F(JobWorkerTest, TheConfiguredImportanceRangeAndStartLevelReachTheDerivedSe
     receive("w2d_raw.dicom");
     queue.enqueue_or_requeue(kSeries);
     JobWorkerOptions o = options();
-    o.range = {0.3, 1.7};
-    o.omit_start_level = false;
+    o.defaults.range = {0.3, 1.7};
+    o.defaults.omit_start_level = false;
     JobWorkers workers(store, catalog, queue, outbox, metrics, o);
     const std::optional<Job> job = workers.run_one();
     ASSERT_TRUE(job.has_value());
@@ -145,7 +145,7 @@ TEST_F(JobWorkerTest, ARulesImportanceRangeWinsOverTheWorkersDefault) {
     receive("w2d_raw.dicom");
     queue.enqueue_or_requeue(kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.25, 1.4}});
     JobWorkerOptions o = options();
-    o.range = {0.3, 1.7};
+    o.defaults.range = {0.3, 1.7};
     JobWorkers workers(store, catalog, queue, outbox, metrics, o);
     const std::optional<Job> job = workers.run_one();
     ASSERT_TRUE(job.has_value());

@@ -13,8 +13,8 @@ const CodedConcept kKi67{"C1234", "99LOCAL", "Ki-67 DAB"};
 
 ProcessingConfig config_with(std::vector<ProcessingRule> rules) {
     ProcessingConfig c;
-    c.default_stain = "H-DAB";
-    c.default_channel = "dab";
+    c.defaults.stain = "H-DAB";
+    c.defaults.channel = "dab";
     c.rules = std::move(rules);
     return c;
 }
@@ -120,7 +120,7 @@ TEST(ProcessingRules, ARuleCanSetTheImportanceRangeTheRestComesFromTheDefaults) 
     faint.match_series_description = "*faint*";
     faint.od_background = 0.07;
     ProcessingConfig config = config_with({faint});
-    config.range = {0.15, 1.6};
+    config.defaults.range = {0.15, 1.6};
     const ProcessingRules rules(config);
     const ProcessingDecision d = rules.decide({{}, {}, "a faint stain", "", "A"});
     EXPECT_EQ(d.rule, "processing.rules[0]");

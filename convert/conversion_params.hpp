@@ -1,0 +1,33 @@
+// What a conversion computes, apart from where and how fast it runs: the stain and channel, the importance
+// mapping, the codec of the derived frames, the start level kept or left out, the instance size limit.
+// Each default is written here (or, where dicom/write needs it too, as a named constant there) and nowhere
+// else: `scalestain convert` fills one from its options, the daemon's [processing] table holds one as its
+// defaults, a processing rule overrides fields of a copy, and convert_series reads it.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "dicom/write/derived_series_writer.hpp"
+#include "dicom/write/frame_encoder.hpp"
+#include "pipeline/deconvolver.hpp"
+
+namespace scalestain {
+
+struct ConversionParams {
+    std::string stain = "H-DAB";  // preset name or custom vectors (stain_matrix_from_spec)
+    std::string channel = "dab";
+    ImportanceRange range{};                 // od_background, od_full: concentrations mapped to 0 and 255
+    FrameCodec codec = kDefaultFrameCodec;   // of the derived frames (frame_encoder.hpp)
+    int jpeg_quality = kDefaultJpegQuality;  // 1..100, for FrameCodec::JpegBaseline only
+    // Leave each pyramid's start level out of its derived series (the paper's storage saving, on by
+    // default: the start level holds three quarters of a pyramid's pixels, and a viewer never blends it,
+    // since the blending fades to nothing there; its map is one deconvolution of the source's own tiles
+    // away). The series then starts at the first max-subsampled level.
+    bool omit_start_level = true;
+    std::uint64_t max_instance_bytes = kDefaultMaxInstanceBytes;  // a larger level becomes a concatenation
+
+    bool operator==(const ConversionParams&) const = default;
+};
+
+}  // namespace scalestain
