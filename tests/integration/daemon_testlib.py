@@ -4,10 +4,11 @@ they stored with pydicom. Nothing here shares code with the daemon: the checks g
 interfaces (DICOM, HTTP, the files and the SQLite index it documents in service/store/instance_store.hpp).
 
 Every test runs under Debian's /usr/bin/python3 with ctest's arguments (--cli --data --shared --work) and
-exits 0 (pass), 1 (fail) or 77 (skipped, with the reason printed). Every process a test starts is
-registered in a Processes object that kills it in the test's finally block; every wait is bounded.
+exits 0 (pass) or 1 (fail): a missing tool fails the test, as it would otherwise pass without running. Every
+process a test starts is registered in a Processes object that kills it in the test's finally block; every
+wait is bounded. The generic helpers (arguments, folders, DICOM files) come from the script tests' library,
+tests/scripts/scalestain_testlib.py.
 """
-import argparse
 import glob
 import hashlib
 import json
@@ -24,8 +25,11 @@ import time
 import urllib.error
 import urllib.request
 
-SKIP = 77
-WSI_SOP_CLASS = "1.2.840.10008.5.1.4.1.1.77.1.6"
+sys.dont_write_bytecode = True  # no __pycache__ in the source tree
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "scripts"))
+import scalestain_testlib  # noqa: E402
+from scalestain_testlib import WSI_SOP_CLASS, dicom_files, fresh_dir  # noqa: E402,F401
+
 START_TIMEOUT = 30
 STOP_TIMEOUT = 30
 TOOL_TIMEOUT = 120
@@ -53,39 +57,35 @@ class TestFailed(Exception):
     pass
 
 
-def skip(reason):
-    print(f"SKIP: {reason}")
-    sys.exit(SKIP)
-
-
 def fail(message):
+    """Fails the test (run_test reports it after killing the test's processes)."""
     raise TestFailed(message)
 
 
+def check(ok, message):
+    if not ok:
+        fail(message)
+
+
 def parse_args():
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--cli", required=True)
-    parser.add_argument("--data", required=True)
-    parser.add_argument("--shared", required=True)
-    parser.add_argument("--work", required=True)
-    args = parser.parse_args()
+    """ctest's arguments, with args.daemon: scalestaind, built beside the CLI (the test fails when either is
+    missing)."""
+    args = scalestain_testlib.parse_args()
     args.cli = os.path.abspath(args.cli)
     args.daemon = os.path.join(os.path.dirname(args.cli), "scalestaind")
-    for path, what in ((args.cli, "the CLI"), (args.daemon, "the daemon")):
-        if not os.access(path, os.X_OK):
-            print(f"FAIL: {what} {path} was not built")
-            sys.exit(1)
+    if not os.access(args.daemon, os.X_OK):
+        scalestain_testlib.fail(f"the daemon {args.daemon} was not built")
     return args
 
 
 def require_tools(*names):
     missing = [n for n in names if shutil.which(n) is None]
     if missing:
-        skip(f"{', '.join(missing)} not installed (Debian packages dcmtk, dicom3tools)")
+        fail(f"{', '.join(missing)} not installed (Debian packages dcmtk, dicom3tools; deploy/install-deps.sh)")
     try:
         import pydicom  # noqa: F401
     except ImportError:
-        skip("pydicom missing: install python3-pydicom and run with /usr/bin/python3")
+        fail("pydicom missing: install python3-pydicom and run with /usr/bin/python3")
 
 
 def run_test(body, args):
@@ -101,12 +101,6 @@ def run_test(body, args):
     finally:
         procs.kill_all()
     sys.exit(code)
-
-
-def fresh_dir(path):
-    shutil.rmtree(path, ignore_errors=True)
-    os.makedirs(path)
-    return path
 
 
 def free_port():
@@ -196,6 +190,14 @@ class LoggedProcess:
     def log(self, last=80):
         return "\n".join(self.lines[-last:])
 
+    def events(self):
+        """The event names of the logfmt lines so far, in order."""
+        return [m.group(1) for m in (re.search(r"\bevent=(\S+)", line) for line in list(self.lines)) if m]
+
+    def logged(self, *parts):
+        """Whether one line holds every one of `parts`."""
+        return any(all(p in line for p in parts) for line in list(self.lines))
+
     def kill9(self):
         self.proc.send_signal(signal.SIGKILL)
         self.proc.wait(timeout=STOP_TIMEOUT)
@@ -254,14 +256,20 @@ class Daemon(LoggedProcess):
         return code
 
     # HTTP
-    def http(self, path, timeout=10):
+    def http_response(self, path, timeout=10):
+        """GET path: (status, Content-Type, body)."""
         try:
             with urllib.request.urlopen(f"http://127.0.0.1:{self.http_port}{path}", timeout=timeout) as r:
-                return r.status, r.read().decode()
+                return r.status, r.headers.get("Content-Type"), r.read().decode()
         except urllib.error.HTTPError as e:
-            return e.code, e.read().decode()
+            return e.code, e.headers.get("Content-Type"), e.read().decode()
         except (urllib.error.URLError, ConnectionError) as e:
             fail(f"GET {path} from scalestaind failed: {e}; log:\n" + self.log())
+
+    def http(self, path, timeout=10):
+        """GET path: (status, body)."""
+        status, _, body = self.http_response(path, timeout)
+        return status, body
 
     def jobs(self):
         """The job list of GET /api/v1/jobs, each job a dict with at least id, state and series."""
@@ -355,11 +363,6 @@ def read(path, pixels=True):
     return pydicom.dcmread(path, stop_before_pixels=not pixels)
 
 
-def dicom_files(folder):
-    return sorted(p for p in glob.glob(os.path.join(folder, "**", "*"), recursive=True)
-                  if os.path.isfile(p) and not p.endswith((".json", ".tif", ".part")))
-
-
 def synth(cli, out, width, height, *extra):
     """`scalestain synth` into a fresh folder; returns the DICOM files written."""
     fresh_dir(out)
@@ -436,9 +439,8 @@ def uid_copies(source, out_dir, count, series_uid=None):
 
 
 def dciodvfy_errors(path):
-    """Lines of dciodvfy's report that start with 'Error'."""
-    r = run(["dciodvfy", "-new", path], check=False, timeout=120)
-    return [l for l in (r.stdout + r.stderr).splitlines() if l.startswith("Error")]
+    """Lines of dciodvfy -new's report that start with 'Error'."""
+    return scalestain_testlib.dciodvfy_errors(path, "-new")
 
 
 # --- DCMTK query/retrieve -------------------------------------------------------------------------------------

@@ -126,13 +126,14 @@ def part_b_job_crash(args, procs, work):
         lib.fail("the reference run stored no derived instance")
 
     storage = lib.fresh_dir(os.path.join(work, "b-crash"))
-    daemon = lib.Daemon(args, procs, storage, settings=settings)
+    # A pause after every strip keeps the job running long after the poll below sees it start.
+    daemon = lib.Daemon(args, procs, storage, settings=settings + ["jobs.strip_delay_ms=300"])
     lib.storescu(daemon.dicom_port, slide)
 
     def running_job():
         states = {j["state"] for j in daemon.jobs() if j["series"] == series}
         if states & {"done", "failed", "skipped"}:
-            lib.fail(f"the job ended ({states}) before it was seen running: make the slide larger")
+            lib.fail(f"the job ended ({states}) before it was seen running, despite jobs.strip_delay_ms")
         return "running" in states
 
     lib.wait_until(running_job, JOB_TIMEOUT, "the job to run", interval=0.05)
@@ -142,7 +143,7 @@ def part_b_job_crash(args, procs, work):
         states = [r[0] for r in db.execute("SELECT state FROM jobs WHERE series_instance_uid = ?", (series,))]
     if states != ["running"]:
         lib.fail(f"at the kill the index holds jobs {states} for the series, expected one running: the kill "
-                 "missed the conversion (make the slide larger)")
+                 "missed the conversion")
 
     daemon = lib.Daemon(args, procs, storage, settings=settings)
     job = daemon.wait_jobs_finished({series}, JOB_TIMEOUT)[series]

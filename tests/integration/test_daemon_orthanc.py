@@ -68,7 +68,7 @@ class Orthanc:
 
 def body(args, procs):
     if not os.access(ORTHANC, os.X_OK):
-        lib.skip(f"Orthanc is not installed ({ORTHANC}); apt-get install orthanc")
+        lib.fail(f"Orthanc is not installed ({ORTHANC}); apt-get install orthanc")
     lib.require_tools("echoscu")
     work = lib.fresh_dir(args.work)
     slide = lib.synth(args.cli, os.path.join(work, "slide"), 1200, 800, "--seed", "9")

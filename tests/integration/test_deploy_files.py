@@ -9,7 +9,7 @@
   keep.
 - Orthanc: deploy/orthanc/orthanc.json is JSON with a DicomModalities entry for the daemon's AE title and port.
 - deploy/demo.sh parses (bash -n).
-A missing tool skips its check with a message; all missing is a skip.
+A missing tool (promtool, systemd-analyze) fails the test.
 """
 import json
 import os
@@ -30,8 +30,7 @@ UNIT_MUST_HAVE = ["User=scalestain", "StateDirectory=scalestain", "ProtectSystem
 def check_prometheus(args, procs, work):
     prom = os.path.join(DEPLOY, "prometheus")
     if shutil.which("promtool") is None:
-        print("SKIP prometheus: promtool not installed (apt-get install prometheus)")
-        return False
+        lib.fail("promtool not installed (apt-get install prometheus)")
     lib.run(["promtool", "check", "config", "scalestain-scrape.yml"], cwd=prom)
     lib.run(["promtool", "check", "rules", "scalestain-alerts.yml"], cwd=prom)
     lib.run(["promtool", "test", "rules", "scalestain-alerts.test.yml"], cwd=prom)
@@ -44,7 +43,6 @@ def check_prometheus(args, procs, work):
     if used - exported:
         lib.fail(f"alerts use metrics the daemon does not export: {sorted(used - exported)}")
     print(f"prometheus: config, rules and rule tests pass; alerts use {sorted(used)}")
-    return True
 
 
 def check_systemd(args, work):
@@ -57,8 +55,7 @@ def check_systemd(args, work):
     if not re.search(r"^TimeoutStopSec=\d+", unit, re.M):
         lib.fail("deploy/scalestaind.service has no TimeoutStopSec")
     if shutil.which("systemd-analyze") is None:
-        print("SKIP systemd: systemd-analyze not installed")
-        return False
+        lib.fail("systemd-analyze not installed (apt-get install systemd)")
     path = os.path.join(work, "scalestaind.service")
     with open(path, "w") as f:
         f.write(unit.replace("/usr/local/bin/scalestaind", args.daemon))
@@ -67,7 +64,6 @@ def check_systemd(args, work):
     if r.returncode != 0 or complaints:
         lib.fail(f"systemd-analyze verify exited {r.returncode}:\n{r.stdout}{r.stderr}")
     print("systemd: the unit verifies")
-    return True
 
 
 def check_orthanc():
@@ -83,11 +79,10 @@ def check_orthanc():
 
 def body(args, procs):
     work = lib.fresh_dir(args.work)
-    ran = [check_prometheus(args, procs, work), check_systemd(args, work)]
+    check_prometheus(args, procs, work)
+    check_systemd(args, work)
     check_orthanc()
     lib.run(["bash", "-n", os.path.join(DEPLOY, "demo.sh")])
-    if not any(ran):
-        lib.skip("neither promtool nor systemd-analyze is installed")
 
 
 if __name__ == "__main__":

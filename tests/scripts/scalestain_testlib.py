@@ -3,7 +3,10 @@ pydicom (and pillow for JPEG / JPEG 2000 frames), and the reference computations
 against (importance map, max-pool pyramid), written from the documented formulas, not from the product.
 
 Every test imports this module from its own folder and runs under Debian's /usr/bin/python3 (numpy, pydicom,
-pillow). Exit codes follow ctest: 0 pass, 1 fail, 77 skipped with a printed reason.
+pillow). Exit codes follow ctest: 0 pass, 1 fail, 77 skipped with a printed reason. A test skips only when an
+optional input under ../shared is absent; a missing tool, module or command fails it, so that a test never
+passes by not running. The end-to-end tests of the daemon (tests/integration/daemon_testlib.py) import the
+generic helpers from here.
 """
 import argparse
 import glob
@@ -21,8 +24,15 @@ WSI_SOP_CLASS = "1.2.840.10008.5.1.4.1.1.77.1.6"
 
 
 def skip(reason):
+    """Skips the test: only for an absent optional input under ../shared."""
     print(f"SKIP: {reason}")
     sys.exit(SKIP)
+
+
+def fail(message):
+    """Fails the test at once."""
+    print(f"FAIL: {message}")
+    sys.exit(1)
 
 
 def parse_args():
@@ -33,19 +43,26 @@ def parse_args():
     parser.add_argument("--work", required=True)
     args = parser.parse_args()
     if not os.path.exists(args.cli):
-        print(f"FAIL: the CLI {args.cli} was not built")
-        sys.exit(1)
+        fail(f"the CLI {args.cli} was not built")
     return args
 
 
 def require_modules():
-    """numpy, pydicom and pillow, or a skip naming what is missing."""
+    """numpy, pydicom and pillow, or a failure naming what is missing."""
     try:
         import numpy  # noqa: F401
         import PIL.Image  # noqa: F401
         import pydicom  # noqa: F401
     except ImportError as e:
-        skip(f"numpy, pydicom or pillow missing ({e}); install python3-pydicom and python3-pil")
+        fail(f"numpy, pydicom or pillow missing ({e}); install python3-pydicom and python3-pil")
+
+
+def require_tool(name, package):
+    """The path of the command-line tool `name`, or a failure naming its Debian package."""
+    path = shutil.which(name)
+    if path is None:
+        fail(f"{name} not installed (Debian package {package}; deploy/install-deps.sh installs it)")
+    return path
 
 
 def fresh_dir(path):
@@ -74,27 +91,26 @@ class Failures:
         sys.exit(0)
 
 
-def daemon_path(cli):
-    """scalestaind, built beside the CLI; fails the test at once when it was not built."""
-    path = os.path.join(os.path.dirname(os.path.abspath(cli)), "scalestaind")
-    if not os.access(path, os.X_OK):
-        print(f"FAIL: the daemon {path} was not built")
-        sys.exit(1)
-    return path
-
-
 def run_cli(cli, *args, expect_ok=True):
     """Runs `scalestain ARGS`; with expect_ok a non-zero exit fails the test at once."""
     result = subprocess.run([cli, *args], capture_output=True, text=True)
     if expect_ok and result.returncode != 0:
-        print(f"FAIL: {' '.join(result.args)} exited {result.returncode}:\n{result.stderr.strip()}")
-        sys.exit(1)
+        fail(f"{' '.join(result.args)} exited {result.returncode}:\n{result.stderr.strip()}")
     return result
 
 
-def cli_has_command(cli, name):
+def dciodvfy_errors(path, *options):
+    """The lines of dciodvfy's report on a file (with `options`) that start with 'Error'."""
+    dciodvfy = require_tool("dciodvfy", "dicom3tools")
+    result = subprocess.run([dciodvfy, *options, path], capture_output=True, text=True, timeout=120)
+    return [line for line in (result.stdout + result.stderr).splitlines() if line.startswith("Error")]
+
+
+def require_command(cli, name):
+    """Fails the test unless `scalestain --help` lists the command `name`."""
     out = run_cli(cli, "--help", expect_ok=False).stdout
-    return any(line.split()[:1] == [name] for line in out.splitlines())
+    if not any(line.split()[:1] == [name] for line in out.splitlines()):
+        fail(f"`scalestain --help` lists no {name} command")
 
 
 def native_lossless_codecs(cli):
@@ -193,8 +209,10 @@ def read_instances(paths):
 
 
 def dicom_files(folder):
+    """The files under folder, recursively, but for unfinished ones (.part) and the JSON and TIFF files
+    `scalestain synth` writes next to its DICOM."""
     return sorted(p for p in glob.glob(os.path.join(folder, "**", "*"), recursive=True)
-                  if os.path.isfile(p) and not p.endswith(".part"))
+                  if os.path.isfile(p) and not p.endswith((".json", ".tif", ".part")))
 
 
 def group_levels(datasets):

@@ -11,10 +11,9 @@ is a tan anyone sees). The old default 0.05 fails the first check on both images
 Images:
   - tests/data/skimage_ihc.png (scikit-image's IHC sample, FHL2 DAB on colon);
   - the Ki-67 scan tests/data/ihc/qupath_OS-2-ndpi.ome.tif, made DICOM by Debian's OrthancWSIDicomizer
-    and decoded by pydicom (checked when OrthancWSIDicomizer is installed).
+    and decoded by pydicom (OrthancWSIDicomizer missing fails the test).
 """
 import os
-import shutil
 import subprocess
 import sys
 
@@ -84,10 +83,9 @@ def main():
     png = os.path.join(args.data, "skimage_ihc.png")
     check_image(fail, "skimage_ihc.png", dab_concentration(np.asarray(Image.open(png).convert("RGB")), rows), cutoff)
 
-    dicomizer = shutil.which("OrthancWSIDicomizer")
+    dicomizer = lib.require_tool("OrthancWSIDicomizer", "orthanc-wsi")
     tif = os.path.join(args.data, "ihc", "qupath_OS-2-ndpi.ome.tif")
-    if not dicomizer or not os.path.exists(tif):
-        print("note: OrthancWSIDicomizer or the Ki-67 scan missing: only skimage_ihc.png is checked")
+    if not fail.check(os.path.exists(tif), f"the Ki-67 scan {tif} is absent"):
         fail.finish()
     folder = lib.fresh_dir(os.path.join(args.work, "ki67"))
     made = subprocess.run([dicomizer, "--folder", folder, "--pyramid", "1", "--threads", "2", tif],

@@ -18,21 +18,15 @@ sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import scalestain_testlib as lib  # noqa: E402
 
-DCIODVFY = "/usr/bin/dciodvfy"
 DICOMIZER = shutil.which("OrthancWSIDicomizer") or "/usr/bin/OrthancWSIDicomizer"
 KI67_NONZERO = (0.005, 0.40)
-
-
-def dciodvfy_errors(path):
-    result = subprocess.run([DCIODVFY, path], capture_output=True, text=True)
-    return [line for line in (result.stdout + result.stderr).splitlines() if line.startswith("Error")]
 
 
 def check_all(fail, label, out):
     files = lib.dicom_files(out)
     fail.check(len(files) > 0, f"{label}: no derived instance under {out}")
     for f in files:
-        errors = dciodvfy_errors(f)
+        errors = lib.dciodvfy_errors(f)
         fail.check(not errors, f"{label}: dciodvfy {os.path.relpath(f, out)}:\n  " + "\n  ".join(errors[:10]))
     print(f"{label}: {len(files)} derived instances through dciodvfy")
 
@@ -40,8 +34,7 @@ def check_all(fail, label, out):
 def main():
     args = lib.parse_args()
     lib.require_modules()
-    if not os.path.exists(DCIODVFY):
-        lib.skip(f"{DCIODVFY} missing: install dicom3tools")
+    lib.require_tool("dciodvfy", "dicom3tools")
     fail = lib.Failures()
     inputs = [("w2d_raw", [os.path.join(args.data, "dicom", "w2d_raw.dicom")]),
               ("gmi_camelyon_j2k", [os.path.join(args.data, "dicom", "gmi_camelyon_j2k.dcm")])]
@@ -60,8 +53,8 @@ def main():
     if not os.path.exists(tif):
         tif = os.path.join(args.shared, "ihc", "qupath_OS-2-ndpi.ome.tif")
     if not os.path.exists(DICOMIZER):
-        print(f"note: {DICOMIZER} missing (Debian orthanc-wsi): the OrthancWSIDicomizer input is not checked")
-    elif not os.path.exists(tif):
+        lib.fail(f"{DICOMIZER} missing: install orthanc-wsi")
+    if not os.path.exists(tif):
         print("note: qupath_OS-2-ndpi.ome.tif is neither in --data/ihc nor --shared/ihc: not checked")
     else:
         source = lib.fresh_dir(os.path.join(args.work, "orthanc-source"))
@@ -69,7 +62,7 @@ def main():
                               capture_output=True, text=True)
         if not fail.check(made.returncode == 0, f"OrthancWSIDicomizer exited {made.returncode}: {made.stderr[-500:]}"):
             fail.finish()
-        source_errors = sum(len(dciodvfy_errors(f)) for f in lib.dicom_files(source))
+        source_errors = sum(len(lib.dciodvfy_errors(f)) for f in lib.dicom_files(source))
         print(f"OrthancWSIDicomizer output: {len(lib.dicom_files(source))} files, {source_errors} dciodvfy errors")
         out = os.path.join(args.work, "orthanc-derived")
         # With the start levels, whose DAB map is checked below.

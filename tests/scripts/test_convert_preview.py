@@ -22,14 +22,12 @@ On tests/data/dicom/w2d_raw.dicom (uncompressed, so the reference original is ex
 import glob
 import math
 import os
-import subprocess
 import sys
 
 sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import scalestain_testlib as lib  # noqa: E402
 
-DCIODVFY = "/usr/bin/dciodvfy"
 BLEND_STEPS = 1000  # pipeline/blend.hpp kBlendSteps
 DATETIME = "20240102030405"
 MEAN_MAX = 3.0
@@ -141,7 +139,7 @@ def main():
     src = os.path.join(args.data, "dicom", "w2d_raw.dicom")
     colour = lib.stain_colour(args.cli)
     if colour is None:
-        lib.skip("`scalestain stains` prints no display colour for H-DAB dab")
+        lib.fail("`scalestain stains` prints no display colour for H-DAB dab")
 
     # An unknown label: one line naming it and the labels there are.
     lib.fresh_dir(os.path.join(args.work, "unknown"))
@@ -227,14 +225,10 @@ def main():
     fail.check(str(src_ds.SeriesInstanceUID) in series_refs, f"Referenced Series Sequence {series_refs}")
     fail.check("blend" in str(first.get("DerivationDescription", "")), "no Derivation Description of the blend")
 
-    if os.path.exists(DCIODVFY):
-        for f in lib.dicom_files(os.path.dirname(preview[0][0].filename)):
-            r = subprocess.run([DCIODVFY, f], capture_output=True, text=True)
-            errors = [line for line in (r.stdout + r.stderr).splitlines() if line.startswith("Error")]
-            fail.check(not errors, f"dciodvfy {os.path.basename(f)}:\n  " + "\n  ".join(errors[:10]))
-        print(f"dciodvfy: {len(lib.dicom_files(os.path.dirname(preview[0][0].filename)))} preview instances checked")
-    else:
-        print(f"note: {DCIODVFY} missing, the preview is not validated")
+    for f in lib.dicom_files(os.path.dirname(preview[0][0].filename)):
+        errors = lib.dciodvfy_errors(f)
+        fail.check(not errors, f"dciodvfy {os.path.basename(f)}:\n  " + "\n  ".join(errors[:10]))
+    print(f"dciodvfy: {len(lib.dicom_files(os.path.dirname(preview[0][0].filename)))} preview instances checked")
 
     # Blend 0: the original at every level.
     out0 = os.path.join(args.work, "blend-zero")

@@ -5,8 +5,6 @@ level (same pixels, sizes and spacing); both are valid per dciodvfy.
 
 Pixels are decoded with pydicom (uncompressed frames) and compared as numpy arrays."""
 import os
-import shutil
-import subprocess
 
 import scalestain_testlib as lib
 
@@ -18,7 +16,7 @@ def main():
 
     source = os.path.join(args.data, "dicom", "w2d_raw.dicom")
     if not os.path.exists(source):
-        lib.skip(f"{source} is absent")
+        lib.fail(f"{source} is absent")
     full_out = os.path.join(args.work, "full")
     omit_out = os.path.join(args.work, "omit")
     lib.convert(args.cli, [source], full_out, "--keep-start-level", "--content-datetime", "20260101120000")
@@ -42,11 +40,9 @@ def main():
             first = levels_omit[0][0]
             fail.check(list(first.ImageType)[3] == "RESAMPLED",
                        f"{name}: the first level left is not RESAMPLED: {list(first.ImageType)}")
-    if shutil.which("dciodvfy"):
-        for path in lib.dicom_files(omit_out) + lib.dicom_files(full_out):
-            out = subprocess.run(["dciodvfy", path], capture_output=True, text=True)
-            errors = [l for l in (out.stdout + out.stderr).splitlines() if l.startswith("Error")]
-            fail.check(not errors, f"dciodvfy on {path}: {errors}")
+    for path in lib.dicom_files(omit_out) + lib.dicom_files(full_out):
+        errors = lib.dciodvfy_errors(path)
+        fail.check(not errors, f"dciodvfy on {path}: {errors}")
     fail.finish()
 
 

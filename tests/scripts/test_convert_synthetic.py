@@ -45,8 +45,7 @@ def synth(cli, out, *extra):
 def main():
     args = lib.parse_args()
     lib.require_modules()
-    if not lib.cli_has_command(args.cli, "synth"):
-        lib.skip("synth command not available")
+    lib.require_command(args.cli, "synth")
     import numpy as np
     fail = lib.Failures()
 

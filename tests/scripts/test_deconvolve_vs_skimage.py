@@ -37,13 +37,13 @@ def main():
         import skimage.io
         from scipy.stats import spearmanr
     except ImportError as e:
-        lib.skip(f"scikit-image, scipy or numpy missing ({e}); install python3-skimage")
+        lib.fail(f"scikit-image, scipy or numpy missing ({e}); install python3-skimage")
 
     src = os.path.join(args.data, "skimage_ihc.png")
     if not os.path.exists(src):
         src = os.path.join(args.shared, "ihc", "skimage_ihc.png")
     if not os.path.exists(src):
-        lib.skip("skimage_ihc.png is neither in --data nor in --shared/ihc")
+        lib.fail("skimage_ihc.png is neither in --data nor in --shared/ihc")
     os.makedirs(args.work, exist_ok=True)
 
     rgb = skimage.io.imread(src)[..., :3]

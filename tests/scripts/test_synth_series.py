@@ -111,14 +111,8 @@ def check_metadata(fail, label, levels, sparse):
 
 
 def check_dciodvfy(fail, label, folder):
-    if not os.path.exists("/usr/bin/dciodvfy"):
-        print("note: dciodvfy not installed, IOD check skipped")
-        return
     for f in sorted(glob.glob(os.path.join(folder, "*.dcm"))):
-        out = subprocess.run(["/usr/bin/dciodvfy", f], capture_output=True, text=True)
-        for line in (out.stdout + out.stderr).splitlines():
-            if not line.startswith("Error"):
-                continue
+        for line in lib.dciodvfy_errors(f):
             m = SPARSE_DCIODVFY.match(line)
             known = m and label.startswith("sparse") and int(m[1]) < int(m[2]) == int(m[3]) * int(m[4])
             fail.check(known, f"{label}: dciodvfy {os.path.basename(f)}: {line}")
@@ -203,10 +197,7 @@ def check_tiff(fail, folder, jpeg_levels, work):
             diff = np.abs(a - ours[k])
             fail.check(diff.max() <= 4 and diff.mean() < 0.5,
                        f"TIFF level {k} differs from the DICOM level: max {diff.max()}, mean {diff.mean():.3f}")
-    dicomizer = "/usr/bin/OrthancWSIDicomizer"
-    if not os.path.exists(dicomizer):
-        print("note: OrthancWSIDicomizer not installed, TIFF import not checked")
-        return
+    dicomizer = lib.require_tool("OrthancWSIDicomizer", "orthanc-wsi")
     out = lib.fresh_dir(os.path.join(work, "orthanc"))
     result = subprocess.run([dicomizer, "--folder", out, "--pyramid", "1", "--threads", "2", path],
                             capture_output=True, text=True)
@@ -229,9 +220,8 @@ def main():
     try:
         import skimage.color  # noqa: F401
     except ImportError as e:
-        lib.skip(f"scikit-image missing ({e}); install python3-skimage")
-    if not lib.cli_has_command(args.cli, "synth"):
-        lib.skip("synth command not available")
+        lib.fail(f"scikit-image missing ({e}); install python3-skimage")
+    lib.require_command(args.cli, "synth")
     fail = lib.Failures()
     work = args.work
     slides = {
