@@ -6,6 +6,7 @@
 #   dimse/    the daemon's answers to DICOM traffic: C-STORE into the intake, C-FIND/C-MOVE/C-GET from the
 #             catalog
 #   http/     the HTTP server and its routes (health, job API)
+#   dicomweb/ DICOMweb (QIDO-RS, WADO-RS, STOW-RS) on the HTTP server, from the catalog and into the intake
 #   daemon/   configuration and the Daemon that wires the stages; main() stays thin
 #   cli/      the scalestain command line
 find_package(SQLite3 REQUIRED)
@@ -24,8 +25,10 @@ scalestain_module(scalestain_service_dimse service/dimse
   PUBLIC scalestain_service_jobs scalestain_dicom_net)
 scalestain_module(scalestain_service_http service/http
   PUBLIC scalestain_service_jobs Boost::boost)
+scalestain_module(scalestain_service_dicomweb service/dicomweb
+  PUBLIC scalestain_service_http scalestain_service_dimse scalestain_service_jobs scalestain_dicom_read)
 scalestain_module(scalestain_service_daemon service/daemon
-  PUBLIC scalestain_service_dimse scalestain_service_http scalestain_service_forward scalestain_service_jobs
+  PUBLIC scalestain_service_dimse scalestain_service_http scalestain_service_dicomweb scalestain_service_forward scalestain_service_jobs
   PRIVATE PkgConfig::TOMLPLUSPLUS)
 
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/cli/*.cpp)

@@ -36,7 +36,7 @@ foreach(module core read write net)
 endforeach()
 scalestain_add_gtests(platform scalestain_platform)
 scalestain_add_gtests(convert scalestain_convert)
-foreach(module common store jobs forward dimse http daemon)
+foreach(module common store jobs forward dimse http dicomweb daemon)
   scalestain_add_gtests(service/${module} scalestain_service_daemon)
 endforeach()
 

@@ -215,11 +215,17 @@ DicomConfig read_dicom(const Section& s) {
 }
 
 HttpConfig read_http(const Section& s) {
-    s.expect_only({"bind", "port"});
+    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes"});
     HttpConfig c;
     c.bind = s.string("bind", c.bind);
     if (c.bind.empty()) fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IP address, got \"\"");
     c.port = int(s.integer("port", c.port, 0, 65535));
+    c.cors_origins = s.strings("cors_origins");
+    for (const auto& origin : c.cors_origins)
+        if (origin.empty())
+            fail(s.origin(), s.key("cors_origins"), s.node("cors_origins"), "expected origins, got \"\"");
+    c.max_stow_bytes = std::uint64_t(s.integer("max_stow_bytes", static_cast<long long>(c.max_stow_bytes), 1,
+                                               std::numeric_limits<long long>::max()));
     return c;
 }
 
@@ -493,7 +499,10 @@ std::string to_toml(const Config& c) {
                               {"max_associations", c.dicom.max_associations},
                               {"allowed_calling_aes", string_array(c.dicom.allowed_calling_aes)},
                               {"timeout_seconds", c.dicom.timeout_seconds}}},
-        {"http", toml::table{{"bind", c.http.bind}, {"port", c.http.port}}},
+        {"http", toml::table{{"bind", c.http.bind},
+                             {"port", c.http.port},
+                             {"cors_origins", string_array(c.http.cors_origins)},
+                             {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)}}},
         {"storage", toml::table{{"path", c.storage.path},
                                 {"min_free_bytes", static_cast<std::int64_t>(c.storage.min_free_bytes)}}},
         {"jobs", toml::table{{"stable_seconds", c.jobs.stable_seconds},

@@ -18,7 +18,9 @@ namespace scalestain {
 
 struct HttpConfig {
     std::string bind = "127.0.0.1";
-    int port = 8080;  // 0: an ephemeral port, logged as event=http_listening
+    int port = 8080;                            // 0: an ephemeral port, logged as event=http_listening
+    std::vector<std::string> cors_origins;      // DICOMweb CORS: allowed origins, "*" any; empty: none
+    std::uint64_t max_stow_bytes = 2ull << 30;  // body limit of DICOMweb STOW-RS requests (2 GiB)
 
     bool operator==(const HttpConfig&) const = default;
 };

@@ -15,6 +15,7 @@
 #include "service/store/instance_store.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/http/job_routes.hpp"
+#include "service/dicomweb/dicomweb_routes.hpp"
 #include "service/jobs/job_worker.hpp"
 #include "service/common/log.hpp"
 #include "service/forward/outbox.hpp"
@@ -148,9 +149,13 @@ void Daemon::start_http() {
     HttpRouter router;
     add_health_routes(router, readiness_, registry_);
     add_job_routes(router, *queue_);
+    DicomWebOptions web;
+    web.cors_origins = config_.http.cors_origins;
+    add_dicomweb_routes(router, *catalog_, store_.get(), intake_.get(), web);
     HttpServerOptions options;
     options.bind = config_.http.bind;
     options.port = static_cast<unsigned short>(config_.http.port);
+    options.body_limits.push_back({"POST", web.prefix + "/studies", std::size_t(config_.http.max_stow_bytes)});
     http_ = std::make_unique<HttpServer>(std::move(router), options);
     http_->start();
     log_info("http_listening", {{"bind", config_.http.bind}, {"port", http_->port()}});

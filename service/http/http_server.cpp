@@ -176,7 +176,29 @@ private:
         if (stopping_) return close();
         parser_.emplace();
         parser_->header_limit(static_cast<std::uint32_t>(std::min<std::size_t>(options_.max_header_bytes, UINT32_MAX)));
-        parser_->body_limit(options_.max_body_bytes);
+        body_limit_ = options_.max_body_bytes;
+        parser_->body_limit(body_limit_);
+        stream_.expires_after(options_.timeout);
+        if (options_.body_limits.empty())
+            return http::async_read(stream_, buffer_, *parser_,
+                                    beast::bind_front_handler(&Session::on_read, shared_from_this()));
+        http::async_read_header(stream_, buffer_, *parser_,
+                                beast::bind_front_handler(&Session::on_header, shared_from_this()));
+    }
+
+    // The header is in: the body limit of the request's route applies to the rest.
+    void on_header(beast::error_code ec, std::size_t bytes) {
+        if (ec) return on_read(ec, bytes);
+        const auto& req = parser_->get();
+        const std::string_view target(req.target().data(), req.target().size());
+        const std::string_view method(req.method_string().data(), req.method_string().size());
+        for (const HttpBodyLimit& limit : options_.body_limits) {
+            if (limit.method == method && target.substr(0, limit.path_prefix.size()) == limit.path_prefix) {
+                body_limit_ = limit.max_bytes;
+                parser_->body_limit(body_limit_);
+                break;
+            }
+        }
         stream_.expires_after(options_.timeout);
         http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&Session::on_read, shared_from_this()));
     }
@@ -187,7 +209,7 @@ private:
         busy_ = true;
         if (ec == http::error::body_limit)
             return reply(error_response(413, "payload_too_large",
-                                        "request body exceeds " + std::to_string(options_.max_body_bytes) + " bytes"),
+                                        "request body exceeds " + std::to_string(body_limit_) + " bytes"),
                          false);
         if (ec == http::error::header_limit)
             return reply(
@@ -263,6 +285,7 @@ private:
     SessionRegistry& registry_;
     bool stopping_ = false;  // these two are touched only on the session's strand
     bool busy_ = false;
+    std::size_t body_limit_ = 0;  // of the request being read
 };
 
 }  // namespace

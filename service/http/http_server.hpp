@@ -62,12 +62,21 @@ private:
 // The JSON error body {"error": code, "message": message}.
 std::string http_error_body(std::string_view code, std::string_view message);
 
+// A larger (or smaller) body limit for the requests of one method whose path starts with `path_prefix`
+// (DICOMweb STOW-RS takes whole slides).
+struct HttpBodyLimit {
+    std::string method;
+    std::string path_prefix;
+    std::size_t max_bytes = 0;
+};
+
 struct HttpServerOptions {
     std::string bind = "127.0.0.1";  // IPv4 or IPv6 address to listen on
     unsigned short port = 0;         // 0: an ephemeral port (see HttpServer::port)
     int threads = 2;
     std::size_t max_header_bytes = 16 * 1024;   // larger request headers get 431
     std::size_t max_body_bytes = 1024 * 1024;   // larger bodies get 413
+    std::vector<HttpBodyLimit> body_limits;     // the first that matches replaces max_body_bytes
     std::chrono::milliseconds timeout{30'000};  // for each read of a request and each write of a response
 };
 

@@ -27,7 +27,8 @@ declare -A allowed=(
   [service/jobs]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/store service/forward service/jobs"
   [service/dimse]="pipeline platform dicom/core dicom/net service/common service/store service/forward service/jobs service/dimse"
   [service/http]="pipeline platform dicom/core service/common service/store service/forward service/jobs service/http"
-  [service/daemon]="pipeline dicom/core dicom/net dicom/write platform convert service/common service/store service/forward service/jobs service/dimse service/http service/daemon"
+  [service/dicomweb]="pipeline platform dicom/core dicom/read dicom/net service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb"
+  [service/daemon]="pipeline dicom/core dicom/net dicom/write platform convert service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb service/daemon"
   [service/cli]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/cli"
 )
 

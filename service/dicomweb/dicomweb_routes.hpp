@@ -1,0 +1,41 @@
+// DICOMweb (PS3.18) on the daemon's HTTP server, under options.prefix ("/dicom-web"):
+//   QIDO-RS  GET /studies, /studies/{study}/series, /studies/{study}/series/{series}/instances, /series,
+//            /instances, /studies/{study}/instances: matching as C-FIND (service/dimse/query_handler.hpp:
+//            UIDs, UID lists, wildcards, date ranges) on attributes given by keyword or tag; includefield
+//            (a list, or "all"), limit, offset; application/dicom+json.
+//   WADO-RS  GET .../instances/{sop}/metadata, /studies/{study}/series/{series}/metadata,
+//            /studies/{study}/metadata: the DICOM JSON of each instance's header (Pixel Data as a
+//            BulkDataURI); GET .../instances/{sop}/frames/{list}: multipart/related, the frames as stored
+//            (Accept transfer-syntax=* or the stored one) or decoded to native samples (Accept
+//            application/octet-stream with Explicit VR Little Endian), 406 otherwise. Instance metadata and
+//            frames carry an ETag and Cache-Control immutable (stored instances never change).
+//   STOW-RS  POST /studies, POST /studies/{study}: multipart/related; type="application/dicom", each part
+//            into the same intake as C-STORE (file durable before the answer), answered with the Referenced
+//            and Failed SOP Sequences; 200 all stored, 202 some, 409 none, 415 another media type.
+//   CORS     options.cors_origins ("*" for any); empty sends no CORS headers. OPTIONS answers preflights.
+// Errors: 400 bad query parameter or frame list, 404 unknown UID, 406, 413 (the server's body limit), 415.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "service/http/http_server.hpp"
+
+namespace scalestain {
+
+class InstanceCatalog;
+class InstanceStore;
+class InstanceIntake;
+
+struct DicomWebOptions {
+    std::string prefix = "/dicom-web";
+    std::vector<std::string> cors_origins;  // allowed Origin values; "*" allows every origin
+    std::size_t max_cached_instances = 32;  // open instances kept for frame reads
+};
+
+// Adds the routes. `catalog` (and `store`, `intake` when given) must outlive the server. Without a store
+// and an intake, STOW-RS is not offered (POST answers 405).
+void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceStore* store, InstanceIntake* intake,
+                         DicomWebOptions options = {});
+
+}  // namespace scalestain

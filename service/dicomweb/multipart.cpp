@@ -1,0 +1,171 @@
+#include "service/dicomweb/multipart.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cstdlib>
+
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+namespace {
+
+std::string lower(std::string_view s) {
+    std::string out(s);
+    std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return out;
+}
+
+std::string_view trim(std::string_view s) {
+    while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+    return s;
+}
+
+// Splits at `sep` outside double quotes.
+std::vector<std::string_view> split_unquoted(std::string_view s, char sep) {
+    std::vector<std::string_view> out;
+    bool quoted = false;
+    std::size_t start = 0;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        if (s[i] == '"') quoted = !quoted;
+        else if (s[i] == sep && !quoted) {
+            out.push_back(s.substr(start, i - start));
+            start = i + 1;
+        }
+    }
+    out.push_back(s.substr(start));
+    return out;
+}
+
+int hex_value(char c) {
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+std::string percent_decode(std::string_view s) {
+    std::string out;
+    out.reserve(s.size());
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        if (s[i] == '+') {
+            out += ' ';
+        } else if (s[i] == '%') {
+            const int hi = i + 2 < s.size() ? hex_value(s[i + 1]) : -1;
+            const int lo = i + 2 < s.size() ? hex_value(s[i + 2]) : -1;
+            if (hi < 0 || lo < 0)
+                throw Error(ErrorCode::InvalidArgument, "malformed percent-escape in the query string");
+            out += char(hi * 16 + lo);
+            i += 2;
+        } else {
+            out += s[i];
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+std::string MediaType::param(const std::string& name) const {
+    const auto it = params.find(name);
+    return it == params.end() ? std::string() : it->second;
+}
+
+MediaType parse_media_type(std::string_view text) {
+    MediaType m;
+    const auto pieces = split_unquoted(text, ';');
+    m.type = lower(trim(pieces.front()));
+    for (std::size_t i = 1; i < pieces.size(); ++i) {
+        const std::string_view piece = trim(pieces[i]);
+        const std::size_t eq = piece.find('=');
+        if (eq == std::string_view::npos) continue;
+        const std::string name = lower(trim(piece.substr(0, eq)));
+        std::string_view value = trim(piece.substr(eq + 1));
+        if (value.size() >= 2 && value.front() == '"' && value.back() == '"') value = value.substr(1, value.size() - 2);
+        if (name == "q") m.q = std::atof(std::string(value).c_str());
+        else m.params[name] = std::string(value);
+    }
+    return m;
+}
+
+std::vector<MediaType> parse_accept(std::string_view accept) {
+    std::vector<MediaType> out;
+    for (const std::string_view range : split_unquoted(accept, ','))
+        if (!trim(range).empty()) out.push_back(parse_media_type(range));
+    if (out.empty()) out.push_back(parse_media_type("*/*"));
+    std::stable_sort(out.begin(), out.end(), [](const MediaType& a, const MediaType& b) { return a.q > b.q; });
+    return out;
+}
+
+std::vector<MultipartPart> parse_multipart(std::string_view body, std::string_view boundary) {
+    if (boundary.empty()) throw Error(ErrorCode::InvalidArgument, "multipart body without a boundary parameter");
+    const std::string delimiter = "--" + std::string(boundary);
+    std::size_t at = body.find(delimiter);
+    if (at == std::string_view::npos)
+        throw Error(ErrorCode::InvalidArgument, "multipart body does not contain its boundary");
+    std::vector<MultipartPart> parts;
+    const std::string next_delimiter = "\r\n" + delimiter;
+    for (;;) {
+        at += delimiter.size();
+        if (body.substr(at, 2) == "--") return parts;  // the closing delimiter
+        const std::size_t line_end = body.find("\r\n", at);
+        if (line_end == std::string_view::npos)
+            throw Error(ErrorCode::InvalidArgument, "multipart body ends after a boundary");
+        std::size_t pos = line_end + 2;
+        MultipartPart part;
+        for (;;) {
+            const std::size_t eol = body.find("\r\n", pos);
+            if (eol == std::string_view::npos)
+                throw Error(ErrorCode::InvalidArgument, "multipart part headers do not end");
+            const std::string_view line = body.substr(pos, eol - pos);
+            pos = eol + 2;
+            if (line.empty()) break;
+            const std::size_t colon = line.find(':');
+            if (colon == std::string_view::npos) continue;
+            part.headers[lower(trim(line.substr(0, colon)))] = std::string(trim(line.substr(colon + 1)));
+        }
+        const std::size_t end = body.find(next_delimiter, pos);
+        if (end == std::string_view::npos)
+            throw Error(ErrorCode::InvalidArgument, "multipart body is not closed by its boundary");
+        part.body = std::string(body.substr(pos, end - pos));
+        parts.push_back(std::move(part));
+        at = end + 2;
+    }
+}
+
+void append_part(std::string& out, std::string_view boundary, std::string_view content_type,
+                 std::string_view content_location, std::string_view body) {
+    out += "--";
+    out += boundary;
+    out += "\r\nContent-Type: ";
+    out += content_type;
+    if (!content_location.empty()) {
+        out += "\r\nContent-Location: ";
+        out += content_location;
+    }
+    out += "\r\n\r\n";
+    out += body;
+    out += "\r\n";
+}
+
+void close_multipart(std::string& out, std::string_view boundary) {
+    out += "--";
+    out += boundary;
+    out += "--\r\n";
+}
+
+std::vector<std::pair<std::string, std::string>> parse_query(std::string_view query) {
+    std::vector<std::pair<std::string, std::string>> out;
+    while (!query.empty()) {
+        const std::size_t amp = query.find('&');
+        const std::string_view pair = query.substr(0, amp);
+        query = amp == std::string_view::npos ? std::string_view{} : query.substr(amp + 1);
+        if (pair.empty()) continue;
+        const std::size_t eq = pair.find('=');
+        out.emplace_back(percent_decode(pair.substr(0, eq)),
+                         eq == std::string_view::npos ? std::string() : percent_decode(pair.substr(eq + 1)));
+    }
+    return out;
+}
+
+}  // namespace scalestain

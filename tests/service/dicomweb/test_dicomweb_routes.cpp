@@ -1,0 +1,165 @@
+// DICOMweb routes on a temporary store filled with the DICOM files of tests/data/dicom, dispatched through
+// the router as the HTTP server does.
+#include "service/dicomweb/dicomweb_routes.hpp"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iterator>
+
+#include "catalog_test_support.hpp"
+#include "dicom/read/instance_frames.hpp"
+#include "service/common/metrics.hpp"
+#include "service/dicomweb/multipart.hpp"
+#include "service/jobs/job_queue.hpp"
+#include "service/store/instance_catalog.hpp"
+#include "store_test_support.hpp"
+
+namespace scalestain {
+namespace {
+
+const std::string kStudyRaw = "1.2.276.0.7230010.3.1.2.296485376.51.1646689307.999330";
+const std::string kStudyJpeg = "1.2.276.0.7230010.3.1.2.296485632.4444.1646683084.97877";
+
+class DicomWebTest : public ::testing::Test {
+protected:
+    void SetUp() override {
+        store_ = std::make_unique<InstanceStore>(dir_.path());
+        for (const char* name : {"w2d_raw.dicom", "w2d_jpeg.dicom", "hd_sm_image.dcm"})
+            metas_.push_back(test::store_data_file(*store_, name));
+        catalog_ = std::make_unique<InstanceCatalog>(dir_.path());
+        queue_ = std::make_unique<JobQueue>(dir_.path(), 3);
+        intake_ = std::make_unique<InstanceIntake>(*store_, *queue_, metrics_);
+        DicomWebOptions options;
+        options.cors_origins = {"http://viewer.example"};
+        add_dicomweb_routes(router_, *catalog_, store_.get(), intake_.get(), options);
+    }
+
+    HttpResponse get(const std::string& target, std::map<std::string, std::string> headers = {}) {
+        HttpRequest r;
+        r.method = "GET";
+        r.target = target;
+        const auto q = target.find('?');
+        r.path = target.substr(0, q);
+        if (q != std::string::npos) r.query = target.substr(q + 1);
+        r.headers = std::move(headers);
+        return router_.dispatch(r);
+    }
+
+    std::string instance_path(const InstanceMeta& m) {
+        return "/dicom-web/studies/" + m.study_instance_uid + "/series/" + m.series_instance_uid + "/instances/" +
+               m.sop_instance_uid;
+    }
+
+    test::TempDir dir_;
+    std::unique_ptr<InstanceStore> store_;
+    std::unique_ptr<InstanceCatalog> catalog_;
+    std::unique_ptr<JobQueue> queue_;
+    MetricsRegistry registry_;
+    DaemonMetrics metrics_{registry_};
+    std::unique_ptr<InstanceIntake> intake_;
+    std::vector<InstanceMeta> metas_;
+    HttpRouter router_;
+};
+
+std::size_t count(const std::string& text, const std::string& what) {
+    std::size_t n = 0;
+    for (std::size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+    return n;
+}
+
+TEST_F(DicomWebTest, QidoStudiesMatchesAndPages) {
+    const HttpResponse all = get("/dicom-web/studies");
+    ASSERT_EQ(all.status, 200) << all.body;
+    EXPECT_EQ(all.content_type, "application/dicom+json");
+    EXPECT_EQ(count(all.body, "\"0020000D\""), 3u) << all.body;
+    const HttpResponse one = get("/dicom-web/studies?StudyInstanceUID=" + kStudyRaw);
+    EXPECT_EQ(count(one.body, "\"0020000D\""), 1u);
+    EXPECT_NE(one.body.find(kStudyRaw), std::string::npos);
+    const HttpResponse list = get("/dicom-web/studies?0020000D=" + kStudyRaw + "," + kStudyJpeg);
+    EXPECT_EQ(count(list.body, "\"0020000D\""), 2u);
+    const HttpResponse paged = get("/dicom-web/studies?limit=1&offset=1");
+    EXPECT_EQ(count(paged.body, "\"0020000D\""), 1u);
+    EXPECT_EQ(get("/dicom-web/studies?limit=0").status, 400);
+    EXPECT_EQ(get("/dicom-web/studies?NoSuchKeyword=1").status, 400);
+    EXPECT_EQ(get("/dicom-web/studies?offset=5").body, "[]");
+}
+
+TEST_F(DicomWebTest, QidoSeriesAndInstances) {
+    const InstanceMeta& raw = metas_[0];
+    const HttpResponse series = get("/dicom-web/studies/" + raw.study_instance_uid + "/series");
+    ASSERT_EQ(series.status, 200) << series.body;
+    EXPECT_NE(series.body.find(raw.series_instance_uid), std::string::npos);
+    const HttpResponse instances =
+        get("/dicom-web/studies/" + raw.study_instance_uid + "/series/" + raw.series_instance_uid + "/instances");
+    ASSERT_EQ(instances.status, 200);
+    EXPECT_NE(instances.body.find(raw.sop_instance_uid), std::string::npos);
+    EXPECT_NE(instances.body.find("\"00081190\""), std::string::npos);  // Retrieve URL
+    EXPECT_EQ(count(get("/dicom-web/instances").body, "\"00080018\""), 3u);
+    EXPECT_EQ(get("/dicom-web/studies/1.2.3/series").status, 404);
+    const HttpResponse wildcard = get("/dicom-web/series?SeriesDescription=test1*");
+    EXPECT_EQ(count(wildcard.body, "\"0020000E\""), 2u) << wildcard.body;
+}
+
+TEST_F(DicomWebTest, MetadataIsTheWholeHeaderWithPixelDataAsBulkData) {
+    const HttpResponse r = get(instance_path(metas_[0]) + "/metadata");
+    ASSERT_EQ(r.status, 200) << r.body;
+    EXPECT_NE(r.body.find("\"00480006\""), std::string::npos);  // Total Pixel Matrix Columns
+    EXPECT_NE(r.body.find("\"7FE00010\":{\"vr\":\"OW\",\"BulkDataURI\""), std::string::npos);  // native 8-bit: OW
+    EXPECT_EQ(r.body.find("\"00020010\""), std::string::npos);  // no file meta information
+    EXPECT_NE(r.headers.at("Cache-Control").find("immutable"), std::string::npos);
+    EXPECT_EQ(get(instance_path(metas_[0]) + "/metadata", {{"if-none-match", r.headers.at("ETag")}}).status, 304);
+    EXPECT_EQ(get("/dicom-web/studies/" + metas_[0].study_instance_uid + "/series/1.2.3/metadata").status, 404);
+}
+
+TEST_F(DicomWebTest, FramesAsStoredOrDecoded) {
+    const InstanceMeta& jpeg = metas_[1];
+    const std::string url = instance_path(jpeg) + "/frames/1,2";
+    const HttpResponse stored =
+        get(url, {{"accept", "multipart/related; type=\"application/octet-stream\"; transfer-syntax=*"}});
+    ASSERT_EQ(stored.status, 200) << stored.body;
+    const auto boundary = parse_media_type(stored.content_type).param("boundary");
+    const auto parts = parse_multipart(stored.body, boundary);
+    ASSERT_EQ(parts.size(), 2u);
+    InstanceFrames frames(catalog_->find_instance(jpeg.sop_instance_uid)->path);
+    const auto first = frames.stored_frame(1);
+    EXPECT_EQ(parts[0].body, std::string(first.begin(), first.end()));
+    EXPECT_EQ(static_cast<unsigned char>(parts[0].body[0]), 0xFF);
+
+    const HttpResponse decoded = get(instance_path(jpeg) + "/frames/1", {{"accept", "application/octet-stream"}});
+    ASSERT_EQ(decoded.status, 200) << decoded.body;
+    const auto dparts = parse_multipart(decoded.body, parse_media_type(decoded.content_type).param("boundary"));
+    ASSERT_EQ(dparts.size(), 1u);
+    EXPECT_EQ(dparts[0].body.size(), std::size_t(frames.rows()) * frames.columns() * 3);
+
+    EXPECT_EQ(get(url, {{"accept", "multipart/related; type=\"image/jp2\""}}).status, 406);
+    EXPECT_EQ(get(instance_path(jpeg) + "/frames/0").status, 400);
+    EXPECT_EQ(get(instance_path(jpeg) + "/frames/999").status, 404);
+    const HttpResponse cors = get(url, {{"origin", "http://viewer.example"}});
+    EXPECT_EQ(cors.headers.at("Access-Control-Allow-Origin"), "http://viewer.example");
+    EXPECT_EQ(get(url, {{"origin", "http://evil.example"}}).headers.count("Access-Control-Allow-Origin"), 0u);
+}
+
+TEST_F(DicomWebTest, StowStoresIntoTheIntake) {
+    std::ifstream in(test::data_file("gmi_camelyon_jpeg.dcm"), std::ios::binary);
+    const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string body;
+    append_part(body, "xyz", "application/dicom", "", file);
+    append_part(body, "xyz", "application/dicom", "", "not dicom at all");
+    close_multipart(body, "xyz");
+    HttpRequest r;
+    r.method = "POST";
+    r.path = r.target = "/dicom-web/studies";
+    r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=xyz";
+    r.body = body;
+    const HttpResponse response = router_.dispatch(r);
+    EXPECT_EQ(response.status, 202) << response.body;
+    EXPECT_NE(response.body.find("\"00081199\""), std::string::npos);
+    EXPECT_NE(response.body.find("\"00081198\""), std::string::npos);
+    EXPECT_EQ(count(get("/dicom-web/studies").body, "\"0020000D\""), 4u);
+    r.headers["content-type"] = "application/json";
+    EXPECT_EQ(router_.dispatch(r).status, 415);
+}
+
+}  // namespace
+}  // namespace scalestain
