@@ -177,7 +177,11 @@ private:
         parser_.emplace();
         parser_->header_limit(static_cast<std::uint32_t>(std::min<std::size_t>(options_.max_header_bytes, UINT32_MAX)));
         body_limit_ = options_.max_body_bytes;
-        parser_->body_limit(body_limit_);
+        // With per-route limits the header is read under the largest of them (Beast checks a Content-Length
+        // against the limit as soon as the header is in); on_header then applies the route's own.
+        std::size_t header_limit = body_limit_;
+        for (const HttpBodyLimit& limit : options_.body_limits) header_limit = std::max(header_limit, limit.max_bytes);
+        parser_->body_limit(header_limit);
         stream_.expires_after(options_.timeout);
         if (options_.body_limits.empty())
             return http::async_read(stream_, buffer_, *parser_,
@@ -195,10 +199,12 @@ private:
         for (const HttpBodyLimit& limit : options_.body_limits) {
             if (limit.method == method && target.substr(0, limit.path_prefix.size()) == limit.path_prefix) {
                 body_limit_ = limit.max_bytes;
-                parser_->body_limit(body_limit_);
                 break;
             }
         }
+        parser_->body_limit(body_limit_);
+        if (const auto length = parser_->content_length(); length && *length > body_limit_)
+            return on_read(http::error::body_limit, bytes);
         stream_.expires_after(options_.timeout);
         http::async_read(stream_, buffer_, *parser_, beast::bind_front_handler(&Session::on_read, shared_from_this()));
     }
