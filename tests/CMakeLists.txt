@@ -90,3 +90,10 @@ add_test(NAME browser.test_viewer_dicomweb
     --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_viewer_dicomweb)
 set_tests_properties(browser.test_viewer_dicomweb PROPERTIES SKIP_RETURN_CODE 77 LABELS browser RUN_SERIAL TRUE
   TIMEOUT 600 ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")
+# The same viewer check against scalestaind's own DICOMweb (/dicom-web) instead of Orthanc's.
+add_test(NAME browser.test_viewer_dicomweb_scalestaind
+  COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_viewer_dicomweb.py --server scalestaind
+    --cli $<TARGET_FILE:scalestain> --data ${SCALESTAIN_TEST_DATA} --shared ${SCALESTAIN_SHARED_DATA}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_viewer_dicomweb_scalestaind)
+set_tests_properties(browser.test_viewer_dicomweb_scalestaind PROPERTIES SKIP_RETURN_CODE 77 LABELS browser
+  RUN_SERIAL TRUE TIMEOUT 600 ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")

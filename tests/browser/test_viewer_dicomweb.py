@@ -1,16 +1,19 @@
 """A derived Scale Stain series in dicom-microscopy-viewer (the library behind Slim), served by Orthanc's
-DICOMweb plugin, as a person would see it in Chromium.
+DICOMweb plugin or (--server scalestaind) by the daemon's own /dicom-web, as a person would see it in
+Chromium.
 
 synth -> convert (--codec CODEC when given, else the CLI's default) -> upload of the source and derived
-instances to Orthanc (POST /instances; Debian's Orthanc with orthanc-dicomweb) -> viewer_test.mjs, which
+instances to Orthanc (POST /instances; Debian's Orthanc with orthanc-dicomweb), or with --server scalestaind
+to a scalestaind by storescu (its jobs held back by jobs.stable_seconds, so it serves what was sent) ->
+viewer_test.mjs, which
 opens the page in Debian's Chromium through playwright-core, takes a screenshot and checks that the ground
 truth's stained objects are bright and the background far from them dark (see viewer_test.mjs). The
 screenshot is kept as WORK/viewer-<series folder>.png.
 
 Run: /usr/bin/python3 tests/browser/test_viewer_dicomweb.py --cli BUILD/scalestain --work DIR
-     [--codec j2k|rle|jpegls|uncompressed|jpeg] [--series sensitivity-NAME]
+     [--codec j2k|rle|jpegls|uncompressed|jpeg] [--series sensitivity-NAME] [--server orthanc|scalestaind]
 Needs `npm ci` in tests/browser (deploy/install-deps.sh runs it) and the chromium and orthanc-dicomweb
-packages; a missing one fails the test.
+packages (scalestaind: storescu instead of orthanc-dicomweb); a missing one fails the test.
 """
 import os
 import shutil
@@ -27,8 +30,18 @@ CHROMIUM = "/usr/bin/chromium"
 NODE_TIMEOUT = 150
 
 
+def daemon_dicomweb(args, procs, work, files):
+    """A scalestaind holding `files` (sent by storescu); returns the URL its /dicom-web is under."""
+    lib.require_tools("storescu")
+    args.daemon = os.path.join(os.path.dirname(args.cli), "scalestaind")
+    daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")),
+                        settings=["jobs.stable_seconds=86400"])
+    lib.storescu(daemon.dicom_port, files, calling_ae="VIEWERTEST")
+    return f"http://127.0.0.1:{daemon.http_port}"
+
+
 def body(args, procs):
-    plugins = vlib.require_orthanc("dicomweb")
+    plugins = vlib.require_orthanc("dicomweb") if args.server == "orthanc" else []
     node = shutil.which("node")
     if node is None:
         vlib.missing("node is not installed (Debian package nodejs)")
@@ -40,9 +53,13 @@ def body(args, procs):
     work = lib.fresh_dir(args.work)
     started = time.monotonic()
     slide = vlib.Slide(args.cli, work, args.codec, WIDTH, HEIGHT, SEED)
-    orthanc = vlib.PluginOrthanc(procs, work, plugins)
-    orthanc.upload(slide.all_files())
-    print(f"slide made, converted and uploaded in {time.monotonic() - started:.1f} s "
+    if args.server == "orthanc":
+        orthanc = vlib.PluginOrthanc(procs, work, plugins)
+        orthanc.upload(slide.all_files())
+        dicomweb_url = orthanc.url
+    else:
+        dicomweb_url = daemon_dicomweb(args, procs, work, slide.all_files())
+    print(f"slide made, converted and uploaded to {args.server} in {time.monotonic() - started:.1f} s "
           f"(codec {args.codec or 'CLI default'})")
     chosen = [d for d in slide.derived if not args.series or os.path.basename(d["folder"]) == args.series]
     if not chosen:
@@ -53,7 +70,7 @@ def body(args, procs):
     for series in chosen if args.series else [max(chosen, key=lambda d: len(d["levels"]))]:
         name = os.path.basename(series["folder"])
         screenshot = os.path.join(work, f"viewer-{name}.png")
-        cmd = [node, os.path.join(HERE, "viewer_test.mjs"), "--orthanc", orthanc.url, "--study", slide.study_uid,
+        cmd = [node, os.path.join(HERE, "viewer_test.mjs"), "--orthanc", dicomweb_url, "--study", slide.study_uid,
                "--series", series["uid"], "--truth", os.path.join(slide.source_dir, "ground_truth.json"),
                "--width", str(WIDTH), "--height", str(HEIGHT),
                "--map-width", str(series["levels"][0].TotalPixelMatrixColumns),
@@ -70,16 +87,19 @@ def body(args, procs):
 
 
 def parse_args():
-    extra = "--series"
-    series = ""
+    extras = {"--series": "", "--server": os.environ.get("SCALESTAIN_VIEWER_SERVER", "orthanc")}
     argv = sys.argv[1:]
-    if extra in argv:
-        i = argv.index(extra)
-        series = argv[i + 1] if i + 1 < len(argv) else ""
-        del argv[i:i + 2]
-        sys.argv[1:] = argv
+    for extra in extras:
+        if extra in argv:
+            i = argv.index(extra)
+            extras[extra] = argv[i + 1] if i + 1 < len(argv) else ""
+            del argv[i:i + 2]
+    sys.argv[1:] = argv
     args = vlib.parse_args()
-    args.series = series
+    args.series = extras["--series"]
+    args.server = extras["--server"]
+    if args.server not in ("orthanc", "scalestaind"):
+        lib.fail(f"--server must be orthanc or scalestaind, got {args.server!r}")
     return args
 
 
