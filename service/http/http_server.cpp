@@ -192,7 +192,9 @@ private:
 
     // The header is in: the body limit of the request's route applies to the rest.
     void on_header(beast::error_code ec, std::size_t bytes) {
-        if (ec) return on_read(ec, bytes);
+        // A Content-Length above every limit fails the header read itself: the 413 then names the
+        // route's limit, from the header parsed so far.
+        if (ec && ec != http::error::body_limit) return on_read(ec, bytes);
         const auto& req = parser_->get();
         const std::string_view target(req.target().data(), req.target().size());
         const std::string_view method(req.method_string().data(), req.method_string().size());
@@ -202,6 +204,7 @@ private:
                 break;
             }
         }
+        if (ec) return on_read(ec, bytes);
         parser_->body_limit(body_limit_);
         if (const auto length = parser_->content_length(); length && *length > body_limit_)
             return on_read(http::error::body_limit, bytes);

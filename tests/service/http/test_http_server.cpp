@@ -161,6 +161,26 @@ TEST(HttpServer, BodiesUpToTheLimitPassAndLargerOnesAre413) {
     EXPECT_TRUE(big.closed_by_server());
 }
 
+TEST(HttpServer, ARouteBodyLimitReplacesTheDefaultForItsRequestsOnly) {
+    HttpRouter router = test_router();
+    router.add("POST", "/upload/{what}", [](const HttpRequest& r) { return HttpResponse::text(201, r.body); });
+    HttpServerOptions options = small_limits();
+    options.body_limits.push_back({"POST", "/upload", 5000});
+    HttpServer server(std::move(router), options);
+    server.start();
+    const std::string large(5000, 'y');
+    const Reply ok = Client(server.port()).send(http::verb::post, "/upload/slide", large);
+    EXPECT_EQ(ok.status, 201);
+    EXPECT_EQ(ok.body, large);
+    // The default still holds elsewhere, and the route's limit is a limit too.
+    EXPECT_EQ(Client(server.port()).send(http::verb::post, "/echo", std::string(1001, 'x')).status, 413);
+    Client big(server.port());
+    big.write_raw("POST /upload/slide HTTP/1.1\r\nHost: x\r\nContent-Length: 5001\r\n\r\n");
+    const Reply too_large = big.read();
+    EXPECT_EQ(too_large.status, 413);
+    EXPECT_NE(too_large.body.find("5000 bytes"), std::string::npos) << too_large.body;
+}
+
 TEST(HttpServer, OversizeHeadersAre431AndGarbageIs400) {
     HttpServer server(test_router(), small_limits());
     server.start();
