@@ -29,6 +29,7 @@ constexpr const char* kDicomJson = "application/dicom+json";
 constexpr const char* kExplicitLittle = "1.2.840.10008.1.2.1";
 constexpr const char* kImmutable = "public, max-age=31536000, immutable";
 constexpr const char* kBoundary = "scalestain-dicomweb-6b1f0e2a";
+constexpr std::uint64_t kMaxBulkDataBytes = 256ull << 20;
 
 // ------------------------------------------------------------------------------------------ attributes
 
@@ -398,6 +399,24 @@ public:
         return r;
     }
 
+    // The Pixel Data of the metadata's BulkDataURI: every frame, as the frames resource sends them. Held
+    // in memory like every answer, so only for instances up to kMaxBulkDataBytes; larger ones by frames.
+    HttpResponse pixel_data(const HttpRequest& request) {
+        if (request.params.at("tag") != "7FE00010")
+            throw Error(ErrorCode::NotFound,
+                        "no bulk data " + request.params.at("tag") + " (only Pixel Data, 7FE00010)");
+        const std::vector<StoredInstance> found = instances_named(request);
+        if (found.front().size_bytes > kMaxBulkDataBytes)
+            throw Error(ErrorCode::InvalidArgument, "the instance has " + std::to_string(found.front().size_bytes) +
+                                                        " bytes: retrieve its pixel data by frames");
+        const int n = frames_.get(found.front().path)->number_of_frames();
+        std::string list;
+        for (int i = 1; i <= n; ++i) list += (i > 1 ? "," : "") + std::to_string(i);
+        HttpRequest all = request;
+        all.params["frames"] = list;
+        return frames(all);
+    }
+
     HttpResponse frames(const HttpRequest& request) {
         const std::vector<StoredInstance> found = instances_named(request);
         const StoredInstance& instance = found.front();
@@ -640,6 +659,9 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
     const std::string frames = prefix + "/studies/{study}/series/{series}/instances/{instance}/frames/{frames}";
     router.add("GET", frames, wrap([](DicomWeb& w, const HttpRequest& r) { return w.frames(r); }));
     router.add("OPTIONS", frames, preflight("GET, HEAD, OPTIONS"));
+    const std::string bulk = prefix + "/studies/{study}/series/{series}/instances/{instance}/bulkdata/{tag}";
+    router.add("GET", bulk, wrap([](DicomWeb& w, const HttpRequest& r) { return w.pixel_data(r); }));
+    router.add("OPTIONS", bulk, preflight("GET, HEAD, OPTIONS"));
     if (web->stow_offered()) {
         router.add("POST", prefix + "/studies", wrap([](DicomWeb& w, const HttpRequest& r) { return w.stow(r); }));
         router.add("POST", prefix + "/studies/{study}",

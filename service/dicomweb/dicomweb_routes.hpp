@@ -5,7 +5,9 @@
 //            (a list, or "all"), limit, offset; application/dicom+json.
 //   WADO-RS  GET .../instances/{sop}/metadata, /studies/{study}/series/{series}/metadata,
 //            /studies/{study}/metadata: the DICOM JSON of each instance's header (Pixel Data as a
-//            BulkDataURI); GET .../instances/{sop}/frames/{list}: multipart/related, the frames as stored
+//            BulkDataURI .../instances/{sop}/bulkdata/7FE00010, every frame as the frames resource sends
+//            them, for instances up to 256 MiB); GET .../instances/{sop}/frames/{list}: multipart/related,
+//            the frames as stored
 //            (Accept transfer-syntax=* or the stored one) or decoded to native samples (Accept
 //            application/octet-stream with Explicit VR Little Endian), 406 otherwise. Instance metadata and
 //            frames carry an ETag and Cache-Control immutable (stored instances never change).

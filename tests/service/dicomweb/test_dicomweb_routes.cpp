@@ -110,6 +110,39 @@ TEST_F(DicomWebTest, MetadataIsTheWholeHeaderWithPixelDataAsBulkData) {
     EXPECT_NE(r.headers.at("Cache-Control").find("immutable"), std::string::npos);
     EXPECT_EQ(get(instance_path(metas_[0]) + "/metadata", {{"if-none-match", r.headers.at("ETag")}}).status, 304);
     EXPECT_EQ(get("/dicom-web/studies/" + metas_[0].study_instance_uid + "/series/1.2.3/metadata").status, 404);
+    // The BulkDataURI resolves: every frame of the instance.
+    const std::size_t at = r.body.find("\"BulkDataURI\":\"") + 15;
+    const std::string uri = r.body.substr(at, r.body.find('"', at) - at);
+    const HttpResponse bulk = get(uri, {{"accept", "multipart/related; type=\"application/octet-stream\""}});
+    ASSERT_EQ(bulk.status, 200) << uri << ": " << bulk.body;
+    InstanceFrames frames(catalog_->find_instance(metas_[0].sop_instance_uid)->path);
+    EXPECT_EQ(parse_multipart(bulk.body, parse_media_type(bulk.content_type).param("boundary")).size(),
+              std::size_t(frames.number_of_frames()));
+}
+
+TEST_F(DicomWebTest, CorsPreflightAndStowToAnotherStudy) {
+    HttpRequest preflight;
+    preflight.method = "OPTIONS";
+    preflight.path = preflight.target = "/dicom-web/studies";
+    preflight.headers = {{"origin", "http://viewer.example"}, {"access-control-request-method", "POST"}};
+    const HttpResponse p = router_.dispatch(preflight);
+    EXPECT_EQ(p.status, 204);
+    EXPECT_EQ(p.headers.at("Access-Control-Allow-Origin"), "http://viewer.example");
+    EXPECT_NE(p.headers.at("Access-Control-Allow-Methods").find("POST"), std::string::npos);
+
+    std::ifstream in(test::data_file("gmi_camelyon_jpeg.dcm"), std::ios::binary);
+    const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string body;
+    append_part(body, "b", "application/dicom", "", file);
+    close_multipart(body, "b");
+    HttpRequest r;
+    r.method = "POST";
+    r.path = r.target = "/dicom-web/studies/" + kStudyRaw;
+    r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
+    r.body = body;
+    const HttpResponse response = router_.dispatch(r);
+    EXPECT_EQ(response.status, 409) << response.body;
+    EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[43264]}"), std::string::npos) << response.body;
 }
 
 TEST_F(DicomWebTest, FramesAsStoredOrDecoded) {
