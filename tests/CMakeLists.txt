@@ -38,7 +38,7 @@ foreach(module core read write net)
 endforeach()
 scalestain_add_gtests(platform scalestain_platform)
 scalestain_add_gtests(convert scalestain_convert)
-foreach(module common store jobs forward dimse http daemon)
+foreach(module common store jobs forward dimse http dicomweb daemon)
   scalestain_add_gtests(service/${module} scalestain_service_daemon)
 endforeach()
 
@@ -101,3 +101,11 @@ add_test(NAME browser.test_scalestain_viewer
     --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_scalestain_viewer)
 set_tests_properties(browser.test_scalestain_viewer PROPERTIES SKIP_RETURN_CODE 77 LABELS browser RUN_SERIAL TRUE
   TIMEOUT 600)
+
+# The same viewer check against scalestaind's own DICOMweb (/dicom-web) instead of Orthanc's.
+add_test(NAME browser.test_viewer_dicomweb_scalestaind
+  COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_viewer_dicomweb.py --server scalestaind
+    --cli $<TARGET_FILE:scalestain> --data ${SCALESTAIN_TEST_DATA} --shared ${SCALESTAIN_SHARED_DATA}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_viewer_dicomweb_scalestaind)
+set_tests_properties(browser.test_viewer_dicomweb_scalestaind PROPERTIES SKIP_RETURN_CODE 77 LABELS browser
+  RUN_SERIAL TRUE TIMEOUT 600 ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")
