@@ -86,15 +86,25 @@ cat <<EOF
 Demo done. The slide was received, converted and stored; the Scale Stain series are folders of
 $storage/instances/ (one folder per study, then per series).
 To look at them:
+  - in scalestaind's own viewer, while it runs (rerun with DEMO_KEEP=1 to keep it running):
+    $api/viewer/?study=$study&series=$series
   - in a viewer: start Orthanc with its whole-slide viewer (Orthanc deploy/orthanc/orthanc.json), start
     scalestaind with Orthanc as its destination (--set destinations.orthanc.ae_title=ORTHANC
     --set destinations.orthanc.host=127.0.0.1 --set destinations.orthanc.port=4242) and send a slide: the
     derived series arrive in Orthanc; open one in Orthanc Explorer (http://localhost:8042/app/explorer.html)
     or in the viewer (http://localhost:8042/wsi/app/viewer.html?series=ORTHANC_SERIES_ID);
-  - or, while scalestaind runs, fetch one into a folder by C-GET (+xr: derived frames use processing.codec, rle by default):
-    getscu -S +xr -aec $ae -od DIR -k QueryRetrieveLevel=SERIES -k StudyInstanceUID=$study
+  - or, while scalestaind runs, fetch one into a folder by C-GET (derived frames use processing.codec, j2k by default):
+    getscu -S -aec $ae -od DIR -k QueryRetrieveLevel=SERIES -k StudyInstanceUID=$study
       -k SeriesInstanceUID=${derived:-SERIES_UID} 127.0.0.1 $dicom_port
-Daemon log: $out/scalestaind.log. Stopping scalestaind (SIGTERM).
+Daemon log: $out/scalestaind.log.
 EOF
+if [[ ${DEMO_KEEP:-0} == 1 ]]; then
+  echo "scalestaind keeps running (pid $daemon_pid): open $api/viewer/?study=$study&series=$series; Ctrl-C stops it."
+  trap - EXIT
+  trap 'stop_daemon; exit 0' INT TERM
+  wait "$daemon_pid" || true
+  exit 0
+fi
+echo "Stopping scalestaind (SIGTERM)."
 stop_daemon
 trap - EXIT

@@ -30,6 +30,9 @@ scalestain_module(scalestain_service_dicomweb service/dicomweb
 scalestain_module(scalestain_service_daemon service/daemon
   PUBLIC scalestain_service_dimse scalestain_service_http scalestain_service_dicomweb scalestain_service_forward scalestain_service_jobs
   PRIVATE PkgConfig::TOMLPLUSPLUS)
+# Where the viewer's bundle is by default: this source tree's (deploy/install-deps.sh runs the bundle step).
+target_compile_definitions(scalestain_service_daemon PUBLIC
+  SCALESTAIN_VIEWER_DIRECTORY="${PROJECT_SOURCE_DIR}/service/viewer/dist")
 
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/cli/*.cpp)
 add_executable(scalestain ${CLI_SOURCES})

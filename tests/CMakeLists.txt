@@ -82,8 +82,8 @@ endif()
 
 # Viewer checks of the derived series (Orthanc's WSI plugin above, registered by the loop over
 # integration/test_*.py; dicom-microscopy-viewer in Chromium here). SCALESTAIN_VIEWER_CODEC is the codec they
-# convert with: empty = the CLI's default. RLE, the default now, is not decoded by either viewer, hence j2k.
-set(SCALESTAIN_VIEWER_CODEC "j2k" CACHE STRING "codec of the viewer tests' derived series (empty: the CLI's default)")
+# convert with: empty = the CLI's default, which is what a user gets and so what must display.
+set(SCALESTAIN_VIEWER_CODEC "" CACHE STRING "codec of the viewer tests' derived series (empty: the CLI's default)")
 set_tests_properties(integration.test_orthanc_wsi_tiles PROPERTIES
   ENVIRONMENT "SCALESTAIN_VIEWER_CODEC=${SCALESTAIN_VIEWER_CODEC}")
 add_test(NAME browser.test_viewer_dicomweb
@@ -101,6 +101,13 @@ add_test(NAME browser.test_scalestain_viewer
     --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_scalestain_viewer)
 set_tests_properties(browser.test_scalestain_viewer PROPERTIES SKIP_RETURN_CODE 77 LABELS browser RUN_SERIAL TRUE
   TIMEOUT 600)
+# The same viewer served by scalestaind itself (/viewer) over its own DICOMweb, as a hospital runs it.
+add_test(NAME browser.test_scalestain_viewer_scalestaind
+  COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_scalestain_viewer.py --server scalestaind
+    --cli $<TARGET_FILE:scalestain> --data ${SCALESTAIN_TEST_DATA} --shared ${SCALESTAIN_SHARED_DATA}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_scalestain_viewer_scalestaind)
+set_tests_properties(browser.test_scalestain_viewer_scalestaind PROPERTIES SKIP_RETURN_CODE 77 LABELS browser
+  RUN_SERIAL TRUE TIMEOUT 600)
 
 # The same viewer check against scalestaind's own DICOMweb (/dicom-web) instead of Orthanc's.
 add_test(NAME browser.test_viewer_dicomweb_scalestaind

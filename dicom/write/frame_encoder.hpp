@@ -21,12 +21,15 @@ namespace scalestain {
 //   rle                 540-1300  49553 (75.6 %)         5500-12000    2212 (3.4 %)
 //   jpegls                12-18   29279 (44.7 %)            150-250     596 (0.9 %)
 //   j2k                   5-6.6   30732 (46.9 %)              27-39    2108 (3.2 %)
+//   j2k, all-zero tile   ~70000     104 (0.2 %)       (one codestream per tile size, made once)
 //
-// (tests/bench/bench_codec_rle.cpp repeats the RLE, native and JPEG 2000 rows.) A conversion at 150
-// base-level Mpixel/s on 2 cores gives each core about 13 ns per base pixel for everything (deconvolution,
-// pyramid, encoding): JPEG-LS (60-80 ns) and JPEG 2000 (150-200 ns) alone exceed it on dense tissue, RLE
-// takes 1-2 ns and stores sparse maps in a few percent of the bytes. Hence RLE is the default; JPEG-LS and
-// JPEG 2000 halve dense maps for archives that can wait.
+// (tests/bench/bench_codec_rle.cpp repeats the RLE, native and JPEG 2000 rows.) RLE is by far the fastest,
+// but the open WSI viewers do not decode it: Orthanc's WSI plugin answers its tiles with HTTP 500, and
+// dicom-microscopy-viewer (Slim) draws RLE bytes as raw pixels, a black map with no error
+// (tests/integration/test_orthanc_wsi_tiles.py and tests/browser/test_viewer_dicomweb.py show both). JPEG 2000
+// lossless is the one lossless syntax every target decodes (Orthanc's WSI plugin, dicom-microscopy-viewer,
+// DCMTK with an add-on codec, GDCM, pydicom), hence the default; it costs little on sparse maps, whose empty
+// tiles are one cached codestream. RLE stays an option for archives that only store.
 enum class FrameCodec {
     Uncompressed,      // Explicit VR Little Endian, native pixel data
     Jpeg2000Lossless,  // JPEG 2000 Image Compression (Lossless Only)
@@ -36,7 +39,7 @@ enum class FrameCodec {
 };
 
 // The codec of derived frames when none is chosen (see above).
-inline constexpr FrameCodec kDefaultFrameCodec = FrameCodec::RleLossless;
+inline constexpr FrameCodec kDefaultFrameCodec = FrameCodec::Jpeg2000Lossless;
 // The quality of JpegBaseline frames when none is chosen.
 inline constexpr int kDefaultJpegQuality = 90;
 

@@ -215,7 +215,7 @@ DicomConfig read_dicom(const Section& s) {
 }
 
 HttpConfig read_http(const Section& s) {
-    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes"});
+    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes", "viewer_directory"});
     HttpConfig c;
     c.bind = s.string("bind", c.bind);
     if (c.bind.empty()) fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IP address, got \"\"");
@@ -226,6 +226,9 @@ HttpConfig read_http(const Section& s) {
             fail(s.origin(), s.key("cors_origins"), s.node("cors_origins"), "expected origins, got \"\"");
     c.max_stow_bytes = std::uint64_t(s.integer("max_stow_bytes", static_cast<long long>(c.max_stow_bytes), 1,
                                                std::numeric_limits<long long>::max()));
+    c.viewer_directory = s.string("viewer_directory", c.viewer_directory);
+    if (c.viewer_directory.empty())
+        fail(s.origin(), s.key("viewer_directory"), s.node("viewer_directory"), "expected a folder, got \"\"");
     return c;
 }
 
@@ -500,7 +503,8 @@ std::string to_toml(const Config& c) {
         {"http", toml::table{{"bind", c.http.bind},
                              {"port", c.http.port},
                              {"cors_origins", string_array(c.http.cors_origins)},
-                             {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)}}},
+                             {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)},
+                             {"viewer_directory", c.http.viewer_directory}}},
         {"storage", toml::table{{"path", c.storage.path},
                                 {"min_free_bytes", static_cast<std::int64_t>(c.storage.min_free_bytes)}}},
         {"jobs", toml::table{{"stable_seconds", c.jobs.stable_seconds},

@@ -21,6 +21,9 @@ struct HttpConfig {
     int port = 8080;                            // 0: an ephemeral port, logged as event=http_listening
     std::vector<std::string> cors_origins;      // DICOMweb CORS: allowed origins, "*" any; empty: none
     std::uint64_t max_stow_bytes = 2ull << 30;  // body limit of DICOMweb STOW-RS requests (2 GiB)
+    // The bundled browser viewer, served under /viewer/; the default is where this build's
+    // deploy/install-deps.sh bundles it (service/viewer/dist of the source tree).
+    std::string viewer_directory = SCALESTAIN_VIEWER_DIRECTORY;
 
     bool operator==(const HttpConfig&) const = default;
 };

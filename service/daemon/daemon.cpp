@@ -16,6 +16,7 @@
 #include "service/jobs/job_queue.hpp"
 #include "service/http/job_routes.hpp"
 #include "service/dicomweb/dicomweb_routes.hpp"
+#include "service/http/static_files.hpp"
 #include "service/jobs/job_worker.hpp"
 #include "service/common/log.hpp"
 #include "service/forward/outbox.hpp"
@@ -148,6 +149,7 @@ void Daemon::start_http() {
     DicomWebOptions web;
     web.cors_origins = config_.http.cors_origins;
     add_dicomweb_routes(router, *catalog_, store_.get(), intake_.get(), web);
+    add_static_routes(router, "/viewer", config_.http.viewer_directory);
     HttpServerOptions options;
     options.bind = config_.http.bind;
     options.port = static_cast<unsigned short>(config_.http.port);

@@ -7,6 +7,7 @@
 # Usage: tests/bench/convert_bench.sh [SIZE (default 16384)] [BUILD_DIR (default build)]
 #   SIZE=50000 shows that peak RSS does not grow with the slide (it takes a while and ~5 GB of disk).
 #   RUNS=N (default 3): each conversion runs N times and the median run is reported.
+#   CODEC=NAME: derived frames in that codec (default: the CLI's default, JPEG 2000 lossless).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 size=${1:-16384}
@@ -35,14 +36,17 @@ echo "slide: ${size}x${size} synthetic IHC (seed 1, sparse DAB), 256 px JPEG til
 measure "$cli" synth --out "$work/slide" --width "$size" --height "$size" --tile 256 --seed 1 --density 20 --tiff >/dev/null
 src_bytes=$(find "$work/slide" -name '*.dcm' -printf '%s\n' | awk '{s+=$1} END {print s}')
 
-# The default conversion: every sensitivity pyramid, lossless (RLE), each without its start level.
+# The default conversion: every sensitivity pyramid, lossless, each without its start level.
+codec_args=()
+[[ -n ${CODEC:-} ]] && codec_args=(--codec "$CODEC")
+echo "derived codec: ${CODEC:-the default}"
 read -r our_s our_kib < <(median_of "$work/derived" "$cli" convert --quiet --stain H-DAB --channel dab \
-  --out "$work/derived" "$work/slide")
+  "${codec_args[@]}" --out "$work/derived" "$work/slide")
 tail -n 1 "$work/out.log"
 derived_bytes=$(find "$work/derived" -name '*.dcm' -printf '%s\n' | awk '{s+=$1} END {print s}')
 rm -rf "$work/derived"
 # With each pyramid's start level as well (four times the pixels).
-read -r keep_s keep_kib < <(median_of "$work/derived-keep" "$cli" convert --quiet --keep-start-level \
+read -r keep_s keep_kib < <(median_of "$work/derived-keep" "$cli" convert --quiet --keep-start-level "${codec_args[@]}" \
   --stain H-DAB --channel dab --out "$work/derived-keep" "$work/slide")
 keep_bytes=$(find "$work/derived-keep" -name '*.dcm' -printf '%s\n' | awk '{s+=$1} END {print s}')
 rm -rf "$work/derived-keep"

@@ -6,7 +6,9 @@
 // The checks on the pixels are made by the caller (test_scalestain_viewer.py).
 //
 // node scalestain_viewer_test.mjs --dicomweb http://127.0.0.1:PORT/dicom-web --dist DIR --scenario S.json
-//   --out RESULTS.json [--chromium /usr/bin/chromium] [--timeout SECONDS]
+//   --out RESULTS.json [--viewer http://127.0.0.1:PORT/viewer] [--chromium /usr/bin/chromium] [--timeout SECONDS]
+// With --viewer the page's files come from that server (scalestaind's /viewer) instead of DIR, through the
+// same proxy, so that every request is still counted.
 // Scenario: [{"name", "query" | "urlOf": step name, "drag": [[b0, t0], [b1, t1]] (picker blend, depth 0..1),
 //             "click": CSS selector of a link, "focus": CSS selector, "keys": ["ArrowRight", ...], "screenshot": PATH (the map),
 //             "pageScreenshot": PATH (the whole page, optional)}]
@@ -29,20 +31,24 @@ function parseArgs(argv) {
   return args
 }
 
-function startServer(dicomweb, dist) {
+function startServer(dicomweb, dist, viewer) {
   const upstreamBase = new URL(dicomweb.replace(/\/+$/, ''))
+  const viewerBase = viewer ? new URL(viewer.replace(/\/+$/, '')) : null
   const traffic = { pending: 0, frames: 0, errors: [], unknown: [] }
   const server = http.createServer((req, res) => {
     const url = new URL(req.url, 'http://localhost')
-    if (url.pathname.startsWith('/dicom-web/')) {
+    const toDicomweb = url.pathname.startsWith('/dicom-web/')
+    if (toDicomweb || (viewerBase && url.pathname !== '/favicon.ico')) {
+      const base = toDicomweb ? upstreamBase : viewerBase
+      const rest = toDicomweb ? url.pathname.slice('/dicom-web'.length) : url.pathname
       traffic.pending++
       if (/\/frames\//.test(url.pathname)) traffic.frames++
       const upstream = http.request({
-        host: upstreamBase.hostname, port: upstreamBase.port, method: req.method,
-        path: upstreamBase.pathname + url.pathname.slice('/dicom-web'.length) + url.search,
-        headers: { ...req.headers, host: upstreamBase.host },
+        host: base.hostname, port: base.port, method: req.method,
+        path: base.pathname + rest + url.search,
+        headers: { ...req.headers, host: base.host },
       }, (answer) => {
-        if (answer.statusCode !== 200) traffic.errors.push(`${answer.statusCode} ${url.pathname}`)
+        if (answer.statusCode !== 200 && answer.statusCode !== 304) traffic.errors.push(`${answer.statusCode} ${url.pathname}`)
         res.writeHead(answer.statusCode, answer.headers)
         answer.pipe(res)
         answer.on('end', () => { traffic.pending-- })
@@ -108,7 +114,7 @@ async function main() {
   const args = parseArgs(process.argv.slice(2))
   const scenario = JSON.parse(fs.readFileSync(args.scenario, 'utf8'))
   const deadline = Date.now() + Number(args.timeout) * 1000
-  const { server, traffic, port } = await startServer(args.dicomweb, path.resolve(args.dist))
+  const { server, traffic, port } = await startServer(args.dicomweb, path.resolve(args.dist), args.viewer)
   const browser = await chromium.launch({ executablePath: args.chromium,
     args: ['--use-gl=swiftshader', '--enable-unsafe-swiftshader', '--no-sandbox'] })
   const results = []

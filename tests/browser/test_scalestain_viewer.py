@@ -11,7 +11,9 @@ from the DICOM files (pydicom + numpy decode the source's JPEG and the map's JPE
   - a drag on the triangle picker changes the sensitivity and blend shown and the URL, and loading that URL
     restores the same view, pixel for pixel.
 
-synth -> convert --codec j2k (or --codec CODEC: rle, uncompressed) -> upload to Orthanc (tests/integration/orthanc_viewer_testlib.py) ->
+synth -> convert (the default codec, or --codec CODEC: rle, uncompressed) -> upload to Orthanc
+(tests/integration/orthanc_viewer_testlib.py), or with --server scalestaind storescu to a daemon that also serves
+the page ->
 scalestain_viewer_test.mjs (playwright-core, screenshots) -> the checks here. Screenshots stay in WORK.
 
 Run: /usr/bin/python3 tests/browser/test_scalestain_viewer.py --cli BUILD/scalestain --work DIR [--codec rle]
@@ -195,7 +197,7 @@ def object_colours(result, shot, objects):
 
 
 def body(args, procs):
-    plugins = vlib.require_orthanc("dicomweb")
+    plugins = vlib.require_orthanc("dicomweb") if args.server == "orthanc" else []
     node = shutil.which("node")
     if node is None:
         vlib.missing("node is not installed (Debian package nodejs)")
@@ -208,9 +210,17 @@ def body(args, procs):
     import numpy as np
     work = lib.fresh_dir(args.work)
     started = time.monotonic()
-    slide = vlib.Slide(args.cli, work, args.codec or "j2k", WIDTH, HEIGHT, SEED)
-    orthanc = vlib.PluginOrthanc(procs, work, plugins)
-    orthanc.upload(slide.all_files())
+    slide = vlib.Slide(args.cli, work, args.codec, WIDTH, HEIGHT, SEED)
+    if args.server == "orthanc":
+        orthanc = vlib.PluginOrthanc(procs, work, plugins)
+        orthanc.upload(slide.all_files())
+        # The bundle from service/viewer/dist, served by the test's own server next to Orthanc's DICOMweb.
+        served = ["--dicomweb", orthanc.url + "/dicom-web", "--dist", DIST]
+    else:
+        # The daemon serves both: its DICOMweb and the viewer's page (http.viewer_directory, by default this
+        # tree's service/viewer/dist), as a hospital gets them.
+        daemon = vlib.daemon_dicomweb(args, procs, work, slide.all_files())
+        served = ["--dicomweb", daemon + "/dicom-web", "--viewer", daemon + "/viewer", "--dist", DIST]
     levels = Levels(slide, work)
     print(f"slide made, converted, uploaded and decoded in {time.monotonic() - started:.1f} s")
     for name in ("40x", "10x"):
@@ -245,8 +255,7 @@ def body(args, procs):
     results_path = os.path.join(work, "results.json")
     with open(scenario_path, "w") as f:
         json.dump(scenario, f, indent=1)
-    cmd = [node, os.path.join(HERE, "scalestain_viewer_test.mjs"), "--dicomweb", orthanc.url + "/dicom-web",
-           "--dist", DIST, "--scenario", scenario_path, "--out", results_path, "--chromium", CHROMIUM,
+    cmd = [node, os.path.join(HERE, "scalestain_viewer_test.mjs"), *served, "--scenario", scenario_path, "--out", results_path, "--chromium", CHROMIUM,
            "--timeout", str(NODE_TIMEOUT - 30)]
     t0 = time.monotonic()
     r = lib.run(cmd, timeout=NODE_TIMEOUT, check=False, cwd=HERE)

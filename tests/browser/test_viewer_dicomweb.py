@@ -30,16 +30,6 @@ CHROMIUM = "/usr/bin/chromium"
 NODE_TIMEOUT = 150
 
 
-def daemon_dicomweb(args, procs, work, files):
-    """A scalestaind holding `files` (sent by storescu); returns the URL its /dicom-web is under."""
-    lib.require_tools("storescu")
-    args.daemon = os.path.join(os.path.dirname(args.cli), "scalestaind")
-    daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")),
-                        settings=["jobs.stable_seconds=86400"])
-    lib.storescu(daemon.dicom_port, files, calling_ae="VIEWERTEST")
-    return f"http://127.0.0.1:{daemon.http_port}"
-
-
 def body(args, procs):
     plugins = vlib.require_orthanc("dicomweb") if args.server == "orthanc" else []
     node = shutil.which("node")
@@ -58,7 +48,7 @@ def body(args, procs):
         orthanc.upload(slide.all_files())
         dicomweb_url = orthanc.url
     else:
-        dicomweb_url = daemon_dicomweb(args, procs, work, slide.all_files())
+        dicomweb_url = vlib.daemon_dicomweb(args, procs, work, slide.all_files())
     print(f"slide made, converted and uploaded to {args.server} in {time.monotonic() - started:.1f} s "
           f"(codec {args.codec or 'CLI default'})")
     chosen = [d for d in slide.derived if not args.series or os.path.basename(d["folder"]) == args.series]
@@ -86,22 +76,5 @@ def body(args, procs):
         lib.fail("\n  ".join(failures))
 
 
-def parse_args():
-    extras = {"--series": "", "--server": os.environ.get("SCALESTAIN_VIEWER_SERVER", "orthanc")}
-    argv = sys.argv[1:]
-    for extra in extras:
-        if extra in argv:
-            i = argv.index(extra)
-            extras[extra] = argv[i + 1] if i + 1 < len(argv) else ""
-            del argv[i:i + 2]
-    sys.argv[1:] = argv
-    args = vlib.parse_args()
-    args.series = extras["--series"]
-    args.server = extras["--server"]
-    if args.server not in ("orthanc", "scalestaind"):
-        lib.fail(f"--server must be orthanc or scalestaind, got {args.server!r}")
-    return args
-
-
 if __name__ == "__main__":
-    lib.run_test(body, parse_args())
+    lib.run_test(body, vlib.parse_args())

@@ -33,6 +33,10 @@ def parse_args():
     parser.add_argument("--work", required=True)
     parser.add_argument("--codec", default=os.environ.get("SCALESTAIN_VIEWER_CODEC", ""),
                         help="codec of the derived series (default: none given, the CLI's default)")
+    parser.add_argument("--server", default=os.environ.get("SCALESTAIN_VIEWER_SERVER", "orthanc"),
+                        choices=("orthanc", "scalestaind"),
+                        help="who serves DICOMweb (and, for scalestaind, the viewer's page): Orthanc or the daemon")
+    parser.add_argument("--series", default="", help="the derived series folder to show (sensitivity-NAME)")
     args = parser.parse_args()
     args.cli = os.path.abspath(args.cli)
     args.work = os.path.abspath(args.work)
@@ -40,6 +44,17 @@ def parse_args():
         print(f"FAIL: the CLI {args.cli} was not built")
         sys.exit(1)
     return args
+
+
+def daemon_dicomweb(args, procs, work, files):
+    """A scalestaind holding `files` (sent by storescu, its jobs held back by jobs.stable_seconds so it serves
+    what was sent); returns the URL of its HTTP server (DICOMweb under /dicom-web, the viewer under /viewer)."""
+    lib.require_tools("storescu")
+    args.daemon = os.path.join(os.path.dirname(args.cli), "scalestaind")
+    daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")),
+                        settings=["jobs.stable_seconds=86400"])
+    lib.storescu(daemon.dicom_port, files, calling_ae="VIEWERTEST")
+    return f"http://127.0.0.1:{daemon.http_port}"
 
 
 def plugin_path(name):
