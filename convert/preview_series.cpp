@@ -140,6 +140,7 @@ PreviewSeries::PreviewSeries(const DerivedSeriesSpec& pyramid, const PreviewOpti
     from.frame_of_reference_uid = pyramid.frame_of_reference_uid;
     from.series_number = pyramid.series_number + kPreviewSeriesNumberOffset;
     from.pyramid_label = "Scale Stain " + stain + " preview, sensitivity " + pyramid.stain.sensitivity_label;
+    from.source_optical_path = pyramid.source_optical_path;
 
     SourceSeriesSpec spec;
     for (std::size_t i = 0; i < pyramid.levels.size(); ++i) {
@@ -147,16 +148,16 @@ PreviewSeries::PreviewSeries(const DerivedSeriesSpec& pyramid, const PreviewOpti
         const double fade = zoom_fade(double(level.downsample), 1.0, overview);
         factors.push_back(options.blend * fade);
         from.derivation_descriptions.push_back(level_description(pyramid, stain, colour, options.blend, fade, int(i)));
-        spec.levels.push_back({level.columns, level.rows, level.downsample});
+        // The preview's levels lie where the Scale Stain levels of the same size lie (the source's, where
+        // the source has a level of that size).
+        spec.levels.push_back({level.columns, level.rows, level.downsample, derived_level_geometry(pyramid, int(i))});
     }
     spec.output_directory = output_directory;
     spec.identity = "scalestain blended preview|" + derived_series_uids(pyramid).series_instance_uid + "|blend " +
                     g(options.blend) + "|quality " + std::to_string(options.jpeg_quality);
     spec.tile_columns = pyramid.tile_columns;
     spec.tile_rows = pyramid.tile_rows;
-    // SourceSeriesSpec describes square pixels; slides have them, and the column spacing is the one
-    // viewers use for the scale bar.
-    spec.pixel_spacing_mm = pyramid.pixel_spacing_column_mm;
+    spec.pixel_spacing_mm = pyramid.pixel_spacing_column_mm;  // every level's geometry is given above
     spec.origin_x_mm = pyramid.origin_x_mm;
     spec.origin_y_mm = pyramid.origin_y_mm;
     spec.codec = FrameCodec::JpegBaseline;
@@ -165,7 +166,7 @@ PreviewSeries::PreviewSeries(const DerivedSeriesSpec& pyramid, const PreviewOpti
                               ", blend " + g(options.blend);
     spec.stains.assign(pyramid.stain.channel_names.begin(), pyramid.stain.channel_names.end());
     spec.icc_profile = srgb_icc_profile();
-    spec.section_thickness_um = pyramid.assumed_section_thickness_um;
+    spec.section_thickness_um = pyramid.assumed_section_thickness_um;  // where the source states no section
     spec.software_version = pyramid.stain.software_version;
     spec.content_datetime = pyramid.content_datetime;
     spec.derived_from = std::move(from);

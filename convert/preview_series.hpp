@@ -29,8 +29,12 @@ namespace scalestain {
 
 struct PreviewOptions {
     std::string sensitivity_label;  // the pyramid to preview: "10x", or "level 2" (ConvertedPyramid's label)
-    double blend = 0.5;             // blending factor at the overview, in [0, 1]
-    int jpeg_quality = 90;          // 1..100
+    // Blending factor at the overview, in [0, 1]. 0.75: the map at full strength over the original faded
+    // halfway to white, so that stained objects stand out most from the tissue around them while the
+    // tissue stays visible (on a synthetic H-DAB slide, object/background colour distance 236 against 231
+    // at 0.5, the background changed by 22 of 255 against 43 at 1).
+    double blend = 0.75;
+    int jpeg_quality = 90;  // 1..100
 };
 
 struct ConvertedPreview {

@@ -10,6 +10,8 @@
 #include <memory>
 #include <mutex>
 #include <thread>
+#include <tuple>
+#include <utility>
 
 #include "dicom/read/frame_source.hpp"
 #include "dicom/core/uid_generator.hpp"
@@ -217,21 +219,98 @@ std::pair<double, double> start_spacing_mm(const WsiLevel& level, const StartLev
     return {0.00025, 0.00025};
 }
 
-// The Frame of Reference the derived series share with the source: the base level's, else the first level's
-// that has one. A source without any (converters that omit this Type 1 attribute) gets one derived from its
-// Series Instance UID: the same on every run, and shared by all pyramids of the slide.
-std::string frame_of_reference_uid(const WsiSeries& series, NoteSink& note) {
+// The Frame of Reference the derived series share with the source: the start level's (the pixels mapped are
+// its own), else the base level's, else the first level's that has one. A source without any (converters
+// that omit this Type 1 attribute) cannot be overlaid by Frame of Reference: the derived series then get one
+// derived from the source's Series Instance UID, the same on every run and for every pyramid and preview of
+// the slide, so that they at least line up among themselves; the note says so.
+std::string frame_of_reference_uid(const WsiSeries& series, const WsiLevel& start) {
+    if (!start.frame_of_reference_uid.empty()) return start.frame_of_reference_uid;
     if (!series.levels.front().frame_of_reference_uid.empty()) return series.levels.front().frame_of_reference_uid;
     for (const std::string& uid : series.frame_of_reference_uids)
         if (!uid.empty()) return uid;
-    note("series " + series.series_instance_uid +
-         " states no Frame of Reference UID: the derived series get one derived from the series UID");
     return derive_uid({"frame-of-reference", series.series_instance_uid});
+}
+
+bool has_frame_of_reference(const WsiSeries& series) {
+    for (const WsiLevel& level : series.levels)
+        if (!level.frame_of_reference_uid.empty()) return true;
+    return false;
+}
+
+// The slide area the start level covers: its Imaged Volume Width/Height as stated, else its pixels times
+// its spacing. Every derived level covers the same area.
+std::pair<double, double> start_extent_mm(const WsiLevel& level, double spacing_row, double spacing_col) {
+    return {level.imaged_volume_width_mm.value_or(level.total_columns * spacing_col),
+            level.imaged_volume_height_mm.value_or(level.total_rows * spacing_row)};
+}
+
+// The geometry of a source level, for a derived level of its size: its spacing, origin and imaged volume
+// exactly as the source states them (the origin and extent of `start` where it states none). Absent when
+// the level states no spacing.
+std::optional<LevelGeometry> source_geometry(const WsiLevel& level, const LevelGeometry& start_geometry) {
+    if (!level.pixel_spacing_row_mm || !level.pixel_spacing_column_mm || !(*level.pixel_spacing_row_mm > 0) ||
+        !(*level.pixel_spacing_column_mm > 0))
+        return std::nullopt;
+    LevelGeometry g;
+    g.spacing_row_mm = *level.pixel_spacing_row_mm;
+    g.spacing_column_mm = *level.pixel_spacing_column_mm;
+    g.origin_x_mm = level.origin_x_mm.value_or(start_geometry.origin_x_mm);
+    g.origin_y_mm = level.origin_y_mm.value_or(start_geometry.origin_y_mm);
+    g.imaged_volume_width_mm = level.imaged_volume_width_mm.value_or(level.total_columns * g.spacing_column_mm);
+    g.imaged_volume_height_mm = level.imaged_volume_height_mm.value_or(level.total_rows * g.spacing_row_mm);
+    return g;
 }
 
 std::string pyramid_label(const StartLevelPlan& start) {
     return start.nominal_magnification ? sensitivity_label(*start.nominal_magnification)
                                        : "level " + std::to_string(start.source_level);
+}
+
+// The sensitivity plan of a series, as convert_series makes it.
+struct SeriesPlan {
+    int tile_w = 0, tile_h = 0;
+    SensitivityPlan plan;
+};
+
+SeriesPlan plan_of(const WsiSeries& series) {
+    if (series.levels.empty())
+        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
+    const WsiLevel& base = series.levels.front();
+    SeriesPlan p;
+    p.tile_w = derived_tile(base.tile_columns);
+    p.tile_h = derived_tile(base.tile_rows);
+    const std::vector<SourceLevel> levels = source_levels(series);
+    p.plan = plan_sensitivities(levels, p.tile_w, p.tile_h);
+    if (p.plan.start_levels.empty())
+        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid +
+                                                " has no level larger than one tile: nothing to subsample");
+    return p;
+}
+
+// The preview options with the label the pyramid it names is written under ("level 0" names the pyramid of
+// source level 0 whatever its magnification label). Throws Error(InvalidArgument) listing the labels when
+// no pyramid has the label, or when blend or quality are out of range.
+PreviewOptions resolve_preview(const WsiSeries& series, const SensitivityPlan& plan, PreviewOptions preview) {
+    std::vector<std::string> labels;
+    for (const StartLevelPlan& p : plan.start_levels) {
+        labels.push_back(pyramid_label(p));
+        if (preview.sensitivity_label == "level " + std::to_string(p.source_level))
+            preview.sensitivity_label = labels.back();
+    }
+    try {
+        check_preview_options(preview, labels);
+    } catch (const Error& e) {
+        std::string levels;
+        for (const StartLevelPlan& p : plan.start_levels)
+            levels += (levels.empty() ? "" : ", ") + std::string("level ") + std::to_string(p.source_level);
+        // The labels stay last, after "available:", for scripts that read them.
+        throw Error(ErrorCode::InvalidArgument,
+                    "series " + series.series_instance_uid +
+                        (e.code() == ErrorCode::InvalidArgument ? "" : " (start levels: " + levels + ")") + ": " +
+                        e.what());
+    }
+    return preview;
 }
 
 std::string folder_safe(std::string s) {
@@ -248,10 +327,18 @@ std::string sensitivity_label(double nominal_magnification) {
     return buf;
 }
 
+std::vector<std::string> sensitivity_labels(const WsiSeries& series) {
+    std::vector<std::string> labels;
+    for (const StartLevelPlan& p : plan_of(series).plan.start_levels) labels.push_back(pyramid_label(p));
+    return labels;
+}
+
+void check_preview(const WsiSeries& series, const PreviewOptions& preview) {
+    resolve_preview(series, plan_of(series).plan, preview);
+}
+
 ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
-    if (series.levels.empty())
-        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
 
     const StainMatrix matrix = stain_matrix_from_spec(options.stain);
     const Deconvolver deconvolver(matrix, options.channel, options.range);
@@ -262,20 +349,14 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
     for (const WsiLevel& level : series.levels)
         for (const std::string& n : level.notes) note(n);
 
+    const SeriesPlan planned = plan_of(series);
     const WsiLevel& base = series.levels.front();
-    const int tile_w = derived_tile(base.tile_columns);
-    const int tile_h = derived_tile(base.tile_rows);
-    const std::vector<SourceLevel> levels = source_levels(series);
-    const SensitivityPlan plan = plan_sensitivities(levels, tile_w, tile_h);
-    if (plan.start_levels.empty())
-        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid +
-                                                " has no level larger than one tile: nothing to subsample");
+    const int tile_w = planned.tile_w;
+    const int tile_h = planned.tile_h;
+    const SensitivityPlan& plan = planned.plan;
 
-    if (options.preview) {
-        std::vector<std::string> labels;
-        for (const StartLevelPlan& p : plan.start_levels) labels.push_back(pyramid_label(p));
-        check_preview_options(*options.preview, labels);
-    }
+    std::optional<PreviewOptions> preview_options;
+    if (options.preview) preview_options = resolve_preview(series, plan, *options.preview);
 
     ConversionResult result;
     result.source_bytes = series.total_source_bytes;
@@ -289,7 +370,10 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
     for (const StartLevelPlan& p : plan.start_levels)
         progress.strips_total += std::uint64_t(p.levels.front().tiles_down);
 
-    const std::string frame_of_reference = frame_of_reference_uid(series, note);
+    if (!has_frame_of_reference(series))
+        note("series " + series.series_instance_uid +
+             " states no Frame of Reference UID: its derived series cannot be overlaid on it by Frame of Reference; "
+             "they share one derived from the series UID");
 
     for (std::size_t pi = 0; pi < plan.start_levels.size(); ++pi) {
         const StartLevelPlan& start = plan.start_levels[pi];
@@ -312,12 +396,33 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         spec.representative_source_path = series.representative_path;
         spec.source_instances = source_refs(series, level);
         spec.study_instance_uid = series.study_instance_uid;
-        spec.frame_of_reference_uid = frame_of_reference;
+        spec.frame_of_reference_uid = frame_of_reference_uid(series, level);
         spec.pixel_spacing_row_mm = spacing_row;
         spec.pixel_spacing_column_mm = spacing_col;
         spec.origin_x_mm = level.origin_x_mm.value_or(base.origin_x_mm.value_or(0.0));
         spec.origin_y_mm = level.origin_y_mm.value_or(base.origin_y_mm.value_or(0.0));
-        for (const PlannedLevel& pl : start.levels) spec.levels.push_back({pl.width, pl.height, int(pl.downsample)});
+        std::tie(spec.imaged_volume_width_mm, spec.imaged_volume_height_mm) =
+            start_extent_mm(level, spacing_row, spacing_col);
+        // Each derived level covers the start level's extent; one of the size of a source level takes that
+        // level's geometry exactly, so that viewers match the two.
+        const LevelGeometry start_geometry{spacing_row,
+                                           spacing_col,
+                                           spec.origin_x_mm,
+                                           spec.origin_y_mm,
+                                           spec.imaged_volume_width_mm,
+                                           spec.imaged_volume_height_mm};
+        for (const PlannedLevel& pl : start.levels) {
+            DerivedLevel derived{pl.width, pl.height, int(pl.downsample)};
+            for (const WsiLevel& source : series.levels)
+                if (source.total_columns == pl.width && source.total_rows == pl.height) {
+                    derived.geometry = source_geometry(source, start_geometry);
+                    break;
+                }
+            if (pl.downsample == 1 && !derived.geometry) derived.geometry = start_geometry;
+            spec.levels.push_back(derived);
+        }
+        spec.display_colour = deconvolver.colour();
+        spec.source_optical_path = level.chosen_optical_path;
         spec.tile_columns = tile_w;
         spec.tile_rows = tile_h;
         spec.stain.preset = preset;
@@ -347,8 +452,8 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         out.series_instance_uid = writer.uids().series_instance_uid;
         WriterSink sink(writer, first_level);
         std::optional<PreviewSeries> preview;
-        if (options.preview && options.preview->sensitivity_label == out.sensitivity_label)
-            preview.emplace(spec, *options.preview, deconvolver.colour(),
+        if (preview_options && preview_options->sensitivity_label == out.sensitivity_label)
+            preview.emplace(spec, *preview_options, deconvolver.colour(),
                             (folder.parent_path() / ("preview-" + folder_safe(out.sensitivity_label))).string(), pool);
 
         PyramidBuilderOptions bo;
@@ -389,7 +494,10 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionOptions
         }
         sink.drain();
         out.instances = writer.finish();
-        if (preview) out.preview = preview->finish();
+        if (preview) {
+            out.preview = preview->finish();
+            result.bytes_written += out.preview->bytes;
+        }
         for (const WrittenInstance& inst : out.instances) {
             sync_file_and_folder(inst.path);
             result.bytes_written += std::filesystem::file_size(inst.path);

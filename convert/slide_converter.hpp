@@ -72,7 +72,7 @@ struct ConvertedPyramid {
 struct ConversionResult {
     std::vector<ConvertedPyramid> pyramids;
     std::uint64_t tiles_written = 0;
-    std::uint64_t bytes_written = 0;  // sizes of the derived files
+    std::uint64_t bytes_written = 0;  // sizes of every file written: derived series and preview
     std::uint64_t source_bytes = 0;   // sizes of the series' files
     std::uint64_t base_pixels = 0;    // pixels of the base level (for base-level megapixels per second)
     std::uint64_t pixels_deconvolved = 0;
@@ -88,7 +88,18 @@ std::string sensitivity_label(double nominal_magnification);
 // Unsupported when the series has no level to start from, and whatever reading or writing throws (Io,
 // ResourceExhausted); ConversionCancelled once options.cancel is set. Broken frames do not throw: they
 // are reported through on_note and read as background.
-// A preview whose label the series does not yield throws Error(NotFound) listing the labels, before any work.
+// A preview whose label the series does not yield throws Error(InvalidArgument) listing the labels, before
+// any work (check_preview).
 ConversionResult convert_series(const WsiSeries& series, const ConversionOptions& options);
+
+// The sensitivity labels of the pyramids `series` yields, largest start level first: "10x", or "level 2"
+// when the level's spacing is unknown. Throws Error(Unsupported) as convert_series does for a series with
+// nothing to convert.
+std::vector<std::string> sensitivity_labels(const WsiSeries& series);
+
+// Checks, without writing anything, that `preview` names a pyramid of `series`, by its label ("10x") or
+// by its start level ("level 0", whatever its label), and that its blend and quality are in range. Throws
+// Error(InvalidArgument) naming the labels the series yields, Error(Unsupported) as sensitivity_labels.
+void check_preview(const WsiSeries& series, const PreviewOptions& preview);
 
 }  // namespace scalestain

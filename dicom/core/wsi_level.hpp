@@ -66,6 +66,10 @@ struct WsiLevel {
     // Total Pixel Matrix Origin Sequence: X/Y offset in the slide coordinate system, mm.
     std::optional<double> origin_x_mm;
     std::optional<double> origin_y_mm;
+    // Imaged Volume Width / Height in mm, as the file states them (FL, so exact as float); absent when not
+    // stated or not positive.
+    std::optional<double> imaged_volume_width_mm;
+    std::optional<double> imaged_volume_height_mm;
 
     int focal_planes = 1;                    // focal planes present in the level
     std::vector<std::string> optical_paths;  // Optical Path Identifiers present, in first-seen order

@@ -54,6 +54,8 @@ WsiLevel assemble_level(std::vector<InstanceDescription*>& parts, const ScanOpti
     level.pixel_spacing_column_mm = first.spacing_column;
     level.origin_x_mm = first.origin_x;
     level.origin_y_mm = first.origin_y;
+    level.imaged_volume_width_mm = first.imaged_volume_width;
+    level.imaged_volume_height_mm = first.imaged_volume_height;
     level.photometric_interpretation = first.instance.photometric_interpretation;
     level.samples_per_pixel = first.samples_per_pixel;
     level.bits_allocated = first.bits_allocated;

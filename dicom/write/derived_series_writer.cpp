@@ -51,6 +51,11 @@ void validate(const DerivedSeriesSpec& spec) {
     if (!(spec.assumed_section_thickness_um > 0) || !std::isfinite(spec.assumed_section_thickness_um))
         invalid("assumed section thickness must be positive");
     if (!std::isfinite(spec.origin_x_mm) || !std::isfinite(spec.origin_y_mm)) invalid("origin is not finite");
+    if (!(spec.imaged_volume_width_mm >= 0) || !(spec.imaged_volume_height_mm >= 0) ||
+        !std::isfinite(spec.imaged_volume_width_mm) || !std::isfinite(spec.imaged_volume_height_mm))
+        invalid("imaged volume size must be 0 (unknown) or positive");
+    for (const DerivedLevel& level : spec.levels)
+        if (level.geometry) check_level_geometry(kSeries, *level.geometry);
     check_level_sizes(kSeries, "start", level_sizes(spec.levels));
     if (spec.max_instance_bytes < worst_frame_bytes(spec) || spec.max_instance_bytes > kMaxInstanceBytes)
         invalid("instance size limit must lie between one frame (" + std::to_string(worst_frame_bytes(spec)) +
@@ -102,6 +107,27 @@ std::string canonical_parameters(const DerivedSeriesSpec& spec) {
 }
 
 }  // namespace
+
+LevelGeometry derived_level_geometry(const DerivedSeriesSpec& spec, int level) {
+    const DerivedLevel& l = spec.levels.at(std::size_t(level));
+    if (l.geometry) return *l.geometry;
+    // levels[0] is the start level unless the spec leaves it out (downsample > 1); then the extent is the
+    // caller's to give, and this default only an approximation.
+    const DerivedLevel& first = spec.levels.front();
+    LevelGeometry g;
+    g.imaged_volume_width_mm = spec.imaged_volume_width_mm > 0
+                                   ? spec.imaged_volume_width_mm
+                                   : double(first.columns) * first.downsample * spec.pixel_spacing_column_mm;
+    g.imaged_volume_height_mm = spec.imaged_volume_height_mm > 0
+                                    ? spec.imaged_volume_height_mm
+                                    : double(first.rows) * first.downsample * spec.pixel_spacing_row_mm;
+    // The start level keeps its stated spacing; every other level spreads the same extent over its pixels.
+    g.spacing_column_mm = l.downsample == 1 ? spec.pixel_spacing_column_mm : g.imaged_volume_width_mm / l.columns;
+    g.spacing_row_mm = l.downsample == 1 ? spec.pixel_spacing_row_mm : g.imaged_volume_height_mm / l.rows;
+    g.origin_x_mm = spec.origin_x_mm;
+    g.origin_y_mm = spec.origin_y_mm;
+    return g;
+}
 
 std::vector<int> instances_per_level(const DerivedSeriesSpec& spec) {
     validate(spec);

@@ -39,6 +39,20 @@ struct SourceInstanceRef {
     std::string study_instance_uid;
 };
 
+// Where a level lies on the slide: Pixel Spacing (between rows, between columns), Total Pixel Matrix Origin and
+// Imaged Volume Width/Height (written as FL). A level of another size than its neighbour covers the same
+// slide area, so its spacing is the area's extent over its pixels, not a neighbour's spacing times 2: a
+// 551-pixel level below a 1101-pixel one has 1101/551 times its spacing, as the source's own level of
+// that size has.
+struct LevelGeometry {
+    double spacing_row_mm = 0;
+    double spacing_column_mm = 0;
+    double origin_x_mm = 0;
+    double origin_y_mm = 0;
+    double imaged_volume_width_mm = 0;
+    double imaged_volume_height_mm = 0;
+};
+
 // One output level: its total pixel matrix and its scale relative to the start level, a power of two (1 for
 // the start level itself, 2 for its first max-2x2 reduction, ...). columns must equal
 // ceil(start columns / downsample), rows likewise.
@@ -46,6 +60,9 @@ struct DerivedLevel {
     int columns = 0;
     int rows = 0;
     int downsample = 1;
+    // The level's geometry when it is to be a source level's exactly (a source level of the same size, so
+    // that viewers match the two); absent: the spec's extent over the level's pixels (derived_level_geometry).
+    std::optional<LevelGeometry> geometry = std::nullopt;
 };
 
 struct DerivedSeriesSpec {
@@ -57,10 +74,20 @@ struct DerivedSeriesSpec {
     double pixel_spacing_column_mm = 0.0;
     double origin_x_mm = 0.0;  // Total Pixel Matrix Origin, slide coordinates
     double origin_y_mm = 0.0;
+    // The slide area the start level covers (its Imaged Volume Width/Height), fixed for every level; 0: the
+    // start level's columns times its column spacing (rows times row spacing).
+    double imaged_volume_width_mm = 0.0;
+    double imaged_volume_height_mm = 0.0;
     std::vector<DerivedLevel> levels;  // levels[0] is the start level (downsample 1)
     int tile_columns = 256;
     int tile_rows = 256;
     StainMetadata stain;  // also gives the sensitivity label and software version
+    // The stain's display colour: the optical path's Palette Color Lookup Table runs from black (no stain)
+    // to it (full stain), so that viewers honouring it show the map in the stain's colour.
+    Rgb8 display_colour{255, 255, 255};
+    // Optical Path Identifier of the source's path whose pixels were processed ("" : the first one). Its
+    // identification and illumination are copied into the derived series' optical path.
+    std::string source_optical_path;
     int series_number = 1;
     FrameCodec codec = FrameCodec::RleLossless;  // the fastest codec that compresses (frame_encoder.hpp)
     int jpeg_quality = 90;                       // JpegBaseline only
@@ -98,6 +125,11 @@ struct DerivedSeriesUids {
 // Throws Error(InvalidArgument) as DerivedSeriesWriter's constructor does for an invalid spec.
 std::vector<int> instances_per_level(const DerivedSeriesSpec& spec);
 DerivedSeriesUids derived_series_uids(const DerivedSeriesSpec& spec);
+
+// The geometry of spec.levels[level]: its own when given; else spacing = extent / pixels per axis, the
+// extent being spec.imaged_volume_width_mm x spec.imaged_volume_height_mm (or the start level's pixels
+// times its spacing when 0), with the spec's origin. Pure; the level index must be valid.
+LevelGeometry derived_level_geometry(const DerivedSeriesSpec& spec, int level);
 
 // Not thread-safe: call from one thread (or serialise calls).
 class DerivedSeriesWriter {

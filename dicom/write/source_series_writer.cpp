@@ -65,6 +65,8 @@ void validate(const SourceSeriesSpec& spec) {
     }
     check_content_datetime(kSeries, spec.content_datetime);
     check_level_sizes(kSeries, "base", level_sizes(spec.levels));
+    for (const SourceSeriesLevel& level : spec.levels)
+        if (level.geometry) check_level_geometry(kSeries, *level.geometry);
     for (std::size_t i = 0; i < spec.levels.size(); ++i)
         if (spec.codec == FrameCodec::Uncompressed &&
             std::uint64_t(tiles_in(spec, spec.levels[i])) * raw_tile_bytes(spec) >= 0xFFFFFFFEull)
@@ -90,6 +92,21 @@ SourceSeriesUids source_series_uids(const SourceSeriesSpec& spec) {
     for (std::size_t level = 0; level < spec.levels.size(); ++level)
         uids.instance_uids.push_back(derive_uid({"instance", spec.identity, std::to_string(level)}));
     return uids;
+}
+
+LevelGeometry source_level_geometry(const SourceSeriesSpec& spec, int level) {
+    const SourceSeriesLevel& l = spec.levels.at(std::size_t(level));
+    if (l.geometry) return *l.geometry;
+    const SourceSeriesLevel& base = spec.levels.front();
+    LevelGeometry g;
+    g.imaged_volume_width_mm = double(base.columns) * spec.pixel_spacing_mm;
+    g.imaged_volume_height_mm = double(base.rows) * spec.pixel_spacing_mm;
+    // The base level keeps the stated spacing; every level below spreads the same extent over its pixels.
+    g.spacing_column_mm = level == 0 ? spec.pixel_spacing_mm : g.imaged_volume_width_mm / l.columns;
+    g.spacing_row_mm = level == 0 ? spec.pixel_spacing_mm : g.imaged_volume_height_mm / l.rows;
+    g.origin_x_mm = spec.origin_x_mm;
+    g.origin_y_mm = spec.origin_y_mm;
+    return g;
 }
 
 void encode_source_frame(ConstRgbView tile, FrameCodec codec, int jpeg_quality, std::vector<std::uint8_t>& out) {
@@ -177,8 +194,7 @@ struct SourceSeriesWriter::Impl {
     void write_sparse(int level) {
         LevelState& state = levels[std::size_t(level)];
         write_header(level, state.stored);
-        const SourceSeriesLevel& size = spec.levels[std::size_t(level)];
-        const double spacing = spec.pixel_spacing_mm * size.downsample;
+        const LevelGeometry geometry = source_level_geometry(spec, level);
         {
             File header = open_file(state.part_path, "ab");
             std::vector<std::uint8_t> bytes;
@@ -186,8 +202,9 @@ struct SourceSeriesWriter::Impl {
             for (const SpooledFrame& f : state.spooled) {
                 const int row0 = f.row * spec.tile_rows, column0 = f.column * spec.tile_columns;
                 // Image Orientation (Slide) 0\-1\0\-1\0\0: rows run towards -X, columns towards -Y.
-                append_plane_position_item(bytes, spec.origin_x_mm - row0 * spacing,
-                                           spec.origin_y_mm - column0 * spacing, column0 + 1, row0 + 1);
+                append_plane_position_item(bytes, geometry.origin_x_mm - row0 * geometry.spacing_row_mm,
+                                           geometry.origin_y_mm - column0 * geometry.spacing_column_mm, column0 + 1,
+                                           row0 + 1);
                 if (bytes.size() > (1u << 16)) {
                     write_bytes(header.get(), bytes.data(), bytes.size(), state.part_path);
                     bytes.clear();

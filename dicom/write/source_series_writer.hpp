@@ -32,6 +32,9 @@ struct SourceSeriesLevel {
     int columns = 0;
     int rows = 0;
     int downsample = 1;  // power of two; columns == ceil(base columns / downsample), rows likewise
+    // The level's geometry when given (a derived series lined up with its source's levels); absent: the base
+    // level's extent (columns x pixel_spacing_mm, rows likewise) over the level's pixels, with the spec's origin.
+    std::optional<LevelGeometry> geometry = std::nullopt;
 };
 
 // An RGB series computed from the pixels of another series. Its instances copy the source's Patient,
@@ -49,6 +52,10 @@ struct SourceSeriesDerivation {
     std::vector<std::string> derivation_descriptions;
     int series_number = 1;
     std::string pyramid_label;
+    // Optical Path Identifier of the source's path whose pixels were used ("": the first). The series copies
+    // that path (identification, illumination, ICC profile...), and the source's Slice Thickness and Imaged
+    // Volume Depth; SourceSeriesSpec::section_thickness_um only stands in where the source states neither.
+    std::string source_optical_path;
 };
 
 struct SourceSeriesSpec {
@@ -87,6 +94,9 @@ struct SourceSeriesUids {
 
 // The UIDs of `spec`. Pure; throws only std::bad_alloc.
 SourceSeriesUids source_series_uids(const SourceSeriesSpec& spec);
+
+// The geometry of spec.levels[level] (see SourceSeriesLevel::geometry). Pure; the index must be valid.
+LevelGeometry source_level_geometry(const SourceSeriesSpec& spec, int level);
 
 // Encodes one RGB tile (tile size, stride allowed) into the frame bytes of `codec`: raw interleaved RGB for
 // Uncompressed, a JFIF 4:2:0 JPEG at `jpeg_quality` (Photometric Interpretation YBR_FULL_422) for

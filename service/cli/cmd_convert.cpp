@@ -58,28 +58,48 @@ std::string content_datetime_from(const CommandLine& cl) {
     return value;
 }
 
-// --preview LABEL,BLEND: the label as convert prints it ("10x", "level 2"), then the blending factor.
-// Whether the label exists is known once a series is planned (convert_series checks it).
+// A sensitivity label as convert prints it: a magnification ("10x", "2.5x") or a start level ("level 2").
+bool is_sensitivity_label(const std::string& label) {
+    const auto digits = [](const std::string& s, std::size_t from, std::size_t to, bool fraction) {
+        if (from >= to) return false;
+        bool point = false;
+        for (std::size_t i = from; i < to; ++i) {
+            if (fraction && s[i] == '.' && !point && i > from && i + 1 < to) point = true;
+            else if (s[i] < '0' || s[i] > '9') return false;
+        }
+        return true;
+    };
+    if (label.rfind("level ", 0) == 0) return digits(label, 6, label.size(), false);
+    return label.size() > 1 && label.back() == 'x' && digits(label, 0, label.size() - 1, true);
+}
+
+// --preview SENSITIVITY[,BLEND]: the label as convert prints it ("10x", "level 2"; a start level may always be
+// named "level N"), then the blending factor (default PreviewOptions::blend). Whether the series yields the
+// label is checked once the inputs are read, before anything is written.
 std::optional<PreviewOptions> preview_from(const CommandLine& cl) {
     const auto value = cl.value("preview");
     if (!value) return std::nullopt;
-    const std::size_t comma = value->rfind(',');
     const auto bad = [&](const std::string& why) {
-        return Error(ErrorCode::InvalidArgument,
-                     "--preview expects SENSITIVITY,BLEND such as 10x,0.5 or 'level 2,0.5': '" + *value + "' " + why);
+        return Error(
+            ErrorCode::InvalidArgument,
+            "--preview expects SENSITIVITY[,BLEND] such as 10x, 10x,0.75 or 'level 2,0.75': '" + *value + "' " + why);
     };
-    if (comma == std::string::npos) throw bad("has no comma");
     PreviewOptions preview;
-    const std::size_t first = value->find_first_not_of(' ');
-    const std::size_t last = value->find_last_not_of(' ', comma == 0 ? 0 : comma - 1);
-    if (first == std::string::npos || first >= comma || last == std::string::npos || last < first)
-        throw bad("names no sensitivity");
-    preview.sensitivity_label = value->substr(first, last - first + 1);
-    const std::string blend = value->substr(comma + 1);
-    char* end = nullptr;
-    preview.blend = std::strtod(blend.c_str(), &end);
-    if (blend.empty() || end != blend.c_str() + blend.size() || !(preview.blend >= 0.0 && preview.blend <= 1.0))
-        throw bad("has a blending factor outside [0, 1]");
+    const std::size_t comma = value->rfind(',');
+    const std::string label_part = value->substr(0, comma);
+    const std::size_t first = label_part.find_first_not_of(' ');
+    const std::size_t last = label_part.find_last_not_of(' ');
+    if (first == std::string::npos) throw bad("names no sensitivity");
+    preview.sensitivity_label = label_part.substr(first, last - first + 1);
+    if (!is_sensitivity_label(preview.sensitivity_label))
+        throw bad("names no sensitivity: give a magnification such as 10x or a start level such as 'level 0'");
+    if (comma != std::string::npos) {
+        const std::string blend = value->substr(comma + 1);
+        char* end = nullptr;
+        preview.blend = std::strtod(blend.c_str(), &end);
+        if (blend.empty() || end != blend.c_str() + blend.size() || !(preview.blend >= 0.0 && preview.blend <= 1.0))
+            throw bad("has a blending factor outside [0, 1]");
+    }
     preview.jpeg_quality = int(cl.integer_or("preview-quality", 90, 1, 100));
     return preview;
 }
@@ -109,10 +129,12 @@ int run_convert(const Args& args) {
             "  --threads N            worker threads (default: one per core)\n"
             "  --optical-path ID      optical path to process when a level has several (default: the first)\n"
             "  --focal-plane N        focal plane to process, 0-based (default 0)\n"
-            "  --preview S,BLEND      also write a blended RGB JPEG series of sensitivity S (a label as printed,\n"
-            "                         e.g. 10x or 'level 2'): the map in the stain's colour over the original,\n"
-            "                         blending factor BLEND (0..1) at the overview, fading to the original\n"
-            "                         at the start level, in DIR/<series UID>/preview-<S>/\n"
+            "  --preview S[,BLEND]    also write a blended RGB JPEG series of sensitivity S, a label as printed\n"
+            "                         (10x, 2.5x) or a start level ('level 0'): the map in the stain's colour\n"
+            "                         over the original, blending factor BLEND (0..1, default %g) at the\n"
+            "                         overview, fading to the original at the start level, in\n"
+            "                         DIR/<series UID>/preview-<S>/; a label the input lacks is refused\n"
+            "                         before anything is written\n"
             "  --preview-quality Q    JPEG quality of the preview, 1..100 (default 90)\n"
             "  --keep-start-level     also write each pyramid's start level, the full-resolution map (four\n"
             "                         times the pixels, about three times the bytes; by default it is left\n"
@@ -120,7 +142,7 @@ int run_convert(const Args& args) {
             "  --quiet                no progress bar and no per-series lines, only the summary\n"
             "  --content-datetime T   Content Date/Time of the derived instances, YYYYMMDDHHMMSS (default:\n"
             "                         now); fixed, the same input gives byte-identical files\n",
-            kUsage, stain_options_help().c_str());
+            kUsage, stain_options_help().c_str(), PreviewOptions{}.blend);
         return 0;
     }
     if (cl.positionals().empty())
@@ -154,6 +176,14 @@ int run_convert(const Args& args) {
                                                          std::to_string(found.problems.size()) + " files skipped)");
         throw Error(ErrorCode::NotFound, "no VL Whole Slide Microscopy instance found");
     }
+
+    // A preview no series can give is a usage error, found before any folder is made.
+    if (options.preview)
+        for (const WsiSeries& series : found.series) try {
+                check_preview(series, *options.preview);
+            } catch (const Error& e) {
+                if (e.code() == ErrorCode::InvalidArgument) throw;  // others are the series' own failure, below
+            }
 
     ProgressBar bar;
     ConversionResult total;
@@ -206,10 +236,11 @@ int run_convert(const Args& args) {
     const double overhead = total.source_bytes ? 100.0 * double(total.bytes_written) / double(total.source_bytes) : 0.0;
     std::printf(
         "converted %zu series: %zu pyramids, %llu levels, %llu tiles, %.1f base-level Mpixel/s, %s written "
-        "(%.1f%% of the source's %s), %d broken frames, %.1f s -> %s\n",
+        "(%llu bytes, previews included, %.1f%% of the source's %s), %d broken frames, %.1f s -> %s\n",
         found.series.size() - std::size_t(failed), total.pyramids.size(), static_cast<unsigned long long>(levels),
-        static_cast<unsigned long long>(total.tiles_written), mps, human_bytes(total.bytes_written).c_str(), overhead,
-        human_bytes(total.source_bytes).c_str(), total.broken_frames, total.seconds, out_root.c_str());
+        static_cast<unsigned long long>(total.tiles_written), mps, human_bytes(total.bytes_written).c_str(),
+        static_cast<unsigned long long>(total.bytes_written), overhead, human_bytes(total.source_bytes).c_str(),
+        total.broken_frames, total.seconds, out_root.c_str());
     return failed ? 1 : 0;
 }
 

@@ -7,10 +7,14 @@ Converted with a non-default optical density range so that "what was asked" diff
     source level twice the size of the series' first level, as the start level is left out by default), its
     pixel spacing and nominal magnification (10 um / spacing
     rounded to 40x * 2^k) and the sensitivity label;
-  - Study Instance UID equals the source's, the Frame of Reference UID is the source base level's, the
+  - Study Instance UID equals the source's, the Frame of Reference UID is the start level's (the source
+    base level's, unless the source gives its levels different ones, as cmu1 does), the
     Source Image Sequence names exactly the instances of the source level the map was computed from (with
     their SOP class);
-  - Pixel Spacing is the start level's times 2^(k+1) at level k; Series Description is
+  - Pixel Spacing at each level is the start level's extent (Imaged Volume Width/Height, else its pixels
+    times its spacing) over the level's pixels, or a source level's own spacing when the level has its size
+    (not the start level's spacing times 2^(k+1), which makes odd-sized levels cover more than the slide);
+    Series Description is
     "Scale Stain DAB, sensitivity <label>"; the series UIDs are new and one per pyramid;
   - `scalestain info` on the output prints each pyramid's stain line.
 """
@@ -98,7 +102,8 @@ def main():
         source_uids = {str(d.SOPInstanceUID): str(d.SOPClassUID) for d in source}
         study = {str(d.StudyInstanceUID) for d in source}
         fail.check(len(study) == 1, f"{label}: source has studies {study}")
-        base_for = str(source_levels[0][0].FrameOfReferenceUID)
+        by_size = {(int(lv[0].TotalPixelMatrixColumns), int(lv[0].TotalPixelMatrixRows)): lv[0]
+                   for lv in source_levels}
         source_series = str(source[0].SeriesInstanceUID)
 
         derived = {}
@@ -120,6 +125,12 @@ def main():
                 continue
             index = halves[0]
             source_spacing = spacing_of(source_levels[index][0])
+            start_source = source_levels[index][0]
+            start_for = str(start_source.FrameOfReferenceUID)
+            extent = ([float(start_source.ImagedVolumeHeight), float(start_source.ImagedVolumeWidth)]
+                      if "ImagedVolumeWidth" in start_source else
+                      [int(start_source.TotalPixelMatrixRows) * source_spacing[0],
+                       int(start_source.TotalPixelMatrixColumns) * source_spacing[1]])
             pyramid_label = check_block(fail, name, start, stains, index, source_spacing)
             labels.append(pyramid_label)
             fail.check(folder == f"sensitivity-{pyramid_label}", f"{name}: folder for label {pyramid_label}")
@@ -130,8 +141,8 @@ def main():
                     fail.check(block is not None and block == lib.private_block(start),
                                f"{where}: private block differs from the start level's")
                     fail.check(str(ds.StudyInstanceUID) in study, f"{where}: study {ds.StudyInstanceUID}")
-                    fail.check(str(ds.FrameOfReferenceUID) == base_for,
-                               f"{where}: frame of reference {ds.FrameOfReferenceUID}, source base {base_for}")
+                    fail.check(str(ds.FrameOfReferenceUID) == start_for,
+                               f"{where}: frame of reference {ds.FrameOfReferenceUID}, source start level {start_for}")
                     refs = ds.get("SourceImageSequence", [])
                     for ref in refs:
                         uid = str(ref.ReferencedSOPInstanceUID)
@@ -141,7 +152,9 @@ def main():
                     deconvolved = sorted(str(d.SOPInstanceUID) for d in source_levels[index])
                     fail.check(named == deconvolved, f"{where}: Source Image Sequence names {named}, "
                                                      f"the start level's instances are {deconvolved}")
-                    want = [s * 2 ** (k + 1) for s in source_spacing]
+                    size = (int(ds.TotalPixelMatrixColumns), int(ds.TotalPixelMatrixRows))
+                    want = (spacing_of(by_size[size]) if size in by_size else
+                            [extent[0] / size[1], extent[1] / size[0]])
                     got = spacing_of(ds)
                     fail.check(all(abs(a - b) <= 1e-6 * b for a, b in zip(got, want)),
                                f"{where}: Pixel Spacing {got}, expected {want}")

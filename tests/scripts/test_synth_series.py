@@ -5,7 +5,8 @@ read the TIFF.
 
 A 1500x1100 slide (tile 256, seed 7) is written four times: TILED_FULL and TILED_SPARSE, each uncompressed
 and JPEG (the JPEG TILED_FULL one with --tiff). Checked:
-- levels: sizes halve (ceil) down to the first that fits one tile; pixel spacing 0.00025 mm doubling per level;
+- levels: sizes halve (ceil) down to the first that fits one tile; pixel spacing 0.00025 mm at the base, the
+  base's extent over the pixels below (Imaged Volume Width/Height the same on every level);
   one instance per level; Study, Series, Frame of Reference and Pyramid UIDs shared; VL WSI, RGB 8-bit,
   ORIGINAL\\PRIMARY\\VOLUME\\NONE at the base; an sRGB ICC profile; the hematoxylin and DAB staining step;
 - the uncompressed levels are exactly the round-half-up 2x2 mean of the level above (computed here);
@@ -86,8 +87,13 @@ def check_metadata(fail, label, levels, sparse):
     for k, lv in enumerate(levels):
         ds = lv[0]
         spacing = [float(v) for v in ds.SharedFunctionalGroupsSequence[0].PixelMeasuresSequence[0].PixelSpacing]
-        fail.check(all(abs(s - SPACING_MM * 2 ** k) < 1e-12 for s in spacing),
-                   f"{label}: level {k} spacing {spacing}, expected {SPACING_MM * 2 ** k}")
+        # Every level covers the base level's extent: spacing = extent / pixels, rows and columns apart.
+        want = [SPACING_MM * HEIGHT / int(ds.TotalPixelMatrixRows), SPACING_MM * WIDTH / int(ds.TotalPixelMatrixColumns)]
+        fail.check(all(abs(s - w) < 1e-12 for s, w in zip(spacing, want)),
+                   f"{label}: level {k} spacing {spacing}, expected {want}")
+        volume = [float(ds.ImagedVolumeWidth), float(ds.ImagedVolumeHeight)]
+        fail.check(volume == [float(first.ImagedVolumeWidth), float(first.ImagedVolumeHeight)],
+                   f"{label}: level {k} Imaged Volume {volume}, the base level's differs")
         fail.check(str(ds.SOPClassUID) == lib.WSI_SOP_CLASS, f"{label}: level {k} is not VL WSI")
         fail.check((int(ds.SamplesPerPixel), int(ds.BitsAllocated)) == (3, 8), f"{label}: level {k} not RGB 8-bit")
         fail.check(str(ds.DimensionOrganizationType) == ("TILED_SPARSE" if sparse else "TILED_FULL"),

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <set>
 #include <system_error>
+#include <utility>
 
 #include <dcmtk/config/osconfig.h>
 #include <dcmtk/dcmdata/dcdeftag.h>
@@ -52,9 +53,9 @@ void read_spacing(DcmItem& ds, InstanceDescription& d) {
             if (d.spacing_row && d.spacing_column && *d.spacing_row > 0 && *d.spacing_column > 0) return;
         }
     }
-    const auto width = get_double(ds, DCM_ImagedVolumeWidth);
-    const auto height = get_double(ds, DCM_ImagedVolumeHeight);
-    if (width && height && *width > 0 && *height > 0) {
+    const auto& width = d.imaged_volume_width;
+    const auto& height = d.imaged_volume_height;
+    if (width && height) {
         d.spacing_column = *width / d.total_columns;
         d.spacing_row = *height / d.total_rows;
         d.notes.push_back("pixel spacing derived from Imaged Volume Width/Height");
@@ -223,6 +224,11 @@ InstanceDescription describe_instance(const std::string& path) {
     }
     if (d.flavor != ImageFlavor::Volume) return d;  // listed only: no tile map needed
 
+    for (auto [tag, value] : {std::pair{DCM_ImagedVolumeWidth, &d.imaged_volume_width},
+                              std::pair{DCM_ImagedVolumeHeight, &d.imaged_volume_height}}) {
+        *value = get_double(ds, tag);
+        if (*value && !(**value > 0)) value->reset();
+    }
     read_spacing(ds, d);
     if (DcmItem* origin = get_item(ds, DCM_TotalPixelMatrixOriginSequence)) {
         d.origin_x = get_double(*origin, DCM_XOffsetInSlideCoordinateSystem);

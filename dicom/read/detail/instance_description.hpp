@@ -28,6 +28,7 @@ struct InstanceDescription {
     int total_columns = 0, total_rows = 0, tile_columns = 0, tile_rows = 0;
     int bits_allocated = 8, bits_stored = 8, samples_per_pixel = 3;
     std::optional<double> spacing_row, spacing_column, origin_x, origin_y;
+    std::optional<double> imaged_volume_width, imaged_volume_height;  // mm, as stated (FL)
     int focal_planes = 1;
     std::vector<std::string> optical_paths;
     TileOrganization organization = TileOrganization::TiledFull;

@@ -10,6 +10,7 @@
 #include "dicom/core/stain_metadata_item.hpp"
 #include "dicom/core/uid_generator.hpp"
 #include "dicom/write/detail/wsi_dataset_common.hpp"
+#include "dicom/write/srgb_profile.hpp"
 #include "pipeline/stain_presets.hpp"
 
 namespace scalestain {
@@ -25,15 +26,6 @@ using dcmtk::put;
 using dcmtk::put_if_empty;
 using dcmtk::put_u16;
 using dcmtk::put_u32;
-
-// Source Pixel Measures Slice Thickness (mm), if any.
-std::optional<double> source_slice_thickness(DcmItem& source) {
-    DcmItem* shared = get_item(source, DCM_SharedFunctionalGroupsSequence);
-    DcmItem* measures = shared ? get_item(*shared, DCM_PixelMeasuresSequence) : nullptr;
-    const std::optional<double> value = measures ? dcmtk::get_double(*measures, DCM_SliceThickness) : std::nullopt;
-    if (value && *value > 0) return value;
-    return std::nullopt;
-}
 
 std::string target_name(const StainMetadata& stain) {
     return stain_display_name(stain.channel_names[std::size_t(stain.target_channel)]);
@@ -61,15 +53,18 @@ void complete_specimen(DcmItem& dataset, const DerivedSeriesSpec& spec) {
     }
 }
 
-void put_optical_path(DcmItem& dataset, DcmItem& source, const StainMetadata& stain) {
-    // The illumination is the source's (how the deconvolved light was acquired); no ICC profile: MONOCHROME2.
-    DcmItem* source_path = get_item(source, DCM_OpticalPathSequence);
-    DcmItem* illumination = source_path ? get_item(*source_path, DCM_IlluminationTypeCodeSequence) : nullptr;
-    const std::string value = illumination ? get_string(*illumination, DCM_CodeValue) : std::string();
-    const std::string scheme = illumination ? get_string(*illumination, DCM_CodingSchemeDesignator) : std::string();
-    const std::string meaning = illumination ? get_string(*illumination, DCM_CodeMeaning) : std::string();
-    put_single_optical_path(dataset, "Scale Stain map of " + target_name(stain) + " from a brightfield image",
-                            value.empty() ? kBrightfieldIllumination : dcmtk::Code{value, scheme, meaning});
+// The source's optical path (how the deconvolved light was acquired: identification, illumination, lenses),
+// described as the map it now carries, with a palette from black to the stain's colour. The palette's
+// colours are sRGB display colours, so the path's ICC profile (required with a palette) is sRGB's, not the
+// source's.
+void put_optical_path(DcmItem& dataset, DcmItem& source, const DerivedSeriesSpec& spec) {
+    DcmItem& path = put_source_optical_path(dataset, source, spec.source_optical_path);
+    put(path, DCM_OpticalPathDescription,
+        "Scale Stain map of " + target_name(spec.stain) + " from a brightfield image");
+    put_palette(path, spec.display_colour);
+    const std::vector<std::uint8_t> profile = srgb_icc_profile();
+    check_internal(path.putAndInsertUint8Array(DCM_ICCProfile, profile.data(), profile.size()), "ICC Profile");
+    put(path, DCM_ColorSpace, "SRGB");
 }
 
 }  // namespace
@@ -95,22 +90,17 @@ DerivedDatasetBuilder::DerivedDatasetBuilder(const DerivedSeriesSpec& spec, cons
     put(d, DCM_RescaleSlope, "1");
     put(d, DCM_PresentationLUTShape, "IDENTITY");
 
-    // The map is as deep as the section it was computed from: the source's Slice Thickness or Imaged Volume
+    // The map is as deep as the section it was computed from: the source's Slice Thickness and Imaged Volume
     // Depth, else the spec's assumed section thickness (both attributes are Type 1 here and must be > 0).
-    Float32 depth_um = 0;
-    const bool source_depth = source.findAndGetFloat32(DCM_ImagedVolumeDepth, depth_um).good() && depth_um > 0;
-    std::optional<double> thickness_mm = source_slice_thickness(source);
-    if (!thickness_mm && source_depth) thickness_mm = depth_um / 1000.0;
-    if (!thickness_mm) thickness_mm = spec.assumed_section_thickness_um / 1000.0;
-    put_wsi_pyramid(d, {uids.pyramid_uid, spec.origin_x_mm, spec.origin_y_mm,
-                        source_depth ? double(depth_um) : *thickness_mm * 1000.0});
+    const SectionDepth section = source_section(source, spec.assumed_section_thickness_um);
+    put_wsi_pyramid(d, {uids.pyramid_uid, section.imaged_volume_depth_um});
     put(d, DCM_PyramidDescription, title);
     put_tile_dimensions(d, uids.series_instance_uid, false);
 
-    put_optical_path(d, source, spec.stain);
+    put_optical_path(d, source, spec);
     complete_specimen(d, spec);
     put_stain_metadata(d, spec.stain);
-    slice_thickness_mm_ = *thickness_mm;
+    slice_thickness_mm_ = section.slice_thickness_mm;
 }
 
 std::unique_ptr<DcmDataset> DerivedDatasetBuilder::instance(const InstancePlacement& p) const {
@@ -125,8 +115,13 @@ std::unique_ptr<DcmDataset> DerivedDatasetBuilder::instance(const InstancePlacem
     instance.columns = level.columns;
     instance.rows = level.rows;
     instance.downsample = level.downsample;
-    instance.spacing_row_mm = spec_.pixel_spacing_row_mm * level.downsample;
-    instance.spacing_column_mm = spec_.pixel_spacing_column_mm * level.downsample;
+    const LevelGeometry geometry = derived_level_geometry(spec_, p.level);
+    instance.spacing_row_mm = geometry.spacing_row_mm;
+    instance.spacing_column_mm = geometry.spacing_column_mm;
+    instance.origin_x_mm = geometry.origin_x_mm;
+    instance.origin_y_mm = geometry.origin_y_mm;
+    instance.imaged_volume_width_mm = geometry.imaged_volume_width_mm;
+    instance.imaged_volume_height_mm = geometry.imaged_volume_height_mm;
     instance.slice_thickness_mm = slice_thickness_mm_;
     put_wsi_level(*d, instance);
 

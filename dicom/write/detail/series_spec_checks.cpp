@@ -1,5 +1,6 @@
 #include "dicom/write/detail/series_spec_checks.hpp"
 
+#include <cmath>
 #include <ctime>
 
 #include "pipeline/error.hpp"
@@ -38,6 +39,13 @@ void check_level_sizes(std::string_view series, std::string_view first_level,
                                 std::to_string(level.rows) + ", expected the " + first + " level divided by " +
                                 std::to_string(r) + " rounded up");
     }
+}
+
+void check_level_geometry(std::string_view series, const LevelGeometry& g) {
+    for (double v : {g.spacing_row_mm, g.spacing_column_mm, g.imaged_volume_width_mm, g.imaged_volume_height_mm})
+        if (!(v > 0) || !std::isfinite(v)) invalid(series, "a level's spacing and imaged volume size must be positive");
+    if (!std::isfinite(g.origin_x_mm) || !std::isfinite(g.origin_y_mm))
+        invalid(series, "a level's origin is not finite");
 }
 
 void check_content_datetime(std::string_view series, const std::string& datetime) {

@@ -8,6 +8,8 @@
 #include <string_view>
 #include <vector>
 
+#include "dicom/write/derived_series_writer.hpp"
+
 namespace scalestain {
 
 // The size of one pyramid level.
@@ -34,6 +36,9 @@ void check_tile_size(std::string_view series, int columns, int rows);
 // each level is levels[0] divided by its downsample relative to levels[0]'s, rounded up.
 void check_level_sizes(std::string_view series, std::string_view first_level,
                        const std::vector<PyramidLevelSize>& levels);
+
+// Spacings and imaged volume size positive and finite, origin finite.
+void check_level_geometry(std::string_view series, const LevelGeometry& geometry);
 
 // Empty (meaning now) or 14 digits YYYYMMDDHHMMSS.
 void check_content_datetime(std::string_view series, const std::string& datetime);

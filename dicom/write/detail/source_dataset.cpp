@@ -55,12 +55,20 @@ void put_specimen(DcmItem& d, const SourceSeriesSpec& spec) {
     append_staining_step(specimen, kSpecimenIdentifier, stains);
 }
 
-void put_optical_path(DcmItem& d, const SourceSeriesSpec& spec) {
-    DcmItem& path = put_single_optical_path(d, "Brightfield, full spectrum", kBrightfieldIllumination);
-    check_internal(path.putAndInsertUint8Array(DCM_ICCProfile, spec.icc_profile.data(), spec.icc_profile.size()),
-                   "ICC Profile");
-    put(path, DCM_ColorSpace, "SRGB");
-    check_internal(path.putAndInsertFloat64(DCM_ObjectiveLensPower, 40), "Objective Lens Power");
+// A scanner-side series: a brightfield path with the spec's (sRGB) profile. A derived series: the source's
+// path, its colour management included (its pixels are the source's, blended), given the spec's profile only
+// when the source has none. Returns the path's identifier.
+std::string put_optical_path(DcmItem& d, const SourceSeriesSpec& spec, DcmItem* source) {
+    DcmItem& path = source ? put_source_optical_path(d, *source, spec.derived_from->source_optical_path)
+                           : put_single_optical_path(d, "Brightfield, full spectrum", kBrightfieldIllumination);
+    if (!path.tagExists(DCM_ICCProfile)) {
+        check_internal(path.putAndInsertUint8Array(DCM_ICCProfile, spec.icc_profile.data(), spec.icc_profile.size()),
+                       "ICC Profile");
+        put(path, DCM_ColorSpace, "SRGB");
+    }
+    path.findAndDeleteElement(DCM_PaletteColorLookupTableSequence);  // RGB pixels take no palette
+    if (!source) check_internal(path.putAndInsertFloat64(DCM_ObjectiveLensPower, 40), "Objective Lens Power");
+    return dcmtk::get_string(path, DCM_OpticalPathIdentifier);
 }
 
 void put_pixel_description(DcmItem& d, const SourceSeriesSpec& spec) {
@@ -86,7 +94,7 @@ std::unique_ptr<DcmDataset> source_instance_dataset(const SourceSeriesSpec& spec
     auto owned = std::make_unique<DcmDataset>();
     DcmDataset& d = *owned;
     const SourceSeriesLevel& level = spec.levels[std::size_t(level_index)];
-    const double spacing = spec.pixel_spacing_mm * level.downsample;
+    const LevelGeometry geometry = source_level_geometry(spec, level_index);
     const SourceSeriesDerivation* from = spec.derived_from ? &*spec.derived_from : nullptr;
     std::unique_ptr<DcmFileFormat> source_file;
     LossyHistory history;
@@ -111,11 +119,20 @@ std::unique_ptr<DcmDataset> source_instance_dataset(const SourceSeriesSpec& spec
     instance.columns = level.columns;
     instance.rows = level.rows;
     instance.downsample = level.downsample;
-    instance.spacing_row_mm = spacing;
-    instance.spacing_column_mm = spacing;
-    instance.slice_thickness_mm = spec.section_thickness_um / 1000.0;
+    instance.spacing_row_mm = geometry.spacing_row_mm;
+    instance.spacing_column_mm = geometry.spacing_column_mm;
+    instance.origin_x_mm = geometry.origin_x_mm;
+    instance.origin_y_mm = geometry.origin_y_mm;
+    instance.imaged_volume_width_mm = geometry.imaged_volume_width_mm;
+    instance.imaged_volume_height_mm = geometry.imaged_volume_height_mm;
+    // A derived series shows the source's section; a scanner-side one the spec's.
+    const SectionDepth section = source_file
+                                     ? source_section(*source_file->getDataset(), spec.section_thickness_um)
+                                     : SectionDepth{spec.section_thickness_um / 1000.0, spec.section_thickness_um};
+    instance.slice_thickness_mm = section.slice_thickness_mm;
     DcmItem& shared = put_wsi_level(d, instance);
-    put(append_item(shared, DCM_OpticalPathIdentificationSequence), DCM_OpticalPathIdentifier, "1");
+    const std::string optical_path = put_optical_path(d, spec, source_file ? source_file->getDataset() : nullptr);
+    put(append_item(shared, DCM_OpticalPathIdentificationSequence), DCM_OpticalPathIdentifier, optical_path);
     if (from) {
         put(d, DCM_DerivationDescription, from->derivation_descriptions[std::size_t(level_index)]);
         put_source_references(d, from->source_instances, uids.study_instance_uid);
@@ -126,10 +143,9 @@ std::unique_ptr<DcmDataset> source_instance_dataset(const SourceSeriesSpec& spec
     put_pixel_description(d, spec);
     put_lossy_compression(d, std::move(history), spec.codec);
 
-    put_wsi_pyramid(d, {uids.pyramid_uid, spec.origin_x_mm, spec.origin_y_mm, spec.section_thickness_um});
+    put_wsi_pyramid(d, {uids.pyramid_uid, section.imaged_volume_depth_um});
     put(d, DCM_PyramidLabel, from ? from->pyramid_label : std::string("Synthetic slide pyramid"));
     put_tile_dimensions(d, uids.series_instance_uid, spec.sparse);
-    put_optical_path(d, spec);
     // A source silent about its container: the value derived Scale Stain series write too.
     if (from) put_if_empty(d, DCM_ContainerIdentifier, "UNKNOWN");
     if (!d.tagExists(DCM_SpecimenDescriptionSequence)) put_specimen(d, spec);

@@ -1,9 +1,13 @@
 #include "dicom/write/detail/wsi_dataset_common.hpp"
 
+#include <cmath>
+#include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <utility>
 
 #include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmdata/dcsequen.h>
 #include <dcmtk/dcmdata/dcuid.h>
 #include <dcmtk/dcmdata/dcxfer.h>
 
@@ -71,10 +75,20 @@ void put_wsi_pyramid(DcmItem& d, const WsiPyramidPlacement& pyramid) {
     check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeDepth, Float32(pyramid.imaged_volume_depth_um)),
                    "Imaged Volume Depth");
     put_u32(d, DCM_TotalPixelMatrixFocalPlanes, 1);
-    DcmItem& origin = append_item(d, DCM_TotalPixelMatrixOriginSequence);
-    put(origin, DCM_XOffsetInSlideCoordinateSystem, ds(pyramid.origin_x_mm));
-    put(origin, DCM_YOffsetInSlideCoordinateSystem, ds(pyramid.origin_y_mm));
     put(d, DCM_PyramidUID, pyramid.pyramid_uid);
+}
+
+SectionDepth source_section(DcmItem& source, double assumed_um) {
+    std::optional<double> thickness_mm;
+    if (DcmItem* shared = dcmtk::get_item(source, DCM_SharedFunctionalGroupsSequence))
+        if (DcmItem* measures = dcmtk::get_item(*shared, DCM_PixelMeasuresSequence))
+            thickness_mm = dcmtk::get_double(*measures, DCM_SliceThickness);
+    if (thickness_mm && !(*thickness_mm > 0 && std::isfinite(*thickness_mm))) thickness_mm.reset();
+    std::optional<double> depth_um = dcmtk::get_double(source, DCM_ImagedVolumeDepth);
+    if (depth_um && !(*depth_um > 0 && std::isfinite(*depth_um))) depth_um.reset();
+    if (!thickness_mm) thickness_mm = depth_um ? *depth_um / 1000.0 : assumed_um / 1000.0;
+    if (!depth_um) depth_um = *thickness_mm * 1000.0;
+    return {*thickness_mm, *depth_um};
 }
 
 DcmItem& put_wsi_level(DcmItem& d, const WsiLevelInstance& level) {
@@ -84,10 +98,13 @@ DcmItem& put_wsi_level(DcmItem& d, const WsiLevelInstance& level) {
     put(d, DCM_NumberOfFrames, std::to_string(level.frames));
     put_u32(d, DCM_TotalPixelMatrixColumns, Uint32(level.columns));
     put_u32(d, DCM_TotalPixelMatrixRows, Uint32(level.rows));
-    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeWidth, Float32(level.columns * level.spacing_column_mm)),
+    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeWidth, Float32(level.imaged_volume_width_mm)),
                    "Imaged Volume Width");
-    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeHeight, Float32(level.rows * level.spacing_row_mm)),
+    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeHeight, Float32(level.imaged_volume_height_mm)),
                    "Imaged Volume Height");
+    DcmItem& origin = append_item(d, DCM_TotalPixelMatrixOriginSequence);
+    put(origin, DCM_XOffsetInSlideCoordinateSystem, ds(level.origin_x_mm));
+    put(origin, DCM_YOffsetInSlideCoordinateSystem, ds(level.origin_y_mm));
     if (level.downsample > 1) append_code(d, DCM_DerivationCodeSequence, kSpatialResampling);
 
     DcmItem& shared = append_item(d, DCM_SharedFunctionalGroupsSequence);
@@ -124,6 +141,51 @@ DcmItem& put_single_optical_path(DcmItem& d, std::string_view description, const
     append_code(path, DCM_IlluminationColorCodeSequence, kFullSpectrum);
     put_u32(d, DCM_NumberOfOpticalPaths, 1);
     return path;
+}
+
+DcmItem& put_source_optical_path(DcmItem& d, DcmItem& source, const std::string& identifier) {
+    DcmItem* chosen = nullptr;
+    const unsigned long paths = dcmtk::count_items(source, DCM_OpticalPathSequence);
+    for (unsigned long i = 0; i < paths && !chosen; ++i) {
+        DcmItem* path = dcmtk::get_item(source, DCM_OpticalPathSequence, i);
+        if (path && dcmtk::get_string(*path, DCM_OpticalPathIdentifier) == identifier) chosen = path;
+    }
+    if (!chosen) chosen = dcmtk::get_item(source, DCM_OpticalPathSequence);
+    if (!chosen) return put_single_optical_path(d, "Brightfield, full spectrum", kBrightfieldIllumination);
+    d.findAndDeleteElement(DCM_OpticalPathSequence);
+    DcmSequenceOfItems* sequence = new DcmSequenceOfItems(DCM_OpticalPathSequence);
+    check_internal(d.insert(sequence, true), "Optical Path Sequence");
+    DcmItem* copy = static_cast<DcmItem*>(chosen->clone());
+    check_internal(sequence->insert(copy), "Optical Path Sequence item");
+    put_if_empty(*copy, DCM_OpticalPathIdentifier, "1");
+    if (!copy->tagExists(DCM_IlluminationTypeCodeSequence))
+        append_code(*copy, DCM_IlluminationTypeCodeSequence, kBrightfieldIllumination);
+    if (!copy->tagExists(DCM_IlluminationColorCodeSequence) && !copy->tagExists(DCM_IlluminationWaveLength))
+        append_code(*copy, DCM_IlluminationColorCodeSequence, kFullSpectrum);
+    put_u32(d, DCM_NumberOfOpticalPaths, 1);
+    return *copy;
+}
+
+void put_palette(DcmItem& path, Rgb8 colour) {
+    path.findAndDeleteElement(DCM_PaletteColorLookupTableSequence);
+    DcmItem& palette = append_item(path, DCM_PaletteColorLookupTableSequence);
+    // 256 entries, the first mapping pixel value 0, 16 bits each (8-bit entries would be packed two to a
+    // word, which readers get wrong).
+    const Uint16 descriptor[3] = {256, 0, 16};
+    const std::pair<DcmTagKey, DcmTagKey> tables[] = {
+        {DCM_RedPaletteColorLookupTableDescriptor, DCM_RedPaletteColorLookupTableData},
+        {DCM_GreenPaletteColorLookupTableDescriptor, DCM_GreenPaletteColorLookupTableData},
+        {DCM_BluePaletteColorLookupTableDescriptor, DCM_BluePaletteColorLookupTableData},
+    };
+    const std::uint8_t ends[3] = {colour.r, colour.g, colour.b};
+    for (int c = 0; c < 3; ++c) {
+        Uint16 data[256];
+        // Linear from 0 to the colour, in 16 bits (x 257 maps 255 to 65535), rounded half up.
+        for (int v = 0; v < 256; ++v)
+            data[v] = Uint16((std::uint32_t(ends[c]) * 257u * std::uint32_t(v) + 127u) / 255u);
+        check_internal(palette.putAndInsertUint16Array(tables[c].first, descriptor, 3), "palette descriptor");
+        check_internal(palette.putAndInsertUint16Array(tables[c].second, data, 256), "palette data");
+    }
 }
 
 void put_image_pixel_8bit(DcmItem& d, int samples_per_pixel, std::string_view photometric, int columns, int rows) {

@@ -16,6 +16,7 @@
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/write/frame_encoder.hpp"
 #include "dicom/core/lossy_history.hpp"
+#include "pipeline/image.hpp"
 
 namespace scalestain {
 
@@ -44,18 +45,27 @@ struct WsiSeriesIdentity {
 // that is known). Burned In Annotation, Specimen Label in Image: NO; Volumetric Properties: VOLUME.
 void put_wsi_series(DcmItem& dataset, const WsiSeriesIdentity& series);
 
-// Where a pyramid sits on the slide.
+// What a pyramid shares on every level.
 struct WsiPyramidPlacement {
     std::string_view pyramid_uid;
-    double origin_x_mm = 0;  // Total Pixel Matrix Origin, slide coordinates
-    double origin_y_mm = 0;
     double imaged_volume_depth_um = 0;
 };
 
 // The Whole Slide Microscopy Image attributes shared by every level of a pyramid: Image Orientation (Slide),
 // Focus Method and Extended Depth of Field where `dataset` lacks them (copied from a source otherwise),
-// Imaged Volume Depth, one focal plane, Total Pixel Matrix Origin and Pyramid UID.
+// Imaged Volume Depth, one focal plane and Pyramid UID.
 void put_wsi_pyramid(DcmItem& dataset, const WsiPyramidPlacement& pyramid);
+
+// The section a series shows: Slice Thickness (mm, Pixel Measures) and Imaged Volume Depth (um).
+struct SectionDepth {
+    double slice_thickness_mm = 0;
+    double imaged_volume_depth_um = 0;
+};
+
+// The section of `source` (a representative source instance): its Slice Thickness (shared Pixel Measures)
+// and Imaged Volume Depth, each taken from the other when only one is stated, both `assumed_um` when
+// neither is (both are Type 1 in a WSI instance and must be > 0). Never throws.
+SectionDepth source_section(DcmItem& source, double assumed_um);
 
 // One level's instance.
 struct WsiLevelInstance {
@@ -68,11 +78,16 @@ struct WsiLevelInstance {
     int downsample = 1;  // from the base level
     double spacing_row_mm = 0;
     double spacing_column_mm = 0;
+    double origin_x_mm = 0;  // Total Pixel Matrix Origin, slide coordinates
+    double origin_y_mm = 0;
+    double imaged_volume_width_mm = 0;
+    double imaged_volume_height_mm = 0;
     double slice_thickness_mm = 0;
 };
 
-// SOP Instance UID, Instance Number, Image Type, Number of Frames, the Total Pixel Matrix and Imaged Volume
-// size, Derivation Code "Spatial resampling" below the base level, and the Shared Functional Groups Sequence
+// SOP Instance UID, Instance Number, Image Type, Number of Frames, the Total Pixel Matrix, its origin and the
+// Imaged Volume size, Derivation Code "Spatial resampling" below the base level, and the Shared Functional
+// Groups Sequence
 // (Pixel Measures, Whole Slide Microscopy Image Frame Type). Returns the shared functional groups item (owned
 // by `dataset`) for the caller's further groups.
 DcmItem& put_wsi_level(DcmItem& dataset, const WsiLevelInstance& level);
@@ -85,6 +100,16 @@ void put_tile_dimensions(DcmItem& dataset, const std::string& series_instance_ui
 // full-spectrum illumination colour, and Number of Optical Paths 1. Returns the path's item (owned by
 // `dataset`) for the caller's further attributes.
 DcmItem& put_single_optical_path(DcmItem& dataset, std::string_view description, const dcmtk::Code& illumination);
+
+// The source's optical path `identifier` ("" or not found: its first) copied as the single optical path of
+// `dataset` (its identification, illumination, lenses, filters, ICC profile...), or, for a source without
+// one, a brightfield full-spectrum path "1" described as "Brightfield, full spectrum". Number of Optical
+// Paths 1. Returns the path's item (owned by `dataset`).
+DcmItem& put_source_optical_path(DcmItem& dataset, DcmItem& source, const std::string& identifier);
+
+// Replaces the Palette Color Lookup Table Sequence of optical path `path` by a 256-entry table with 16-bit
+// entries running linearly from black (pixel value 0) to `colour` (255): for MONOCHROME2 maps.
+void put_palette(DcmItem& path, Rgb8 colour);
 
 // Image Pixel of 8-bit unsigned samples: Samples per Pixel, Photometric Interpretation, Rows and Columns of
 // a frame, Bits Allocated and Stored 8, High Bit 7, Pixel Representation 0.

@@ -289,7 +289,60 @@ TEST_F(DerivedSeriesWriterTest, AttributesDescribeTheDerivedLevels) {
     EXPECT_NE(text.find("(0008,0100) SH [12710003]"), std::string::npos);
     EXPECT_NE(text.find("(0040,a160) UT [DAB]"), std::string::npos);
     EXPECT_EQ(text.find("[residual]  "), std::string::npos);
-    EXPECT_EQ(text.find("ICCProfile"), std::string::npos);
+    // The palette needs a profile: sRGB, that of its colours.
+    EXPECT_NE(text.find("ICCProfile"), std::string::npos);
+}
+
+TEST(DerivedLevelGeometry, OddLevelsCoverTheStartLevelsExtent) {
+    DerivedSeriesSpec spec = camelyon_spec("/nonexistent", FrameCodec::Uncompressed);
+    spec.levels = {{601, 301, 1}, {301, 151, 2}, {151, 76, 4}};
+    // No extent given: the start level's pixels times its spacing, on every level.
+    for (int l = 0; l < 3; ++l) {
+        const LevelGeometry g = derived_level_geometry(spec, l);
+        EXPECT_DOUBLE_EQ(g.imaged_volume_width_mm, 601 * 0.028969) << l;
+        EXPECT_DOUBLE_EQ(g.imaged_volume_height_mm, 301 * 0.028968) << l;
+        EXPECT_DOUBLE_EQ(g.spacing_column_mm, 601 * 0.028969 / spec.levels[std::size_t(l)].columns) << l;
+        EXPECT_DOUBLE_EQ(g.spacing_row_mm, 301 * 0.028968 / spec.levels[std::size_t(l)].rows) << l;
+        EXPECT_EQ(g.origin_x_mm, 20.5);
+        EXPECT_EQ(g.origin_y_mm, 10.25);
+    }
+    // A stated extent wins, the start level keeps its spacing, a level's own geometry is taken as it is.
+    spec.imaged_volume_width_mm = 17.5;
+    spec.imaged_volume_height_mm = 8.75;
+    spec.levels[2].geometry = LevelGeometry{0.1, 0.2, 1.0, 2.0, 15.0, 7.5};
+    EXPECT_EQ(derived_level_geometry(spec, 0).spacing_column_mm, 0.028969);
+    EXPECT_EQ(derived_level_geometry(spec, 0).imaged_volume_width_mm, 17.5);
+    EXPECT_DOUBLE_EQ(derived_level_geometry(spec, 1).spacing_column_mm, 17.5 / 301);
+    EXPECT_DOUBLE_EQ(derived_level_geometry(spec, 1).spacing_row_mm, 8.75 / 151);
+    EXPECT_EQ(derived_level_geometry(spec, 2).spacing_row_mm, 0.1);
+    EXPECT_EQ(derived_level_geometry(spec, 2).imaged_volume_height_mm, 7.5);
+}
+
+TEST_F(DerivedSeriesWriterTest, OddLevelsKeepTheExtentAndCarryTheStainPalette) {
+    DerivedSeriesSpec spec = camelyon_spec(dir_, FrameCodec::Uncompressed);
+    spec.levels = {{601, 301, 1}, {301, 151, 2}};
+    spec.imaged_volume_width_mm = 17.5;
+    spec.imaged_volume_height_mm = 8.75;
+    spec.levels[0].geometry = LevelGeometry{0.028968, 0.028969, 20.5, 10.25, 17.5, 8.75};
+    spec.display_colour = {155, 102, 50};
+    const std::vector<WrittenInstance> written = write_checked(spec);
+    ASSERT_EQ(written.size(), 2u);
+    const std::string script =
+        "/usr/bin/python3 -c 'import sys, pydicom, numpy as np\n"
+        "for f in sys.argv[1:]:\n"
+        "  d = pydicom.dcmread(f, stop_before_pixels=True)\n"
+        "  s = [float(v) for v in d.SharedFunctionalGroupsSequence[0].PixelMeasuresSequence[0].PixelSpacing]\n"
+        "  o = d.TotalPixelMatrixOriginSequence[0]\n"
+        "  p = d.OpticalPathSequence[0].PaletteColorLookupTableSequence[0]\n"
+        "  lut = [np.frombuffer(p[t].value, \"<u2\") for t in (0x00281201, 0x00281202, 0x00281203)]\n"
+        "  print(\"%.9g %.9g %s %s %.6g %.6g\" % (s[0] * d.TotalPixelMatrixRows, "
+        "s[1] * d.TotalPixelMatrixColumns, o.XOffsetInSlideCoordinateSystem, o.YOffsetInSlideCoordinateSystem, "
+        "d.ImagedVolumeWidth, d.ImagedVolumeHeight),\n"
+        "        list(p.RedPaletteColorLookupTableDescriptor), [int(l[0]) for l in lut], [int(l[255]) for l in lut])' ";
+    const std::string out = test::run(script + written[0].path + " " + written[1].path);
+    EXPECT_EQ(out,
+              "8.719368 17.410369 20.5 10.25 17.5 8.75 [256, 0, 16] [0, 0, 0] [39835, 26214, 12850]\n"
+              "8.75 17.5 20.5 10.25 17.5 8.75 [256, 0, 16] [0, 0, 0] [39835, 26214, 12850]\n");
 }
 
 TEST_F(DerivedSeriesWriterTest, StainMetadataReadsBackFromTheFile) {

@@ -117,7 +117,15 @@ void check_series(const SourceSeriesSpec& spec, const std::vector<SourceInstance
         EXPECT_EQ(level.total_columns, spec.levels[l].columns);
         EXPECT_EQ(level.total_rows, spec.levels[l].rows);
         ASSERT_TRUE(level.pixel_spacing_row_mm.has_value());
-        EXPECT_NEAR(*level.pixel_spacing_row_mm, spec.pixel_spacing_mm * spec.levels[l].downsample, 1e-12);
+        // Every level covers the base level's extent: spacing = extent / pixels (not base spacing x downsample,
+        // which makes odd-sized levels cover more than the slide).
+        EXPECT_NEAR(*level.pixel_spacing_row_mm,
+                    spec.pixel_spacing_mm * spec.levels[0].rows / double(spec.levels[l].rows), 1e-12);
+        ASSERT_TRUE(level.pixel_spacing_column_mm.has_value());
+        EXPECT_NEAR(*level.pixel_spacing_column_mm,
+                    spec.pixel_spacing_mm * spec.levels[0].columns / double(spec.levels[l].columns), 1e-12);
+        ASSERT_TRUE(level.imaged_volume_width_mm.has_value());
+        EXPECT_EQ(*level.imaged_volume_width_mm, double(float(spec.pixel_spacing_mm * spec.levels[0].columns)));
         EXPECT_EQ(level.frame_of_reference_uid, uids.frame_of_reference_uid);
         EXPECT_EQ(level.organization, spec.sparse ? TileOrganization::TiledSparse : TileOrganization::TiledFull);
         int max_error = 0;
