@@ -26,6 +26,12 @@ struct ConversionParams {
     // away). The series then starts at the first max-subsampled level.
     bool omit_start_level = true;
     std::uint64_t max_instance_bytes = kDefaultMaxInstanceBytes;  // a larger level becomes a concatenation
+    // Give the derived optical path a Palette Color Lookup Table from black to the stain's colour (with the
+    // sRGB ICC profile the palette requires), for viewers that colour a monochrome path by it. Off by
+    // default: Orthanc's DICOMweb (1.7) turns binary values inside sequences into BulkDataURIs, and
+    // dicom-microscopy-viewer 0.48 then refuses the whole series ("Red Palette Color Lookup Data must be
+    // provided"), so a default series must not carry one. scalestaind's own DICOMweb sends it inline.
+    bool palette = false;
 
     bool operator==(const ConversionParams&) const = default;
 };

@@ -423,6 +423,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
             spec.levels.push_back(derived);
         }
         spec.display_colour = deconvolver.colour();
+        spec.palette = params.palette;
         spec.source_optical_path = level.chosen_optical_path;
         spec.tile_columns = tile_w;
         spec.tile_rows = tile_h;

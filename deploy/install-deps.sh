@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   # build
-  build-essential cmake pkg-config git clang-format
+  build-essential cmake pkg-config git clang-format ccache
   # pipeline codecs
   libturbojpeg0-dev libjpeg62-turbo-dev libopenjp2-7-dev libpng-dev
   # DICOM, network, storage

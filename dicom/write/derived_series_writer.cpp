@@ -103,6 +103,7 @@ std::string canonical_parameters(const DerivedSeriesSpec& spec) {
     text += ";codec=" + std::string(to_string(spec.codec));
     if (is_lossy(spec.codec)) text += ";quality=" + std::to_string(spec.jpeg_quality);
     text += ";limit=" + std::to_string(spec.max_instance_bytes);
+    if (spec.palette) text += ";palette";  // other bytes, other UIDs; without it, the UIDs they always had
     return text;
 }
 

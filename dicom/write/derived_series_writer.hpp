@@ -88,6 +88,7 @@ struct DerivedSeriesSpec {
     // The stain's display colour: the optical path's Palette Color Lookup Table runs from black (no stain)
     // to it (full stain), so that viewers honouring it show the map in the stain's colour.
     Rgb8 display_colour{255, 255, 255};
+    bool palette = false;  // write the palette (and its sRGB ICC profile) into the optical path
     // Optical Path Identifier of the source's path whose pixels were processed ("" : the first one). Its
     // identification and illumination are copied into the derived series' optical path.
     std::string source_optical_path;

@@ -111,7 +111,7 @@ int run_convert(const Args& args) {
     add_stain_options(spec);
     spec.with_value.insert({"out", "codec", "threads", "jpeg-quality", "optical-path", "focal-plane",
                             "content-datetime", "preview", "preview-quality"});
-    spec.flags.insert({"quiet", "keep-start-level"});
+    spec.flags.insert({"quiet", "keep-start-level", "palette"});
     const CommandLine cl(args, spec);
     if (cl.help()) {
         std::printf(
@@ -140,6 +140,10 @@ int run_convert(const Args& args) {
             "  --keep-start-level     also write each pyramid's start level, the full-resolution map (four\n"
             "                         times the pixels, about three times the bytes; by default it is left\n"
             "                         out, as viewers never blend it: the blending has faded out there)\n"
+            "  --palette              give the maps' optical path a palette from black to the stain's colour,\n"
+            "                         for viewers that colour a monochrome path by it (dicom-microscopy-viewer\n"
+            "                         over scalestaind); off by default, since over Orthanc's DICOMweb that\n"
+            "                         viewer refuses a series with one\n"
             "  --quiet                no progress bar and no per-series lines, only the summary\n"
             "  --content-datetime T   Content Date/Time of the derived instances, YYYYMMDDHHMMSS (default:\n"
             "                         now); fixed, the same input gives byte-identical files\n",
@@ -158,6 +162,7 @@ int run_convert(const Args& args) {
     if (const auto codec = cl.value("codec")) params.codec = frame_codec_from_string(*codec);
     params.jpeg_quality = int(cl.integer_or("jpeg-quality", params.jpeg_quality, 1, 100));
     params.omit_start_level = !cl.flag("keep-start-level");
+    params.palette = cl.flag("palette");
     ConversionOptions options;
     options.threads = unsigned(cl.integer_or("threads", 0, 0, 256));
     options.content_datetime = content_datetime_from(cl);

@@ -302,7 +302,7 @@ ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
 
 ProcessingConfig read_processing(const Section& s) {
     s.expect_only({"default_stain", "default_channel", "codec", "jpeg_quality", "skip_he", "omit_start_level",
-                   "od_background", "od_full", "rules"});
+                   "palette", "od_background", "od_full", "rules"});
     ProcessingConfig c;
     ConversionParams& d = c.defaults;
     d.stain = s.string("default_stain", d.stain);
@@ -319,6 +319,7 @@ ProcessingConfig read_processing(const Section& s) {
     d.jpeg_quality = int(s.integer("jpeg_quality", d.jpeg_quality, 1, 100));
     c.skip_he = s.boolean("skip_he", c.skip_he);
     d.omit_start_level = s.boolean("omit_start_level", d.omit_start_level);
+    d.palette = s.boolean("palette", d.palette);
     d.range.od_background = s.real("od_background", d.range.od_background, -10.0, 10.0);
     d.range.od_full = s.real("od_full", d.range.od_full, -10.0, 10.0);
     check_range(s, d.range, d.stain, d.channel);
@@ -518,6 +519,7 @@ std::string to_toml(const Config& c) {
                                    {"jpeg_quality", p.jpeg_quality},
                                    {"skip_he", c.processing.skip_he},
                                    {"omit_start_level", p.omit_start_level},
+                                   {"palette", p.palette},
                                    {"od_background", p.range.od_background},
                                    {"od_full", p.range.od_full},
                                    {"rules", std::move(rules)}}},

@@ -160,11 +160,10 @@ def main():
         fail.finish()
 
     cases = []
-    if lib.cli_has_command(args.cli, "synth"):
-        slide = lib.fresh_dir(os.path.join(args.work, "synth"))
-        lib.run_cli(args.cli, "synth", "--out", slide, "--width", "1101", "--height", "777", "--tile", "128",
-                    "--codec", "uncompressed", "--seed", "3")
-        cases.append(("synth 1101x777", [slide], True))
+    slide = lib.fresh_dir(os.path.join(args.work, "synth"))
+    lib.run_cli(args.cli, "synth", "--out", slide, "--width", "1101", "--height", "777", "--tile", "128",
+                "--codec", "uncompressed", "--seed", "3")
+    cases.append(("synth 1101x777", [slide], True))
     for f in ("w2d_raw.dicom", "gmi_camelyon_jpeg.dcm", "hd_sm_image.dcm"):
         cases.append((f, [os.path.join(args.data, "dicom", f)], False))
     cmu1 = os.path.join(args.shared, "cmu1_small_region_series")
@@ -175,11 +174,19 @@ def main():
 
     for name, inputs, expect_matches in cases:
         out = os.path.join(args.work, "out-" + name.split()[0].replace(".", "_"))
-        convert(args.cli, name, inputs, out)
+        convert(args.cli, name, inputs, out, "--palette")
         matched = check_conversion(fail, name, inputs, out, colour)
         if expect_matches:
             # Every level of a synthetic pyramid has a derived level of its size, in each pyramid below it.
             fail.check(matched >= 5, f"{name}: only {matched} derived instances had a source level's size")
+
+    # Without --palette (the default) no palette: Orthanc's DICOMweb would hand it to dicom-microscopy-viewer
+    # as a BulkDataURI, which that viewer refuses.
+    out = os.path.join(args.work, "out-default")
+    convert(args.cli, "default", [os.path.join(args.data, "dicom", "w2d_raw.dicom")], out)
+    for ds in lib.read_instances(lib.dicom_files(out)):
+        fail.check("PaletteColorLookupTableSequence" not in ds.OpticalPathSequence[0],
+                   f"default conversion: {ds.SOPInstanceUID} has a palette without --palette")
 
     # No Frame of Reference: a note, and one shared, deterministic UID for every derived series and the preview.
     src = os.path.join(args.work, "no-for.dcm")

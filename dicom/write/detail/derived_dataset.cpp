@@ -54,13 +54,20 @@ void complete_specimen(DcmItem& dataset, const DerivedSeriesSpec& spec) {
 }
 
 // The source's optical path (how the deconvolved light was acquired: identification, illumination, lenses),
-// described as the map it now carries, with a palette from black to the stain's colour. The palette's
-// colours are sRGB display colours, so the path's ICC profile (required with a palette) is sRGB's, not the
-// source's.
+// described as the map it now carries, with (when asked) a palette from black to the stain's colour. The
+// palette's colours are sRGB display colours, so the path's ICC profile (required with a palette) is sRGB's,
+// not the source's.
 void put_optical_path(DcmItem& dataset, DcmItem& source, const DerivedSeriesSpec& spec) {
     DcmItem& path = put_source_optical_path(dataset, source, spec.source_optical_path);
     put(path, DCM_OpticalPathDescription,
         "Scale Stain map of " + target_name(spec.stain) + " from a brightfield image");
+    if (!spec.palette) {
+        // A monochrome path without a palette takes no ICC profile (PS3.3 C.8.12.5: only colour images and
+        // palettes have one); the source's was for its RGB pixels.
+        path.findAndDeleteElement(DCM_ICCProfile);
+        path.findAndDeleteElement(DCM_ColorSpace);
+        return;
+    }
     put_palette(path, spec.display_colour);
     const std::vector<std::uint8_t> profile = srgb_icc_profile();
     check_internal(path.putAndInsertUint8Array(DCM_ICCProfile, profile.data(), profile.size()), "ICC Profile");

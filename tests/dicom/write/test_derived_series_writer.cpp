@@ -289,8 +289,9 @@ TEST_F(DerivedSeriesWriterTest, AttributesDescribeTheDerivedLevels) {
     EXPECT_NE(text.find("(0008,0100) SH [12710003]"), std::string::npos);
     EXPECT_NE(text.find("(0040,a160) UT [DAB]"), std::string::npos);
     EXPECT_EQ(text.find("[residual]  "), std::string::npos);
-    // The palette needs a profile: sRGB, that of its colours.
-    EXPECT_NE(text.find("ICCProfile"), std::string::npos);
+    // No palette unless asked (Orthanc's DICOMweb would make dicom-microscopy-viewer refuse it), so no profile.
+    EXPECT_EQ(text.find("PaletteColorLookupTable"), std::string::npos);
+    EXPECT_EQ(text.find("ICCProfile"), std::string::npos);
 }
 
 TEST(DerivedLevelGeometry, OddLevelsCoverTheStartLevelsExtent) {
@@ -325,6 +326,7 @@ TEST_F(DerivedSeriesWriterTest, OddLevelsKeepTheExtentAndCarryTheStainPalette) {
     spec.imaged_volume_height_mm = 8.75;
     spec.levels[0].geometry = LevelGeometry{0.028968, 0.028969, 20.5, 10.25, 17.5, 8.75};
     spec.display_colour = {155, 102, 50};
+    spec.palette = true;
     const std::vector<WrittenInstance> written = write_checked(spec);
     ASSERT_EQ(written.size(), 2u);
     const std::string script =
