@@ -42,6 +42,7 @@ using MatchSink = std::function<bool(const QueryMatch&)>;
 struct MoveDestination {
     std::string host;
     std::uint16_t port = 0;
+    std::vector<std::string> transfer_syntaxes;  // to propose, most wanted first; empty: the default
 };
 
 }  // namespace scalestain

@@ -16,7 +16,9 @@
 #include "dicom/net/dimse_status.hpp"
 #include "dicom/core/instance_header.hpp"
 #include "dicom/net/detail/presentation_context.hpp"
-#include "dicom/core/transfer_syntax.hpp"
+#include "dicom/net/detail/store_request.hpp"
+#include "dicom/net/detail/transcode.hpp"
+#include "dicom/net/transfer_syntax_plan.hpp"
 
 namespace scalestain {
 namespace {
@@ -58,25 +60,28 @@ private:
 struct FileToSend {
     std::size_t index;  // into the results
     InstanceHeader header;
-    bool uncompressed;
+    std::vector<std::string> syntaxes;  // to propose, most wanted first
 };
 
-using ContextKey = std::pair<std::string, std::string>;  // (SOP class, transfer syntax); "" syntax: fallback
+using ContextKey = std::pair<std::string, std::string>;  // (SOP class, transfer syntax)
 
 std::set<ContextKey> contexts_of(const FileToSend& file) {
-    std::set<ContextKey> keys{{file.header.sop_class_uid, file.header.transfer_syntax_uid}};
-    if (file.uncompressed) keys.insert({file.header.sop_class_uid, ""});
+    std::set<ContextKey> keys;
+    for (const std::string& syntax : file.syntaxes) keys.insert({file.header.sop_class_uid, syntax});
     return keys;
 }
 
 std::string peer_name(const StoreScuConfig& c) { return c.called_ae + "@" + c.host + ":" + std::to_string(c.port); }
 
-std::string comment_of(DcmDataset* detail) {
-    if (!detail) return {};
-    std::string comment = dcmtk::get_string(*detail, DCM_ErrorComment);
-    delete detail;
-    return comment;
+std::string joined(const std::vector<std::string>& items) {
+    std::string out;
+    for (const std::string& item : items) out += (out.empty() ? "" : ", ") + item;
+    return out;
 }
+
+struct DatasetDeleter {
+    void operator()(DcmDataset* dataset) const { delete dataset; }
+};
 
 class Sender {
 public:
@@ -97,11 +102,9 @@ public:
         ASC_setPresentationAddresses(params, "localhost", address.c_str());
         T_ASC_PresentationContextID id = 1;
         for (const auto& [sop_class, syntax] : contexts) {
-            const char* fallback[] = {kExplicitVrLittleEndian, kImplicitVrLittleEndian};
+            // One syntax per context: the peer accepts or rejects each, so any of them can be chosen.
             const char* own[] = {syntax.c_str()};
-            const OFCondition added = syntax.empty()
-                                          ? ASC_addPresentationContext(params, id, sop_class.c_str(), fallback, 2)
-                                          : ASC_addPresentationContext(params, id, sop_class.c_str(), own, 1);
+            const OFCondition added = ASC_addPresentationContext(params, id, sop_class.c_str(), own, 1);
             if (added.bad()) {
                 ASC_destroyAssociationParameters(&params);
                 dcmtk::check(added, "proposing " + sop_class + " to " + peer_, ErrorCode::Internal);
@@ -131,30 +134,43 @@ public:
 private:
     void send_one(T_ASC_Association* assoc, const FileToSend& file) {
         SendResult& result = results_[file.index];
-        const T_ASC_PresentationContextID id =
-            accepted_context(assoc, file.header.sop_class_uid, unchanged_syntaxes(file.header.transfer_syntax_uid));
-        if (id == 0) {
+        const std::string& stored = file.header.transfer_syntax_uid;
+        const std::optional<SendSyntax> choice =
+            choose_send_syntax(stored, file.syntaxes, [&](const std::string& syntax) {
+                return accepted_context(assoc, file.header.sop_class_uid, {syntax}) != 0;
+            });
+        if (!choice) {
+            result.failure = SendFailure::NoPresentationContext;
             result.message = peer_ + " accepted no presentation context for SOP class " + file.header.sop_class_uid +
-                             " in transfer syntax " + file.header.transfer_syntax_uid;
+                             " in any proposed transfer syntax (" + joined(file.syntaxes) + ")";
             return;
         }
-        T_DIMSE_C_StoreRQ request{};
-        request.MessageID = assoc->nextMsgID++;
-        OFStandard::strlcpy(request.AffectedSOPClassUID, file.header.sop_class_uid.c_str(),
-                            sizeof(request.AffectedSOPClassUID));
-        OFStandard::strlcpy(request.AffectedSOPInstanceUID, file.header.sop_instance_uid.c_str(),
-                            sizeof(request.AffectedSOPInstanceUID));
-        request.DataSetType = DIMSE_DATASET_PRESENT;
-        request.Priority = DIMSE_PRIORITY_MEDIUM;
+        const T_ASC_PresentationContextID id = accepted_context(assoc, file.header.sop_class_uid, {choice->syntax});
+        std::unique_ptr<DcmFileFormat> decoded;
+        if (choice->transcode) {
+            try {
+                decoded = load_uncompressed(result.path, choice->syntax);
+            } catch (const Error& e) {
+                result.failure = SendFailure::CannotTranscode;
+                result.message = peer_ + " does not accept transfer syntax " + stored + " and the file cannot be " +
+                                 "decoded to " + choice->syntax + ": " + e.what();
+                return;
+            }
+        }
+        T_DIMSE_C_StoreRQ request = store_request(*assoc, file.header.sop_class_uid, file.header.sop_instance_uid);
         T_DIMSE_C_StoreRSP response{};
-        DcmDataset* detail = nullptr;
-        const OFCondition sent =
-            DIMSE_storeUser(assoc, id, &request, result.path.c_str(), nullptr, nullptr, nullptr, DIMSE_NONBLOCKING,
-                            int(config_.dimse_timeout.count()), &response, &detail);
-        const std::string comment = comment_of(detail);
+        DcmDataset* raw_detail = nullptr;
+        const OFCondition sent = DIMSE_storeUser(
+            assoc, id, &request, decoded ? nullptr : result.path.c_str(), decoded ? decoded->getDataset() : nullptr,
+            nullptr, nullptr, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &response, &raw_detail);
+        const std::unique_ptr<DcmDataset, DatasetDeleter> detail(raw_detail);
+        const std::string comment = detail ? dcmtk::get_string(*detail, DCM_ErrorComment) : std::string();
         if (sent.bad()) throw Error(ErrorCode::Io, "C-STORE of " + result.path + " to " + peer_ + ": " + sent.text());
         result.dimse_status = response.DimseStatus;
         result.ok = is_dimse_success(response.DimseStatus) || is_dimse_warning(response.DimseStatus);
+        result.failure = result.ok ? SendFailure::None : SendFailure::Refused;
+        result.transfer_syntax = choice->syntax;
+        result.transcoded = choice->transcode;
         result.message = std::string(dimse_status_meaning(response.DimseStatus));
         if (!comment.empty()) result.message += ": " + comment;
     }
@@ -175,6 +191,27 @@ void validate(const StoreScuConfig& c) {
 
 }  // namespace
 
+const char* to_string(SendFailure failure) noexcept {
+    switch (failure) {
+        case SendFailure::None:
+            return "none";
+        case SendFailure::Refused:
+            return "refused";
+        case SendFailure::Unreadable:
+            return "unreadable";
+        case SendFailure::NoPresentationContext:
+            return "no_presentation_context";
+        case SendFailure::CannotTranscode:
+            return "cannot_transcode";
+    }
+    return "none";
+}
+
+bool is_permanent(SendFailure failure) noexcept {
+    return failure == SendFailure::Unreadable || failure == SendFailure::NoPresentationContext ||
+           failure == SendFailure::CannotTranscode;
+}
+
 std::vector<SendResult> send_files(const StoreScuConfig& config, const std::vector<std::string>& paths) {
     validate(config);
     dcmtk::init_once();
@@ -184,9 +221,18 @@ std::vector<SendResult> send_files(const StoreScuConfig& config, const std::vect
         results[i].path = paths[i];
         try {
             InstanceHeader header = read_instance_header(paths[i]);
-            const bool uncompressed = transfer_syntax_kind(header.transfer_syntax_uid) == PixelEncoding::Native;
-            readable.push_back({i, std::move(header), uncompressed});
+            std::vector<std::string> syntaxes =
+                syntaxes_to_propose(header.transfer_syntax_uid, config.transfer_syntaxes);
+            if (syntaxes.empty()) {
+                results[i].failure = SendFailure::CannotTranscode;
+                results[i].message = "stored in transfer syntax " + header.transfer_syntax_uid +
+                                     ", it cannot be sent in any of the transfer syntaxes configured for " +
+                                     peer_name(config) + " (" + joined(config.transfer_syntaxes) + ")";
+                continue;
+            }
+            readable.push_back({i, std::move(header), std::move(syntaxes)});
         } catch (const Error& e) {
+            results[i].failure = SendFailure::Unreadable;
             results[i].message = e.what();
         }
     }

@@ -246,7 +246,9 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       megapixels_processed(
           r.counter("scalestain_megapixels_processed_total", "Base-level megapixels of converted series")),
       outbox_depth(r.gauge("scalestain_outbox_depth", "Sends waiting in the outbox")),
-      send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")) {
+      send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")),
+      outbox_failed(r.counter_family("scalestain_outbox_failed_total",
+                                     "Outbox entries given up (failed for good), by reason", {"reason"})) {
     r.callback_gauge("scalestain_storage_bytes_used", "Bytes used by stored instances");
     r.callback_gauge("scalestain_storage_bytes_free", "Bytes free on the storage file system");
 }

@@ -163,6 +163,7 @@ struct DaemonMetrics {
     Counter& megapixels_processed;             // scalestain_megapixels_processed_total
     Gauge& outbox_depth;                       // scalestain_outbox_depth
     Counter& send_failures;                    // scalestain_send_failures_total
+    MetricFamily<Counter>& outbox_failed;      // scalestain_outbox_failed_total{reason}
 };
 
 }  // namespace scalestain

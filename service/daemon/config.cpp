@@ -7,6 +7,7 @@
 #include <sstream>
 #include <toml++/toml.h>
 
+#include "dicom/net/transfer_syntax_plan.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/stain_presets.hpp"
 
@@ -336,7 +337,7 @@ std::map<std::string, Destination> read_destinations(const Section& s) {
     if (!s.raw()) return out;
     for (const auto& [name, node] : *s.raw()) {
         const Section d = s.table(name.str());
-        d.expect_only({"ae_title", "host", "port"});
+        d.expect_only({"ae_title", "host", "port", "transfer_syntaxes"});
         Destination dest;
         dest.ae_title = d.string("ae_title", "");
         dest.host = d.string("host", "");
@@ -346,14 +347,23 @@ std::map<std::string, Destination> read_destinations(const Section& s) {
         check_ae_title(d, "ae_title", dest.ae_title, false);
         if (dest.host.empty())
             fail(s.origin(), d.key("host"), &node, "missing (every destination needs ae_title and host)");
+        try {
+            dest.transfer_syntaxes = transfer_syntaxes_from_names(d.strings("transfer_syntaxes"));
+        } catch (const Error& e) {
+            fail(s.origin(), d.key("transfer_syntaxes"), d.at("transfer_syntaxes"), e.what());
+        }
+        if (d.node("transfer_syntaxes") && dest.transfer_syntaxes.empty())
+            fail(s.origin(), d.key("transfer_syntaxes"), d.at("transfer_syntaxes"),
+                 "empty (leave it out for the default: each file's own syntax, then uncompressed)");
         out.emplace(std::string(name.str()), std::move(dest));
     }
     return out;
 }
 
 OutboxConfig read_outbox(const Section& s) {
-    s.expect_only({"retry_initial_seconds", "retry_max_seconds"});
+    s.expect_only({"retry_initial_seconds", "retry_max_seconds", "max_attempts"});
     OutboxConfig c;
+    c.max_attempts = int(s.integer("max_attempts", c.max_attempts, 0, kMaxCount));
     c.retry_initial_seconds = int(s.integer("retry_initial_seconds", c.retry_initial_seconds, 1, kMaxSeconds));
     c.retry_max_seconds = int(s.integer("retry_max_seconds", c.retry_max_seconds, 1, kMaxSeconds));
     if (c.retry_max_seconds < c.retry_initial_seconds)
@@ -484,8 +494,11 @@ std::string to_toml(const Config& c) {
         rules.push_back(std::move(t));
     }
     toml::table destinations;
-    for (const auto& [name, d] : c.destinations)
-        destinations.insert(name, toml::table{{"ae_title", d.ae_title}, {"host", d.host}, {"port", d.port}});
+    for (const auto& [name, d] : c.destinations) {
+        toml::table t{{"ae_title", d.ae_title}, {"host", d.host}, {"port", d.port}};
+        if (!d.transfer_syntaxes.empty()) t.insert("transfer_syntaxes", string_array(d.transfer_syntaxes));
+        destinations.insert(name, std::move(t));
+    }
 
     const toml::table doc{
         {"dicom", toml::table{{"ae_title", c.dicom.ae_title},
@@ -511,7 +524,8 @@ std::string to_toml(const Config& c) {
                                    {"rules", std::move(rules)}}},
         {"destinations", std::move(destinations)},
         {"outbox", toml::table{{"retry_initial_seconds", c.outbox.retry_initial_seconds},
-                               {"retry_max_seconds", c.outbox.retry_max_seconds}}},
+                               {"retry_max_seconds", c.outbox.retry_max_seconds},
+                               {"max_attempts", c.outbox.max_attempts}}},
         {"log",
          toml::table{{"level", std::string(to_string(c.log.level))}, {"format", std::string(to_string(c.log.format))}}},
     };

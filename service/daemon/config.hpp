@@ -42,6 +42,7 @@ struct JobsConfig {
 struct OutboxConfig {
     int retry_initial_seconds = 30;  // first retry delay, doubled after each failure
     int retry_max_seconds = 3600;
+    int max_attempts = 10;  // an entry ends failed after this many transient failures; 0: retry forever
 
     bool operator==(const OutboxConfig&) const = default;
 };

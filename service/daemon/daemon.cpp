@@ -79,6 +79,7 @@ void Daemon::open_storage() {
     OutboxPolicy policy;
     policy.retry_initial = std::chrono::seconds(config_.outbox.retry_initial_seconds);
     policy.retry_max = std::chrono::seconds(config_.outbox.retry_max_seconds);
+    policy.max_attempts = config_.outbox.max_attempts;
     outbox_ = std::make_unique<Outbox>(root, policy);
     const std::size_t jobs_requeued = queue_->recover_at_startup();
     const std::size_t sends_released = outbox_->recover_at_startup();
@@ -147,7 +148,7 @@ void Daemon::start_dicom() {
 void Daemon::start_http() {
     HttpRouter router;
     add_health_routes(router, readiness_, registry_);
-    add_job_routes(router, *queue_);
+    add_job_routes(router, *queue_, outbox_.get());
     HttpServerOptions options;
     options.bind = config_.http.bind;
     options.port = static_cast<unsigned short>(config_.http.port);

@@ -320,7 +320,8 @@ std::vector<std::string> QueryHandler::retrieve_files(const Query& query) {
 
 std::optional<MoveDestination> QueryHandler::move_destination(const std::string& ae_title) const {
     for (const auto& [name, destination] : destinations_)
-        if (destination.ae_title == ae_title) return MoveDestination{destination.host, std::uint16_t(destination.port)};
+        if (destination.ae_title == ae_title)
+            return MoveDestination{destination.host, std::uint16_t(destination.port), destination.transfer_syntaxes};
     return std::nullopt;
 }
 

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 namespace scalestain {
 
@@ -9,6 +10,9 @@ struct Destination {
     std::string ae_title;
     std::string host;
     int port = 104;
+    // Transfer syntax UIDs to propose, most wanted first; empty: each file's own, then the uncompressed
+    // ones (dicom/net/transfer_syntax_plan.hpp).
+    std::vector<std::string> transfer_syntaxes;
 
     bool operator==(const Destination&) const = default;
 };

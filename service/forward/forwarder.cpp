@@ -1,6 +1,5 @@
 #include "service/forward/forwarder.hpp"
 
-#include "dicom/net/store_scu.hpp"
 #include "pipeline/error.hpp"
 #include "service/common/log.hpp"
 #include "service/common/metrics.hpp"
@@ -78,16 +77,23 @@ ForwardPass Forwarder::run_once(WallTime now) {
     return pass;
 }
 
-void Forwarder::record_failure(const OutboxEntry& entry, const std::string& reason, WallTime now, bool log_each) {
-    const OutboxEntry after = outbox_.mark_failed(entry.id, reason, now);
+OutboxEntry Forwarder::record_failure(const OutboxEntry& entry, const std::string& reason, SendFailure failure,
+                                      WallTime now, bool log_each) {
+    const bool permanent = is_permanent(failure);
+    const OutboxEntry after = outbox_.mark_failed(entry.id, reason, now, permanent);
     metrics_.send_failures.inc();
-    if (!log_each) return;
-    log_warn("send_failed", {{"destination", entry.destination},
-                             {"sop", entry.sop_instance_uid},
-                             {"reason", reason},
-                             {"attempts", after.attempts},
-                             {"state", to_string(after.state)},
-                             {"next_attempt_ms", to_index_time(after.next_attempt_at)}});
+    const bool ended = after.state == OutboxState::Failed;
+    if (ended) metrics_.outbox_failed.with({permanent ? to_string(failure) : "max_attempts"}).inc();
+    if (!log_each) return after;
+    const LogFields fields{{"destination", entry.destination},
+                           {"sop", entry.sop_instance_uid},
+                           {"reason", reason},
+                           {"attempts", after.attempts},
+                           {"state", to_string(after.state)},
+                           {"next_attempt_ms", to_index_time(after.next_attempt_at)}};
+    if (ended) log_error("send_failed", fields);
+    else log_warn("send_failed", fields);
+    return after;
 }
 
 void Forwarder::send_group(const std::string& destination, const std::vector<OutboxEntry>& entries, WallTime now,
@@ -105,6 +111,7 @@ void Forwarder::send_group(const std::string& destination, const std::vector<Out
         scu.port = std::uint16_t(configured->second.port);
         scu.connect_timeout = options_.connect_timeout;
         scu.dimse_timeout = options_.dimse_timeout;
+        scu.transfer_syntaxes = configured->second.transfer_syntaxes;
         std::vector<std::string> paths;
         paths.reserve(entries.size());
         for (const OutboxEntry& entry : entries) paths.push_back(entry.path);
@@ -117,14 +124,21 @@ void Forwarder::send_group(const std::string& destination, const std::vector<Out
     }
 
     if (!group_failure.empty()) {
-        for (const OutboxEntry& entry : entries) record_failure(entry, group_failure, now, false);
+        // Transient: the association failed, so nothing is known about the files themselves.
+        std::size_t ended = 0;
+        OutboxEntry first;
+        for (const OutboxEntry& entry : entries) {
+            const OutboxEntry after = record_failure(entry, group_failure, SendFailure::Refused, now, false);
+            if (&entry == &entries.front()) first = after;
+            if (after.state == OutboxState::Failed) ++ended;
+        }
         pass.failed += entries.size();
-        const OutboxEntry first = outbox_.get(entries.front().id);
-        log_warn("send_failed", {{"destination", destination},
-                                 {"count", entries.size()},
-                                 {"reason", group_failure},
-                                 {"attempts", first.attempts},
-                                 {"next_attempt_ms", to_index_time(first.next_attempt_at)}});
+        const LogFields fields{
+            {"destination", destination},      {"count", entries.size()},
+            {"reason", group_failure},         {"attempts", first.attempts},
+            {"state", to_string(first.state)}, {"next_attempt_ms", to_index_time(first.next_attempt_at)}};
+        if (ended > 0) log_error("send_failed", fields);
+        else log_warn("send_failed", fields);
         return;
     }
     for (std::size_t i = 0; i < entries.size(); ++i) {
@@ -133,11 +147,13 @@ void Forwarder::send_group(const std::string& destination, const std::vector<Out
         if (result.ok) {
             outbox_.mark_sent(entry.id, now);
             ++pass.sent;
-            log_info(
-                "send_ok",
-                {{"destination", destination}, {"sop", entry.sop_instance_uid}, {"status", int(result.dimse_status)}});
+            log_info("send_ok", {{"destination", destination},
+                                 {"sop", entry.sop_instance_uid},
+                                 {"status", int(result.dimse_status)},
+                                 {"syntax", result.transfer_syntax},
+                                 {"transcoded", result.transcoded}});
         } else {
-            record_failure(entry, result.message, now, true);
+            record_failure(entry, result.message, result.failure, now, true);
             ++pass.failed;
         }
     }

@@ -1,13 +1,16 @@
 // Sends what the outbox holds: a background thread takes due entries (Outbox::due), groups them by
 // destination, sends each group over one C-STORE association (dicom/net/store_scu.hpp) and records the
 // outcome of every entry (mark_sent, or mark_failed with the reason, which schedules the retry with the
-// outbox's backoff). Nothing is kept in memory between passes: entries are only ever marked after the
-// peer answered, so a stop or crash mid-send leaves them pending, to be sent again after their lease (or
-// at start-up, Outbox::recover_at_startup).
+// outbox's backoff, or ends the entry failed at once when retrying cannot help: the peer accepts no
+// presentation context for it, it cannot be decoded to a syntax the peer accepts, it is unreadable). Nothing is kept in
+// memory between passes: entries are only ever marked after the peer answered, so a stop or crash mid-send leaves them
+// pending, to be sent again after their lease (or at start-up, Outbox::recover_at_startup).
 //
-// Logs event=send_ok (destination, sop, status) per sent entry and event=send_failed (destination, reason,
-// attempts, next_attempt_ms; sop for a file the peer refused, count when the association failed); keeps
-// scalestain_outbox_depth and scalestain_send_failures_total up to date.
+// Logs event=send_ok (destination, sop, status, syntax, transcoded) per sent entry and event=send_failed
+// (destination, reason, attempts, state, next_attempt_ms; sop for a file the peer refused, count when the
+// association failed), at error level once an entry ends failed; keeps scalestain_outbox_depth,
+// scalestain_send_failures_total and scalestain_outbox_failed_total{reason} (entries ended failed: the
+// permanent failure's name, or max_attempts) up to date.
 #pragma once
 
 #include <chrono>
@@ -18,6 +21,7 @@
 #include <string>
 #include <thread>
 
+#include "dicom/net/store_scu.hpp"
 #include "service/forward/destination.hpp"
 #include "service/forward/outbox.hpp"
 
@@ -67,7 +71,10 @@ private:
     void loop();
     void send_group(const std::string& destination, const std::vector<OutboxEntry>& entries, WallTime now,
                     ForwardPass& pass);
-    void record_failure(const OutboxEntry& entry, const std::string& reason, WallTime now, bool log_each);
+    // Marks `entry` failed; returns it as it is now. Counts it in scalestain_outbox_failed_total when it
+    // ended failed.
+    OutboxEntry record_failure(const OutboxEntry& entry, const std::string& reason, SendFailure failure, WallTime now,
+                               bool log_each);
 
     Outbox& outbox_;
     std::map<std::string, Destination> destinations_;

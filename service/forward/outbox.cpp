@@ -1,6 +1,7 @@
 #include "service/forward/outbox.hpp"
 
 #include <filesystem>
+#include <map>
 
 #include "pipeline/error.hpp"
 #include "service/common/index_db.hpp"
@@ -124,7 +125,7 @@ void Outbox::mark_sent(std::int64_t id, WallTime now) {
     tx.commit();
 }
 
-OutboxEntry Outbox::mark_failed(std::int64_t id, const std::string& error, WallTime now) {
+OutboxEntry Outbox::mark_failed(std::int64_t id, const std::string& error, WallTime now, bool permanent) {
     std::lock_guard lock(mutex_);
     Transaction tx(db_);
     const OutboxEntry entry = load(id);
@@ -133,7 +134,7 @@ OutboxEntry Outbox::mark_failed(std::int64_t id, const std::string& error, WallT
                     "cannot mark outbox entry " + std::to_string(id) + " failed: it is " + to_string(entry.state));
     }
     const int failures = entry.attempts + 1;
-    const bool give_up = policy_.max_attempts > 0 && failures >= policy_.max_attempts;
+    const bool give_up = permanent || (policy_.max_attempts > 0 && failures >= policy_.max_attempts);
     db_.prepare(
            "UPDATE outbox SET attempts = ?, last_error = ?, state = ?, next_attempt_at = ?, finished_at = ?,"
            " leased_until = NULL WHERE id = ?")
@@ -147,6 +148,42 @@ OutboxEntry Outbox::mark_failed(std::int64_t id, const std::string& error, WallT
     OutboxEntry updated = load(id);
     tx.commit();
     return updated;
+}
+
+std::vector<DeliverySummary> Outbox::deliveries(const std::vector<std::string>& series_instance_uids) {
+    std::lock_guard lock(mutex_);
+    std::map<std::string, DeliverySummary> by_destination;
+    std::map<std::string, std::int64_t> last_failure_at;
+    Statement rows = db_.prepare(
+        "SELECT o.destination, o.state, count(*),"
+        " max(CASE WHEN o.last_error != '' AND o.state != 'sent' THEN o.id END) FROM outbox o JOIN instances i USING "
+        "(sop_instance_uid)"
+        " WHERE i.series_instance_uid = ? GROUP BY o.destination, o.state");
+    Statement error = db_.prepare("SELECT last_error FROM outbox WHERE id = ?");
+    for (const std::string& series : series_instance_uids) {
+        rows.reset();
+        rows.bind(1, series);
+        while (rows.step()) {
+            DeliverySummary& summary = by_destination[rows.column_text(0)];
+            summary.destination = rows.column_text(0);
+            const OutboxState state = state_from(rows.column_text(1));
+            const std::int64_t count = rows.column_int64(2);
+            (state == OutboxState::Sent     ? summary.sent
+             : state == OutboxState::Failed ? summary.failed
+                                            : summary.pending) += count;
+            if (rows.column_is_null(3)) continue;
+            const std::int64_t id = rows.column_int64(3);
+            std::int64_t& latest = last_failure_at[summary.destination];
+            if (id <= latest) continue;
+            latest = id;
+            error.reset();
+            error.bind(1, id);
+            if (error.step()) summary.last_error = error.column_text(0);
+        }
+    }
+    std::vector<DeliverySummary> out;
+    for (auto& [name, summary] : by_destination) out.push_back(std::move(summary));
+    return out;
 }
 
 std::size_t Outbox::recover_at_startup() {

@@ -1,7 +1,8 @@
 // Persistent queue of (instance, destination) sends. An entry stays pending until a sender reports it
 // sent, or failed for good; nothing in memory is needed to resume after a restart.
 //   pending --mark_sent--> sent
-//   pending --mark_failed--> pending (retry after a backoff) | failed (max_attempts reached)
+//   pending --mark_failed--> pending (retry after a backoff) | failed (max_attempts reached, or a permanent
+//                                                                   failure: retrying cannot help)
 // due() hands entries out on a lease, so two senders polling at once never get the same entry and an
 // entry handed to a sender that then dies becomes due again when the lease ends (or at start-up).
 #pragma once
@@ -41,6 +42,17 @@ struct OutboxEntry {
     std::string path;  // absolute path of the stored instance
 };
 
+// What became of the sends of a set of series to one destination (a job's deliveries).
+struct DeliverySummary {
+    std::string destination;
+    std::int64_t pending = 0;
+    std::int64_t sent = 0;
+    std::int64_t failed = 0;
+    std::string last_error;  // the most recent failure's reason ("" when none failed)
+
+    bool operator==(const DeliverySummary&) const = default;
+};
+
 // Delay before the retry that follows failure number `failures` (>= 1): retry_initial * 2^(failures-1),
 // capped at retry_max. Deterministic (no jitter), so a schedule can be predicted and tested. Pure.
 std::chrono::seconds retry_delay(const OutboxPolicy& policy, int failures) noexcept;
@@ -68,9 +80,13 @@ public:
     void mark_sent(std::int64_t id, WallTime now);
 
     // Counts a failed attempt: pending -> pending, due again after retry_delay(), or -> failed once
-    // max_attempts failures are reached. Returns the entry as it is now. Throws Error(InvalidArgument) when
-    // the entry is not pending.
-    OutboxEntry mark_failed(std::int64_t id, const std::string& error, WallTime now);
+    // max_attempts failures are reached or at once when `permanent` (sending again cannot succeed). Returns
+    // the entry as it is now. Throws Error(InvalidArgument) when the entry is not pending.
+    OutboxEntry mark_failed(std::int64_t id, const std::string& error, WallTime now, bool permanent = false);
+
+    // The entries of the instances of `series_instance_uids`, counted by destination (sorted by name) and
+    // state; destinations without entries are left out.
+    std::vector<DeliverySummary> deliveries(const std::vector<std::string>& series_instance_uids);
 
     // Ends every lease, so entries handed to senders of a previous run are due again. Call at start-up;
     // returns how many entries were released.

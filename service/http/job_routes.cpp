@@ -55,7 +55,7 @@ std::pair<JobFilter, std::size_t> list_parameters(std::string_view query) {
 
 }  // namespace
 
-std::string job_json(const Job& job) {
+std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries) {
     std::string out = "{\"id\":" + std::to_string(job.id);
     out += ",\"state\":" + json_quote(to_string(job.state));
     out += ",\"series\":" + json_quote(job.series_instance_uid);
@@ -72,26 +72,42 @@ std::string job_json(const Job& job) {
     out += ",\"od_full\":" + (job.plan.range ? number_text(job.plan.range->od_full) : std::string("null")) + "}";
     out += ",\"created_at_ms\":" + time_json(job.created_at);
     out += ",\"started_at_ms\":" + time_json(job.started_at);
-    out += ",\"finished_at_ms\":" + time_json(job.finished_at) + "}";
+    out += ",\"finished_at_ms\":" + time_json(job.finished_at);
+    if (deliveries) {
+        out += ",\"deliveries\":[";
+        for (std::size_t i = 0; i < deliveries->size(); ++i) {
+            const DeliverySummary& d = (*deliveries)[i];
+            out += std::string(i ? "," : "") + "{\"destination\":" + json_quote(d.destination) +
+                   ",\"pending\":" + std::to_string(d.pending) + ",\"sent\":" + std::to_string(d.sent) +
+                   ",\"failed\":" + std::to_string(d.failed) + ",\"last_error\":" + json_quote(d.last_error) + "}";
+        }
+        out += "]";
+    }
+    out += "}";
     return out;
 }
 
-void add_job_routes(HttpRouter& router, JobQueue& queue) {
-    router.add("GET", "/api/v1/jobs", [&queue](const HttpRequest& request) {
+void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
+    auto json_of = [outbox](const Job& job) {
+        if (!outbox) return job_json(job);
+        const std::vector<DeliverySummary> deliveries = outbox->deliveries(job.derived_series);
+        return job_json(job, &deliveries);
+    };
+    router.add("GET", "/api/v1/jobs", [&queue, json_of](const HttpRequest& request) {
         const auto [filter, limit] = list_parameters(request.query);
         std::string body = "{\"jobs\":[";
         bool first = true;
         for (const Job& job : queue.list(filter, limit)) {
             if (!first) body += ',';
             first = false;
-            body += job_json(job);
+            body += json_of(job);
         }
         body += "]}";
         return HttpResponse::json(200, std::move(body));
     });
-    router.add("GET", "/api/v1/jobs/{id}", [&queue](const HttpRequest& request) {
+    router.add("GET", "/api/v1/jobs/{id}", [&queue, json_of](const HttpRequest& request) {
         const std::int64_t id = positive_number(request.params.at("id"), "job id");
-        return HttpResponse::json(200, job_json(queue.get(id)));
+        return HttpResponse::json(200, json_of(queue.get(id)));
     });
 }
 

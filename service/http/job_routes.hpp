@@ -3,21 +3,26 @@
 //   {"id":7,"state":"done","series":"1.2.3","attempts":1,"progress":1,"error":"",
 //    "derived_series":["1.2.9"],"plan":{"stain":"H-DAB","channel":"dab","rule":""},
 //    "created_at_ms":1714567890123,"started_at_ms":...,"finished_at_ms":...}
-// (times in Unix epoch milliseconds, null when not reached). An unknown state, a limit out of range or an
-// id that is not a positive number is 400 invalid_argument; an unknown id is 404 not_found.
+// (times in Unix epoch milliseconds, null when not reached). With an outbox, each JOB also has
+//   "deliveries":[{"destination":"pacs","pending":0,"sent":12,"failed":0,"last_error":""}]
+// what became of the sends of its derived series, by destination (last_error: the most recent failure's
+// reason, e.g. the peer accepted no presentation context; an entry that ended failed is not retried). An unknown state,
+// a limit out of range or an id that is not a positive number is 400 invalid_argument; an unknown id is 404 not_found.
 #pragma once
 
 #include <string>
 
+#include "service/forward/outbox.hpp"
 #include "service/http/http_server.hpp"
 #include "service/jobs/job_queue.hpp"
 
 namespace scalestain {
 
-// The JSON object of one job (the JOB above). Pure.
-std::string job_json(const Job& job);
+// The JSON object of one job (the JOB above), with "deliveries" when `deliveries` is given. Pure.
+std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries = nullptr);
 
-// Adds both routes. `queue` must outlive the server; handlers only read it (thread-safe).
-void add_job_routes(HttpRouter& router, JobQueue& queue);
+// Adds both routes. `queue` (and `outbox`, when not null) must outlive the server; handlers only read them
+// (thread-safe).
+void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox = nullptr);
 
 }  // namespace scalestain

@@ -17,16 +17,24 @@ namespace net_test {
 
 class StoreScpProcess {
 public:
+    // +B: written exactly as received; +xa: every transfer syntax DCMTK knows.
     StoreScpProcess(std::string ae_title, int port, std::string output_dir)
+        : StoreScpProcess(std::move(ae_title), port, std::move(output_dir), {"+xa", "+B"}) {}
+    // With other storescp options instead of "+xa +B" (none: storescp's default, uncompressed only).
+    StoreScpProcess(std::string ae_title, int port, std::string output_dir, std::vector<std::string> options)
         : ae_(std::move(ae_title)), port_(port), dir_(std::move(output_dir)) {
         std::filesystem::create_directories(dir_);
         const std::string port_text = std::to_string(port_);
+        std::vector<std::string> args = {"storescp", "-aet", ae_};
+        args.insert(args.end(), options.begin(), options.end());
+        args.insert(args.end(), {"-od", dir_, port_text});
+        std::vector<char*> argv;
+        for (std::string& a : args) argv.push_back(a.data());
+        argv.push_back(nullptr);
         pid_ = ::fork();
         if (pid_ < 0) throw std::runtime_error("fork failed");
         if (pid_ == 0) {
-            // +B: written exactly as received; +xa: every transfer syntax DCMTK knows.
-            ::execlp("storescp", "storescp", "-aet", ae_.c_str(), "+xa", "+B", "-od", dir_.c_str(), port_text.c_str(),
-                     static_cast<char*>(nullptr));
+            ::execvp("storescp", argv.data());
             ::_exit(127);
         }
         const std::string echo = "echoscu -aec " + ae_ + " 127.0.0.1 " + port_text;

@@ -22,6 +22,7 @@
 #include "dicom/core/instance_header.hpp"
 #include "dicom/net/detail/presentation_context.hpp"
 #include "dicom/net/detail/query_dataset.hpp"
+#include "dicom/net/detail/store_request.hpp"
 #include "dicom/net/store_scu.hpp"
 
 namespace scalestain {
@@ -427,6 +428,7 @@ OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_Present
     scu.port = destination->port;
     scu.connect_timeout = config_.acse_timeout;
     scu.dimse_timeout = config_.dimse_timeout;
+    scu.transfer_syntaxes = destination->transfer_syntaxes;
     std::string why;
     try {
         for (const SendResult& result : send_files(scu, files)) {
@@ -470,13 +472,7 @@ std::uint16_t AssociationScp::store_sub_operation(const std::string& path, std::
         why = header.sop_class_uid + " " + header.transfer_syntax_uid + " no context";
         return kNotSent;
     }
-    T_DIMSE_C_StoreRQ request{};
-    request.MessageID = assoc_->nextMsgID++;
-    OFStandard::strlcpy(request.AffectedSOPClassUID, header.sop_class_uid.c_str(), sizeof(request.AffectedSOPClassUID));
-    OFStandard::strlcpy(request.AffectedSOPInstanceUID, header.sop_instance_uid.c_str(),
-                        sizeof(request.AffectedSOPInstanceUID));
-    request.DataSetType = DIMSE_DATASET_PRESENT;
-    request.Priority = DIMSE_PRIORITY_MEDIUM;
+    T_DIMSE_C_StoreRQ request = store_request(*assoc_, header.sop_class_uid, header.sop_instance_uid);
     T_DIMSE_C_StoreRSP response{};
     DcmDataset* detail = nullptr;
     const OFCondition sent = DIMSE_storeUser(assoc_, id, &request, decoded ? nullptr : path.c_str(),

@@ -67,7 +67,7 @@ public:
     }
     std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) override {
         if (ae_title != "DEST") return std::nullopt;
-        return MoveDestination{"127.0.0.1", std::uint16_t(destination_port)};
+        return MoveDestination{"127.0.0.1", std::uint16_t(destination_port), {}};
     }
     std::vector<Query> queries() const {
         std::lock_guard lock(mutex_);

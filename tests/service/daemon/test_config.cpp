@@ -68,6 +68,7 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_DOUBLE_EQ(c.processing.range.od_full, 1.2);
     EXPECT_TRUE(c.processing.rules.empty());
     EXPECT_TRUE(c.destinations.empty());
+    EXPECT_EQ(c.outbox.max_attempts, 10);
     EXPECT_EQ(c.log.level, LogLevel::Info);
     EXPECT_EQ(c.log.format, LogFormat::Logfmt);
     EXPECT_EQ(c, Config{});
@@ -94,8 +95,8 @@ host = "10.0.0.5"
     EXPECT_EQ(c.dicom.allowed_calling_aes, (std::vector<std::string>{"A", "B"}));
     EXPECT_EQ(c.log.format, LogFormat::Json);
     ASSERT_EQ(c.destinations.size(), 2u);
-    EXPECT_EQ(c.destinations.at("pacs"), (Destination{"PACS", "127.0.0.1", 104}));
-    EXPECT_EQ(c.destinations.at("archive"), (Destination{"ARCH", "h", 11113}));
+    EXPECT_EQ(c.destinations.at("pacs"), (Destination{"PACS", "127.0.0.1", 104, {}}));
+    EXPECT_EQ(c.destinations.at("archive"), (Destination{"ARCH", "h", 11113, {}}));
 }
 
 TEST_F(ConfigTest, SetValuesThatAreNoTomlAreStringsAndNumbersCanBeText) {
@@ -173,6 +174,23 @@ TEST_F(ConfigTest, StainCodecAndDestinationErrors) {
               "integer from 1 to 65535, got 0");
 }
 
+TEST_F(ConfigTest, DestinationTransferSyntaxesAreNamesOrUids) {
+    const Config c =
+        load_config("", {"destinations.pacs={ae_title=\"P\",host=\"h\",transfer_syntaxes=[\"uncompressed\","
+                         "\"1.2.840.10008.1.2.5\",\"implicit\"]}",
+                         "outbox.max_attempts=4"});
+    EXPECT_EQ(c.destinations.at("pacs").transfer_syntaxes,
+              (std::vector<std::string>{"1.2.840.10008.1.2.1", "1.2.840.10008.1.2.5", "1.2.840.10008.1.2"}));
+    EXPECT_EQ(c.outbox.max_attempts, 4);
+    EXPECT_EQ(error_of("", {"destinations.pacs={ae_title=\"P\",host=\"h\",transfer_syntaxes=[\"webp\"]}"}),
+              "--set destinations.pacs={ae_title=\"P\",host=\"h\",transfer_syntaxes=[\"webp\"]}: "
+              "destinations.pacs.transfer_syntaxes: unknown transfer syntax 'webp' (a UID or one of: explicit, "
+              "implicit, j2k, jpeg, jpegls, rle, uncompressed)");
+    EXPECT_NE(error_of("", {"destinations.pacs={ae_title=\"P\",host=\"h\",transfer_syntaxes=[]}"}).find("empty"),
+              std::string::npos);
+    EXPECT_NE(error_of("", {"outbox.max_attempts=-1"}).find("outbox.max_attempts"), std::string::npos);
+}
+
 TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
     const Config c = load_config(write("[processing]\nod_background = 0.08\nod_full = 2\n"));
     EXPECT_DOUBLE_EQ(c.processing.range.od_background, 0.08);
@@ -246,9 +264,10 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
     c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
     c.processing.rules.push_back(ProcessingRule{"ZN*", "", "", "", false, "", "", 0.3, std::nullopt});
-    c.destinations["pacs"] = Destination{"PACS", "10.1.2.3", 11113};
-    c.destinations["with space"] = Destination{"X", "h", 1};
+    c.destinations["pacs"] = Destination{"PACS", "10.1.2.3", 11113, {"1.2.840.10008.1.2", "1.2.840.10008.1.2.5"}};
+    c.destinations["with space"] = Destination{"X", "h", 1, {}};
     c.outbox.retry_initial_seconds = 5;
+    c.outbox.max_attempts = 0;
     c.log.level = LogLevel::Debug;
     c.log.format = LogFormat::Json;
     EXPECT_EQ(load_config(write(to_toml(c))), c) << to_toml(c);

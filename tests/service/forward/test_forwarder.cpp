@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <map>
 
 #include "../dicom/storescp_process.hpp"
@@ -38,7 +39,7 @@ protected:
         for (const std::string& name : kFiles) uids_.push_back(test::store_data_file(*store_, name).sop_instance_uid);
         outbox_ = std::make_unique<Outbox>(dir_ / "store", fast_policy());
         port_ = net_test::free_port();
-        destinations_["pacs"] = {"DEST", "127.0.0.1", port_};
+        destinations_["pacs"] = {"DEST", "127.0.0.1", port_, {}};
     }
     std::unique_ptr<Forwarder> forwarder() {
         ForwarderOptions options;
@@ -139,6 +140,70 @@ TEST_F(ForwarderTest, UnconfiguredDestinationIsAFailureWithItsReason) {
     EXPECT_EQ(entry.last_error, "destination 'gone' is not configured");
     EXPECT_EQ(to_index_time(entry.next_attempt_at), to_index_time(now + 1s));  // retry_initial
     EXPECT_EQ(f->run_once(now).failed, 0u);                                    // not due again before the backoff
+}
+
+TEST_F(ForwarderTest, AnUncompressedOnlyPeerReceivesEverythingDecoded) {
+    net_test::StoreScpProcess dest("DEST", port_, dir_ / "dest", {});  // storescp's default
+    auto f = forwarder();
+    enqueue_all();
+    const ForwardPass pass = f->run_once(WallClock::now());
+    EXPECT_EQ(pass.sent, kFiles.size());
+    EXPECT_EQ(pass.failed, 0u);
+    const auto arrived = by_uid(dest.received());
+    ASSERT_EQ(arrived.size(), kFiles.size());
+    for (const std::string& uid : uids_) EXPECT_TRUE(arrived.count(uid)) << uid;
+    for (const std::string& file : dest.received())
+        EXPECT_EQ(read_instance_header(file).transfer_syntax_uid, "1.2.840.10008.1.2.1") << file;
+    EXPECT_EQ(log_.with("transcoded=true").size(), 2u);  // the JPEG and the JPEG 2000 files
+}
+
+TEST_F(ForwarderTest, APeerAcceptingNoContextEndsTheEntriesFailedAtOnceWithTheReason) {
+    // A peer that takes CT images only.
+    const std::string config = dir_ / "ct_only.cfg";
+    std::ofstream(config) << "[[TransferSyntaxes]]\n[Uncompressed]\nTransferSyntax1 = LocalEndianExplicit\n"
+                             "TransferSyntax2 = LittleEndianImplicit\n"
+                             "[[PresentationContexts]]\n[CT]\nPresentationContext1 = CTImageStorage\\Uncompressed\n"
+                             "PresentationContext2 = VerificationSOPClass\\Uncompressed\n"
+                             "[[Profiles]]\n[Default]\nPresentationContexts = CT\n";
+    net_test::StoreScpProcess dest("DEST", port_, dir_ / "dest", {"-xf", config, "Default"});
+    auto f = forwarder();
+    enqueue_all();
+    const WallTime now = WallClock::now();
+    const ForwardPass pass = f->run_once(now);
+    EXPECT_EQ(pass.sent, 0u);
+    EXPECT_EQ(pass.failed, kFiles.size());
+    for (std::int64_t id = 1; id <= std::int64_t(kFiles.size()); ++id) {
+        const OutboxEntry entry = outbox_->get(id);
+        EXPECT_EQ(entry.state, OutboxState::Failed);
+        EXPECT_EQ(entry.attempts, 1);
+        EXPECT_NE(entry.last_error.find("accepted no presentation context"), std::string::npos) << entry.last_error;
+    }
+    EXPECT_EQ(metrics_.outbox_failed.with({"no_presentation_context"}).value(), double(kFiles.size()));
+    EXPECT_EQ(metrics_.outbox_depth.value(), 0.0);
+    const auto failed = log_.with("event=send_failed");
+    ASSERT_EQ(failed.size(), kFiles.size());
+    EXPECT_NE(failed[0].find("state=failed"), std::string::npos) << failed[0];
+    EXPECT_EQ(f->run_once(now + 3600s).failed, 0u);  // never retried
+    EXPECT_TRUE(dest.received().empty());
+    const std::vector<DeliverySummary> deliveries =
+        outbox_->deliveries({read_instance_header(test::data_file(kFiles[0])).series_uid});
+    ASSERT_FALSE(deliveries.empty());
+    EXPECT_GE(deliveries[0].failed, 1);
+}
+
+TEST_F(ForwarderTest, TransientFailuresEndFailedAfterMaxAttempts) {
+    OutboxPolicy policy = fast_policy();
+    policy.max_attempts = 2;
+    outbox_ = std::make_unique<Outbox>(dir_ / "store", policy);
+    outbox_->enqueue(uids_[0], "pacs", WallClock::now());
+    auto f = forwarder();
+    const WallTime now = WallClock::now();
+    EXPECT_EQ(f->run_once(now).failed, 1u);  // nothing listens
+    EXPECT_EQ(outbox_->get(1).state, OutboxState::Pending);
+    EXPECT_EQ(f->run_once(now + 10s).failed, 1u);
+    EXPECT_EQ(outbox_->get(1).state, OutboxState::Failed);
+    EXPECT_EQ(metrics_.outbox_failed.with({"max_attempts"}).value(), 1.0);
+    EXPECT_EQ(f->run_once(now + 3600s).failed, 0u);
 }
 
 }  // namespace

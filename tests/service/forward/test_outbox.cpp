@@ -126,6 +126,32 @@ TEST_F(OutboxTest, GivesUpAfterMaxAttempts) {
     EXPECT_TRUE(outbox.due(t0 + 1000s, 10).empty());
 }
 
+TEST_F(OutboxTest, APermanentFailureEndsTheEntryAtOnce) {
+    Outbox outbox(dir_.path(), policy());  // would retry forever otherwise
+    const std::int64_t id = outbox.enqueue("1.1", "PACS", t0);
+    const OutboxEntry e = outbox.mark_failed(id, "PACS accepted no presentation context", t0, true);
+    EXPECT_EQ(e.state, OutboxState::Failed);
+    EXPECT_EQ(e.attempts, 1);
+    EXPECT_EQ(e.last_error, "PACS accepted no presentation context");
+    EXPECT_EQ(outbox.depth(), 0);
+    EXPECT_TRUE(outbox.due(t0 + 1000s, 10).empty());
+}
+
+TEST_F(OutboxTest, DeliveriesCountTheEntriesOfSeriesByDestinationAndState) {
+    Outbox outbox(dir_.path(), policy());
+    EXPECT_TRUE(outbox.deliveries({"9.1"}).empty());
+    const std::int64_t a = outbox.enqueue("1.1", "PACS", t0);
+    const std::int64_t b = outbox.enqueue("1.2", "PACS", t0);
+    outbox.enqueue("1.1", "ARCHIVE", t0);
+    outbox.mark_sent(a, t0);
+    outbox.mark_failed(b, "no context", t0, true);
+    const std::vector<DeliverySummary> got = outbox.deliveries({"9.1", "unknown"});
+    ASSERT_EQ(got.size(), 2u);
+    EXPECT_EQ(got[0], (DeliverySummary{"ARCHIVE", 1, 0, 0, ""}));
+    EXPECT_EQ(got[1], (DeliverySummary{"PACS", 0, 1, 1, "no context"}));
+    EXPECT_TRUE(outbox.deliveries({"unknown"}).empty());
+}
+
 TEST_F(OutboxTest, UnknownIdIsNotFound) {
     Outbox outbox(dir_.path(), policy());
     try {

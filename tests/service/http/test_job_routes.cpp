@@ -48,6 +48,20 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
     EXPECT_EQ(r.body, expected);
 }
 
+TEST_F(JobRoutesTest, DeliveriesAreShownByDestinationWhenGiven) {
+    const std::int64_t id = queue.enqueue_or_requeue("1.2.3", JobPlan{"H-DAB", "dab", ""});
+    const Job job = queue.get(id);
+    const std::vector<DeliverySummary> deliveries = {{"pacs", 1, 2, 3, "PACS accepted no \"context\""},
+                                                     {"archive", 0, 0, 0, ""}};
+    const std::string json = job_json(job, &deliveries);
+    EXPECT_NE(json.find(",\"deliveries\":[{\"destination\":\"pacs\",\"pending\":1,\"sent\":2,\"failed\":3,"
+                        "\"last_error\":\"PACS accepted no \\\"context\\\"\"},{\"destination\":\"archive\","
+                        "\"pending\":0,\"sent\":0,\"failed\":0,\"last_error\":\"\"}]}"),
+              std::string::npos)
+        << json;
+    EXPECT_EQ(job_json(job).find("deliveries"), std::string::npos);
+}
+
 TEST_F(JobRoutesTest, APlanWithARulesRangeShowsIt) {
     const std::int64_t id =
         queue.enqueue_or_requeue("1.2.4", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.08, 1.5}});
