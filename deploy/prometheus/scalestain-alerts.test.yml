@@ -45,6 +45,23 @@ tests:
               summary: "Scale Stain conversions are failing on a:8080"
               description: "1 more job(s) failed in the last 30 minutes; GET /api/v1/jobs?state=failed gives the reasons."
 
+  - name: a delivery given up alerts at once, with its reason
+    interval: 1m
+    input_series:
+      - series: 'scalestain_outbox_failed_total{job="scalestain", instance="a:8080", reason="no_presentation_context"}'
+        values: "0x10 3x20"
+    alert_rule_test:
+      - eval_time: 10m
+        alertname: ScalestainDeliveryGaveUp
+        exp_alerts: []
+      - eval_time: 12m
+        alertname: ScalestainDeliveryGaveUp
+        exp_alerts:
+          - exp_labels: {severity: critical, job: scalestain, instance: "a:8080", reason: no_presentation_context}
+            exp_annotations:
+              summary: "Scale Stain gave up delivering to a destination on a:8080 (no_presentation_context)"
+              description: "3 derived instance(s) were not delivered in the last 30 minutes and will not be retried; GET /api/v1/jobs shows each job's deliveries and the last failure's reason."
+
   - name: outbox growing for 15 minutes, not a short burst
     interval: 1m
     input_series:

@@ -41,6 +41,16 @@ groups:
           summary: "C-STORE to a destination keeps failing on {{ $labels.instance }}"
           description: "{{ $value }} failed send attempt(s) in the last 10 minutes; the outbox retries with backoff, nothing is dropped."
 
+      - alert: ScalestainDeliveryGaveUp
+        # An outbox entry ended failed: the peer accepts no context we can send (a permanent refusal), the
+        # file cannot be decoded for it, or outbox.max_attempts ran out. Nothing retries it any more.
+        expr: increase(scalestain_outbox_failed_total[30m]) > 0
+        labels:
+          severity: critical
+        annotations:
+          summary: "Scale Stain gave up delivering to a destination on {{ $labels.instance }} ({{ $labels.reason }})"
+          description: "{{ $value }} derived instance(s) were not delivered in the last 30 minutes and will not be retried; GET /api/v1/jobs shows each job's deliveries and the last failure's reason."
+
       - alert: ScalestainDiskNearlyFull
         # Below storage.min_free_bytes (1 GiB by default) the daemon refuses instances (0xA700); warn at 5 GiB.
         expr: scalestain_storage_bytes_free < 5 * 1024 * 1024 * 1024

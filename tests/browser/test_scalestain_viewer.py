@@ -21,9 +21,7 @@ Needs `npm ci` and the bundle in service/viewer and `npm ci` in tests/browser (d
 them), the chromium and orthanc-dicomweb packages; a missing one fails the test.
 """
 import json
-import math
 import os
-import shutil
 import sys
 import time
 
@@ -32,35 +30,13 @@ ROOT = os.path.normpath(os.path.join(HERE, "..", ".."))
 sys.path.insert(0, os.path.join(HERE, "..", "integration"))
 import daemon_testlib as lib  # noqa: E402
 import orthanc_viewer_testlib as vlib  # noqa: E402
+from scalestain_testlib import blend, zoom_fade  # noqa: E402  (pipeline/blend.cpp in numpy)
 
 WIDTH, HEIGHT, SEED = 2048, 1536, 5
-CHROMIUM = "/usr/bin/chromium"
+CHROMIUM = vlib.CHROMIUM
 DIST = os.path.join(ROOT, "service", "viewer", "dist")
 NODE_TIMEOUT = 240
 TOLERANCE = 2  # grey levels between the GPU rendering and the formula computed here
-BLEND_STEPS = 1000  # pipeline/blend.hpp kBlendSteps
-
-
-def blend(original, importance, colour, factor):
-    """pipeline/blend.cpp's integer blend: original HxWx3, importance HxW (uint8), colour (r, g, b)."""
-    import numpy as np
-    steps = int(round(factor * 2 * BLEND_STEPS))
-    wa, ww = min(steps, BLEND_STEPS), max(steps - BLEND_STEPS, 0)
-    o = original.astype(np.int64)
-    background = o * BLEND_STEPS + (255 - o) * ww
-    alpha = (importance.astype(np.int64) * wa)[..., None]
-    c = np.array(colour, np.int64)[None, None, :]
-    numerator = background * (255 * BLEND_STEPS - alpha) + c * BLEND_STEPS * alpha
-    denominator = 255 * BLEND_STEPS * BLEND_STEPS
-    return ((numerator + denominator // 2) // denominator).astype(np.uint8)
-
-
-def zoom_fade(level, start, overview):
-    if level <= start:
-        return 0.0
-    if level >= overview:
-        return 1.0
-    return math.log(level / start) / math.log(overview / start)
 
 
 def frames_of(ds):
@@ -198,13 +174,7 @@ def object_colours(result, shot, objects):
 
 def body(args, procs):
     plugins = vlib.require_orthanc("dicomweb") if args.server == "orthanc" else []
-    node = shutil.which("node")
-    if node is None:
-        vlib.missing("node is not installed (Debian package nodejs)")
-    if not os.access(CHROMIUM, os.X_OK):
-        vlib.missing(f"Chromium is not installed ({CHROMIUM}; Debian package chromium)")
-    if not os.path.isdir(os.path.join(HERE, "node_modules", "playwright-core")):
-        vlib.missing(f"npm package playwright-core is not installed: run npm ci in {HERE}")
+    node = vlib.require_browser(HERE, "playwright-core")
     if not os.path.isfile(os.path.join(DIST, "viewer.js")):
         vlib.missing(f"the viewer is not bundled into {DIST}: run npm ci && npm run build in service/viewer")
     import numpy as np

@@ -16,7 +16,6 @@ Needs `npm ci` in tests/browser (deploy/install-deps.sh runs it) and the chromiu
 packages (scalestaind: storescu instead of orthanc-dicomweb); a missing one fails the test.
 """
 import os
-import shutil
 import sys
 import time
 
@@ -26,20 +25,13 @@ import daemon_testlib as lib  # noqa: E402
 import orthanc_viewer_testlib as vlib  # noqa: E402
 
 WIDTH, HEIGHT, SEED = 2048, 1536, 5
-CHROMIUM = "/usr/bin/chromium"
+CHROMIUM = vlib.CHROMIUM
 NODE_TIMEOUT = 150
 
 
 def body(args, procs):
     plugins = vlib.require_orthanc("dicomweb") if args.server == "orthanc" else []
-    node = shutil.which("node")
-    if node is None:
-        vlib.missing("node is not installed (Debian package nodejs)")
-    if not os.access(CHROMIUM, os.X_OK):
-        vlib.missing(f"Chromium is not installed ({CHROMIUM}; Debian package chromium)")
-    for package in ("playwright-core", "dicom-microscopy-viewer", "dicomweb-client"):
-        if not os.path.isdir(os.path.join(HERE, "node_modules", package)):
-            vlib.missing(f"npm package {package} is not installed: run npm ci in {HERE}")
+    node = vlib.require_browser(HERE, "playwright-core", "dicom-microscopy-viewer", "dicomweb-client")
     work = lib.fresh_dir(args.work)
     started = time.monotonic()
     slide = vlib.Slide(args.cli, work, args.codec, WIDTH, HEIGHT, SEED)

@@ -46,6 +46,24 @@ def parse_args():
     return args
 
 
+CHROMIUM = "/usr/bin/chromium"
+
+
+def require_browser(npm_folder, *packages):
+    """node, Debian's Chromium and the npm `packages` installed in `npm_folder` (npm ci), or the test fails
+    saying what to install; returns node's path."""
+    import shutil
+    node = shutil.which("node")
+    if node is None:
+        missing("node is not installed (Debian package nodejs)")
+    if not os.access(CHROMIUM, os.X_OK):
+        missing(f"Chromium is not installed ({CHROMIUM}; Debian package chromium)")
+    for package in packages:
+        if not os.path.isdir(os.path.join(npm_folder, "node_modules", package)):
+            missing(f"npm package {package} is not installed: run npm ci in {npm_folder}")
+    return node
+
+
 def daemon_dicomweb(args, procs, work, files):
     """A scalestaind holding `files` (sent by storescu, its jobs held back by jobs.stable_seconds so it serves
     what was sent); returns the URL of its HTTP server (DICOMweb under /dicom-web, the viewer under /viewer)."""

@@ -11,6 +11,7 @@ generic helpers from here.
 import argparse
 import glob
 import io
+import math
 import os
 import shutil
 import subprocess
@@ -393,3 +394,31 @@ def check_derived_pyramid(fail, name, levels, sources):
     fail.check(fits[-1] and not any(fits[:-1]),
                f"{name}: levels {[m.shape for m in maps]} do not stop at the first fitting one {tile_w}x{tile_h} tile")
     return maps[0] if holds_start else None
+
+BLEND_STEPS = 1000  # pipeline/blend.hpp kBlendSteps
+
+
+def zoom_fade(level, start, overview):
+    if level <= start:
+        return 0.0
+    if level >= overview:
+        return 1.0
+    return math.log(level / start) / math.log(overview / start)
+
+
+def blend(original, importance, colour, factor):
+    """pipeline/blend.hpp: alpha' = (importance/255) min(1, 2f), background = lerp(original, white,
+    max(0, 2f - 1)), out = background (1 - alpha') + colour alpha', f quantised to 1/(2 kBlendSteps),
+    integer arithmetic with round half up."""
+    import numpy as np
+    n = BLEND_STEPS
+    steps = int(math.floor(factor * 2 * n + 0.5))
+    t, u = min(steps, n), max(steps - n, 0)
+    o = original.astype(np.int64)
+    imp = importance.astype(np.int64)[..., None]
+    c = np.asarray(colour, np.int64)
+    background = o * n + (255 - o) * u
+    alpha = imp * t
+    numerator = background * (255 * n - alpha) + c * n * alpha
+    d = 255 * n * n
+    return ((numerator + d // 2) // d).astype(np.uint8)

@@ -20,7 +20,6 @@ On tests/data/dicom/w2d_raw.dicom (uncompressed, so the reference original is ex
   - dciodvfy (dicom3tools) reports no line starting with "Error" for any preview instance.
 """
 import glob
-import math
 import os
 import sys
 
@@ -28,7 +27,6 @@ sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import scalestain_testlib as lib  # noqa: E402
 
-BLEND_STEPS = 1000  # pipeline/blend.hpp kBlendSteps
 DATETIME = "20240102030405"
 MEAN_MAX = 3.0
 PEAK_MAX = 40
@@ -47,32 +45,6 @@ def meanpool2(a):
     s = total.reshape(ph // 2, 2, pw // 2, 2, 3).sum(axis=(1, 3))
     n = count.reshape(ph // 2, 2, pw // 2, 2, 1).sum(axis=(1, 3))
     return ((2 * s + n) // (2 * n)).astype(np.uint8)
-
-
-def zoom_fade(level, start, overview):
-    if level <= start:
-        return 0.0
-    if level >= overview:
-        return 1.0
-    return math.log(level / start) / math.log(overview / start)
-
-
-def blend(original, importance, colour, factor):
-    """pipeline/blend.hpp: alpha' = (importance/255) min(1, 2f), background = lerp(original, white,
-    max(0, 2f - 1)), out = background (1 - alpha') + colour alpha', f quantised to 1/(2 kBlendSteps),
-    integer arithmetic with round half up."""
-    import numpy as np
-    n = BLEND_STEPS
-    steps = int(math.floor(factor * 2 * n + 0.5))
-    t, u = min(steps, n), max(steps - n, 0)
-    o = original.astype(np.int64)
-    imp = importance.astype(np.int64)[..., None]
-    c = np.asarray(colour, np.int64)
-    background = o * n + (255 - o) * u
-    alpha = imp * t
-    numerator = background * (255 * n - alpha) + c * n * alpha
-    d = 255 * n * n
-    return ((numerator + d // 2) // d).astype(np.uint8)
 
 
 def convert(cli, src, out, preview):
@@ -183,14 +155,14 @@ def main():
                "preview tiles differ in size from the pyramid's")
     got_levels = [lib.assemble(lv)[0] for lv in preview] if psizes == sizes else []
     for k, got in enumerate(got_levels):
-        factor = 0.5 * zoom_fade(2 ** k, 1, overview)
+        factor = 0.5 * lib.zoom_fade(2 ** k, 1, overview)
         compare(fail, f"blend 0.5, level {k} (factor {factor:.3f})", got,
-                blend(originals[k], maps[k], colour, factor), tile_rows, tile_columns)
+                lib.blend(originals[k], maps[k], colour, factor), tile_rows, tile_columns)
     # The check can fail: at the overview neither the plain original nor the blend without the zoom fade
     # at the level above it passes it.
     if fail.check(len(got_levels) >= 3, f"{len(got_levels)} preview levels; the test needs three"):
         wrong = [("the plain original", len(maps) - 1, originals[-1]),
-                 ("blend 0.5 without the zoom fade", 1, blend(originals[1], maps[1], colour, 0.5))]
+                 ("blend 0.5 without the zoom fade", 1, lib.blend(originals[1], maps[1], colour, 0.5))]
         for what, k, pixels in wrong:
             ok, text = matches(got_levels[k], pixels, tile_rows, tile_columns)
             print(f"level {k} against {what} (must not match): {text}")
