@@ -97,6 +97,19 @@ std::vector<std::string> default_storage_transfer_syntaxes() {
     };
 }
 
+// The server runs its own accept loop and one DcmThreadSCP (AssociationScp) per association rather than
+// DCMTK's DcmSCPPool, which would otherwise do the same:
+// - DcmSCPPool constructs its workers itself (DcmSCPPool<SCP>::SCPWorker derives from SCP and is default
+//   constructed), so each association's AssociationInfo, the services and the file counter could only
+//   reach it through globals;
+// - it rejects surplus associations itself, so the rejection (and the calling/called AE checks done here
+//   before negotiation) could not be reported through the AssociationObserver and metrics;
+// - stop() here ends a stuck association by shutting down a duplicate of its socket after stop_grace;
+//   DcmSCPPool's stopAfterCurrentAssociations() only lets running associations finish, it has no way to
+//   end one from another thread;
+// - DCMTK 3.6.7 does not listen at all on port 0 (see pick_free_port()).
+// Receiving C-STORE bit-preserving straight to a file with per-instance disk-full handling is done inside
+// the DcmThreadSCP (store_scp.cpp) and would be the same under either.
 struct DicomServer::Impl {
     struct Worker {
         std::thread thread;
@@ -105,7 +118,7 @@ struct DicomServer::Impl {
     };
 
     DicomServerConfig config;
-    DicomHandlers& handlers;
+    DicomServices services;
     DcmSharedSCPConfig scp_config;
     T_ASC_Network* network = nullptr;
     std::uint16_t port = 0;
@@ -119,7 +132,7 @@ struct DicomServer::Impl {
     std::list<Worker> workers;  // std::list: a Worker's address stays valid while it runs
     int active = 0;
 
-    Impl(DicomServerConfig c, DicomHandlers& h) : config(std::move(c)), handlers(h) {}
+    Impl(DicomServerConfig c, DicomServices s) : config(std::move(c)), services(s) {}
 
     void configure() {
         DcmSCPConfig& cfg = *scp_config.operator->();
@@ -133,14 +146,15 @@ struct DicomServer::Impl {
                      "configuring the Verification SOP class", ErrorCode::InvalidArgument);
         // C-GET sends its instances back on the requesting association, in storage contexts the peer
         // proposes with the SCP role for itself; plain senders propose no role and are accepted as before.
-        const bool retrieve = handlers.supports_retrieve();
+        const bool retrieve = services.retrieve != nullptr;
         if (retrieve) cfg.setAlwaysAcceptDefaultRole(OFTrue);
-        for (const std::string& sop_class : config.storage_sop_classes) {
+        for (const std::string& sop_class :
+             services.store || retrieve ? config.storage_sop_classes : std::vector<std::string>{}) {
             dcmtk::check(cfg.addPresentationContext(sop_class.c_str(), uid_list(config.storage_transfer_syntaxes),
                                                     retrieve ? ASC_SC_ROLE_SCUSCP : ASC_SC_ROLE_DEFAULT),
                          "configuring storage SOP class " + sop_class, ErrorCode::InvalidArgument);
         }
-        if (handlers.supports_find()) {
+        if (services.find) {
             dcmtk::check(cfg.addPresentationContext(kStudyRootFindSopClass, uid_list(kUncompressed)),
                          "configuring Study Root C-FIND", ErrorCode::InvalidArgument);
         }
@@ -207,7 +221,7 @@ struct DicomServer::Impl {
             const std::string refusal = refusal_reason(info, result, source, reason);
             if (!refusal.empty()) {
                 reject(assoc, result, source, reason);
-                handlers.on_association_rejected(info, refusal);
+                if (services.observer) services.observer->on_association_rejected(info, refusal);
                 continue;
             }
             start_worker(assoc, std::move(info));
@@ -219,13 +233,24 @@ struct DicomServer::Impl {
         ++active;
         Worker& worker = workers.emplace_back();
         worker.socket = duplicate_socket(assoc);
-        worker.thread = std::thread([this, &worker, assoc, info = std::move(info)]() mutable {
+        worker.thread = std::thread([this, &worker, assoc, info = std::move(info)] {
+            std::string failure;
             try {
-                AssociationScp scp(config, handlers, std::move(info), file_counter);
+                AssociationScp scp(config, services, info, file_counter);
                 scp.setSharedConfig(scp_config);
                 scp.serve(assoc);
+            } catch (const std::exception& e) {
+                failure = e.what();
             } catch (...) {
-                // A handler callback threw outside a DIMSE operation; the association is gone either way.
+                failure = "unknown exception";
+            }
+            if (!failure.empty() && services.observer) {
+                // An observer callback or DCMTK threw outside a DIMSE operation: the association is gone.
+                try {
+                    services.observer->on_association_failed(info, failure);
+                } catch (...) {
+                    // Nobody is left to tell; the worker must still be accounted for below.
+                }
             }
             std::lock_guard done_lock(mutex);
             worker.done = true;
@@ -274,8 +299,8 @@ struct DicomServer::Impl {
     }
 };
 
-DicomServer::DicomServer(DicomServerConfig config, DicomHandlers& handlers)
-    : impl_(std::make_unique<Impl>(std::move(config), handlers)) {
+DicomServer::DicomServer(DicomServerConfig config, DicomServices services)
+    : impl_(std::make_unique<Impl>(std::move(config), services)) {
     const DicomServerConfig& c = impl_->config;
     if (c.ae_title.empty() || c.ae_title.size() > kMaxAeTitle)
         throw Error(ErrorCode::InvalidArgument, "DICOM AE title '" + c.ae_title + "' must have 1 to 16 characters");

@@ -1,14 +1,17 @@
 // The DICOM SCP of the daemon: accepts associations from PACS and scanners, answers C-ECHO, receives
 // C-STORE straight to files (bit-preserving: the data set is written exactly as received, in the transfer
-// syntax it was sent in, never held whole in memory) and hands each file to DicomHandlers::on_store,
-// answers C-FIND (Study Root) through DicomHandlers::on_find when the handlers support it, and serves
-// Study Root C-MOVE and C-GET through on_retrieve / resolve_move_destination when they support retrieve:
+// syntax it was sent in, never held whole in memory) and hands each file to StoreHandler::on_store,
+// answers C-FIND (Study Root) through FindHandler::on_find, and serves Study Root C-MOVE and C-GET through
+// RetrieveHandler::on_retrieve / resolve_move_destination, each only when DicomServices has that handler:
 // C-MOVE sends the files over a new association to the destination (store_scu.hpp), C-GET on the
 // requesting association, in the storage contexts the peer proposed for itself as SCP (role selection),
-// each accepted in the syntax the peer lists first among ours. Both send each file bit-preserving in its
-// own transfer syntax (an uncompressed one also in Explicit or Implicit VR Little Endian); for C-GET, a
-// file in a lossless syntax without a matching context is decoded by DCMTK into an accepted uncompressed
-// one when DCMTK can; any other file the peer has no context for is a failed sub-operation. Pending
+// each accepted in the syntax the peer lists first among ours. C-MOVE proposes each file's own syntax and
+// the uncompressed ones and decodes a file the destination does not take as stored (store_scu.hpp); C-GET
+// sends each file bit-preserving in its own transfer syntax (an uncompressed one also in Explicit or
+// Implicit VR Little Endian), a file in a lossless syntax without a matching context decoded into an
+// accepted uncompressed one when possible; any other file the peer has no context for is a failed
+// sub-operation. Without a StoreHandler but with a RetrieveHandler, the storage contexts are still
+// negotiated (C-GET needs them) and an incoming C-STORE is answered 0x0122 (SOP class not supported). Pending
 // responses carry remaining/completed/failed/warning counts; the final status is success, 0xB000 (some
 // failed), 0xA702 (all failed), 0xFE00 (C-GET cancelled), 0xA801 (unknown move destination) or the
 // query_failure_status() of the handler's Error, with the Failed SOP Instance UID List when any failed.
@@ -75,51 +78,73 @@ enum class StoreReply {
     AlreadyStored,  // an identical instance was stored before: answered as success, the file is dropped
 };
 
-// What the daemon does with DICOM traffic. Every method may be called concurrently from different
+// The services the server offers, each an optional interface (a null pointer in DicomServices: that
+// service's SOP classes are not negotiated). Every method may be called concurrently from different
 // associations (one thread per association), so implementations must be thread-safe. Exceptions other
 // than scalestain::Error are answered as processing failures.
-class DicomHandlers {
-public:
-    virtual ~DicomHandlers() = default;
 
+// C-STORE of the configured storage SOP classes.
+class StoreHandler {
+public:
+    virtual ~StoreHandler() = default;
     // Takes over the file at instance.temp_path (moves it away) or throws scalestain::Error; the code is
     // mapped to the C-STORE status by store_failure_status() (dimse_status.hpp). A file left at
     // temp_path is deleted by the server after the call.
     virtual StoreReply on_store(const IncomingInstance& instance) = 0;
-
-    virtual void on_association_started(const AssociationInfo&) {}
-    // `how`: "released", "aborted" (by the peer), or the error that ended the association.
-    virtual void on_association_ended(const AssociationInfo&, const std::string& /*how*/) {}
-    // A rejected association request (too many associations, calling or called AE not accepted).
-    virtual void on_association_rejected(const AssociationInfo&, const std::string& /*reason*/) {}
     // A C-STORE answered with a failure status: the status and why, for logs and metrics.
     virtual void on_store_refused(const IncomingInstance&, std::uint16_t /*status*/, const std::string& /*why*/) {}
     // A C-STORE whose data set never arrived whole because the DIMSE stream broke (the peer vanished, or
     // broke the protocol, as with an odd-length fragment): no status can be sent, the association ends.
     virtual void on_store_aborted(const IncomingInstance&, const std::string& /*why*/) {}
+};
 
-    // Study Root C-FIND. When supports_find() is false the FIND SOP class is not negotiated.
-    virtual bool supports_find() const { return false; }
+// Study Root C-FIND.
+class FindHandler {
+public:
+    virtual ~FindHandler() = default;
     // Yields each match through `sink`; throws scalestain::Error to fail the query (mapped by
     // query_failure_status()).
-    virtual void on_find(const Query& /*query*/, const MatchSink& /*sink*/) {}
+    virtual void on_find(const Query& query, const MatchSink& sink) = 0;
+};
 
-    // Study Root C-MOVE / C-GET. When supports_retrieve() is false their SOP classes are not negotiated.
-    virtual bool supports_retrieve() const { return false; }
+// Study Root C-MOVE and C-GET.
+class RetrieveHandler {
+public:
+    virtual ~RetrieveHandler() = default;
     // The files of the instances matching `query`; throws scalestain::Error to refuse the retrieve
     // (mapped by query_failure_status()).
-    virtual std::vector<std::string> on_retrieve(const Query& /*query*/) { return {}; }
+    virtual std::vector<std::string> on_retrieve(const Query& query) = 0;
     // Where C-MOVE destination `ae_title` listens; nullopt answers 0xA801 "Move destination unknown".
-    virtual std::optional<MoveDestination> resolve_move_destination(const std::string& /*ae_title*/) {
-        return std::nullopt;
-    }
+    virtual std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) = 0;
+};
+
+// Association events, for logs and metrics.
+class AssociationObserver {
+public:
+    virtual ~AssociationObserver() = default;
+    virtual void on_association_started(const AssociationInfo&) {}
+    // `how`: "released", "aborted" (by the peer), or the error that ended the association.
+    virtual void on_association_ended(const AssociationInfo&, const std::string& /*how*/) {}
+    // A rejected association request (too many associations, calling or called AE not accepted).
+    virtual void on_association_rejected(const AssociationInfo&, const std::string& /*reason*/) {}
+    // The service of an association failed outside any DIMSE operation (an exception a handler or DCMTK
+    // threw where no response could carry it): the association is gone.
+    virtual void on_association_failed(const AssociationInfo&, const std::string& /*what*/) {}
+};
+
+// What the server offers. Not owned: each one must outlive the server.
+struct DicomServices {
+    StoreHandler* store = nullptr;
+    FindHandler* find = nullptr;
+    RetrieveHandler* retrieve = nullptr;
+    AssociationObserver* observer = nullptr;
 };
 
 class DicomServer {
 public:
-    // Keeps a reference to `handlers`, which must outlive the server. Throws Error(InvalidArgument) for
+    // Keeps the pointers of `services`, which must outlive the server. Throws Error(InvalidArgument) for
     // an empty or over-long AE title, max_associations < 1, or a temp_directory that is not a folder.
-    DicomServer(DicomServerConfig config, DicomHandlers& handlers);
+    DicomServer(DicomServerConfig config, DicomServices services);
     // Stops the server (see stop()).
     ~DicomServer();
     DicomServer(const DicomServer&) = delete;

@@ -79,10 +79,6 @@ std::string joined(const std::vector<std::string>& items) {
     return out;
 }
 
-struct DatasetDeleter {
-    void operator()(DcmDataset* dataset) const { delete dataset; }
-};
-
 class Sender {
 public:
     Sender(const StoreScuConfig& config, std::vector<SendResult>& results)
@@ -163,7 +159,7 @@ private:
         const OFCondition sent = DIMSE_storeUser(
             assoc, id, &request, decoded ? nullptr : result.path.c_str(), decoded ? decoded->getDataset() : nullptr,
             nullptr, nullptr, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &response, &raw_detail);
-        const std::unique_ptr<DcmDataset, DatasetDeleter> detail(raw_detail);
+        const std::unique_ptr<DcmDataset> detail(raw_detail);
         const std::string comment = detail ? dcmtk::get_string(*detail, DCM_ErrorComment) : std::string();
         if (sent.bad()) throw Error(ErrorCode::Io, "C-STORE of " + result.path + " to " + peer_ + ": " + sent.text());
         result.dimse_status = response.DimseStatus;

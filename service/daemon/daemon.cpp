@@ -8,7 +8,8 @@
 #include <unistd.h>
 
 #include "pipeline/error.hpp"
-#include "service/dimse/dicom_endpoint.hpp"
+#include "dicom/net/dicom_server.hpp"
+#include "service/dimse/dimse_services.hpp"
 #include "service/forward/forwarder.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/instance_intake.hpp"
@@ -135,12 +136,14 @@ void Daemon::start_processing() {
 void Daemon::start_dicom() {
     // The store's own temp folder: received files are renamed from there into place.
     const std::string temp = (std::filesystem::path(store_->root()) / kTempFolder).string();
-    dicom_ = std::make_unique<DicomEndpoint>(config_.dicom, temp, *intake_, metrics_, *catalog_, config_.destinations);
+    dimse_ =
+        std::make_unique<DimseServices>(*intake_, metrics_, *catalog_, config_.destinations, config_.dicom.ae_title);
+    dicom_ = std::make_unique<DicomServer>(dicom_server_config(config_.dicom, temp), dimse_->services());
     dicom_->start();
     readiness_.add("dicom", [dicom = dicom_.get()] {
-        return dicom->port() ? std::string() : std::string("DICOM port is not bound");
+        return dicom->bound_port() ? std::string() : std::string("DICOM port is not bound");
     });
-    log_info("dicom_listening", {{"ae_title", config_.dicom.ae_title}, {"port", dicom_->port()}});
+    log_info("dicom_listening", {{"ae_title", config_.dicom.ae_title}, {"port", dicom_->bound_port()}});
 }
 
 void Daemon::start_http() {
@@ -193,7 +196,7 @@ void Daemon::stop() {
 }
 
 unsigned short Daemon::http_port() const noexcept { return http_ ? http_->port() : 0; }
-unsigned short Daemon::dicom_port() const noexcept { return dicom_ ? dicom_->port() : 0; }
+unsigned short Daemon::dicom_port() const noexcept { return dicom_ ? dicom_->bound_port() : 0; }
 
 namespace {
 template <class T>

@@ -27,7 +27,8 @@ class Outbox;
 class InstanceIntake;
 class JobWorkers;
 class Scheduler;
-class DicomEndpoint;
+class DicomServer;
+class DimseServices;
 class Forwarder;
 
 class Daemon {
@@ -88,7 +89,8 @@ private:
     std::unique_ptr<Forwarder> forwarder_;
     std::unique_ptr<JobWorkers> workers_;
     std::unique_ptr<Scheduler> scheduler_;
-    std::unique_ptr<DicomEndpoint> dicom_;
+    std::unique_ptr<DimseServices> dimse_;  // before the server, which is destroyed first
+    std::unique_ptr<DicomServer> dicom_;
     std::unique_ptr<HttpServer> http_;
     bool started_ = false;
     bool stopped_ = false;

@@ -21,6 +21,7 @@
 #include <string>
 #include <vector>
 
+#include "dicom/net/dicom_server.hpp"
 #include "dicom/net/query_types.hpp"
 #include "service/forward/destination.hpp"
 #include "service/store/instance_catalog.hpp"
@@ -35,7 +36,7 @@ inline constexpr const char* kMatchCharacterSet = "ISO_IR 192";
 // `key` of VR `vr` under the rules above. Pure, thread-safe.
 bool attribute_matches(const std::string& vr, const std::string& key, const std::string& value);
 
-class QueryHandler {
+class QueryHandler final : public FindHandler, public RetrieveHandler {
 public:
     // Keeps a reference to `catalog`, which must outlive the handler. `destinations` are the C-MOVE
     // destinations (looked up by their ae_title); `retrieve_ae_title` is the AE title returned as Retrieve
@@ -62,6 +63,13 @@ public:
     // Where the C-MOVE destination with AE title `ae_title` listens; nullopt when no configured
     // destination has that AE title (the server answers 0xA801).
     std::optional<MoveDestination> move_destination(const std::string& ae_title) const;
+
+    // The DICOM server's FindHandler and RetrieveHandler: find(), retrieve_files(), move_destination().
+    void on_find(const Query& query, const MatchSink& sink) override { find(query, sink); }
+    std::vector<std::string> on_retrieve(const Query& query) override { return retrieve_files(query); }
+    std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) override {
+        return move_destination(ae_title);
+    }
 
 private:
     InstanceCatalog& catalog_;

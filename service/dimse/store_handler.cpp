@@ -32,37 +32,18 @@ std::string refusal_reason(std::uint16_t status) noexcept {
     }
 }
 
-StoreHandler::StoreHandler(InstanceIntake& intake, DaemonMetrics& metrics, DicomHandlers* queries)
-    : intake_(intake), metrics_(metrics), queries_(queries) {}
+IntakeStoreHandler::IntakeStoreHandler(InstanceIntake& intake, DaemonMetrics& metrics)
+    : intake_(intake), metrics_(metrics) {}
 
-StoreReply StoreHandler::on_store(const IncomingInstance& instance) {
+StoreReply IntakeStoreHandler::on_store(const IncomingInstance& instance) {
     const IntakeResult r = intake_.receive(
         instance.temp_path, IntakeSource{instance.calling_ae, instance.peer_address, instance.association_id},
         instance.sop_class_uid);
     return r.already_stored ? StoreReply::AlreadyStored : StoreReply::Stored;
 }
 
-void StoreHandler::on_association_started(const AssociationInfo& info) {
-    metrics_.associations_active.inc();
-    log_info("association_started", {{"association", info.id},
-                                     {"calling_ae", info.calling_ae},
-                                     {"called_ae", info.called_ae},
-                                     {"peer", info.peer_address}});
-}
-
-void StoreHandler::on_association_ended(const AssociationInfo& info, const std::string& how) {
-    metrics_.associations_active.dec();
-    log_info("association_ended", {{"association", info.id}, {"calling_ae", info.calling_ae}, {"how", how}});
-}
-
-void StoreHandler::on_association_rejected(const AssociationInfo& info, const std::string& reason) {
-    log_warn("association_rejected", {{"calling_ae", info.calling_ae},
-                                      {"called_ae", info.called_ae},
-                                      {"peer", info.peer_address},
-                                      {"reason", reason}});
-}
-
-void StoreHandler::on_store_refused(const IncomingInstance& instance, std::uint16_t status, const std::string& why) {
+void IntakeStoreHandler::on_store_refused(const IncomingInstance& instance, std::uint16_t status,
+                                          const std::string& why) {
     const std::string reason = refusal_reason(status);
     metrics_.instances_refused.with({reason}).inc();
     log_warn("instance_refused", {{"sop", instance.sop_instance_uid},
@@ -74,29 +55,13 @@ void StoreHandler::on_store_refused(const IncomingInstance& instance, std::uint1
                                   {"message", why}});
 }
 
-void StoreHandler::on_store_aborted(const IncomingInstance& instance, const std::string& why) {
+void IntakeStoreHandler::on_store_aborted(const IncomingInstance& instance, const std::string& why) {
     metrics_.instances_refused.with({"stream_broken"}).inc();
     log_warn("instance_aborted", {{"sop", instance.sop_instance_uid},
                                   {"sop_class", instance.sop_class_uid},
                                   {"calling_ae", instance.calling_ae},
                                   {"association", instance.association_id},
                                   {"message", why}});
-}
-
-bool StoreHandler::supports_find() const { return queries_ && queries_->supports_find(); }
-
-void StoreHandler::on_find(const Query& query, const MatchSink& sink) {
-    if (queries_) queries_->on_find(query, sink);
-}
-
-bool StoreHandler::supports_retrieve() const { return queries_ && queries_->supports_retrieve(); }
-
-std::vector<std::string> StoreHandler::on_retrieve(const Query& query) {
-    return queries_ ? queries_->on_retrieve(query) : std::vector<std::string>{};
-}
-
-std::optional<MoveDestination> StoreHandler::resolve_move_destination(const std::string& ae_title) {
-    return queries_ ? queries_->resolve_move_destination(ae_title) : std::nullopt;
 }
 
 }  // namespace scalestain

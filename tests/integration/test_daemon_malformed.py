@@ -16,7 +16,7 @@ the UID's value is replaced in place by one of the same length, so every other b
    broken, so no status can be sent; the daemon aborts the association, logs event=instance_aborted
    (not instance_refused) naming the instance, and counts it under reason stream_broken.
 The statuses are the values of dimse::kCannotUnderstand, kDataSetMismatch and kSopClassNotSupported in
-dicom/net/dimse_status.hpp, which dicom/net/detail/association_scp.cpp (check_received) answers; they are written here as
+dicom/net/dimse_status.hpp, which dicom/net/detail/store_scp.cpp (check_received) answers; they are written here as
 numbers, so that a change of the daemon's answer fails the test.
 Checked after each refusal: the exact status and an Error Comment (0000,0902) that starts with the reason,
 a log line event=instance_refused naming the command's SOP Instance UID with the status and the reason,
@@ -68,7 +68,7 @@ A_ASSOCIATE_RQ, A_ASSOCIATE_AC, A_ASSOCIATE_RJ, P_DATA_TF, A_RELEASE_RQ, A_RELEA
 OUR_MAX_PDU = 16384  # the largest P-DATA-TF variable field we accept (user information sub-item 0x51)
 
 
-# What the Error Comment of each refusal starts with (dicom/net/detail/association_scp.cpp, check_received).
+# What the Error Comment of each refusal starts with (dicom/net/detail/store_scp.cpp, check_received).
 COMMENT_START = {"cannot_understand": "data set cannot be parsed",
                  "data_set_mismatch": "data set does not match the C-STORE command",
                  "sop_class_not_supported": "C-STORE of SOP class"}

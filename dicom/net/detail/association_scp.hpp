@@ -1,8 +1,14 @@
 // Private to the dicom/ module (includes DCMTK): the service of one accepted association, run on its own
-// thread by DicomServer. It answers C-ECHO, receives C-STORE to a file (a full disk refuses the instance,
-// not the association) and checks it before the handler sees it, answers Study Root C-FIND with pending responses and
-// C-CANCEL, and serves Study Root C-MOVE (C-STORE sub-operations over a new association to the destination) and C-GET
-// (C-STORE sub-operations on this association, in the storage contexts the peer proposed with the SCP role).
+// thread by DicomServer: a DcmThreadSCP, DCMTK's class for serving one association, which negotiates with the
+// shared configuration and answers C-ECHO itself. The services it adds are each in their own unit:
+//   store_scp.cpp     C-STORE received to a file (a full disk refuses the instance, not the association),
+//                     checked before the StoreHandler sees it;
+//   find_scp.cpp      Study Root C-FIND with pending responses and C-CANCEL;
+//   retrieve_scp.cpp  Study Root C-MOVE (C-STORE sub-operations over a new association to the destination,
+//                     store_scu.hpp) and C-GET (sub-operations on this association, in the storage contexts
+//                     the peer proposed with the SCP role).
+// A service whose handler is absent from DicomServices is not negotiated, and its requests go to DCMTK's
+// default handling.
 #pragma once
 
 #include <atomic>
@@ -20,11 +26,11 @@ namespace scalestain {
 class AssociationScp : public DcmThreadSCP {
 public:
     // `file_counter` numbers temporary files uniquely across the server's associations.
-    AssociationScp(const DicomServerConfig& config, DicomHandlers& handlers, AssociationInfo info,
+    AssociationScp(const DicomServerConfig& config, const DicomServices& services, AssociationInfo info,
                    std::atomic<std::uint64_t>& file_counter);
 
     // Negotiates and serves `assoc` (an A-ASSOCIATE-RQ already received; ownership passes) until it is
-    // released or aborted, then reports its end to the handlers. Not thread-safe: one call per object.
+    // released or aborted, then reports its end to the observer. Not thread-safe: one call per object.
     void serve(T_ASC_Association* assoc);
 
 protected:
@@ -59,7 +65,7 @@ private:
     std::string temp_file_name();
 
     const DicomServerConfig& config_;
-    DicomHandlers& handlers_;
+    DicomServices services_;
     AssociationInfo info_;
     std::atomic<std::uint64_t>& file_counter_;
     T_ASC_Association* assoc_ = nullptr;  // the association being served (owned by DcmSCP)

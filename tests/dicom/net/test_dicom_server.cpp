@@ -27,7 +27,7 @@ namespace fs = std::filesystem;
 using slide_files::data_file;
 
 // Keeps a copy of every stored instance (named by SOP Instance UID) and records every callback.
-class RecordingHandlers : public DicomHandlers {
+class RecordingHandlers : public StoreHandler, public AssociationObserver {
 public:
     explicit RecordingHandlers(std::string store_dir) : store_dir_(std::move(store_dir)) {}
 
@@ -79,6 +79,8 @@ public:
     }
 
     std::function<void(const IncomingInstance&)> before_store;
+    // C-STORE and association events; no C-FIND, C-MOVE or C-GET.
+    DicomServices services() { return DicomServices{this, nullptr, nullptr, this}; }
 
 private:
     std::string store_dir_;
@@ -97,7 +99,7 @@ protected:
         config.port = 0;
         config.temp_directory = temp_.file("incoming");
         config.stop_grace = std::chrono::seconds(2);
-        server_ = std::make_unique<DicomServer>(config, handlers_);
+        server_ = std::make_unique<DicomServer>(config, handlers_.services());
         server_->start();
         ASSERT_NE(server_->bound_port(), 0);
     }
@@ -295,10 +297,10 @@ TEST_F(DicomServerTest, FullDiskWhileReceivingIsA700AndTheAssociationGoesOn) {
 }
 
 // Answers every study query with two studies, echoing the query's Patient ID.
-class FindHandlers : public RecordingHandlers {
+class FindHandlers : public RecordingHandlers, public FindHandler {
 public:
     using RecordingHandlers::RecordingHandlers;
-    bool supports_find() const override { return true; }
+    DicomServices services() { return DicomServices{this, this, nullptr, this}; }
     void on_find(const Query& query, const MatchSink& sink) override {
         {
             std::lock_guard lock(mutex);
@@ -319,7 +321,7 @@ TEST(DicomServerFind, AnswersStudyRootFindWithPendingMatches) {
     DicomServerConfig config;
     config.port = 0;
     config.temp_directory = temp.file("in");
-    DicomServer server(config, handlers);
+    DicomServer server(config, handlers.services());
     server.start();
     const std::string peer = "-aet TESTSCU -aec SCALESTAIN 127.0.0.1 " + std::to_string(server.bound_port());
     const auto found =
@@ -370,6 +372,45 @@ TEST_F(DicomServerTest, StopAbortsAnAssociationThatDoesNotFinish) {
     ASC_abortAssociation(assoc);
     ASC_destroyAssociation(&assoc);
     ASC_dropNetwork(&network);
+}
+
+// An observer that throws when an association starts, outside any DIMSE operation.
+class ThrowingObserver : public AssociationObserver {
+public:
+    void on_association_started(const AssociationInfo&) override { throw std::runtime_error("observer broke"); }
+    void on_association_failed(const AssociationInfo& info, const std::string& what) override {
+        std::lock_guard lock(mutex);
+        failures.emplace_back(info.calling_ae, what);
+    }
+    std::size_t count() {
+        std::lock_guard lock(mutex);
+        return failures.size();
+    }
+    std::mutex mutex;
+    std::vector<std::pair<std::string, std::string>> failures;
+};
+
+TEST(DicomServerObserver, AnExceptionOutsideADimseOperationIsReportedAsAFailedAssociation) {
+    slide_files::TempDir temp;
+    fs::create_directories(temp.file("in"));
+    ThrowingObserver observer;
+    DicomServerConfig config;
+    config.port = 0;
+    config.temp_directory = temp.file("in");
+    config.stop_grace = std::chrono::seconds(2);
+    DicomServer server(config, DicomServices{nullptr, nullptr, nullptr, &observer});
+    server.start();
+    const std::string echo = "echoscu -aet TESTSCU -aec SCALESTAIN 127.0.0.1 " + std::to_string(server.bound_port());
+    net_test::run(echo);
+    ASSERT_TRUE(net_test::wait_until([&] { return observer.count() == 1; }));
+    {
+        std::lock_guard lock(observer.mutex);
+        EXPECT_EQ(observer.failures[0], (std::pair<std::string, std::string>{"TESTSCU", "observer broke"}));
+    }
+    EXPECT_TRUE(net_test::wait_until([&] { return server.active_associations() == 0; }));
+    net_test::run(echo);  // the server goes on serving
+    EXPECT_TRUE(net_test::wait_until([&] { return observer.count() == 2; }));
+    server.stop();
 }
 
 }  // namespace

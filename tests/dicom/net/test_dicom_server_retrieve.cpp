@@ -27,7 +27,7 @@ using slide_files::data_file;
 const std::vector<std::string> kStudyFiles = {"hd_sm_image.dcm", "hd_sm_image_grayscale.dcm", "hd_sm_image_jpegls.dcm"};
 
 // Serves retrieves from a fixed set of files by their UIDs; resolves "DEST" to `destination_port`.
-class RetrieveHandlers : public DicomHandlers {
+class RetrieveHandlers : public RetrieveHandler {
 public:
     RetrieveHandlers() {
         for (const std::string& name : kStudyFiles) add_file(data_file(name));
@@ -38,10 +38,6 @@ public:
         std::lock_guard lock(mutex_);
         files_.push_back({path, read_instance_header(path)});
     }
-    StoreReply on_store(const IncomingInstance&) override {
-        throw Error(ErrorCode::Unsupported, "this test server does not store");
-    }
-    bool supports_retrieve() const override { return true; }
     std::vector<std::string> on_retrieve(const Query& query) override {
         {
             std::lock_guard lock(mutex_);
@@ -91,7 +87,7 @@ protected:
         config.port = 0;
         config.temp_directory = temp_.file("incoming");
         config.stop_grace = std::chrono::seconds(2);
-        server_ = std::make_unique<DicomServer>(config, handlers_);
+        server_ = std::make_unique<DicomServer>(config, DicomServices{nullptr, nullptr, &handlers_, nullptr});
         server_->start();
     }
     std::string peer(const std::string& tool_options) const {
@@ -281,7 +277,8 @@ TEST_F(DicomServerRetrieveTest, StoreStillAcceptedWithoutRoleSelection) {
     // The storage contexts allow the SCP role for C-GET; a plain sender proposing no role still stores.
     const auto sent = net_test::run("storescu -R -d -aet SENDER -aec SCALESTAIN 127.0.0.1 " +
                                     std::to_string(server_->bound_port()) + " " + data_file("hd_sm_image.dcm"));
-    // The handler refuses the store (0x0122), which shows the context was accepted and the C-STORE reached it.
+    // Without a store handler the store is refused (0x0122), which shows the context was accepted and the
+    // C-STORE reached the server.
     EXPECT_NE(sent.output.find("0x0122"), std::string::npos) << sent.output;
 }
 

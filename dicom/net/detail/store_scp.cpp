@@ -1,0 +1,156 @@
+// C-STORE: the data set received straight to a file, checked, then handed to the StoreHandler.
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <system_error>
+
+#include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmdata/dcfilefo.h>
+#include <dcmtk/dcmdata/dcostrmf.h>
+
+#include "dicom/core/dcmtk_util.hpp"
+#include "dicom/net/detail/association_scp.hpp"
+#include "dicom/net/detail/dimse_refusal.hpp"
+#include "dicom/net/detail/draining_file_stream.hpp"
+
+namespace scalestain {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Values larger than this stay on disk while a received file is parsed: the check walks the whole data
+// set (a truncated stream fails) without reading Pixel Data into memory, not even the fragments of glass
+// tiles, which compress below 4 KB and would add up with the slide's size.
+constexpr Uint32 kCheckMaxReadLength = 256;
+
+// Why the file just received cannot be handed to the store handler, or nullopt when it can.
+std::optional<Refusal> check_received(const std::string& path, const T_DIMSE_C_StoreRQ& request,
+                                      const std::string& negotiated_class) {
+    const std::string command_class = request.AffectedSOPClassUID;
+    const std::string command_instance = request.AffectedSOPInstanceUID;
+    if (command_class != negotiated_class) {
+        return Refusal{dimse::kSopClassNotSupported,
+                       "C-STORE of SOP class " + command_class + " on a presentation context for " + negotiated_class};
+    }
+    DcmFileFormat file;
+    const OFCondition loaded =
+        file.loadFile(path.c_str(), EXS_Unknown, EGL_noChange, kCheckMaxReadLength, ERM_fileOnly);
+    if (loaded.bad()) {
+        const DimseStatus status = store_failure_status(ErrorCode::CorruptData);
+        // The reason first: the Error Comment keeps 64 characters, the log line has the instance anyway.
+        return Refusal{status.code, std::string("data set cannot be parsed: ") + loaded.text() + " (instance " +
+                                        command_instance + ")"};
+    }
+    DcmDataset& ds = *file.getDataset();
+    const std::string data_class = dcmtk::get_string(ds, DCM_SOPClassUID);
+    const std::string data_instance = dcmtk::get_string(ds, DCM_SOPInstanceUID);
+    if (data_class != command_class || data_instance != command_instance) {
+        return Refusal{dimse::kDataSetMismatch, "data set does not match the C-STORE command: it has SOP class '" +
+                                                    data_class + "' and instance '" + data_instance +
+                                                    "', the command " + command_class + " / " + command_instance};
+    }
+    return std::nullopt;
+}
+
+// The refusal of an instance whose file could not be written: out of resources for a full disk or quota
+// (the peer may retry later or elsewhere), a processing failure for anything else.
+Refusal write_refusal(int error, const IncomingInstance& instance, const std::string& folder) {
+    const bool full = error == ENOSPC || error == EDQUOT;
+    const DimseStatus status = store_failure_status(full ? ErrorCode::ResourceExhausted : ErrorCode::Io);
+    return Refusal{status.code, std::string(full ? "no space left" : "cannot write") + " receiving " +
+                                    instance.sop_instance_uid + " into " + folder + ": " + std::strerror(error)};
+}
+
+void remove_quietly(const std::string& path) {
+    std::error_code ec;
+    fs::remove(path, ec);
+}
+
+}  // namespace
+
+std::string AssociationScp::temp_file_name() {
+    // The process id keeps names unique across restarts sharing the folder; leftovers of a crash are
+    // never mistaken for a file being received.
+    return (fs::path(config_.temp_directory) /
+            ("incoming-" + std::to_string(::getpid()) + "-" + std::to_string(info_.id) + "-" +
+             std::to_string(++file_counter_) + ".part"))
+        .string();
+}
+
+OFCondition AssociationScp::handle_store(T_DIMSE_C_StoreRQ& request, const DcmPresentationContextInfo& context) {
+    IncomingInstance instance;
+    instance.temp_path = temp_file_name();
+    instance.calling_ae = info_.calling_ae;
+    instance.peer_address = info_.peer_address;
+    instance.association_id = info_.id;
+    instance.sop_class_uid = request.AffectedSOPClassUID;
+    instance.sop_instance_uid = request.AffectedSOPInstanceUID;
+    instance.transfer_syntax_uid = context.acceptedTransferSyntax.c_str();
+
+    int write_error = 0;
+    const OFCondition received =
+        receive_data_set(request, context.presentationContextID, instance.temp_path, write_error);
+    if (received.bad()) {
+        // The DIMSE stream itself broke: no response can be sent and the association ends.
+        remove_quietly(instance.temp_path);
+        if (services_.store)
+            services_.store->on_store_aborted(instance,
+                                              std::string("receiving the data set failed: ") + received.text());
+        return received;
+    }
+
+    std::optional<Refusal> refusal;
+    if (!services_.store) {
+        // The storage contexts are there for C-GET only.
+        refusal = Refusal{dimse::kSopClassNotSupported, "this server does not store instances"};
+    } else if (write_error != 0) {
+        refusal = write_refusal(write_error, instance, config_.temp_directory);
+    } else {
+        refusal = check_received(instance.temp_path, request, context.abstractSyntax.c_str());
+    }
+    if (!refusal) refusal = refusal_of([&] { services_.store->on_store(instance); }, store_failure_status);
+    remove_quietly(instance.temp_path);
+    if (!refusal) return sendSTOREResponse(context.presentationContextID, request, dimse::kSuccess);
+
+    if (services_.store) services_.store->on_store_refused(instance, refusal->status, refusal->why);
+    DcmDataset detail = error_comment(refusal->why);
+    return sendSTOREResponse(context.presentationContextID, request.MessageID, request.AffectedSOPClassUID,
+                             request.AffectedSOPInstanceUID, refusal->status, &detail);
+}
+
+OFCondition AssociationScp::receive_data_set(const T_DIMSE_C_StoreRQ& request, T_ASC_PresentationContextID context_id,
+                                             const std::string& path, int& write_error) {
+    if (request.DataSetType == DIMSE_DATASET_NULL) return DIMSE_BADMESSAGE;
+    // DCMTK writes the file meta information; its own stream would end the association on a failed
+    // write, so the data set goes through one that drains the network whatever the disk does.
+    // DcmOutputFileStream reports no error of its closing flush: errno tells a full disk there, and a meta
+    // header cut short any other way fails the parse check after receiving.
+    DcmOutputFileStream* created_stream = nullptr;
+    errno = 0;
+    const OFCondition created =
+        DIMSE_createFilestream(path.c_str(), &request, assoc_, context_id, OFTrue, &created_stream);
+    std::unique_ptr<DcmOutputFileStream> meta(created_stream);
+    if (meta) meta->flush();
+    const bool meta_written = created.good() && meta && meta->good();
+    meta.reset();  // closes the file
+    const int meta_error =
+        !meta_written ? (errno != 0 ? errno : EIO) : (errno == ENOSPC || errno == EDQUOT ? errno : 0);
+
+    DrainingFileStream stream(path, meta_error);
+    T_ASC_PresentationContextID data_context = context_id;
+    const OFCondition received = DIMSE_receiveDataSetInFile(
+        assoc_, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &data_context, &stream, nullptr, nullptr);
+    stream.close();
+    write_error = stream.error();
+    if (received.bad()) return received;
+    if (data_context != context_id)
+        return makeDcmnetCondition(DIMSEC_INVALIDPRESENTATIONCONTEXTID, OF_error,
+                                   "the C-STORE data set arrived on another presentation context than its command");
+    return EC_Normal;
+}
+
+}  // namespace scalestain
