@@ -12,6 +12,21 @@ namespace scalestain {
 
 enum class QueryLevel { Patient, Study, Series, Image };
 
+// The Query/Retrieve Level's value: "PATIENT", "STUDY", "SERIES", "IMAGE".
+constexpr const char* level_name(QueryLevel level) noexcept {
+    switch (level) {
+        case QueryLevel::Patient:
+            return "PATIENT";
+        case QueryLevel::Study:
+            return "STUDY";
+        case QueryLevel::Series:
+            return "SERIES";
+        case QueryLevel::Image:
+            return "IMAGE";
+    }
+    return "STUDY";
+}
+
 // One attribute of a query identifier or of a match, in DICOM string form (multiple values joined by
 // '\\'; dates as YYYYMMDD, ranges as "A-B", wildcards '*' and '?' as in PS3.4 C.2.2.2). An empty value in a
 // query is a return key (universal match).

@@ -16,6 +16,7 @@
 #include "pipeline/error.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/log.hpp"
+#include "service/http/query_string.hpp"
 #include "service/dicomweb/multipart.hpp"
 #include "service/dimse/query_handler.hpp"
 #include "service/jobs/instance_intake.hpp"

@@ -38,8 +38,4 @@ void append_part(std::string& out, std::string_view boundary, std::string_view c
 // The closing delimiter "--boundary--\r\n".
 void close_multipart(std::string& out, std::string_view boundary);
 
-// Query string pairs in order, keys and values percent-decoded ('+' as space). Throws
-// Error(InvalidArgument) for a malformed escape.
-std::vector<std::pair<std::string, std::string>> parse_query(std::string_view query);
-
 }  // namespace scalestain

@@ -128,20 +128,6 @@ bool one_value_matches(const std::string& vr, const std::string& key, const std:
            });
 }
 
-const char* level_text(QueryLevel level) {
-    switch (level) {
-        case QueryLevel::Patient:
-            return "PATIENT";
-        case QueryLevel::Study:
-            return "STUDY";
-        case QueryLevel::Series:
-            return "SERIES";
-        case QueryLevel::Image:
-            return "IMAGE";
-    }
-    return "?";
-}
-
 void require_study_root(const Query& query) {
     if (query.level == QueryLevel::Patient)
         throw Error(ErrorCode::InvalidArgument, "Query/Retrieve Level PATIENT is not part of the Study Root model");
@@ -302,7 +288,7 @@ std::vector<std::string> QueryHandler::retrieve_files(const Query& query) {
                                                                      : kSopInstanceUid;
     const QueryAttribute* key = key_of(query, unique);
     if (!key || trim(key->value).empty()) {
-        throw Error(ErrorCode::InvalidArgument, std::string("retrieve at level ") + level_text(query.level) +
+        throw Error(ErrorCode::InvalidArgument, std::string("retrieve at level ") + level_name(query.level) +
                                                     " needs a value for its unique key (" +
                                                     (unique == kStudyInstanceUid    ? "Study Instance UID"
                                                      : unique == kSeriesInstanceUid ? "Series Instance UID"

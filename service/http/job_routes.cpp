@@ -4,6 +4,7 @@
 
 #include "pipeline/error.hpp"
 #include "service/common/json_text.hpp"
+#include "service/http/query_string.hpp"
 
 namespace scalestain {
 namespace {
@@ -25,29 +26,20 @@ std::int64_t positive_number(std::string_view text, const char* what) {
     return value;
 }
 
-// The job list's filter from the query string. The values it takes (state names, UIDs, numbers) never
-// need percent-encoding, so none is decoded.
+// The job list's filter from the query string.
 std::pair<JobFilter, std::size_t> list_parameters(std::string_view query) {
     JobFilter filter;
     std::size_t limit = kDefaultLimit;
-    while (!query.empty()) {
-        const std::size_t amp = query.find('&');
-        const std::string_view pair = query.substr(0, amp);
-        query = amp == std::string_view::npos ? std::string_view{} : query.substr(amp + 1);
-        if (pair.empty()) continue;
-        const std::size_t eq = pair.find('=');
-        const std::string_view key = pair.substr(0, eq);
-        const std::string_view value = eq == std::string_view::npos ? std::string_view{} : pair.substr(eq + 1);
+    for (const auto& [key, value] : parse_query(query)) {
         if (key == "state") filter.state = job_state_from(value);
-        else if (key == "series") filter.series_instance_uid = std::string(value);
+        else if (key == "series") filter.series_instance_uid = value;
         else if (key == "limit") {
             const std::int64_t n = positive_number(value, "limit");
             if (n > std::int64_t(kMaxLimit))
                 throw Error(ErrorCode::InvalidArgument, "limit must be at most " + std::to_string(kMaxLimit));
             limit = std::size_t(n);
         } else {
-            throw Error(ErrorCode::InvalidArgument,
-                        "unknown parameter '" + std::string(key) + "' (state, series, limit)");
+            throw Error(ErrorCode::InvalidArgument, "unknown parameter '" + key + "' (state, series, limit)");
         }
     }
     return {filter, limit};

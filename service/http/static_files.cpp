@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cctype>
 #include <fstream>
-#include <sstream>
+#include <iterator>
 
 namespace scalestain {
 namespace {
@@ -14,10 +14,6 @@ bool is_safe_name(const std::string& name) {
     if (name.empty() || name.front() == '.' || name.size() > 255) return false;
     return std::all_of(name.begin(), name.end(),
                        [](unsigned char c) { return std::isalnum(c) != 0 || c == '.' || c == '_' || c == '-'; });
-}
-
-bool ends_with(const std::string& text, const std::string& suffix) {
-    return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 HttpResponse serve_file(const HttpRequest& request, const std::string& folder, const std::string& name) {
@@ -40,11 +36,9 @@ HttpResponse serve_file(const HttpRequest& request, const std::string& folder, c
         return response;
     }
     std::ifstream in(path, std::ios::binary);
-    std::ostringstream bytes;
-    bytes << in.rdbuf();
-    if (!in.good() && !in.eof()) return HttpResponse::text(500, "cannot read " + path + "\n");
+    response.body.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) return HttpResponse::text(500, "cannot read " + path + "\n");
     response.content_type = content_type_of(name);
-    response.body = bytes.str();
     return response;
 }
 
@@ -63,7 +57,7 @@ std::string content_type_of(const std::string& name) {
         {".txt", "text/plain; charset=utf-8"},
     };
     for (const auto& [extension, type] : kTypes)
-        if (ends_with(name, extension)) return type;
+        if (name.ends_with(extension)) return type;
     return "application/octet-stream";
 }
 

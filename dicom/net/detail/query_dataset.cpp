@@ -9,20 +9,6 @@
 
 namespace scalestain {
 
-const char* level_name(QueryLevel level) noexcept {
-    switch (level) {
-        case QueryLevel::Patient:
-            return "PATIENT";
-        case QueryLevel::Study:
-            return "STUDY";
-        case QueryLevel::Series:
-            return "SERIES";
-        case QueryLevel::Image:
-            return "IMAGE";
-    }
-    return "STUDY";
-}
-
 Query query_from_identifier(DcmDataset& identifier) {
     Query query;
     const std::string level = dcmtk::get_string(identifier, DCM_QueryRetrieveLevel);

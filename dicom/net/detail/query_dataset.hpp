@@ -18,7 +18,4 @@ Query query_from_identifier(DcmDataset& identifier);
 // Error(InvalidArgument) for an attribute whose VR is not a string VR DCMTK knows. Thread-safe.
 void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDataset& out);
 
-// "PATIENT", "STUDY", "SERIES", "IMAGE".
-const char* level_name(QueryLevel level) noexcept;
-
 }  // namespace scalestain
