@@ -2,9 +2,7 @@
 
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
 #include <cstdio>
-#include <deque>
 #include <exception>
 #include <filesystem>
 #include <memory>
@@ -13,6 +11,7 @@
 #include <tuple>
 #include <utility>
 
+#include "convert/detail/writer_sink.hpp"
 #include "dicom/read/frame_source.hpp"
 #include "dicom/core/uid_generator.hpp"
 #include "pipeline/error.hpp"
@@ -55,91 +54,6 @@ std::string preset_name(const std::string& spec) {
     if (spec.find(':') != std::string::npos) return "custom";
     return std::string(find_stain_preset(spec).name);
 }
-
-// Hands tiles to the writer on a thread of its own, so that encoding and writing overlap with decoding
-// and deconvolution of the next strip instead of leaving a core idle. The queue is bounded (kMaxQueued
-// tiles), so memory stays at a few tiles however far the builder runs ahead. Tiles reach the writer in the
-// order the builder emitted them, which keeps the output byte-identical at any thread count.
-class WriterSink final : public TileSink {
-public:
-    // Builder levels below `first_level` are dropped; level L is written as the writer's L - first_level.
-    WriterSink(DerivedSeriesWriter& writer, int first_level)
-        : writer_(writer), first_level_(first_level), thread_([this] { run(); }) {}
-    ~WriterSink() override { stop(); }
-    WriterSink(const WriterSink&) = delete;
-    WriterSink& operator=(const WriterSink&) = delete;
-
-    void write_tile(const PyramidTile& tile) override {
-        if (tile.level < first_level_) return;
-        GrayImage copy(tile.pixels.width(), tile.pixels.height());
-        copy_pixels<std::uint8_t>(tile.pixels, copy.view());
-        std::unique_lock lock(mutex_);
-        space_.wait(lock, [this] { return queue_.size() < kMaxQueued || failure_; });
-        if (failure_) std::rethrow_exception(failure_);
-        queue_.push_back({tile.level - first_level_, std::move(copy)});
-        ++tiles;
-        ready_.notify_one();
-    }
-
-    // Waits until every queued tile is written; rethrows the writer's error, if any.
-    void drain() {
-        std::unique_lock lock(mutex_);
-        space_.wait(lock, [this] { return (queue_.empty() && !busy_) || failure_; });
-        if (failure_) std::rethrow_exception(failure_);
-    }
-
-    std::uint64_t tiles = 0;
-
-private:
-    static constexpr std::size_t kMaxQueued = 64;
-    struct Item {
-        int level;
-        GrayImage pixels;
-    };
-
-    void run() {
-        std::unique_lock lock(mutex_);
-        for (;;) {
-            ready_.wait(lock, [this] { return !queue_.empty() || stopping_; });
-            if (queue_.empty()) return;
-            Item item = std::move(queue_.front());
-            queue_.pop_front();
-            busy_ = true;
-            lock.unlock();
-            std::exception_ptr error;
-            try {
-                writer_.add_tile(item.level, item.pixels.view());
-            } catch (...) {
-                error = std::current_exception();
-            }
-            lock.lock();
-            busy_ = false;
-            if (error && !failure_) failure_ = error;
-            if (failure_) queue_.clear();
-            space_.notify_all();
-        }
-    }
-
-    void stop() {
-        {
-            const std::lock_guard lock(mutex_);
-            stopping_ = true;
-        }
-        ready_.notify_all();
-        if (thread_.joinable()) thread_.join();
-    }
-
-    DerivedSeriesWriter& writer_;
-    const int first_level_;
-    std::mutex mutex_;
-    std::condition_variable ready_;
-    std::condition_variable space_;
-    std::deque<Item> queue_;
-    bool busy_ = false;
-    bool stopping_ = false;
-    std::exception_ptr failure_;
-    std::thread thread_;  // last: starts once the members above exist
-};
 
 // Serialises notes from worker threads into the caller's handler.
 class NoteSink {
@@ -452,7 +366,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         written.levels.erase(written.levels.begin(), written.levels.begin() + first_level);
         DerivedSeriesWriter writer(written);
         out.series_instance_uid = writer.uids().series_instance_uid;
-        WriterSink sink(writer, first_level);
+        WriterSink sink(writer, written, first_level, pool.size());
         std::optional<PreviewSeries> preview;
         if (preview_options && preview_options->sensitivity_label == out.sensitivity_label)
             preview.emplace(spec, *preview_options, deconvolver.colour(),

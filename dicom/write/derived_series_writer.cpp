@@ -1,8 +1,10 @@
 #include "dicom/write/derived_series_writer.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 
 #include "dicom/write/detail/derived_dataset.hpp"
 #include "dicom/write/detail/instance_file.hpp"
@@ -175,13 +177,12 @@ struct DerivedSeriesWriter::Impl {
     DerivedSeriesSpec spec;
     DerivedSeriesUids uids;
     std::unique_ptr<DerivedDatasetBuilder> builder;
-    std::unique_ptr<FrameEncoder> encoder;
+    std::optional<DerivedTileEncoder> encoder;  // add_tile's
+    EncodedTile encoded;
     std::vector<LevelState> levels;
     std::vector<int> first_instance_number;  // per level
     int frames_per_instance = 0;
     std::vector<WrittenInstance> written;
-    GrayImage padded;
-    std::vector<std::uint8_t> encoded;
 
     int frames_in_part(int level, int part) const {
         return std::min(frames_per_instance, levels[std::size_t(level)].tiles - part * frames_per_instance);
@@ -231,7 +232,7 @@ DerivedSeriesWriter::DerivedSeriesWriter(DerivedSeriesSpec spec) : impl_(std::ma
         throw Error(ErrorCode::NotFound, "output directory does not exist: " + spec.output_directory);
     if (spec.content_datetime.empty()) spec.content_datetime = local_datetime_now();
     m.spec = std::move(spec);
-    m.encoder = make_frame_encoder(m.spec.codec, m.spec.jpeg_quality);
+    m.encoder.emplace(m.spec);
     m.builder = std::make_unique<DerivedDatasetBuilder>(m.spec, m.uids);
     m.frames_per_instance = frames_per_instance(m.spec);
     int instance_number = 1;
@@ -243,7 +244,6 @@ DerivedSeriesWriter::DerivedSeriesWriter(DerivedSeriesSpec spec) : impl_(std::ma
         m.first_instance_number.push_back(instance_number);
         instance_number += int(m.uids.instance_uids[i].size());
     }
-    m.padded = GrayImage(m.spec.tile_columns, m.spec.tile_rows);
 }
 
 DerivedSeriesWriter::~DerivedSeriesWriter() {
@@ -265,7 +265,35 @@ int DerivedSeriesWriter::remaining_tiles(int level) const {
     return state.tiles - state.next_tile;
 }
 
+DerivedTileEncoder::DerivedTileEncoder(const DerivedSeriesSpec& spec)
+    : tile_columns_(spec.tile_columns),
+      tile_rows_(spec.tile_rows),
+      encoder_(make_frame_encoder(spec.codec, spec.jpeg_quality)),
+      padded_(spec.tile_columns, spec.tile_rows) {}
+
+void DerivedTileEncoder::encode(ConstGrayView tile, EncodedTile& out) {
+    if (tile.width() < 1 || tile.height() < 1 || tile.width() > tile_columns_ || tile.height() > tile_rows_)
+        throw Error(ErrorCode::InvalidArgument, "tile of " + std::to_string(tile.width()) + "x" +
+                                                    std::to_string(tile.height()) + " for frames of " +
+                                                    std::to_string(tile_columns_) + "x" + std::to_string(tile_rows_));
+    ConstGrayView frame = tile;
+    if (tile.width() != tile_columns_ || tile.height() != tile_rows_) {
+        // TILED_FULL frames are whole tiles: the part outside the matrix is background (no stain).
+        std::fill(padded_.data(), padded_.data() + padded_.size_bytes(), std::uint8_t(0));
+        copy_pixels(tile, padded_.view().sub(0, 0, tile.width(), tile.height()));
+        frame = padded_.view();
+    }
+    out.width = tile.width();
+    out.height = tile.height();
+    encoder_->encode(frame, out.frame);
+}
+
 void DerivedSeriesWriter::add_tile(int level, ConstGrayView tile) {
+    impl_->encoder->encode(tile, impl_->encoded);
+    add_encoded_tile(level, impl_->encoded);
+}
+
+void DerivedSeriesWriter::add_encoded_tile(int level, const EncodedTile& tile) {
     Impl& m = *impl_;
     if (remaining_tiles(level) == 0)
         throw Error(ErrorCode::InvalidArgument, "level " + std::to_string(level) + " already has all its tiles");
@@ -275,25 +303,17 @@ void DerivedSeriesWriter::add_tile(int level, ConstGrayView tile) {
     const int row = state.next_tile / state.tiles_across;
     const int inside_w = std::min(m.spec.tile_columns, size.columns - col * m.spec.tile_columns);
     const int inside_h = std::min(m.spec.tile_rows, size.rows - row * m.spec.tile_rows);
-    const bool full = tile.width() == m.spec.tile_columns && tile.height() == m.spec.tile_rows;
-    if (!full && (tile.width() != inside_w || tile.height() != inside_h))
+    const bool full = tile.width == m.spec.tile_columns && tile.height == m.spec.tile_rows;
+    if (!full && (tile.width != inside_w || tile.height != inside_h))
         throw Error(ErrorCode::InvalidArgument, "tile (" + std::to_string(col) + ", " + std::to_string(row) +
                                                     ") of level " + std::to_string(level) + " is " +
-                                                    std::to_string(tile.width()) + "x" + std::to_string(tile.height()) +
+                                                    std::to_string(tile.width) + "x" + std::to_string(tile.height) +
                                                     ", expected " + std::to_string(m.spec.tile_columns) + "x" +
                                                     std::to_string(m.spec.tile_rows) + " or " +
                                                     std::to_string(inside_w) + "x" + std::to_string(inside_h));
-    ConstGrayView frame = tile;
-    if (!full) {
-        // TILED_FULL frames are whole tiles: the part outside the matrix is background (no stain).
-        std::fill(m.padded.data(), m.padded.data() + m.padded.size_bytes(), std::uint8_t(0));
-        copy_pixels(tile, m.padded.view().sub(0, 0, tile.width(), tile.height()));
-        frame = m.padded.view();
-    }
     if (!state.stream) m.open_part(level);
-    m.encoder->encode(frame, m.encoded);
-    state.stream->write_frame(m.encoded);
-    state.stored_bytes += m.encoded.size();
+    state.stream->write_frame(tile.frame);
+    state.stored_bytes += tile.frame.size();
     ++state.next_tile;
     if (state.next_tile == state.tiles || state.next_tile % m.frames_per_instance == 0) m.close_part(level);
 }

@@ -135,6 +135,32 @@ DerivedSeriesUids derived_series_uids(const DerivedSeriesSpec& spec);
 // times its spacing when 0), with the spec's origin. Pure; the level index must be valid.
 LevelGeometry derived_level_geometry(const DerivedSeriesSpec& spec, int level);
 
+// A tile of a derived level encoded as one frame (DerivedTileEncoder), ready for add_encoded_tile.
+struct EncodedTile {
+    int width = 0;  // of the tile as given: edge tiles may be smaller, their frame is padded to the tile size
+    int height = 0;
+    std::vector<std::uint8_t> frame;
+};
+
+// Pads and encodes tiles as a writer of `spec` does (its tile size, codec and JPEG quality). Encoding is
+// nearly all of a writer's work, and the frames of one level must still be written in order: with one
+// encoder per thread, tiles are encoded in parallel and a single thread writes them (add_encoded_tile).
+// Not thread-safe itself (the encoder keeps scratch buffers and its cache of constant tiles).
+class DerivedTileEncoder {
+public:
+    // Throws Error(Unsupported) for a codec this build cannot encode.
+    explicit DerivedTileEncoder(const DerivedSeriesSpec& spec);
+    // `tile` at most tile_columns x tile_rows; the part outside it is written as 0 ("no stain").
+    // Throws Error(InvalidArgument) for a larger tile, Error(Internal) when the codec library fails.
+    void encode(ConstGrayView tile, EncodedTile& out);
+
+private:
+    int tile_columns_;
+    int tile_rows_;
+    std::unique_ptr<FrameEncoder> encoder_;
+    GrayImage padded_;
+};
+
 // Not thread-safe: call from one thread (or serialise calls).
 class DerivedSeriesWriter {
 public:
@@ -156,6 +182,9 @@ public:
     // full tile size. Throws Error(InvalidArgument) for a level index out of range, a wrong tile size or a
     // tile beyond the level's last, Error(Io) or Error(ResourceExhausted) (disk full) when writing fails.
     void add_tile(int level, ConstGrayView tile);
+    // add_tile for a tile encoded beforehand by a DerivedTileEncoder of this writer's spec; the same checks
+    // on tile.width x tile.height and the same order.
+    void add_encoded_tile(int level, const EncodedTile& tile);
 
     // Tiles still expected for `level`.
     int remaining_tiles(int level) const;
