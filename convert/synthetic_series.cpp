@@ -8,11 +8,16 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <string_view>
+#include <vector>
 
 #include "dicom/write/srgb_profile.hpp"
 #include "pipeline/codec_jpeg.hpp"
 #include "pipeline/error.hpp"
+#include "pipeline/image_codec.hpp"
 #include "pipeline/pyramid_builder.hpp"
+#include "platform/file_io.hpp"
+#include "platform/sha256.hpp"
 #include "convert/detail/tiff_writer.hpp"
 
 namespace scalestain {
@@ -216,6 +221,28 @@ void validate(const SyntheticSeriesOptions& o) {
         throw Error(ErrorCode::InvalidArgument,
                     "a TIFF needs a tile size that is a multiple of 16, got " + std::to_string(o.tile));
     if (!(o.pixel_spacing_mm > 0)) throw Error(ErrorCode::InvalidArgument, "pixel spacing must be positive");
+    if (!o.texture_path.empty() && (o.slide.dab_objects_per_megapixel != 0 || o.sparse))
+        throw Error(ErrorCode::InvalidArgument,
+                    "a texture slide has no synthetic DAB objects and no glass tiles: density 0, not sparse");
+}
+
+// Pixel (x, y) of a plane tiled with `texture` mirrored at every edge (period twice its size).
+int mirrored(int coordinate, int size) {
+    const int m = coordinate % (2 * size);
+    return m < size ? m : 2 * size - 1 - m;
+}
+
+void render_texture(const RgbImage& texture, int x0, int y0, RgbView out) {
+    for (int y = 0; y < out.height(); ++y) {
+        const int ty = mirrored(y0 + y, texture.height());
+        for (int x = 0; x < out.width(); ++x) out.at(x, y) = texture.at(mirrored(x0 + x, texture.width()), ty);
+    }
+}
+
+RgbImage read_texture(const std::string& path) {
+    RgbImage image = decode_rgb(read_file(path));
+    if (image.width() < 1 || image.height() < 1) throw Error(ErrorCode::InvalidArgument, "empty texture " + path);
+    return image;
 }
 
 }  // namespace
@@ -234,12 +261,19 @@ std::string synthetic_series_identity(const SyntheticSeriesOptions& o) {
     if (is_lossy(o.codec)) text += ";quality=" + std::to_string(o.jpeg_quality);
     text += std::string(";sparse=") + (o.sparse ? "1" : "0") + ";levels=" + std::to_string(o.levels) +
             ";spacing=" + g17(o.pixel_spacing_mm);
+    if (!o.texture_path.empty()) {
+        const std::vector<std::uint8_t> bytes = read_file(o.texture_path);
+        text +=
+            ";texture=" + to_hex(sha256(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size())));
+    }
     return text;
 }
 
 SyntheticSeriesResult write_synthetic_series(const SyntheticSeriesOptions& options, ThreadPool& pool) {
     validate(options);
     const SyntheticSlide slide(options.slide);
+    const std::optional<RgbImage> texture =
+        options.texture_path.empty() ? std::nullopt : std::optional<RgbImage>(read_texture(options.texture_path));
     const std::optional<GlassDetector> glass =
         options.sparse ? std::optional<GlassDetector>(std::in_place, options.slide) : std::nullopt;
     std::error_code ec;
@@ -271,8 +305,9 @@ SyntheticSeriesResult write_synthetic_series(const SyntheticSeriesOptions& optio
     spec.sparse = options.sparse;
     spec.container_identifier = "SYNTH-" + std::to_string(options.slide.seed);
     spec.patient_id = "SYNTH-" + std::to_string(options.slide.seed);
-    spec.series_description = "Synthetic H-DAB slide " + std::to_string(slide.width()) + "x" +
-                              std::to_string(slide.height()) + ", seed " + std::to_string(options.slide.seed);
+    spec.series_description = std::string(texture ? "Tissue texture slide " : "Synthetic H-DAB slide ") +
+                              std::to_string(slide.width()) + "x" + std::to_string(slide.height()) + ", seed " +
+                              std::to_string(options.slide.seed);
     spec.icc_profile = srgb_icc_profile();
     spec.software_version = options.software_version;
     spec.content_datetime = options.content_datetime;
@@ -305,7 +340,8 @@ SyntheticSeriesResult write_synthetic_series(const SyntheticSeriesOptions& optio
         pool.parallel_for(std::size_t(across), [&](std::size_t c) {
             const int x = int(c) * options.tile;
             const RgbView tile = strip.view().sub(x, 0, options.tile, h);
-            slide.render(x, y, tile);
+            if (texture) render_texture(*texture, x, y, tile);
+            else slide.render(x, y, tile);
             if (glass) {
                 const int w = std::min(options.tile, slide.width() - x);
                 base_glass[std::size_t(row) * std::size_t(across) + c] = glass->is_glass(tile.sub(0, 0, w, h), x, y);

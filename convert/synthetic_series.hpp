@@ -28,8 +28,13 @@ struct SyntheticSeriesOptions {
     // TILED_SPARSE, leaving out tiles that are entirely glass: pixel for pixel what the same slide renders
     // with no tissue at all. A level keeps at least one tile.
     bool sparse = false;
-    int levels = 0;                     // 0: down to the first level that fits in one tile
-    bool tiff = false;                  // also write slide.tif (tiles must then be a multiple of 16)
+    int levels = 0;     // 0: down to the first level that fits in one tile
+    bool tiff = false;  // also write slide.tif (tiles must then be a multiple of 16)
+    // A real tissue image (PNG, JPEG or TIFF as pipeline/image_codec.hpp decodes) tiled over the base level
+    // instead of the synthetic tissue, mirrored at its edges so that no seam shows: a slide of any size that
+    // compresses like a real scan (0.5-1 byte per pixel in JPEG), for benchmarks. Requires no DAB objects
+    // (slide.dab_objects_per_megapixel 0: the image's own stain is the content) and TILED_FULL.
+    std::string texture_path;
     double pixel_spacing_mm = 0.00025;  // base level (40x)
     std::string software_version = "unknown";
     std::string content_datetime;  // "YYYYMMDDHHMMSS"; empty: now

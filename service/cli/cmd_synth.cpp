@@ -34,6 +34,8 @@ constexpr const char* kHelp =
     "  --quality Q      JPEG quality 1..100 (default 90)\n"
     "  --levels N       number of levels, base included (default: down to one tile)\n"
     "  --tiff           also write DIR/slide.tif, the pyramid as a tiled JPEG TIFF (BigTIFF over 4 GiB)\n"
+    "  --texture IMAGE  tile a real tissue image (PNG/JPEG/TIFF) over the slide, mirrored at its edges, instead\n"
+    "                   of the synthetic tissue: real-scan texture for benchmarks (no DAB objects: --density 0)\n"
     "  --threads N      worker threads, 0 = all cores (default 0)\n";
 
 FrameCodec codec_named(const std::string& name) {
@@ -47,7 +49,8 @@ FrameCodec codec_named(const std::string& name) {
 
 int run_synth(const Args& args) {
     OptionSpec spec;
-    spec.with_value = {"out", "width", "height", "tile", "seed", "density", "codec", "quality", "levels", "threads"};
+    spec.with_value = {"out",   "width",   "height", "tile",    "seed",   "density",
+                       "codec", "quality", "levels", "threads", "texture"};
     spec.flags = {"sparse", "tiff"};
     const CommandLine cl(args, spec);
     if (cl.help()) {
@@ -64,7 +67,9 @@ int run_synth(const Args& args) {
     options.slide.width = int(cl.integer_or("width", 0, 1, 1 << 24));
     options.slide.height = int(cl.integer_or("height", 0, 1, 1 << 24));
     options.slide.seed = std::uint64_t(cl.integer_or("seed", 1, 0, (1LL << 62)));
-    options.slide.dab_objects_per_megapixel = cl.real_or("density", 30.0, 0.0, 5000.0);
+    options.texture_path = cl.value_or("texture", "");
+    options.slide.dab_objects_per_megapixel =
+        cl.real_or("density", options.texture_path.empty() ? 30.0 : 0.0, 0.0, 5000.0);
     options.tile = int(cl.integer_or("tile", 256, 16, 4096));
     options.codec = codec_named(cl.value_or("codec", "jpeg"));
     options.jpeg_quality = int(cl.integer_or("quality", 90, 1, 100));

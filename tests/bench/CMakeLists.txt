@@ -6,3 +6,7 @@ foreach(src ${benches})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE scalestain_dicom scalestain_convert benchmark::benchmark benchmark::benchmark_main)
 endforeach()
+
+# Not a Google benchmark: the decode-only limit convert_bench.sh compares a whole conversion with.
+add_executable(decode_only decode_only.cpp)
+target_link_libraries(decode_only PRIVATE scalestain_dicom scalestain_convert)

@@ -1,0 +1,81 @@
+// The decode-only limit of a conversion: decodes, once, every frame `scalestain convert` decodes (every
+// tile of every start level of the sensitivity plan), with the same reader (dicom/read/frame_source.hpp:
+// the same libjpeg-turbo / OpenJPEG calls and flags) on the same number of threads, and nothing else.
+// tests/bench/convert_bench.sh divides the conversion's time by this one.
+//
+// Usage: decode_only [--threads N] SLIDE_FOLDER_OR_FILES...   (N = 0: one per core, convert's default)
+// Prints: "decode-only: F frames, P Mpixel in S s (R Mpixel/s) on N threads".
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+#include "dicom/read/frame_source.hpp"
+#include "dicom/read/wsi_series_reader.hpp"
+#include "pipeline/error.hpp"
+#include "pipeline/sensitivity_plan.hpp"
+#include "pipeline/thread_pool.hpp"
+
+using namespace scalestain;
+
+int main(int argc, char** argv) {
+    unsigned threads = 0;
+    std::vector<std::string> paths;
+    for (int i = 1; i < argc; ++i) {
+        const std::string arg = argv[i];
+        if (arg == "--threads" && i + 1 < argc) threads = unsigned(std::atoi(argv[++i]));
+        else paths.push_back(arg);
+    }
+    if (paths.empty()) {
+        std::fprintf(stderr, "usage: decode_only [--threads N] SLIDE_FOLDER_OR_FILES...\n");
+        return 64;
+    }
+    try {
+        const WsiSeries series = read_single_series(paths);
+        std::vector<SourceLevel> levels;
+        for (const WsiLevel& level : series.levels) {
+            SourceLevel s{level.total_columns, level.total_rows, std::nullopt};
+            if (level.pixel_spacing_column_mm && *level.pixel_spacing_column_mm > 0)
+                s.spacing_um = *level.pixel_spacing_column_mm * 1000.0;
+            levels.push_back(s);
+        }
+        // convert plans with the base level's tile size when even, else 256 (slide_converter.cpp).
+        const WsiLevel& base = series.levels.front();
+        const int tile_w = base.tile_columns % 2 == 0 ? base.tile_columns : 256;
+        const int tile_h = base.tile_rows % 2 == 0 ? base.tile_rows : 256;
+        const SensitivityPlan plan = plan_sensitivities(levels, tile_w, tile_h);
+
+        ThreadPool pool(threads);
+        std::vector<FrameSource> sources(pool.size());
+        std::atomic<unsigned> next_source{0};
+        std::atomic<std::uint64_t> frames{0}, pixels{0};
+        const auto t0 = std::chrono::steady_clock::now();
+        for (const StartLevelPlan& start : plan.start_levels) {
+            const WsiLevel& level = series.levels[std::size_t(start.source_level)];
+            const int across = (level.total_columns + level.tile_columns - 1) / level.tile_columns;
+            const int down = (level.total_rows + level.tile_rows - 1) / level.tile_rows;
+            // One chunk of tiles per pool thread, each with its own FrameSource and tile buffer.
+            next_source = 0;
+            pool.parallel_for(pool.size(), [&](std::size_t chunk) {
+                FrameSource& source = sources[next_source++];
+                RgbImage tile(level.tile_columns, level.tile_rows);
+                for (std::size_t t = chunk; t < std::size_t(across) * std::size_t(down); t += pool.size()) {
+                    if (source.read_tile(level, int(t % std::size_t(across)), int(t / std::size_t(across)),
+                                         tile.view()) == TileStatus::Decoded)
+                        ++frames;
+                }
+            });
+            pixels += std::uint64_t(level.total_columns) * std::uint64_t(level.total_rows);
+        }
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::printf("decode-only: %llu frames, %.1f Mpixel in %.3f s (%.1f Mpixel/s) on %u threads\n",
+                    static_cast<unsigned long long>(frames.load()), double(pixels.load()) / 1e6, seconds,
+                    double(pixels.load()) / 1e6 / seconds, pool.size());
+        return 0;
+    } catch (const Error& e) {
+        std::fprintf(stderr, "decode_only: %s\n", e.what());
+        return 1;
+    }
+}
