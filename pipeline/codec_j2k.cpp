@@ -363,6 +363,7 @@ std::vector<std::uint8_t> encode(ImageView<const Pixel> view, const J2kEncodeOpt
     parameters.irreversible = options.lossless ? 0 : 1;
     parameters.tcp_mct = kComponents == 3 ? 1 : 0;
     parameters.numresolution = chosen_resolutions(options, width, height);
+    if (options.bypass) parameters.mode = 1;  // BYPASS, the code-block style's bit 0
 
     std::string errors;
     CodecPtr codec(opj_create_compress(OPJ_CODEC_J2K));
@@ -406,12 +407,15 @@ bool constant_gray(ConstGrayView view, std::uint8_t& value) {
     return true;
 }
 
+// Everything the codestream of a constant tile depends on: a key without `bypass` would hand out whichever
+// variant was cached first, and the output would depend on thread timing.
 struct ConstantKey {
     int width, height, resolutions;
+    bool bypass;
     std::uint8_t value;
     friend bool operator<(const ConstantKey& a, const ConstantKey& b) {
-        return std::tie(a.width, a.height, a.resolutions, a.value) <
-               std::tie(b.width, b.height, b.resolutions, b.value);
+        return std::tie(a.width, a.height, a.resolutions, a.bypass, a.value) <
+               std::tie(b.width, b.height, b.resolutions, b.bypass, b.value);
     }
 };
 
@@ -422,7 +426,7 @@ constexpr std::size_t kMaxCachedConstants = 256;
 class ConstantCache {
 public:
     std::vector<std::uint8_t> get(ConstGrayView view, std::uint8_t value, const J2kEncodeOptions& options) {
-        const ConstantKey key{view.width(), view.height(), options.resolutions, value};
+        const ConstantKey key{view.width(), view.height(), options.resolutions, options.bypass, value};
         {
             const std::lock_guard lock(mutex_);
             if (const auto it = entries_.find(key); it != entries_.end()) return it->second;

@@ -36,6 +36,11 @@ struct J2kEncodeOptions {
     double compression_ratio = 20.0;  // uncompressed size / coded size, lossy only; must be > 1
     // Wavelet levels + 1, reduced for images too small for it; 1..32, or kJ2kAutoResolutions.
     int resolutions = kJ2kAutoResolutions;
+    // Selective arithmetic coding bypass (the BYPASS / "lazy" code-block style, ISO 15444-1 D.6): the low
+    // bit-planes' significance and refinement passes are stored raw. About a quarter faster on dense tiles
+    // for 1 % more bytes, but half as large again on sparse ones (tests/bench/bench_codec_rle), so the frame
+    // encoder turns it on per tile (dicom/write/frame_encoder.cpp). Every Part 1 decoder reads it.
+    bool bypass = false;
 };
 
 // Encodes a J2K codestream (ISO 15444-1 part 1, no extensions) with one quality layer, one tile, 64x64
@@ -56,10 +61,10 @@ struct J2kEncodeOptions {
 // - No COM marker (OpenJPEG always writes one; it is dropped from the main header): 39 bytes less per frame.
 //   Sizes, before -> after: sparse 2108 -> 1992 B, dense 25991 -> 25879 B, all-zero 148 -> 104 B, sparse
 //   255x130 edge 1049 -> 946 B.
-// - Kept off: BYPASS mode (10-40 % faster on dense tiles but 50 % larger sparse and 4x larger all-zero
-//   ones), OpenJPEG's threads (tiles are already encoded in parallel), 32x32 code-blocks (larger, no faster).
-//   OpenJPEG cannot reuse a codec or an image between calls (opj_start_compress takes the image's samples),
-//   so the per-call setup that remains is its own; the samples are not cleared before being written.
+// - BYPASS mode only when asked (J2kEncodeOptions::bypass: faster on dense tiles, larger on sparse and
+//   all-zero ones). Kept off: OpenJPEG's threads (tiles are already encoded in parallel), 32x32 code-blocks (larger, no
+//   faster). OpenJPEG cannot reuse a codec or an image between calls (opj_start_compress takes the image's samples), so
+//   the per-call setup that remains is its own; the samples are not cleared before being written.
 std::vector<std::uint8_t> encode_j2k(ConstGrayView image, const J2kEncodeOptions& options = {});
 std::vector<std::uint8_t> encode_j2k(ConstRgbView image, const J2kEncodeOptions& options = {});
 

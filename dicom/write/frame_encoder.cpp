@@ -48,11 +48,25 @@ private:
     int quality_;
 };
 
+// Whether at least a quarter of the tile's pixels hold stain.
+bool dense(ConstGrayView tile) {
+    std::size_t stained = 0;
+    for (int y = 0; y < tile.height(); ++y) {
+        const std::uint8_t* row = tile.row(y);
+        for (int x = 0; x < tile.width(); ++x) stained += row[x] != 0;
+    }
+    return stained * 4 >= tile.pixel_count();
+}
+
+// Dense map tiles (stained tissue) are coded with BYPASS, a quarter faster for 1 % more bytes; sparse ones
+// (a few stained cells, the common case of the stains Scale Stain is for) without, which keeps them small.
+// The choice depends on the tile's pixels only, so the output stays the same at any thread count.
 class Jpeg2000LosslessEncoder final : public FrameEncoder {
 public:
     void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override {
         J2kEncodeOptions options;
         options.lossless = true;
+        options.bypass = dense(tile);
         out = encode_j2k(tile, options);
     }
 };

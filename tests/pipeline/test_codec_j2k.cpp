@@ -367,6 +367,29 @@ TEST(J2kMapTile, CachedConstantMatchesAnUncachedEncoding) {
     EXPECT_EQ(decode_j2k_gray(encode_j2k(first_row.view())), first_row);
 }
 
+// The code-block style byte of the COD marker segment (ISO 15444-1 A.6.1): FF52, Lcod (2), Scod (1),
+// progression order (1), layers (2), MCT (1), decomposition levels (1), code-block width and height (1
+// each), then the style; bit 0 is BYPASS.
+int code_block_style(const Bytes& codestream) {
+    for (std::size_t i = 2; i + 13 < codestream.size(); ++i)
+        if (codestream[i] == 0xFF && codestream[i + 1] == 0x52) return codestream[i + 12];
+    return -1;
+}
+
+TEST_P(J2kMapTile, BypassIsLosslessAndMarkedInTheCodestream) {
+    const auto [w, h] = GetParam();
+    J2kEncodeOptions bypass;
+    bypass.bypass = true;
+    for (const GrayImage& tile :
+         {random_gray(w, h, 5), sparse_map(w, h, 6), dense_map(w, h, 7), GrayImage(w, h), GrayImage(w, h, 200)}) {
+        const Bytes with = encode_j2k(tile.view(), bypass), without = encode_j2k(tile.view());
+        EXPECT_EQ(code_block_style(with), 1);
+        EXPECT_EQ(code_block_style(without), 0);
+        EXPECT_EQ(decode_j2k_gray(with), tile);
+        EXPECT_EQ(encode_j2k(tile.view(), bypass), with);  // deterministic, cached constants included
+    }
+}
+
 TEST(J2kMapTile, ExplicitResolutionsAreHonouredForConstants) {
     const GrayImage zero(256, 256);
     const Bytes automatic = encode_j2k(zero.view());
