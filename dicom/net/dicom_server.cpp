@@ -1,21 +1,29 @@
 #include "dicom/net/dicom_server.hpp"
 
-#include <sys/socket.h>
+#include <arpa/inet.h>
+#include <fcntl.h>
 #include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <chrono>
 #include <condition_variable>
+#include <cstring>
 #include <filesystem>
 #include <list>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include <dcmtk/config/osconfig.h>
 #include <dcmtk/dcmnet/assoc.h>
+#include <dcmtk/dcmnet/dcmlayer.h>
 #include <dcmtk/dcmnet/dcmtrans.h>
-#include <dcmtk/dcmnet/dulstruc.h>
+#include <dcmtk/dcmnet/dul.h>
 #include <dcmtk/dcmnet/scpcfg.h>
 
 #include "dicom/net/detail/association_scp.hpp"
@@ -25,8 +33,6 @@
 namespace scalestain {
 namespace {
 
-// How long the accept loop waits for a connection before looking at the stop flag again.
-constexpr int kAcceptPollSeconds = 1;
 // The largest PDU DCMTK accepts: fewer round trips for multi-gigabyte slides.
 constexpr Uint32 kMaxReceivePdu = ASC_MAXIMUMPDUSIZE;
 constexpr std::size_t kMaxAeTitle = 16;
@@ -39,38 +45,91 @@ OFList<OFString> uid_list(const std::vector<std::string>& uids) {
     return list;
 }
 
-// A port the kernel reports free right now. DCMTK 3.6.7 does not listen at all when asked for port 0,
-// so the ephemeral port is chosen here and handed to it; start() retries when another process takes it
-// in between.
-std::uint16_t pick_free_port() {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    if (fd < 0) throw Error(ErrorCode::Io, "cannot create a socket to pick a free DICOM port");
+// The IPv4 address `text` names, or nullopt when it is no dotted-quad literal.
+std::optional<in_addr> ipv4_address(const std::string& text) {
+    in_addr address{};
+    if (::inet_pton(AF_INET, text.c_str(), &address) != 1) return std::nullopt;
+    return address;
+}
+
+// The listening socket, non-blocking so that the accept loop never waits in accept(). DCMTK 3.6.7 only
+// listens on every interface (and not at all on port 0), so the server listens itself and hands each
+// accepted connection to DCMTK (ConnectionHandoff).
+int listen_on(const DicomServerConfig& config, std::uint16_t& bound) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+    if (fd < 0) throw Error(ErrorCode::Io, "cannot create the DICOM listening socket");
+    const int reuse = 1;
+    ::setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &reuse, sizeof(reuse));
     sockaddr_in address{};
     address.sin_family = AF_INET;
-    address.sin_addr.s_addr = htonl(INADDR_ANY);
+    address.sin_addr = *ipv4_address(config.bind_address);
+    address.sin_port = htons(config.port);
     socklen_t length = sizeof(address);
-    const bool ok = ::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) == 0 &&
-                    ::getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length) == 0;
-    ::close(fd);
-    if (!ok) throw Error(ErrorCode::Io, "cannot pick a free DICOM port");
-    return ntohs(address.sin_port);
+    if (::bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0 || ::listen(fd, SOMAXCONN) != 0 ||
+        ::getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length) != 0) {
+        const std::string why = std::strerror(errno);
+        ::close(fd);
+        throw Error(ErrorCode::Io,
+                    "cannot listen on DICOM " + config.bind_address + ":" + std::to_string(config.port) + ": " + why);
+    }
+    bound = ntohs(address.sin_port);
+    return fd;
 }
 
-// DCMTK keeps the socket of a connection protected; a member pointer taken through a derived class is
-// the standard way to read it without changing DCMTK.
-struct ConnectionSocket : DcmTransportConnection {
-    static DcmNativeSocketType of(DcmTransportConnection& connection) {
-        return (connection.*(&ConnectionSocket::getSocket))();
+void set_receive_timeout(int fd, std::chrono::seconds timeout) {
+    timeval value{};
+    value.tv_sec = timeout.count();
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &value, sizeof(value));
+}
+
+// A-ASSOCIATE-RJ (PS3.8 9.3.4): rejected-transient, by the service provider (presentation related),
+// local limit exceeded. Written straight to a connection over the limit, before its request is read.
+constexpr unsigned char kLimitRejectPdu[] = {0x03, 0, 0, 0, 0, 4, 0, 2, 3, 2};
+
+// How long a connection refused over the limit is read and discarded after the A-ASSOCIATE-RJ before it
+// is closed: closing with its request unread would reset the connection, and the peer might lose the RJ.
+// At most kMaxLingering at a time (a flood is closed at once; its peers may then miss the RJ).
+constexpr auto kRejectLinger = std::chrono::seconds(2);
+constexpr std::size_t kMaxLingering = 64;
+
+// How often the accept loop looks at the stop flag, the handshake deadlines and lingering rejections.
+constexpr int kAcceptPollMilliseconds = 200;
+
+// DCMTK reads an association request only from a connection it accepted itself, or from the one socket
+// in the global dcmExternalSocketHandle (the inetd mode of storescp). A worker thread sets that global to
+// its connection under `mutex`, and DCMTK reads it before anything that can block; the first thing after
+// that, creating the transport connection, is HandoffLayer::createConnection below, which clears it and
+// unlocks on the same thread. So each handshake waits for its own peer only, and the mutex is held just for
+// a few system calls.
+struct ConnectionHandoff {
+    std::mutex mutex;
+    static thread_local std::unique_lock<std::mutex>* held;  // the worker's lock while the global is its socket
+
+    static void release() {
+        if (held == nullptr || !held->owns_lock()) return;
+        dcmExternalSocketHandle.set(DCMNET_INVALID_SOCKET);
+        held->unlock();
     }
 };
+thread_local std::unique_lock<std::mutex>* ConnectionHandoff::held = nullptr;
 
-// A duplicate of the association's socket, owned by the server: shutting it down ends a stuck association
-// from another thread, and as a separate descriptor it cannot be reused by the kernel under us.
-int duplicate_socket(T_ASC_Association* assoc) {
-    auto* key = reinterpret_cast<PRIVATE_ASSOCIATIONKEY*>(assoc->DULassociation);
-    if (key == nullptr || key->connection == nullptr) return -1;
-    return ::dup(ConnectionSocket::of(*key->connection));
-}
+// The transport layer of the server's network: TCP as DCMTK's own, plus the handoff release and the
+// receive timeout. DCMTK reads PDU bodies with blocking reads bounded only by the socket's SO_RCVTIMEO
+// (dcmSocketReceiveTimeout, 60 s by default), so a peer stalled mid-PDU would outlast dimse_timeout.
+class HandoffLayer : public DcmTransportLayer {
+public:
+    explicit HandoffLayer(std::chrono::seconds receive_timeout) : receive_timeout_(receive_timeout) {}
+
+    DcmTransportConnection* createConnection(DcmNativeSocketType socket, OFBool secure) override {
+        ConnectionHandoff::release();
+        DcmTransportConnection* connection = DcmTransportLayer::createConnection(socket, secure);
+        if (connection != nullptr) set_receive_timeout(socket, receive_timeout_);
+        return connection;
+    }
+
+private:
+    std::chrono::seconds receive_timeout_;
+};
 
 void reject(T_ASC_Association* assoc, T_ASC_RejectParametersResult result, T_ASC_RejectParametersSource source,
             T_ASC_RejectParametersReason reason) {
@@ -99,6 +158,8 @@ std::vector<std::string> default_storage_transfer_syntaxes() {
 
 // The server runs its own accept loop and one DcmThreadSCP (AssociationScp) per association rather than
 // DCMTK's DcmSCPPool, which would otherwise do the same:
+// - DcmSCPPool reads every A-ASSOCIATE-RQ on its listening thread, one after another, so a peer that
+//   sends part of a request (or nothing) holds up every other; here each is read on its own thread;
 // - DcmSCPPool constructs its workers itself (DcmSCPPool<SCP>::SCPWorker derives from SCP and is default
 //   constructed), so each association's AssociationInfo, the services and the file counter could only
 //   reach it through globals;
@@ -107,29 +168,46 @@ std::vector<std::string> default_storage_transfer_syntaxes() {
 // - stop() here ends a stuck association by shutting down a duplicate of its socket after stop_grace;
 //   DcmSCPPool's stopAfterCurrentAssociations() only lets running associations finish, it has no way to
 //   end one from another thread;
-// - DCMTK 3.6.7 does not listen at all on port 0 (see pick_free_port()).
+// - DCMTK 3.6.7 listens on every interface only, and not at all on port 0.
 // Receiving C-STORE bit-preserving straight to a file with per-instance disk-full handling is done inside
 // the DcmThreadSCP (store_scp.cpp) and would be the same under either.
 struct DicomServer::Impl {
+    using Clock = std::chrono::steady_clock;
+
+    // One accepted connection, from its acceptance to the end of its association.
     struct Worker {
         std::thread thread;
-        int socket = -1;  // duplicate, see duplicate_socket()
+        int socket = -1;        // duplicate of the connection's: shutting it down ends the connection
+        bool handshake = true;  // the A-ASSOCIATE-RQ is still awaited
+        bool timed_out = false;
+        Clock::time_point deadline;
         bool done = false;
+    };
+
+    // A connection refused over the limit, read and discarded until the peer closes or `until`.
+    struct Lingering {
+        int socket;
+        Clock::time_point until;
     };
 
     DicomServerConfig config;
     DicomServices services;
     DcmSharedSCPConfig scp_config;
     T_ASC_Network* network = nullptr;
+    std::unique_ptr<HandoffLayer> layer;
+    ConnectionHandoff handoff;
+    int listen_socket = -1;
     std::uint16_t port = 0;
     std::thread acceptor;
     std::atomic<bool> stopping{false};
     std::atomic<std::uint64_t> next_id{0};
     std::atomic<std::uint64_t> file_counter{0};
+    std::vector<Lingering> lingering;  // the accept loop's only
 
     mutable std::mutex mutex;
     std::condition_variable worker_done;
     std::list<Worker> workers;  // std::list: a Worker's address stays valid while it runs
+    int handshakes = 0;
     int active = 0;
 
     Impl(DicomServerConfig c, DicomServices s) : config(std::move(c)), services(s) {}
@@ -166,6 +244,35 @@ struct DicomServer::Impl {
         }
     }
 
+    // Opens the listening socket and a DCMTK acceptor network that takes its connections from the handoff.
+    void open_network() {
+        std::uint16_t bound = 0;
+        const int fd = listen_on(config, bound);
+        // The handshake deadline is the server's own (expire_handshakes()); DCMTK's wait for the first PDU
+        // is set beyond it so that a silent peer always ends the same way.
+        const int dul_timeout = int(config.association_timeout.count()) + 5;
+        T_ASC_Network* created = nullptr;
+        OFCondition cond;
+        {
+            // With an external socket set, DCMTK creates an acceptor network without a listening socket.
+            std::lock_guard lock(handoff.mutex);
+            dcmExternalSocketHandle.set(fd);
+            cond = ASC_initializeNetwork(NET_ACCEPTOR, int(bound), dul_timeout, &created);
+            dcmExternalSocketHandle.set(DCMNET_INVALID_SOCKET);
+        }
+        if (cond.bad()) {
+            ::close(fd);
+            throw Error(ErrorCode::Io, std::string("cannot set up the DICOM network: ") + cond.text());
+        }
+        layer = std::make_unique<HandoffLayer>(config.dimse_timeout);
+        ASC_setTransportLayer(created, layer.get(), 0);
+        // Reverse lookups of peers would run while the handoff is held; peers are logged by address.
+        dcmDisableGethostbyaddr.set(OFTrue);
+        network = created;
+        listen_socket = fd;
+        port = bound;
+    }
+
     // Why the association request must be rejected before negotiation, or "" to serve it.
     std::string refusal_reason(const AssociationInfo& info, T_ASC_RejectParametersResult& result,
                                T_ASC_RejectParametersSource& source, T_ASC_RejectParametersReason& reason) const {
@@ -182,80 +289,158 @@ struct DicomServer::Impl {
             reason = ASC_REASON_SU_CALLINGAETITLENOTRECOGNIZED;
             return "calling AE title '" + info.calling_ae + "' is not allowed";
         }
-        std::lock_guard lock(mutex);
-        if (active >= config.max_associations) {
-            result = ASC_RESULT_REJECTEDTRANSIENT;
-            source = ASC_SOURCE_SERVICEPROVIDER_PRESENTATION_RELATED;
-            reason = ASC_REASON_SP_PRES_LOCALLIMITEXCEEDED;
-            return "too many associations (" + std::to_string(active) + " of " +
-                   std::to_string(config.max_associations) + ")";
-        }
         return {};
     }
 
     void accept_loop() {
         while (!stopping.load()) {
             reap_finished();
-            // Waiting here rather than in ASC_receiveAssociation: on its own timeout DCMTK 3.6.7 leaves an
-            // uninitialised association key that cannot be freed safely.
-            if (!ASC_associationWaiting(network, kAcceptPollSeconds)) continue;
-            T_ASC_Association* assoc = nullptr;
-            const OFCondition cond = ASC_receiveAssociation(network, &assoc, kMaxReceivePdu);
-            if (cond.bad()) {
-                // A peer that connected but did not complete its association request.
-                if (assoc) {
-                    ASC_dropSCPAssociation(assoc);
-                    ASC_destroyAssociation(&assoc);
-                }
-                continue;
+            expire_handshakes();
+            drain_lingering();
+            pollfd listening{listen_socket, POLLIN, 0};
+            if (::poll(&listening, 1, kAcceptPollMilliseconds) <= 0) continue;
+            for (;;) {
+                sockaddr_in peer{};
+                socklen_t length = sizeof(peer);
+                const int fd = ::accept4(listen_socket, reinterpret_cast<sockaddr*>(&peer), &length, SOCK_CLOEXEC);
+                if (fd < 0) break;  // EAGAIN: none left; other errors: the peer is gone already
+                char text[INET_ADDRSTRLEN] = {};
+                ::inet_ntop(AF_INET, &peer.sin_addr, text, sizeof(text));
+                AssociationInfo info;
+                info.id = ++next_id;
+                info.peer_address = text;
+                admit(fd, std::move(info));
             }
-            AssociationInfo info;
-            info.id = ++next_id;
-            info.calling_ae = assoc->params->DULparams.callingAPTitle;
-            info.called_ae = assoc->params->DULparams.calledAPTitle;
-            info.peer_address = assoc->params->DULparams.callingPresentationAddress;
-
-            T_ASC_RejectParametersResult result{};
-            T_ASC_RejectParametersSource source{};
-            T_ASC_RejectParametersReason reason{};
-            const std::string refusal = refusal_reason(info, result, source, reason);
-            if (!refusal.empty()) {
-                reject(assoc, result, source, reason);
-                if (services.observer) services.observer->on_association_rejected(info, refusal);
-                continue;
-            }
-            start_worker(assoc, std::move(info));
         }
     }
 
-    void start_worker(T_ASC_Association* assoc, AssociationInfo info) {
-        std::lock_guard lock(mutex);
-        ++active;
+    // Gives the connection a slot and a worker, or refuses it at once when all slots are taken.
+    void admit(int fd, AssociationInfo info) {
+        std::unique_lock lock(mutex);
+        const int in_use = handshakes + active;
+        if (in_use >= config.max_associations) {
+            lock.unlock();
+            ::send(fd, kLimitRejectPdu, sizeof(kLimitRejectPdu), MSG_NOSIGNAL | MSG_DONTWAIT);
+            ::shutdown(fd, SHUT_WR);
+            ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) | O_NONBLOCK);
+            if (lingering.size() < kMaxLingering) lingering.push_back({fd, Clock::now() + kRejectLinger});
+            else ::close(fd);
+            if (services.observer)
+                services.observer->on_association_rejected(info, "too many associations (" + std::to_string(in_use) +
+                                                                     " of " + std::to_string(config.max_associations) +
+                                                                     ")");
+            return;
+        }
+        ++handshakes;
         Worker& worker = workers.emplace_back();
-        worker.socket = duplicate_socket(assoc);
-        worker.thread = std::thread([this, &worker, assoc, info = std::move(info)] {
-            std::string failure;
+        worker.socket = ::dup(fd);
+        worker.deadline = Clock::now() + config.association_timeout;
+        lock.unlock();
+        if (services.observer) services.observer->on_handshake_started(info);
+        worker.thread = std::thread([this, &worker, fd, info = std::move(info)]() mutable { run(worker, fd, info); });
+    }
+
+    // The worker of one connection: its handshake, then its association.
+    void run(Worker& worker, int fd, AssociationInfo& info) {
+        bool counted_active = false;
+        std::string failure;
+        try {
+            T_ASC_Association* assoc = receive_request(fd, failure);
+            bool timed_out = false;
+            {
+                std::lock_guard lock(mutex);
+                worker.handshake = false;
+                --handshakes;
+                counted_active = assoc != nullptr;
+                if (counted_active) ++active;
+                timed_out = worker.timed_out;
+            }
+            if (timed_out)
+                failure = "no A-ASSOCIATE-RQ within " + std::to_string(config.association_timeout.count()) + " s";
+            if (services.observer) services.observer->on_handshake_ended(info, failure, timed_out);
+            failure.clear();
+            if (assoc) serve(assoc, info);
+        } catch (const std::exception& e) {
+            failure = e.what();
+        } catch (...) {
+            failure = "unknown exception";
+        }
+        if (!failure.empty() && services.observer) {
+            // An observer callback or DCMTK threw outside a DIMSE operation: the association is gone.
             try {
-                AssociationScp scp(config, services, info, file_counter);
-                scp.setSharedConfig(scp_config);
-                scp.serve(assoc);
-            } catch (const std::exception& e) {
-                failure = e.what();
+                services.observer->on_association_failed(info, failure);
             } catch (...) {
-                failure = "unknown exception";
+                // Nobody is left to tell; the worker must still be accounted for below.
             }
-            if (!failure.empty() && services.observer) {
-                // An observer callback or DCMTK threw outside a DIMSE operation: the association is gone.
-                try {
-                    services.observer->on_association_failed(info, failure);
-                } catch (...) {
-                    // Nobody is left to tell; the worker must still be accounted for below.
-                }
-            }
-            std::lock_guard done_lock(mutex);
-            worker.done = true;
-            --active;
-            worker_done.notify_all();
+        }
+        std::lock_guard done_lock(mutex);
+        if (worker.handshake) --handshakes;
+        if (counted_active) --active;
+        worker.handshake = false;
+        worker.done = true;
+        worker_done.notify_all();
+    }
+
+    // Reads the A-ASSOCIATE-RQ of connection `fd` (owned from here on), or returns null with `failure`.
+    T_ASC_Association* receive_request(int fd, std::string& failure) {
+        T_ASC_Association* assoc = nullptr;
+        OFCondition cond;
+        {
+            std::unique_lock lock(handoff.mutex);
+            ConnectionHandoff::held = &lock;
+            dcmExternalSocketHandle.set(fd);
+            cond = ASC_receiveAssociation(network, &assoc, kMaxReceivePdu);
+            const bool handed = !lock.owns_lock();
+            ConnectionHandoff::release();  // DCMTK failed before taking the socket
+            ConnectionHandoff::held = nullptr;
+            if (!handed) ::close(fd);  // otherwise DCMTK's connection closes it
+        }
+        if (cond.good()) return assoc;
+        failure = cond.text();
+        if (assoc) {
+            ASC_dropSCPAssociation(assoc);
+            ASC_destroyAssociation(&assoc);
+        }
+        return nullptr;
+    }
+
+    void serve(T_ASC_Association* assoc, AssociationInfo& info) {
+        info.calling_ae = assoc->params->DULparams.callingAPTitle;
+        info.called_ae = assoc->params->DULparams.calledAPTitle;
+        T_ASC_RejectParametersResult result{};
+        T_ASC_RejectParametersSource source{};
+        T_ASC_RejectParametersReason reason{};
+        const std::string refusal = refusal_reason(info, result, source, reason);
+        if (!refusal.empty()) {
+            reject(assoc, result, source, reason);
+            if (services.observer) services.observer->on_association_rejected(info, refusal);
+            return;
+        }
+        AssociationScp scp(config, services, info, file_counter);
+        scp.setSharedConfig(scp_config);
+        scp.serve(assoc);
+    }
+
+    // Closes the connections whose A-ASSOCIATE-RQ did not arrive in time; their workers then fail.
+    void expire_handshakes() {
+        const auto now = Clock::now();
+        std::lock_guard lock(mutex);
+        for (Worker& worker : workers) {
+            if (!worker.handshake || worker.timed_out || now < worker.deadline) continue;
+            worker.timed_out = true;
+            if (worker.socket >= 0) ::shutdown(worker.socket, SHUT_RDWR);
+        }
+    }
+
+    void drain_lingering() {
+        const auto now = Clock::now();
+        std::erase_if(lingering, [now](const Lingering& l) {
+            char discard[4096];
+            ssize_t n = 0;
+            while ((n = ::recv(l.socket, discard, sizeof(discard), 0)) > 0) {}
+            const bool finished = n == 0 || (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK) || now >= l.until;
+            if (finished) ::close(l.socket);
+            return finished;
         });
     }
 
@@ -279,11 +464,16 @@ struct DicomServer::Impl {
         if (!acceptor.joinable()) return;
         stopping = true;
         acceptor.join();
-        ASC_dropNetwork(&network);
-        network = nullptr;
+        ::close(listen_socket);
+        listen_socket = -1;
+        for (const Lingering& l : lingering) ::close(l.socket);
+        lingering.clear();
         {
             std::unique_lock lock(mutex);
-            worker_done.wait_for(lock, config.stop_grace, [this] { return active == 0; });
+            // Pending handshakes have nothing to finish.
+            for (Worker& worker : workers)
+                if (worker.handshake && worker.socket >= 0) ::shutdown(worker.socket, SHUT_RDWR);
+            worker_done.wait_for(lock, config.stop_grace, [this] { return active == 0 && handshakes == 0; });
             for (Worker& worker : workers)
                 if (!worker.done && worker.socket >= 0) ::shutdown(worker.socket, SHUT_RDWR);
         }
@@ -296,6 +486,9 @@ struct DicomServer::Impl {
             worker.thread.join();
             if (worker.socket >= 0) ::close(worker.socket);
         }
+        ASC_dropNetwork(&network);
+        network = nullptr;
+        layer.reset();
     }
 };
 
@@ -307,6 +500,8 @@ DicomServer::DicomServer(DicomServerConfig config, DicomServices services)
     if (c.max_associations < 1)
         throw Error(ErrorCode::InvalidArgument,
                     "max_associations must be at least 1, not " + std::to_string(c.max_associations));
+    if (!ipv4_address(c.bind_address))
+        throw Error(ErrorCode::InvalidArgument, "DICOM bind address '" + c.bind_address + "' is no IPv4 address");
     std::error_code ec;
     if (!std::filesystem::is_directory(c.temp_directory, ec))
         throw Error(ErrorCode::InvalidArgument, "temp_directory '" + c.temp_directory + "' is not a folder");
@@ -319,20 +514,7 @@ void DicomServer::start() {
     if (s.acceptor.joinable()) throw Error(ErrorCode::InvalidArgument, "DICOM server already started");
     dcmtk::init_once();
     s.configure();
-    constexpr int kAttempts = 5;
-    OFCondition cond = EC_Normal;
-    for (int attempt = 0; attempt < (s.config.port == 0 ? kAttempts : 1); ++attempt) {
-        const std::uint16_t port = s.config.port == 0 ? pick_free_port() : s.config.port;
-        T_ASC_Network* network = nullptr;
-        cond = ASC_initializeNetwork(NET_ACCEPTOR, int(port), int(s.config.acse_timeout.count()), &network);
-        if (cond.good()) {
-            s.network = network;
-            s.port = port;
-            break;
-        }
-    }
-    if (cond.bad())
-        throw Error(ErrorCode::Io, "cannot listen on DICOM port " + std::to_string(s.config.port) + ": " + cond.text());
+    s.open_network();
     s.stopping = false;
     s.acceptor = std::thread([&s] { s.accept_loop(); });
 }
@@ -345,5 +527,12 @@ int DicomServer::active_associations() const {
     std::lock_guard lock(impl_->mutex);
     return impl_->active;
 }
+
+int DicomServer::pending_handshakes() const {
+    std::lock_guard lock(impl_->mutex);
+    return impl_->handshakes;
+}
+
+int DicomServer::max_associations() const { return impl_->config.max_associations; }
 
 }  // namespace scalestain

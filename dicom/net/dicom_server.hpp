@@ -19,9 +19,13 @@
 // A C-STORE whose file cannot be written (disk full, quota: 0xA700; other errors: 0x0110) is refused after
 // the rest of its data set has been read, so the association goes on with the next instance.
 //
-// Associations beyond max_associations are rejected (A-ASSOCIATE-RJ, transient, "local limit exceeded"),
-// never queued; an unknown calling AE (when a list is set) or a called AE other than ours is rejected
-// permanently; presentation contexts of other SOP classes are refused (abstract syntax not supported).
+// The accept loop only accepts TCP connections; each connection's A-ASSOCIATE-RQ is read and negotiated on
+// its own thread within association_timeout (after which the connection is closed), so slow or silent
+// peers never delay another one. A connection takes one of max_associations slots from its acceptance
+// on, while its request is pending too; a connection beyond them is answered at once with A-ASSOCIATE-RJ
+// (transient, "local limit exceeded") without reading its request, never queued. An unknown calling AE (when a list is
+// set) or a called AE other than ours is rejected permanently; presentation contexts of other SOP classes are refused
+// (abstract syntax not supported).
 #pragma once
 
 #include <chrono>
@@ -49,20 +53,24 @@ std::vector<std::string> default_storage_transfer_syntaxes();
 
 struct DicomServerConfig {
     std::string ae_title = "SCALESTAIN";
-    std::uint16_t port = 11112;  // 0: an ephemeral port, see DicomServer::bound_port()
+    std::string bind_address = "0.0.0.0";  // IPv4 literal of the interface listened on; 0.0.0.0: all
+    std::uint16_t port = 11112;            // 0: an ephemeral port, see DicomServer::bound_port()
     int max_associations = 8;
     std::vector<std::string> allowed_calling_aes;  // empty: any calling AE
-    std::chrono::seconds acse_timeout{30};         // association negotiation and release
-    std::chrono::seconds dimse_timeout{60};        // waiting for the next message or PDU of an association
-    std::chrono::seconds stop_grace{10};           // stop(): how long running associations may finish
-    std::string temp_directory;                    // where incoming instances are received; must exist
+    std::chrono::seconds association_timeout{30};  // from accepting a connection to its whole A-ASSOCIATE-RQ
+    std::chrono::seconds acse_timeout{30};         // association release; association setup of C-MOVE
+    // Waiting for the next message, PDU or any byte of one (a peer stalled mid-PDU included).
+    std::chrono::seconds dimse_timeout{60};
+    std::chrono::seconds stop_grace{10};  // stop(): how long running associations may finish
+    std::string temp_directory;           // where incoming instances are received; must exist
     std::vector<std::string> storage_sop_classes = {"1.2.840.10008.5.1.4.1.1.77.1.6"};  // VL WSI
     std::vector<std::string> storage_transfer_syntaxes = default_storage_transfer_syntaxes();
 };
 
 struct AssociationInfo {
-    std::uint64_t id = 0;  // unique within the server's lifetime, starting at 1
-    std::string calling_ae, called_ae, peer_address;
+    std::uint64_t id = 0;               // unique within the server's lifetime, starting at 1
+    std::string calling_ae, called_ae;  // empty until the A-ASSOCIATE-RQ has arrived
+    std::string peer_address;
 };
 
 // A received instance, already checked to be a parsable DICOM data set whose SOP Class and Instance UIDs
@@ -122,10 +130,16 @@ public:
 class AssociationObserver {
 public:
     virtual ~AssociationObserver() = default;
+    // A TCP connection was accepted into a slot; its A-ASSOCIATE-RQ is awaited (info has the peer only).
+    virtual void on_handshake_started(const AssociationInfo&) {}
+    // The wait for the A-ASSOCIATE-RQ is over: `failure` is empty when it arrived (the association is then
+    // rejected or started), else why not; `timed_out` when association_timeout passed first.
+    virtual void on_handshake_ended(const AssociationInfo&, const std::string& /*failure*/, bool /*timed_out*/) {}
     virtual void on_association_started(const AssociationInfo&) {}
     // `how`: "released", "aborted" (by the peer), or the error that ended the association.
     virtual void on_association_ended(const AssociationInfo&, const std::string& /*how*/) {}
-    // A rejected association request (too many associations, calling or called AE not accepted).
+    // A rejected association request (too many associations, calling or called AE not accepted). Over the
+    // limit the request is not read: info has the peer address only.
     virtual void on_association_rejected(const AssociationInfo&, const std::string& /*reason*/) {}
     // The service of an association failed outside any DIMSE operation (an exception a handler or DCMTK
     // threw where no response could carry it): the association is gone.
@@ -143,7 +157,8 @@ struct DicomServices {
 class DicomServer {
 public:
     // Keeps the pointers of `services`, which must outlive the server. Throws Error(InvalidArgument) for
-    // an empty or over-long AE title, max_associations < 1, or a temp_directory that is not a folder.
+    // an empty or over-long AE title, max_associations < 1, a bind_address that is no IPv4 literal, or a
+    // temp_directory that is not a folder.
     DicomServer(DicomServerConfig config, DicomServices services);
     // Stops the server (see stop()).
     ~DicomServer();
@@ -158,8 +173,12 @@ public:
     void stop();
     // The port listened on (the ephemeral one when configured with 0); 0 before start().
     std::uint16_t bound_port() const;
-    // Associations being served right now. Thread-safe.
+    // Associations being served right now (their A-ASSOCIATE-RQ received). Thread-safe.
     int active_associations() const;
+    // Connections whose A-ASSOCIATE-RQ is still awaited. Thread-safe.
+    int pending_handshakes() const;
+    // The configured limit of active associations and pending handshakes together.
+    int max_associations() const;
 
 private:
     struct Impl;

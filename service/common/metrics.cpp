@@ -240,6 +240,10 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       instances_refused(
           r.counter_family("scalestain_instances_refused_total", "DICOM instances refused, by reason", {"reason"})),
       associations_active(r.gauge("scalestain_associations_active", "DICOM associations currently open")),
+      dicom_associations(r.gauge_family("scalestain_dicom_associations",
+                                        "DICOM association slots in use, by state (handshake, active)", {"state"})),
+      handshake_timeouts(r.counter("scalestain_dicom_handshake_timeouts_total",
+                                   "DICOM connections closed for no A-ASSOCIATE-RQ within the association timeout")),
       jobs(r.gauge_family("scalestain_jobs", "Conversion jobs, by state", {"state"})),
       job_duration(r.histogram("scalestain_job_duration_seconds", "Wall time of finished conversion jobs",
                                job_duration_buckets())),

@@ -158,12 +158,16 @@ struct DaemonMetrics {
     Counter& bytes_received;                   // scalestain_bytes_received_total
     MetricFamily<Counter>& instances_refused;  // scalestain_instances_refused_total{reason}
     Gauge& associations_active;                // scalestain_associations_active
-    MetricFamily<Gauge>& jobs;                 // scalestain_jobs{state}
-    Histogram& job_duration;                   // scalestain_job_duration_seconds
-    Counter& megapixels_processed;             // scalestain_megapixels_processed_total
-    Gauge& outbox_depth;                       // scalestain_outbox_depth
-    Counter& send_failures;                    // scalestain_send_failures_total
-    MetricFamily<Counter>& outbox_failed;      // scalestain_outbox_failed_total{reason}
+    // scalestain_dicom_associations{state}: the slots of dicom.max_associations in use, "handshake"
+    // (A-ASSOCIATE-RQ awaited) and "active".
+    MetricFamily<Gauge>& dicom_associations;
+    Counter& handshake_timeouts;           // scalestain_dicom_handshake_timeouts_total
+    MetricFamily<Gauge>& jobs;             // scalestain_jobs{state}
+    Histogram& job_duration;               // scalestain_job_duration_seconds
+    Counter& megapixels_processed;         // scalestain_megapixels_processed_total
+    Gauge& outbox_depth;                   // scalestain_outbox_depth
+    Counter& send_failures;                // scalestain_send_failures_total
+    MetricFamily<Counter>& outbox_failed;  // scalestain_outbox_failed_total{reason}
 };
 
 }  // namespace scalestain

@@ -1,5 +1,7 @@
 #include "service/daemon/config.hpp"
 
+#include <arpa/inet.h>
+
 #include <cmath>
 #include <filesystem>
 #include <limits>
@@ -203,15 +205,22 @@ void check_stain(const Section& s, std::string_view stain_key, const std::string
 }
 
 DicomConfig read_dicom(const Section& s) {
-    s.expect_only({"ae_title", "port", "max_associations", "allowed_calling_aes", "timeout_seconds"});
+    s.expect_only({"ae_title", "bind", "port", "max_associations", "allowed_calling_aes", "timeout_seconds",
+                   "association_timeout_seconds"});
     DicomConfig c;
     c.ae_title = s.string("ae_title", c.ae_title);
     check_ae_title(s, "ae_title", c.ae_title, false);
+    c.bind = s.string("bind", c.bind);
+    in_addr address{};
+    if (::inet_pton(AF_INET, c.bind.c_str(), &address) != 1)
+        fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IPv4 address, got \"" + c.bind + "\"");
     c.port = int(s.integer("port", c.port, 0, 65535));
     c.max_associations = int(s.integer("max_associations", c.max_associations, 1, 1000));
     c.allowed_calling_aes = s.strings("allowed_calling_aes");
     for (const auto& ae : c.allowed_calling_aes) check_ae_title(s, "allowed_calling_aes", ae, false);
     c.timeout_seconds = int(s.integer("timeout_seconds", c.timeout_seconds, 1, 3600));
+    c.association_timeout_seconds =
+        int(s.integer("association_timeout_seconds", c.association_timeout_seconds, 1, 3600));
     return c;
 }
 
@@ -510,10 +519,12 @@ std::string to_toml(const Config& c) {
 
     const toml::table doc{
         {"dicom", toml::table{{"ae_title", c.dicom.ae_title},
+                              {"bind", c.dicom.bind},
                               {"port", c.dicom.port},
                               {"max_associations", c.dicom.max_associations},
                               {"allowed_calling_aes", string_array(c.dicom.allowed_calling_aes)},
-                              {"timeout_seconds", c.dicom.timeout_seconds}}},
+                              {"timeout_seconds", c.dicom.timeout_seconds},
+                              {"association_timeout_seconds", c.dicom.association_timeout_seconds}}},
         {"http", toml::table{{"bind", c.http.bind},
                              {"port", c.http.port},
                              {"cors_origins", string_array(c.http.cors_origins)},

@@ -141,9 +141,15 @@ void Daemon::start_dicom() {
     dicom_ = std::make_unique<DicomServer>(dicom_server_config(config_.dicom, temp), dimse_->services());
     dicom_->start();
     readiness_.add("dicom", [dicom = dicom_.get()] {
-        return dicom->bound_port() ? std::string() : std::string("DICOM port is not bound");
+        if (!dicom->bound_port()) return std::string("DICOM port is not bound");
+        // Saturated: a new association would be rejected until a slot frees.
+        const int handshakes = dicom->pending_handshakes(), active = dicom->active_associations();
+        if (handshakes + active < dicom->max_associations()) return std::string();
+        return "all " + std::to_string(dicom->max_associations()) + " DICOM association slots are in use (" +
+               std::to_string(active) + " active, " + std::to_string(handshakes) + " awaiting A-ASSOCIATE-RQ)";
     });
-    log_info("dicom_listening", {{"ae_title", config_.dicom.ae_title}, {"port", dicom_->bound_port()}});
+    log_info("dicom_listening",
+             {{"ae_title", config_.dicom.ae_title}, {"bind", config_.dicom.bind}, {"port", dicom_->bound_port()}});
 }
 
 void Daemon::start_http() {

@@ -5,8 +5,22 @@
 
 namespace scalestain {
 
+void AssociationLog::on_handshake_started(const AssociationInfo&) {
+    metrics_.dicom_associations.with({"handshake"}).inc();
+}
+
+void AssociationLog::on_handshake_ended(const AssociationInfo& info, const std::string& failure, bool timed_out) {
+    metrics_.dicom_associations.with({"handshake"}).dec();
+    if (timed_out) metrics_.handshake_timeouts.inc();
+    if (!failure.empty())
+        log_warn(
+            "handshake_failed",
+            {{"association", info.id}, {"peer", info.peer_address}, {"timed_out", timed_out}, {"reason", failure}});
+}
+
 void AssociationLog::on_association_started(const AssociationInfo& info) {
     metrics_.associations_active.inc();
+    metrics_.dicom_associations.with({"active"}).inc();
     log_info("association_started", {{"association", info.id},
                                      {"calling_ae", info.calling_ae},
                                      {"called_ae", info.called_ae},
@@ -15,6 +29,7 @@ void AssociationLog::on_association_started(const AssociationInfo& info) {
 
 void AssociationLog::on_association_ended(const AssociationInfo& info, const std::string& how) {
     metrics_.associations_active.dec();
+    metrics_.dicom_associations.with({"active"}).dec();
     log_info("association_ended", {{"association", info.id}, {"calling_ae", info.calling_ae}, {"how", how}});
 }
 

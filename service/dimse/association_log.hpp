@@ -1,5 +1,6 @@
-// The daemon's view of DICOM associations (dicom_server.hpp's AssociationObserver): log lines and the
-// scalestain_associations_active gauge.
+// The daemon's view of DICOM associations (dicom_server.hpp's AssociationObserver): log lines, the
+// scalestain_associations_active and scalestain_dicom_associations{state} gauges and the handshake
+// timeout counter.
 #pragma once
 
 #include <string>
@@ -17,6 +18,10 @@ public:
 
     // Log event=association_started / association_ended / association_rejected and keep
     // scalestain_associations_active up to date.
+    // Keep scalestain_dicom_associations{state="handshake"} up to date; log event=handshake_failed (warn)
+    // with the reason for a connection that sent no complete A-ASSOCIATE-RQ, counting the timeouts.
+    void on_handshake_started(const AssociationInfo& info) override;
+    void on_handshake_ended(const AssociationInfo& info, const std::string& failure, bool timed_out) override;
     void on_association_started(const AssociationInfo& info) override;
     void on_association_ended(const AssociationInfo& info, const std::string& how) override;
     void on_association_rejected(const AssociationInfo& info, const std::string& reason) override;

@@ -8,10 +8,12 @@ namespace scalestain {
 
 struct DicomConfig {
     std::string ae_title = "SCALESTAIN";
-    int port = 11112;  // 0: an ephemeral port (tests)
+    std::string bind = "0.0.0.0";  // IPv4 address listened on; 0.0.0.0: every interface
+    int port = 11112;              // 0: an ephemeral port (tests)
     int max_associations = 8;
     std::vector<std::string> allowed_calling_aes;  // empty: any calling AE title is accepted
     int timeout_seconds = 30;                      // ACSE and DIMSE timeouts
+    int association_timeout_seconds = 30;          // from a connection to its whole A-ASSOCIATE-RQ
 
     bool operator==(const DicomConfig&) const = default;
 };

@@ -7,11 +7,13 @@ namespace scalestain {
 DicomServerConfig dicom_server_config(const DicomConfig& c, const std::string& temp_directory) {
     DicomServerConfig s;
     s.ae_title = c.ae_title;
+    s.bind_address = c.bind;
     s.port = static_cast<std::uint16_t>(c.port);
     s.max_associations = c.max_associations;
     s.allowed_calling_aes = c.allowed_calling_aes;
     s.acse_timeout = std::chrono::seconds(c.timeout_seconds);
     s.dimse_timeout = std::chrono::seconds(c.timeout_seconds);
+    s.association_timeout = std::chrono::seconds(c.association_timeout_seconds);
     s.temp_directory = temp_directory;
     return s;
 }

@@ -1,6 +1,11 @@
 #include "dicom/net/detail/association_scp.hpp"
 
+#include <sys/socket.h>
+
 #include <algorithm>
+
+#include <dcmtk/dcmnet/dcmtrans.h>
+#include <dcmtk/dcmnet/dulstruc.h>
 
 #include "dicom/net/detail/dimse_refusal.hpp"
 
@@ -41,7 +46,26 @@ void AssociationScp::notifyReleaseRequest() { end_ = "released"; }
 
 void AssociationScp::notifyAbortRequest() { end_ = "aborted"; }
 
-void AssociationScp::notifyDIMSEError(const OFCondition& cond) { end_ = cond.text(); }
+namespace {
+
+// DCMTK keeps the socket of a connection protected; a member pointer taken through a derived class is
+// the standard way to read it without changing DCMTK.
+struct ConnectionSocket : DcmTransportConnection {
+    static DcmNativeSocketType of(DcmTransportConnection& connection) {
+        return (connection.*(&ConnectionSocket::getSocket))();
+    }
+};
+
+}  // namespace
+
+void AssociationScp::notifyDIMSEError(const OFCondition& cond) {
+    end_ = cond.text();
+    // DcmSCP aborts the association next, and DCMTK's abort then waits for the peer to close, several
+    // seconds more for a peer that stalled or broke the stream. The A-ABORT is still sent; nothing the
+    // peer could send now matters, so its side is shut at once and the association ends without waiting.
+    auto* key = assoc_ ? reinterpret_cast<PRIVATE_ASSOCIATIONKEY*>(assoc_->DULassociation) : nullptr;
+    if (key != nullptr && key->connection != nullptr) ::shutdown(ConnectionSocket::of(*key->connection), SHUT_RD);
+}
 
 OFCondition AssociationScp::negotiateAssociation() {
     const OFCondition negotiated = DcmThreadSCP::negotiateAssociation();

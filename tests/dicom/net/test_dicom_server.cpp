@@ -4,6 +4,11 @@
 
 #include <gtest/gtest.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <condition_variable>
 #include <filesystem>
 #include <map>
@@ -46,6 +51,10 @@ public:
         std::lock_guard lock(mutex_);
         ended_.emplace_back(info, how);
     }
+    void on_handshake_ended(const AssociationInfo& info, const std::string& failure, bool timed_out) override {
+        std::lock_guard lock(mutex_);
+        handshakes_.push_back({info, failure, timed_out});
+    }
     void on_association_rejected(const AssociationInfo& info, const std::string& reason) override {
         std::lock_guard lock(mutex_);
         rejected_.emplace_back(info, reason);
@@ -68,6 +77,15 @@ public:
         std::lock_guard lock(mutex_);
         return ended_;
     }
+    struct Handshake {
+        AssociationInfo info;
+        std::string failure;
+        bool timed_out;
+    };
+    std::vector<Handshake> handshakes() const {
+        std::lock_guard lock(mutex_);
+        return handshakes_;
+    }
     struct Refusal {
         IncomingInstance instance;
         std::uint16_t status;
@@ -89,7 +107,33 @@ private:
     std::vector<AssociationInfo> started_;
     std::vector<std::pair<AssociationInfo, std::string>> ended_, rejected_;
     std::vector<Refusal> refused_;
+    std::vector<Handshake> handshakes_;
 };
+
+// A TCP connection to `address`:`port` that sends `bytes` and then holds; -1 when refused.
+int hold_connection(const std::string& address, std::uint16_t port, const std::string& bytes = {}) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in peer{};
+    peer.sin_family = AF_INET;
+    peer.sin_port = htons(port);
+    ::inet_pton(AF_INET, address.c_str(), &peer.sin_addr);
+    if (::connect(fd, reinterpret_cast<sockaddr*>(&peer), sizeof(peer)) != 0) {
+        ::close(fd);
+        return -1;
+    }
+    if (!bytes.empty()) {
+        EXPECT_EQ(::send(fd, bytes.data(), bytes.size(), 0), ssize_t(bytes.size()));
+    }
+    return fd;
+}
+
+// The first 40 bytes of an A-ASSOCIATE-RQ (PS3.8 9.3.2) announcing a 200-byte body.
+std::string partial_request() {
+    std::string pdu = {0x01, 0x00, 0x00, 0x00, 0x00, char(200), 0x00, 0x01, 0x00, 0x00};
+    pdu += "SCALESTAIN      HOLDER";
+    pdu.resize(40, ' ');
+    return pdu;
+}
 
 class DicomServerTest : public ::testing::Test {
 protected:
@@ -248,6 +292,85 @@ TEST_F(DicomServerTest, RejectsAssociationsBeyondTheLimit) {
     // Once the two are done the limit frees up again.
     ASSERT_TRUE(net_test::wait_until([&] { return server_->active_associations() == 0; }));
     EXPECT_EQ(net_test::run("echoscu " + peer()).exit_code, 0);
+}
+
+// Each A-ASSOCIATE-RQ is awaited on its own thread: held partial requests and silent connections neither
+// delay an echo nor outlive association_timeout.
+TEST_F(DicomServerTest, HeldHandshakesDelayNobodyAndTimeOut) {
+    DicomServerConfig config;
+    config.association_timeout = std::chrono::seconds(2);
+    start(config);
+    std::vector<int> held;
+    for (int i = 0; i < 3; ++i) held.push_back(hold_connection("127.0.0.1", server_->bound_port(), partial_request()));
+    for (int i = 0; i < 2; ++i) held.push_back(hold_connection("127.0.0.1", server_->bound_port()));
+    const auto opened = std::chrono::steady_clock::now();
+    ASSERT_TRUE(net_test::wait_until([&] { return server_->pending_handshakes() == 5; }, std::chrono::seconds(5)));
+    const auto echo = net_test::run("echoscu " + peer());
+    const auto echoed = std::chrono::steady_clock::now() - opened;
+    EXPECT_EQ(echo.exit_code, 0) << echo.output;
+    EXPECT_LT(echoed, std::chrono::seconds(2)) << "echoscu waited for the held handshakes";
+    ASSERT_TRUE(net_test::wait_until([&] { return server_->pending_handshakes() == 0; }, std::chrono::seconds(6)));
+    EXPECT_GE(std::chrono::steady_clock::now() - opened, std::chrono::milliseconds(1500));
+    for (int fd : held) {
+        char byte = 0;
+        EXPECT_EQ(::recv(fd, &byte, 1, 0), 0) << "the server did not close a held connection";
+        ::close(fd);
+    }
+    int timed_out = 0;
+    for (const auto& h : handlers_.handshakes()) {
+        if (!h.timed_out) continue;
+        ++timed_out;
+        EXPECT_EQ(h.failure, "no A-ASSOCIATE-RQ within 2 s");
+        EXPECT_EQ(h.info.peer_address, "127.0.0.1");
+    }
+    EXPECT_EQ(timed_out, 5);
+}
+
+// Pending handshakes take slots: over the limit a connection is rejected at once, without its request read.
+TEST_F(DicomServerTest, PendingHandshakesCountTowardsTheLimit) {
+    DicomServerConfig config;
+    config.max_associations = 2;
+    config.association_timeout = std::chrono::seconds(3);
+    start(config);
+    const int first = hold_connection("127.0.0.1", server_->bound_port());
+    const int second = hold_connection("127.0.0.1", server_->bound_port());
+    ASSERT_TRUE(net_test::wait_until([&] { return server_->pending_handshakes() == 2; }, std::chrono::seconds(5)));
+    const auto third = net_test::run("echoscu " + peer());
+    EXPECT_NE(third.exit_code, 0) << third.output;
+    EXPECT_NE(third.output.find("Local Limit Exceeded"), std::string::npos) << third.output;
+    ::close(first);
+    ::close(second);
+    // Closed by their peer, the two handshakes end and free their slots at once.
+    ASSERT_TRUE(net_test::wait_until([&] { return server_->pending_handshakes() == 0; }, std::chrono::seconds(2)));
+    EXPECT_EQ(net_test::run("echoscu " + peer()).exit_code, 0);
+}
+
+TEST_F(DicomServerTest, ListensOnTheBindAddressOnly) {
+    DicomServerConfig config;
+    config.bind_address = "127.0.0.1";
+    start(config);
+    // 127.0.0.2 is loopback too, but another address: a socket bound to 127.0.0.1 does not take it.
+    const int other = hold_connection("127.0.0.2", server_->bound_port());
+    EXPECT_EQ(other, -1);
+    if (other >= 0) ::close(other);
+    EXPECT_EQ(net_test::run("echoscu " + peer()).exit_code, 0);
+}
+
+TEST_F(DicomServerTest, ListensOnEveryInterfaceByDefault) {
+    start();
+    const int other = hold_connection("127.0.0.2", server_->bound_port());
+    EXPECT_GE(other, 0);
+    if (other >= 0) ::close(other);
+}
+
+TEST(DicomServerConfigTest, RefusesABindAddressThatIsNoIpv4Literal) {
+    slide_files::TempDir temp;
+    DicomServerConfig config;
+    config.temp_directory = temp.file("");
+    for (const char* bad : {"localhost", "", "127.0.0", "::1"}) {
+        config.bind_address = bad;
+        EXPECT_THROW(DicomServer(config, DicomServices{}), Error) << bad;
+    }
 }
 
 TEST_F(DicomServerTest, HandlerOutOfResourcesIsA700) {

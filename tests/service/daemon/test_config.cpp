@@ -53,6 +53,9 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.dicom.port, 11112);
     EXPECT_EQ(c.dicom.max_associations, 8);
     EXPECT_TRUE(c.dicom.allowed_calling_aes.empty());
+    EXPECT_EQ(c.dicom.bind, "0.0.0.0");
+    EXPECT_EQ(c.dicom.timeout_seconds, 30);
+    EXPECT_EQ(c.dicom.association_timeout_seconds, 30);
     EXPECT_EQ(c.http.port, 8080);
     EXPECT_EQ(c.http.bind, "127.0.0.1");
     EXPECT_EQ(c.storage.path, "/var/lib/scalestain");
@@ -106,6 +109,12 @@ TEST_F(ConfigTest, SetValuesThatAreNoTomlAreStringsAndNumbersCanBeText) {
     EXPECT_EQ(c.dicom.ae_title, "123");
 }
 
+TEST_F(ConfigTest, DicomBindAndAssociationTimeout) {
+    const Config c = load_config("", {"dicom.bind=127.0.0.1", "dicom.association_timeout_seconds=5"});
+    EXPECT_EQ(c.dicom.bind, "127.0.0.1");
+    EXPECT_EQ(c.dicom.association_timeout_seconds, 5);
+}
+
 TEST_F(ConfigTest, RulesAreReadInOrder) {
     const auto path = write(R"(
 [[processing.rules]]
@@ -133,8 +142,13 @@ TEST_F(ConfigTest, ErrorsNameTheKeyAndWhereItCameFrom) {
     EXPECT_EQ(error_of("", {"http.port=\"x\""}),
               "--set http.port=\"x\": http.port: expected an integer from 0 to 65535, got \"x\"");
     EXPECT_EQ(error_of("", {"dicom.prot=1"})
-                  .rfind("--set dicom.prot=1: dicom.prot: unknown key (known keys here: ae_title, port,", 0),
+                  .rfind("--set dicom.prot=1: dicom.prot: unknown key (known keys here: ae_title, bind, port,", 0),
               0u);
+    EXPECT_EQ(error_of("", {"dicom.bind=\"localhost\""}),
+              "--set dicom.bind=\"localhost\": dicom.bind: expected an IPv4 address, got \"localhost\"");
+    EXPECT_EQ(error_of("", {"dicom.association_timeout_seconds=0"}),
+              "--set dicom.association_timeout_seconds=0: dicom.association_timeout_seconds: expected an integer "
+              "from 1 to 3600, got 0");
     EXPECT_EQ(error_of("", {"dicom.port"}),
               "--set dicom.port: expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
     EXPECT_EQ(error_of("", {"processing.skip_he=1"}),
