@@ -115,3 +115,22 @@ tests:
             exp_annotations:
               summary: "Scale Stain storage on a:8080 is nearly full"
               description: "2GiB free; incoming slides will be refused with 'out of resources' once free space is below storage.min_free_bytes."
+
+  - name: many DICOM handshake timeouts
+    interval: 1m
+    input_series:
+      - series: 'scalestain_dicom_handshake_timeouts_total{job="scalestain", instance="a:8080"}'
+        values: "0+2x20"
+      - series: 'scalestain_dicom_handshake_timeouts_total{job="scalestain", instance="b:8080"}'
+        values: "0x10 3x10"
+    alert_rule_test:
+      - eval_time: 4m
+        alertname: ScalestainDicomHandshakeTimeouts
+        exp_alerts: []
+      - eval_time: 15m
+        alertname: ScalestainDicomHandshakeTimeouts
+        exp_alerts:
+          - exp_labels: {severity: warning, job: scalestain, instance: "a:8080"}
+            exp_annotations:
+              summary: "DICOM connections without an association request on a:8080"
+              description: "30 connection(s) timed out before their A-ASSOCIATE-RQ in the last 15 minutes; the daemon's event=handshake_failed lines name the peers."

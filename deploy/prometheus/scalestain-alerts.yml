@@ -51,6 +51,17 @@ groups:
           summary: "Scale Stain gave up delivering to a destination on {{ $labels.instance }} ({{ $labels.reason }})"
           description: "{{ $value }} derived instance(s) were not delivered in the last 30 minutes and will not be retried; GET /api/v1/jobs shows each job's deliveries and the last failure's reason."
 
+      - alert: ScalestainDicomHandshakeTimeouts
+        # Connections to the DICOM port that send no complete association request within
+        # dicom.association_timeout_seconds: a misconfigured or broken peer, a port scan or a slow attack.
+        # Each holds one of dicom.max_associations slots until it times out (/readyz fails when all are).
+        expr: increase(scalestain_dicom_handshake_timeouts_total[15m]) > 10
+        labels:
+          severity: warning
+        annotations:
+          summary: "DICOM connections without an association request on {{ $labels.instance }}"
+          description: "{{ $value }} connection(s) timed out before their A-ASSOCIATE-RQ in the last 15 minutes; the daemon's event=handshake_failed lines name the peers."
+
       - alert: ScalestainDiskNearlyFull
         # Below storage.min_free_bytes (1 GiB by default) the daemon refuses instances (0xA700); warn at 5 GiB.
         expr: scalestain_storage_bytes_free < 5 * 1024 * 1024 * 1024

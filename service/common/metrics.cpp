@@ -253,6 +253,9 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")),
       outbox_failed(r.counter_family("scalestain_outbox_failed_total",
                                      "Outbox entries given up (failed for good), by reason", {"reason"})) {
+    // Both states from the start, so that a scrape before the first connection shows 0, not nothing.
+    dicom_associations.with({"handshake"});
+    dicom_associations.with({"active"});
     r.callback_gauge("scalestain_storage_bytes_used", "Bytes used by stored instances");
     r.callback_gauge("scalestain_storage_bytes_free", "Bytes free on the storage file system");
 }
