@@ -1,17 +1,17 @@
 """Slow, silent and stalled DICOM peers never block scalestaind's port, and every one is freed on time.
 
-One daemon with dicom.max_associations=6, dicom.association_timeout_seconds=3 and dicom.timeout_seconds=4,
+One daemon with dicom.max_associations=6, dicom.association_timeout_seconds=8 and dicom.timeout_seconds=4,
 checked with raw sockets (PS3.8 framing, and the Upper Layer client of test_daemon_malformed.py) and
 DCMTK's echoscu:
 1. three connections that sent 40 bytes of an A-ASSOCIATE-RQ and hold it, and two silent TCP connections:
    echoscu still succeeds, within 5 s (a functional bound: before, the accept loop read each request itself
    and one held request blocked every new association); the five count as handshakes in
-   scalestain_dicom_associations{state="handshake"}; the daemon closes each of them between 3 s and 3 s plus
+   scalestain_dicom_associations{state="handshake"}; the daemon closes each of them between 8 s and 8 s plus
    a margin after it was opened, counting five scalestain_dicom_handshake_timeouts_total and logging
    event=handshake_failed for each.
 2. six silent connections take every slot: /readyz answers 503 naming the dicom check and the slots,
-   echoscu is rejected at once (A-ASSOCIATE-RJ, "Local Limit Exceeded"); once the daemon has closed them,
-   /readyz answers 200 and echoscu succeeds again.
+   echoscu is rejected at once (A-ASSOCIATE-RJ, "Local Limit Exceeded"); once they are closed (by the
+   test: a handshake whose peer closes ends at once), /readyz answers 200 and echoscu succeeds again.
 3. an association that sent a C-STORE-RQ and then stalls in the middle of a P-DATA-TF PDU of its data set
    is closed by the daemon after dicom.timeout_seconds (4 s, plus a margin; before, DCMTK's 60 s socket
    timeout applied), and no association is left active.
@@ -35,7 +35,9 @@ import daemon_testlib as lib  # noqa: E402
 from test_daemon_malformed import P_DATA_TF, UpperLayerClient, c_store_rq, data_set_of, events  # noqa: E402
 
 MAX_ASSOCIATIONS = 6
-ASSOCIATION_TIMEOUT = 3  # dicom.association_timeout_seconds
+# dicom.association_timeout_seconds: above ECHO_BOUND, so that an echo that waited for the held handshakes
+# (served one after another, or only once they timed out) fails the bound.
+ASSOCIATION_TIMEOUT = 8
 DIMSE_TIMEOUT = 4        # dicom.timeout_seconds
 ECHO_BOUND = 5.0         # seconds; echoscu normally answers in well under one
 CLOSE_MARGIN = 3.0       # seconds a timeout may be late (the daemon looks at deadlines every 0.2 s)
@@ -151,10 +153,10 @@ def check_saturation(daemon):
     lib.check(code != 0 and "Local Limit Exceeded" in output,
               f"echoscu over the limit: exit {code}, expected a rejection 'Local Limit Exceeded': {output}")
     lib.check(seconds < ECHO_BOUND, f"the rejection over the limit took {seconds:.1f} s")
-    wait_closed(held, opened, ASSOCIATION_TIMEOUT + CLOSE_MARGIN + 5)
     for s in held:
         s.close()
     lib.wait_until(lambda: readyz(daemon)[0] == 200, 5, "/readyz ready again once the slots are free")
+    lib.check(time.monotonic() - opened < ASSOCIATION_TIMEOUT, "the slots were freed by the timeout, not the close")
     code, output, _ = echo(port)
     lib.check(code == 0, f"echoscu after the slots were freed failed: {output}")
 

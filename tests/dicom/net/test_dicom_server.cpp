@@ -295,10 +295,11 @@ TEST_F(DicomServerTest, RejectsAssociationsBeyondTheLimit) {
 }
 
 // Each A-ASSOCIATE-RQ is awaited on its own thread: held partial requests and silent connections neither
-// delay an echo nor outlive association_timeout.
+// delay an echo nor outlive association_timeout (longer than the echo's bound, so that an echo served only
+// after the held handshakes timed out fails it).
 TEST_F(DicomServerTest, HeldHandshakesDelayNobodyAndTimeOut) {
     DicomServerConfig config;
-    config.association_timeout = std::chrono::seconds(2);
+    config.association_timeout = std::chrono::seconds(5);
     start(config);
     std::vector<int> held;
     for (int i = 0; i < 3; ++i) held.push_back(hold_connection("127.0.0.1", server_->bound_port(), partial_request()));
@@ -308,9 +309,9 @@ TEST_F(DicomServerTest, HeldHandshakesDelayNobodyAndTimeOut) {
     const auto echo = net_test::run("echoscu " + peer());
     const auto echoed = std::chrono::steady_clock::now() - opened;
     EXPECT_EQ(echo.exit_code, 0) << echo.output;
-    EXPECT_LT(echoed, std::chrono::seconds(2)) << "echoscu waited for the held handshakes";
-    ASSERT_TRUE(net_test::wait_until([&] { return server_->pending_handshakes() == 0; }, std::chrono::seconds(6)));
-    EXPECT_GE(std::chrono::steady_clock::now() - opened, std::chrono::milliseconds(1500));
+    EXPECT_LT(echoed, std::chrono::seconds(4)) << "echoscu waited for the held handshakes";
+    ASSERT_TRUE(net_test::wait_until([&] { return server_->pending_handshakes() == 0; }, std::chrono::seconds(9)));
+    EXPECT_GE(std::chrono::steady_clock::now() - opened, std::chrono::milliseconds(4500));
     for (int fd : held) {
         char byte = 0;
         EXPECT_EQ(::recv(fd, &byte, 1, 0), 0) << "the server did not close a held connection";
@@ -320,7 +321,7 @@ TEST_F(DicomServerTest, HeldHandshakesDelayNobodyAndTimeOut) {
     for (const auto& h : handlers_.handshakes()) {
         if (!h.timed_out) continue;
         ++timed_out;
-        EXPECT_EQ(h.failure, "no A-ASSOCIATE-RQ within 2 s");
+        EXPECT_EQ(h.failure, "no A-ASSOCIATE-RQ within 5 s");
         EXPECT_EQ(h.info.peer_address, "127.0.0.1");
     }
     EXPECT_EQ(timed_out, 5);
