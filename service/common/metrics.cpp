@@ -240,6 +240,10 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       instances_refused(
           r.counter_family("scalestain_instances_refused_total", "DICOM instances refused, by reason", {"reason"})),
       associations_active(r.gauge("scalestain_associations_active", "DICOM associations currently open")),
+      dicom_associations(r.gauge_family("scalestain_dicom_associations",
+                                        "DICOM association slots in use, by state (handshake, active)", {"state"})),
+      handshake_timeouts(r.counter("scalestain_dicom_handshake_timeouts_total",
+                                   "DICOM connections closed for no A-ASSOCIATE-RQ within the association timeout")),
       jobs(r.gauge_family("scalestain_jobs", "Conversion jobs, by state", {"state"})),
       job_duration(r.histogram("scalestain_job_duration_seconds", "Wall time of finished conversion jobs",
                                job_duration_buckets())),
@@ -249,6 +253,9 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")),
       outbox_failed(r.counter_family("scalestain_outbox_failed_total",
                                      "Outbox entries given up (failed for good), by reason", {"reason"})) {
+    // Both states from the start, so that a scrape before the first connection shows 0, not nothing.
+    dicom_associations.with({"handshake"});
+    dicom_associations.with({"active"});
     r.callback_gauge("scalestain_storage_bytes_used", "Bytes used by stored instances");
     r.callback_gauge("scalestain_storage_bytes_free", "Bytes free on the storage file system");
 }
