@@ -1,5 +1,6 @@
 #include "convert/slide_converter.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -472,6 +473,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         // decoded by two chunks, unless the two widths have too large a common multiple for the strip.
         RgbImage strip;
         int y = 0;
+        int pyramid_broken = 0;
         while (!builder.complete()) {
             if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
             const int h = builder.next_strip_height();
@@ -488,11 +490,24 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
                 },
                 level.tile_columns);
             result.broken_frames += broken.load();
+            pyramid_broken += broken.load();
             if (preview) preview->feed(strip.view());
             result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);
             y += h;
             ++progress.strips_done;
             if (options.on_progress) options.on_progress(progress);
+        }
+        // A map of nothing but background is no result: a level whose every frame is broken (a truncated
+        // file, pixel data that is not what its header says) fails the conversion with that reason.
+        const auto present =
+            std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& tile) { return tile.present(); });
+        if (present == 0 || pyramid_broken >= present) {
+            throw Error(ErrorCode::CorruptData,
+                        "level " + std::to_string(start.source_level) + " (" + std::to_string(level.total_columns) +
+                            " x " + std::to_string(level.total_rows) + "): " +
+                            (present == 0 ? std::string("no frames")
+                                          : "all " + std::to_string(present) + " frames are broken") +
+                            ", nothing to convert");
         }
         sink.drain();
         out.instances = writer.finish();

@@ -78,7 +78,8 @@ std::string sensitivity_label(double nominal_magnification);
 // file is flushed to disk before this returns. Throws Error: InvalidArgument/NotFound for bad stain options,
 // Unsupported when the series has no level to start from, and whatever reading or writing throws (Io,
 // ResourceExhausted); ConversionCancelled once options.cancel is set. Broken frames do not throw: they
-// are reported through on_note and read as background.
+// are reported through on_note and read as background; but a start level whose every frame is broken (or
+// that has none) throws Error(CorruptData) "level N (W x H): all F frames are broken, nothing to convert".
 // A preview whose label the series does not yield throws Error(InvalidArgument) listing the labels, before
 // any work (check_preview).
 ConversionResult convert_series(const WsiSeries& series, const ConversionParams& params,

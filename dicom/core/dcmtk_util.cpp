@@ -1,5 +1,6 @@
 #include "dicom/core/dcmtk_util.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <mutex>
@@ -41,6 +42,19 @@ std::string get_string(DcmItem& item, const DcmTagKey& tag, unsigned long index)
     if (first == std::string::npos) return {};
     const auto last = s.find_last_not_of(" \0", std::string::npos, 2);
     return s.substr(first, last - first + 1);
+}
+
+std::string get_uid(DcmItem& item, const DcmTagKey& tag) {
+    DcmElement* element = nullptr;
+    if (item.findAndGetElement(tag, element).bad() || element == nullptr) return {};
+    const Uint32 length = element->getLengthField();
+    if (length == 0 || length == DCM_UndefinedLength) return {};
+    // 66 bytes tell an over-long UID (64 characters and a pad) without reading a huge value.
+    std::string raw(std::min<Uint32>(length, 66), '\0');
+    // The bytes as stored: getPartialValue copies the value without DCMTK's string normalisation.
+    if (element->getPartialValue(raw.data(), 0, Uint32(raw.size())).bad()) return {};
+    if (raw.back() == '\0' || raw.back() == ' ') raw.pop_back();
+    return raw;
 }
 
 namespace {

@@ -33,6 +33,10 @@ void init_once();
 // Value `index` of a string attribute of `item` (not searched in sub-sequences), trimmed of padding;
 // "" when absent or empty.
 std::string get_string(DcmItem& item, const DcmTagKey& tag, unsigned long index = 0);
+// A UI attribute's value exactly as it arrived, but for one trailing padding byte (NUL, or a space some
+// writers use): DCMTK's readers drop spaces and stop at a NUL inside a UID, which would turn "1.2 3" into
+// "1.23"; this keeps it "1.2 3" for is_valid_uid to refuse. "" when absent or empty.
+std::string get_uid(DcmItem& item, const DcmTagKey& tag);
 // Integer value of a US/UL/IS/SS/SL attribute; nullopt when absent or unparsable.
 std::optional<long> get_int(DcmItem& item, const DcmTagKey& tag, unsigned long index = 0);
 // Floating-point value of a DS/FL/FD attribute; nullopt when absent or unparsable.

@@ -48,14 +48,14 @@ FileHeader read_file_header(const std::string& path) {
                                                         ERM_autoDetect, DCM_PixelData);
     DcmDataset& ds = *h.file->getDataset();
     DcmMetaInfo& meta = *h.file->getMetaInfo();
-    h.sop_class_uid = dcmtk::get_string(ds, DCM_SOPClassUID);
+    h.sop_class_uid = dcmtk::get_uid(ds, DCM_SOPClassUID);
     if (h.sop_class_uid.empty()) h.sop_class_uid = dcmtk::get_string(meta, DCM_MediaStorageSOPClassUID);
     if (loaded.bad() || h.sop_class_uid.empty()) {
         throw Error(ErrorCode::CorruptData,
                     path + ": not a DICOM file (" +
                         (loaded.bad() ? std::string(loaded.text()) : std::string("no SOP Class UID")) + ")");
     }
-    h.sop_instance_uid = dcmtk::get_string(ds, DCM_SOPInstanceUID);
+    h.sop_instance_uid = dcmtk::get_uid(ds, DCM_SOPInstanceUID);
     if (h.sop_instance_uid.empty()) h.sop_instance_uid = dcmtk::get_string(meta, DCM_MediaStorageSOPInstanceUID);
     h.transfer_syntax_uid = dcmtk::get_string(meta, DCM_TransferSyntaxUID);
     if (h.transfer_syntax_uid.empty()) {

@@ -60,8 +60,8 @@ InstanceHeader read_instance_header(const std::string& path, std::string_view re
     h.sop_instance_uid = header.sop_instance_uid;
     h.transfer_syntax_uid = header.transfer_syntax_uid;
 
-    h.study_uid = get_string(ds, DCM_StudyInstanceUID);
-    h.series_uid = get_string(ds, DCM_SeriesInstanceUID);
+    h.study_uid = dcmtk::get_uid(ds, DCM_StudyInstanceUID);
+    h.series_uid = dcmtk::get_uid(ds, DCM_SeriesInstanceUID);
     h.patient_id = get_string(ds, DCM_PatientID);
     h.patient_name = get_string(ds, DCM_PatientName);
     h.patient_birth_date = get_string(ds, DCM_PatientBirthDate);

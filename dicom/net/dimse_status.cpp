@@ -53,6 +53,25 @@ DimseStatus store_failure_status(ErrorCode code) noexcept { return row_of(code).
 
 DimseStatus query_failure_status(ErrorCode code) noexcept { return row_of(code).query; }
 
+DimseStatus store_refusal_status(InstanceFault fault) noexcept {
+    switch (fault) {
+        case InstanceFault::IodViolation:
+            return {dimse::kDataSetMismatch, "Error: Data Set does not match SOP Class"};
+        case InstanceFault::CannotUnderstand:
+            return {dimse::kCannotUnderstand, "Error: Cannot understand"};
+        case InstanceFault::Unsupported:
+            break;
+    }
+    return {dimse::kSopClassNotSupported, "Refused: SOP Class not supported"};
+}
+
+DimseStatus store_status_of(const std::exception& e) noexcept {
+    if (const auto* invalid = dynamic_cast<const InvalidInstance*>(&e))
+        return store_refusal_status(invalid->problem().fault);
+    if (const auto* error = dynamic_cast<const Error*>(&e)) return store_failure_status(error->code());
+    return store_failure_status(ErrorCode::Internal);
+}
+
 std::string_view dimse_status_meaning(std::uint16_t code) noexcept {
     switch (code) {
         case dimse::kSuccess:

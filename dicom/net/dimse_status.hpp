@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <string_view>
 
+#include "dicom/core/invalid_instance.hpp"
 #include "pipeline/error.hpp"
 
 namespace scalestain {
@@ -31,6 +32,15 @@ inline constexpr std::uint16_t kCannotUnderstand = 0xC000;                   // 
 
 // The C-STORE response status for a store that failed with `code` (PS3.4 Annex B.2.3). Thread-safe.
 DimseStatus store_failure_status(ErrorCode code) noexcept;
+
+// The C-STORE (and STOW-RS Failure Reason, PS3.18 10.5.3) status for an instance refused at intake:
+// IodViolation 0xA900 "Data Set does not match SOP Class", CannotUnderstand 0xC000 "Cannot understand",
+// Unsupported 0x0122 "SOP Class not supported" (PS3.4 B.2.3, PS3.7 C.4.2). Thread-safe.
+DimseStatus store_refusal_status(InstanceFault fault) noexcept;
+
+// The status of anything a C-STORE or STOW-RS intake threw: store_refusal_status for an InvalidInstance,
+// store_failure_status of its code for another Error, of Internal for any other exception. Thread-safe.
+DimseStatus store_status_of(const std::exception& e) noexcept;
 
 // The C-FIND / C-MOVE / C-GET response status for a query or retrieve that failed with `code`
 // (PS3.4 Annex C.4). Thread-safe.

@@ -12,6 +12,7 @@
 
 #include "dicom/core/dicom_json.hpp"
 #include "dicom/core/wsi_level.hpp"
+#include "dicom/net/dimse_status.hpp"
 #include "dicom/read/instance_frames.hpp"
 #include "pipeline/error.hpp"
 #include "service/common/error_status.hpp"
@@ -535,10 +536,7 @@ public:
                         }
                     }
                 } catch (const Error& e) {
-                    reason = e.code() == ErrorCode::ResourceExhausted ? 0xA700
-                             : e.code() == ErrorCode::Unsupported     ? 0x0122
-                             : e.code() == ErrorCode::Io              ? 0x0110
-                                                                      : 0xC000;
+                    reason = store_status_of(e).code;  // the C-STORE status of the same refusal
                     why = e.what();
                 }
             }

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <system_error>
 
+#include "dicom/read/instance_validator.hpp"
 #include "service/store/instance_store.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/common/log.hpp"
@@ -41,6 +42,8 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
     InstanceMeta meta;
     try {
         meta = instance_meta(read_instance_header(temp_path, required_sop_class), source.calling_ae);
+        // Before the store: a refused instance leaves nothing behind, and no job sees it.
+        if (auto problem = validate_instance_file(temp_path)) throw InvalidInstance(std::move(*problem));
     } catch (...) {
         // The store takes over files only once it has their attributes; an unreadable one is ours to drop.
         std::error_code ec;

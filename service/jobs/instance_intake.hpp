@@ -48,9 +48,9 @@ public:
     // received and logs event=instance_duplicate; a conflict (different bytes under a stored SOP Instance
     // UID) is kept apart, counts as received and logs event=instance_conflict at warn level. Throws
     // Error(CorruptData) for a file that is not DICOM or lacks its UIDs, Error(Unsupported) for another
-    // SOP class, Error(InvalidArgument) for malformed UIDs, Error(ResourceExhausted) when storage is
-    // full, Error(Io) otherwise. Refusals are not logged here (the caller knows the status it answers).
-    // Thread-safe.
+    // SOP class, InvalidInstance for one that fails validate_instance_file (dicom/read/instance_validator.hpp),
+    // Error(InvalidArgument) for malformed UIDs, Error(ResourceExhausted) when storage is full, Error(Io) otherwise.
+    // Refusals are not logged here (the caller knows the status it answers). Thread-safe.
     IntakeResult receive(const std::string& temp_path, const IntakeSource& source,
                          const std::string& required_sop_class = {});
 

@@ -4,17 +4,6 @@
 
 namespace scalestain {
 
-bool is_valid_uid(std::string_view uid) noexcept {
-    if (uid.empty() || uid.size() > 64 || uid.front() == '.' || uid.back() == '.') return false;
-    char previous = 0;
-    for (char c : uid) {
-        if (c == '.' && previous == '.') return false;
-        if (c != '.' && (c < '0' || c > '9')) return false;
-        previous = c;
-    }
-    return true;
-}
-
 void check_uids(const InstanceMeta& meta) {
     const std::pair<const char*, const std::string*> uids[] = {
         {"SOP Instance UID", &meta.sop_instance_uid},
@@ -23,8 +12,8 @@ void check_uids(const InstanceMeta& meta) {
         {"Study Instance UID", &meta.study_instance_uid},
     };
     for (const auto& [name, value] : uids) {
-        if (!is_valid_uid(*value)) {
-            throw Error(ErrorCode::InvalidArgument, std::string(name) + " \"" + *value + "\" is not a valid UID");
+        if (const std::string problem = uid_syntax_problem(*value); !problem.empty()) {
+            throw Error(ErrorCode::InvalidArgument, std::string(name) + " is not a valid UID: " + problem);
         }
     }
 }

@@ -5,6 +5,7 @@
 #include <string>
 #include <string_view>
 
+#include "dicom/core/uid_syntax.hpp"
 #include "service/store/instance_records.hpp"
 
 namespace scalestain {
@@ -13,12 +14,8 @@ inline constexpr const char* kInstancesFolder = "instances";
 inline constexpr const char* kConflictsFolder = "conflicts";
 inline constexpr const char* kTempFolder = "tmp";
 
-// True for a DICOM UID (PS3.5 9.1): 1 to 64 characters of digits and dots, not starting or ending with a
-// dot and without empty components. Such a string cannot climb out of a folder.
-bool is_valid_uid(std::string_view uid) noexcept;
-
-// Throws Error(InvalidArgument) naming the attribute when any of the SOP Instance, SOP Class, Series or
-// Study UID of `meta` is not a valid UID.
+// Throws Error(InvalidArgument) naming the attribute and why (dicom/core/uid_syntax.hpp) when any of the SOP Instance,
+// SOP Class, Series or Study UID of `meta` is not a valid UID.
 void check_uids(const InstanceMeta& meta);
 
 // "instances/<study>/<series>/<sop>.dcm", relative to the root.

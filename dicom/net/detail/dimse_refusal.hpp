@@ -23,12 +23,16 @@ struct Refusal {
 };
 
 // Runs `body`; returns nullopt when it returns, else the refusal for what it threw: an Error through
-// `status_of` (store_failure_status or query_failure_status), any other exception as ErrorCode::Internal.
+// `status_of` (store_failure_status or query_failure_status), an InvalidInstance through store_refusal_status,
+// any other exception as ErrorCode::Internal.
 template <typename Body>
 std::optional<Refusal> refusal_of(Body&& body, DimseStatus (*status_of)(ErrorCode) noexcept) {
     try {
         body();
         return std::nullopt;
+    } catch (const InvalidInstance& e) {
+        // Refused at intake: the typed reason has its own status (dimse_status.hpp's store_refusal_status).
+        return Refusal{store_refusal_status(e.problem().fault).code, e.what()};
     } catch (const Error& e) {
         return Refusal{status_of(e.code()).code, e.what()};
     } catch (const std::exception& e) {

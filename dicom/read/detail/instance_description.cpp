@@ -13,6 +13,7 @@
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/core/file_header.hpp"
 #include "dicom/core/transfer_syntax.hpp"
+#include "dicom/read/instance_validator.hpp"
 
 namespace scalestain {
 namespace {
@@ -208,8 +209,9 @@ InstanceDescription describe_instance(const std::string& path) {
     const auto total_columns = get_int(ds, DCM_TotalPixelMatrixColumns);
     const auto total_rows = get_int(ds, DCM_TotalPixelMatrixRows);
     if (total_columns && total_rows) {
-        d.total_columns = int(*total_columns);
-        d.total_rows = int(*total_rows);
+        // Clamped so that the int fields hold them; check_image_size refuses what is beyond the limits.
+        d.total_columns = int(std::clamp<long>(*total_columns, 0, kMaxTotalPixelMatrixSide + 1));
+        d.total_rows = int(std::clamp<long>(*total_rows, 0, kMaxTotalPixelMatrixSide + 1));
     } else if (inst.number_of_frames == 1) {
         d.total_columns = d.tile_columns;
         d.total_rows = d.tile_rows;
@@ -222,6 +224,9 @@ InstanceDescription describe_instance(const std::string& path) {
                                                 std::to_string(d.total_columns) + " x " + std::to_string(d.total_rows) +
                                                 ", " + std::to_string(inst.number_of_frames) + " frames)");
     }
+    // Before anything is sized by them: a strip of a level is as wide as its matrix.
+    if (auto problem = check_image_size(d.tile_rows, d.tile_columns, d.total_rows, d.total_columns))
+        throw Error(error_code_of(problem->fault), path + ": " + problem->message());
     if (d.flavor != ImageFlavor::Volume) return d;  // listed only: no tile map needed
 
     for (auto [tag, value] : {std::pair{DCM_ImagedVolumeWidth, &d.imaged_volume_width},

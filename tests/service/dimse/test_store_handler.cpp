@@ -117,7 +117,8 @@ TEST(StoreHandler, RefusesAMalformedInstanceAndKeepsTheRestOfTheAssociation) {
     TempDir dir;
     LogCapture log;
     // w2d_raw with one digit of its Study Instance UID turned into a letter: still parsable DICOM, but
-    // the UID cannot become a folder name.
+    // the UID breaks PS3.5 9.1 (and cannot become a folder name): refused at intake as a data set that
+    // does not match its SOP class.
     std::string bytes = read_bytes(kRaw);
     const std::string study = "1.2.276.0.7230010.3.1.2.296485376.51.1646689307.999330";
     const std::size_t at = bytes.find(study);
@@ -131,13 +132,14 @@ TEST(StoreHandler, RefusesAMalformedInstanceAndKeepsTheRestOfTheAssociation) {
     const auto results = send(daemon, {bad, kJpeg});
     ASSERT_EQ(results.size(), 2u);
     EXPECT_FALSE(results[0].ok);
-    EXPECT_EQ(results[0].dimse_status, dimse::kCannotUnderstand) << results[0].message;
+    EXPECT_EQ(results[0].dimse_status, dimse::kDataSetMismatch) << results[0].message;
+    EXPECT_NE(results[0].message.find("Study Instance UID (0020,000D)"), std::string::npos) << results[0].message;
     EXPECT_TRUE(results[1].ok) << results[1].message;
     EXPECT_FALSE(daemon.catalog().find_instance(kRawSop).has_value());
     EXPECT_TRUE(daemon.catalog().find_instance(kJpegSop).has_value());
-    EXPECT_EQ(daemon.metrics().instances_refused.with({"cannot_understand"}).value(), 1.0);
+    EXPECT_EQ(daemon.metrics().instances_refused.with({"data_set_mismatch"}).value(), 1.0);
     EXPECT_EQ(daemon.metrics().instances_received.value(), 1.0);
-    EXPECT_TRUE(log.has({"event=instance_refused", "sop=" + kRawSop, "status=0xC000", "reason=cannot_understand"}));
+    EXPECT_TRUE(log.has({"event=instance_refused", "sop=" + kRawSop, "status=0xA900", "reason=data_set_mismatch"}));
     EXPECT_EQ(files_under(dir / "storage/tmp"), 0u);
 }
 
