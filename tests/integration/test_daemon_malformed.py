@@ -11,10 +11,16 @@ the UID's value is replaced in place by one of the same length, so every other b
    Affected SOP Instance UID:                                           0xA900 Data Set does not match
 4. a valid data set whose C-STORE names CT Image Storage as Affected
    SOP Class on the presentation context of VL WSI:                     0x0122 SOP Class not supported
+then real files mutated with pydicom (each with a fresh SOP Instance UID), refused at intake before the
+success status by dicom/read/instance_validator.cpp with the status of its fault and an Error Comment that
+starts with the attribute (the README's refusal table):
+   Rows 0 / 65535, Number of Frames 0 / 2^31-1 / off by 5, Total Pixel Matrix Columns 0 / 10^9, Samples
+   per Pixel 0, Bits Allocated 7, PALETTE COLOR, no Pixel Data, TILED_SPARSE without plane positions,
+   UIDs "1.2 3", "1.2\n3", "1.02.3" (refused, never rewritten into another UID), and the encapsulated
+   (JPEG) data set of w2d_jpeg.dicom on the Explicit VR Little Endian context;
 5. the intact data set:                                                 0x0000 Success
-6. then, on a second association, a data set sent with an odd-length PDV fragment: the DIMSE stream is
-   broken, so no status can be sent; the daemon aborts the association, logs event=instance_aborted
-   (not instance_refused) naming the instance, and counts it under reason stream_broken.
+6. then, on a second association, a data set sent with an odd-length PDV fragment: 0xC000 for that
+   instance, and the same association then stores the intact data set again (a duplicate, 0x0000).
 The statuses are the values of dimse::kCannotUnderstand, kDataSetMismatch and kSopClassNotSupported in
 dicom/net/dimse_status.hpp, which dicom/net/detail/store_scp.cpp (check_received) answers; they are written here as
 numbers, so that a change of the daemon's answer fails the test.
@@ -263,28 +269,18 @@ class UpperLayerClient:
         return us_of(rsp, 0x0900), text_of(rsp, 0x0902)
 
     def c_store_odd_fragment(self, context_syntax, sop_class, sop_instance, message_id, data_set):
-        """Sends a C-STORE-RQ whose data set starts with an odd-length PDV fragment, which breaks the DIMSE
-        stream (fragments are even, PS3.8 E.2: data elements have even lengths); the daemon can only abort.
-        Returns how the association ended: "A-ABORT" or "closed"."""
+        """Sends a C-STORE-RQ whose data set starts with an odd-length PDV fragment (fragments are even, PS3.8
+        E.2: data elements have even lengths), then the rest; returns the C-STORE-RSP's (Status, Error
+        Comment)."""
         pc_id = self.accepted[context_syntax]
         self._send_pdvs(pc_id, True, c_store_rq(sop_class, sop_instance, message_id))
         head, rest = data_set[:101], data_set[101:]
         self._send_pdu(P_DATA_TF, struct.pack(">IBB", len(head) + 2, pc_id, 0x00) + head)
-        try:
-            self._send_pdvs(pc_id, False, rest)
-        except lib.TestFailed:
-            pass  # the daemon may have closed the socket already
-        self.sock.settimeout(SOCKET_TIMEOUT)
-        try:
-            header = self.sock.recv(6)
-        except OSError:
-            return "closed"
-        if not header:
-            return "closed"
-        if header[0] == A_ABORT:
-            return "A-ABORT"
-        lib.fail(f"PDU type {header[0]} from the daemon after an odd-length fragment, expected an abort"
-                 f"{self.context()}")
+        self._send_pdvs(pc_id, False, rest)
+        rsp_pc_id, rsp = self._receive_command()
+        if us_of(rsp, 0x0100) != 0x8001 or us_of(rsp, 0x0120) != message_id:
+            lib.fail(f"expected the C-STORE-RSP of message {message_id}{self.context()}")
+        return us_of(rsp, 0x0900), text_of(rsp, 0x0902)
 
     # A-RELEASE-RQ / -RP (PS3.8 9.3.6, 9.3.7)
     def release(self):
@@ -342,6 +338,88 @@ def pixel_data_value_range(raw):
             length = struct.unpack_from("<I", raw, at + 8)[0]
             return at + 12, at + 12 + length
     lib.fail("no Pixel Data element in the data set")
+
+
+def data_set_bytes(ds):
+    """A pydicom data set as Explicit VR Little Endian data set bytes (no File Meta Information)."""
+    from pydicom.filebase import DicomBytesIO
+    from pydicom.filewriter import write_dataset
+    out = DicomBytesIO()
+    out.is_little_endian, out.is_implicit_VR = True, False
+    write_dataset(out, ds)
+    return out.getvalue()
+
+
+def mutated_cases(data, new_uid):
+    """(what, SOP class, SOP instance, data set, status, reason, Error Comment start) of each mutation of a
+    real file that intake validation refuses."""
+    import pydicom
+    from pydicom.dataset import Dataset
+    from pydicom.sequence import Sequence
+    raw_path = os.path.join(data, "dicom", "w2d_raw.dicom")
+
+    def edit(attribute, value):
+        def apply(ds):
+            if value is None:
+                delattr(ds, attribute)
+            else:
+                setattr(ds, attribute, value)
+        return apply
+
+    def sparse_without_positions(ds):
+        ds.DimensionOrganizationType = "TILED_SPARSE"
+        ds.PerFrameFunctionalGroupsSequence = Sequence([Dataset() for _ in range(int(ds.NumberOfFrames))])
+
+    # (what, edit, status, reason, comment start): the file's 957 x 715 matrix in 256 x 256 tiles is 12 frames.
+    mutations = [
+        ("Rows 0", edit("Rows", 0), DATA_SET_MISMATCH, "data_set_mismatch", "Rows (0028,0010): 0 is below 1"),
+        ("Rows 65535", edit("Rows", 65535), SOP_CLASS_NOT_SUPPORTED, "sop_class_not_supported",
+         "Rows (0028,0010): 65535 exceeds"),
+        ("Number of Frames 0", edit("NumberOfFrames", 0), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Number of Frames (0028,0008): 0 is below 1"),
+        ("Number of Frames 2^31-1", edit("NumberOfFrames", 2**31 - 1), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Number of Frames (0028,0008): 2147483647, but TILED_FULL"),
+        ("Number of Frames off by 5", edit("NumberOfFrames", 17), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Number of Frames (0028,0008): 17, but TILED_FULL 4 x 3 tiles hold 12"),
+        ("Total Pixel Matrix Columns 0", edit("TotalPixelMatrixColumns", 0), DATA_SET_MISMATCH,
+         "data_set_mismatch", "Total Pixel Matrix Columns (0048,0006): 0 is below 1"),
+        ("Total Pixel Matrix 10^9", edit("TotalPixelMatrixRows", 10**9), SOP_CLASS_NOT_SUPPORTED,
+         "sop_class_not_supported", "Total Pixel Matrix Rows (0048,0007): 1000000000 exceeds"),
+        ("Samples per Pixel 0", edit("SamplesPerPixel", 0), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Samples per Pixel (0028,0002): 0 is neither 1 nor 3"),
+        ("Bits Allocated 7", edit("BitsAllocated", 7), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Bits Allocated (0028,0100): 7 is not 1 or a multiple of 8"),
+        ("PALETTE COLOR", edit("PhotometricInterpretation", "PALETTE COLOR"), SOP_CLASS_NOT_SUPPORTED,
+         "sop_class_not_supported", "Photometric Interpretation (0028,0004): PALETTE COLOR"),
+        ("no Pixel Data", edit("PixelData", None), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Pixel Data (7FE0,0010): absent"),
+        ("TILED_SPARSE without plane positions", sparse_without_positions, DATA_SET_MISMATCH, "data_set_mismatch",
+         "Plane Position (Slide) Sequence (0048,021A): no position for frame 1"),
+        ("Series Instance UID '1.2 3'", edit("SeriesInstanceUID", "1.2 3"), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Series Instance UID (0020,000E): not a valid UID: character 0x20"),
+        ("Series Instance UID '1.2\\n3'", edit("SeriesInstanceUID", "1.2\n3"), DATA_SET_MISMATCH,
+         "data_set_mismatch", "Series Instance UID (0020,000E): not a valid UID: character 0x0A"),
+        ("Study Instance UID '1.02.3'", edit("StudyInstanceUID", "1.02.3"), DATA_SET_MISMATCH, "data_set_mismatch",
+         "Study Instance UID (0020,000D): not a valid UID: component '02'"),
+    ]
+    cases = []
+    import warnings
+    for what, apply, status, reason, comment in mutations:
+        ds = pydicom.dcmread(raw_path)
+        uid = new_uid()
+        ds.SOPInstanceUID = uid
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pydicom warns about the invalid values it is asked to write
+            apply(ds)
+            cases.append((what, lib.WSI_SOP_CLASS, uid, data_set_bytes(ds), status, reason, comment))
+    # An encapsulated (JPEG) data set on the Explicit VR Little Endian context: a transfer syntax mismatch.
+    ds = pydicom.dcmread(os.path.join(data, "dicom", "w2d_jpeg.dicom"))
+    uid = new_uid()
+    ds.SOPInstanceUID = uid
+    cases.append(("encapsulated data set on Explicit VR Little Endian", lib.WSI_SOP_CLASS, uid, data_set_bytes(ds),
+                  CANNOT_UNDERSTAND, "cannot_understand",
+                  "Pixel Data (7FE0,0010): encapsulated on transfer syntax 1.2.840.10008.1.2.1"))
+    return cases
 
 
 # --- what the daemon says: log lines and metrics ----------------------------------------------------------
@@ -409,6 +487,7 @@ def body(args, procs):
          with_instance_uid(raw, original_uid, wrong_class_uid), SOP_CLASS_NOT_SUPPORTED, "sop_class_not_supported"),
         ("5 intact", lib.WSI_SOP_CLASS, original_uid, raw, SUCCESS, None),
     ]
+    cases[4:4] = mutated_cases(args.data, new_uid)
     refused_uids = [c[2] for c in cases if c[4] != SUCCESS] + [mismatch_data_uid]
 
     daemon = lib.Daemon(args, procs, storage, settings=[NO_JOBS])
@@ -420,7 +499,8 @@ def body(args, procs):
         lib.fail(f"the VL WSI presentation context was not accepted (accepted: {client.accepted})" + log_tail())
 
     association = None
-    for message_id, (what, sop_class, sop_instance, data_set, expected, reason) in enumerate(cases, start=1):
+    comment_starts = {c[0]: c[6] for c in cases if len(c) > 6}
+    for message_id, (what, sop_class, sop_instance, data_set, expected, reason, *_) in enumerate(cases, start=1):
         status, comment = client.c_store(lib.WSI_SOP_CLASS, sop_class, sop_instance, message_id, data_set)
         if status != expected:
             lib.fail(f"case {what}: status 0x{status:04X} ({comment!r}), expected 0x{expected:04X}" + log_tail())
@@ -438,8 +518,9 @@ def body(args, procs):
         if not comment:
             lib.fail(f"case {what}: the refusal carries no Error Comment (0000,0902)")
         # The comment keeps 64 characters: the reason must come first, not an instance UID.
-        if not comment.startswith(COMMENT_START[reason]):
-            lib.fail(f"case {what}: Error Comment {comment!r} does not start with {COMMENT_START[reason]!r}")
+        start = comment_starts.get(what, COMMENT_START[reason])
+        if not comment.startswith(start[:64]):
+            lib.fail(f"case {what}: Error Comment {comment!r} does not start with {start!r}")
         line = lib.wait_until(lambda: [e for e in events(daemon, "instance_refused") if e.get("sop") == sop_instance],
                               10, f"event=instance_refused sop={sop_instance}", log=daemon)
         if len(line) != 1:
@@ -470,24 +551,31 @@ def body(args, procs):
         lib.fail(f"the association ended {ended[0].get('how')!r}, expected 'released'")
     lib.wait_until(lambda: daemon.metrics().get("scalestain_associations_active", -1) == 0, 10,
                    "scalestain_associations_active to return to 0", log=daemon)
-    # 6. On a second association: an odd-length PDV fragment. No status can be sent: the daemon aborts,
-    # logs event=instance_aborted and counts the instance under reason stream_broken.
+    # 6. On a second association: an odd-length PDV fragment. The data set is read to its end and refused
+    # with 0xC000; the association goes on and stores the intact data set (already stored: a duplicate).
     broken_uid = new_uid()
     refused_uids.append(broken_uid)
     second = UpperLayerClient(daemon.dicom_port, CALLING_AE, daemon.ae_title, [lib.WSI_SOP_CLASS], context=log_tail)
-    how = second.c_store_odd_fragment(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, broken_uid, 1,
-                                      with_instance_uid(raw, original_uid, broken_uid))
-    aborted = lib.wait_until(lambda: [e for e in events(daemon, "instance_aborted") if e.get("sop") == broken_uid],
-                             10, f"event=instance_aborted sop={broken_uid}", log=daemon)
-    if len(aborted) != 1 or not aborted[0].get("message") or aborted[0].get("calling_ae") != CALLING_AE:
-        lib.fail(f"case odd fragment: the instance_aborted lines are {aborted}")
-    if [e for e in events(daemon, "instance_refused") if e.get("sop") == broken_uid]:
-        lib.fail("case odd fragment: logged as refused, though no status was sent")
-    print(f"case odd fragment: association ended by {how}; logged {aborted[0].get('message')!r}")
+    status, comment = second.c_store_odd_fragment(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, broken_uid, 1,
+                                                  with_instance_uid(raw, original_uid, broken_uid))
+    if status != CANNOT_UNDERSTAND or not comment.startswith("data set cannot be parsed: PDV fragment of odd"):
+        lib.fail(f"case odd fragment: status 0x{status:04X} ({comment!r}), expected 0xC000 naming the odd fragment"
+                 + log_tail())
+    lib.wait_until(lambda: [e for e in events(daemon, "instance_refused") if e.get("sop") == broken_uid],
+                   10, f"event=instance_refused sop={broken_uid}", log=daemon)
+    next_status, next_comment = second.c_store(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, original_uid, 2, raw)
+    if next_status != SUCCESS:
+        lib.fail(f"case odd fragment: the next instance on the association got 0x{next_status:04X} "
+                 f"({next_comment!r})" + log_tail())
+    second.release()
+    print(f"case odd fragment: 0x{status:04X} {comment!r}; the association went on (0x0000 next)")
     lib.wait_until(lambda: daemon.metrics().get("scalestain_associations_active", -1) == 0, 10,
-                   "scalestain_associations_active to return to 0 after the abort", log=daemon)
-    expected_counts = {"cannot_understand": 2, "data_set_mismatch": 1, "sop_class_not_supported": 1,
-                       "stream_broken": 1}
+                   "scalestain_associations_active to return to 0", log=daemon)
+    expected_counts = {}
+    for case in cases:
+        if case[4] != SUCCESS:
+            expected_counts[case[5]] = expected_counts.get(case[5], 0) + 1
+    expected_counts["cannot_understand"] += 1  # the odd fragment
     if refused_counts(daemon) != expected_counts:
         lib.fail(f"scalestain_instances_refused_total is {refused_counts(daemon)}, expected {expected_counts}")
 

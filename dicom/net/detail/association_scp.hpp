@@ -48,10 +48,11 @@ private:
     OFCondition handle_store(T_DIMSE_C_StoreRQ& request, const DcmPresentationContextInfo& context);
     // Receives the data set of `request` into a new Part 10 file at `path` (meta header by DCMTK, data set
     // bytes as received). A failed write (full disk) does not end the association: the rest of the data
-    // set is read and dropped, and `write_error` is set to its errno. Returns a bad condition only when
-    // the DIMSE stream itself fails, after which no response can be sent.
+    // set is read and dropped, and `write_error` is set to its errno. So is a malformed PDV (odd length,
+    // another context), `malformed` then saying why. Returns a bad condition only when the DIMSE stream
+    // itself fails, after which no response can be sent.
     OFCondition receive_data_set(const T_DIMSE_C_StoreRQ& request, T_ASC_PresentationContextID context_id,
-                                 const std::string& path, int& write_error);
+                                 const std::string& path, int& write_error, std::string& malformed);
     OFCondition handle_find(T_DIMSE_C_FindRQ& request, T_ASC_PresentationContextID context_id);
     OFCondition handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_PresentationContextID context_id);
     OFCondition handle_get(T_DIMSE_C_GetRQ& request, T_ASC_PresentationContextID context_id);

@@ -11,6 +11,7 @@
 #include <dcmtk/dcmdata/dcdeftag.h>
 #include <dcmtk/dcmdata/dcfilefo.h>
 #include <dcmtk/dcmdata/dcostrmf.h>
+#include <dcmtk/dcmnet/dul.h>
 
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/net/detail/association_scp.hpp"
@@ -65,6 +66,40 @@ Refusal write_refusal(int error, const IncomingInstance& instance, const std::st
                                     instance.sop_instance_uid + " into " + folder + ": " + std::strerror(error)};
 }
 
+// The data set PDVs of one message, up to the one marked last (PS3.8 E.2), into `stream`. DCMTK's
+// DIMSE_receiveDataSetInFile stops at the first malformed PDV (an odd length, another presentation
+// context), leaving the rest of the message unread, so that the association could only be aborted. Here
+// the message is read to its end and the fault kept in `malformed`: that instance gets a failure status
+// and the association goes on. A bad condition only when the stream itself breaks (a command PDV inside a
+// data set, a timeout, a release or abort).
+OFCondition receive_pdvs(T_ASC_Association* assoc, int timeout, T_ASC_PresentationContextID context_id,
+                         DcmOutputStream& stream, std::string& malformed) {
+    for (bool last = false; !last;) {
+        DUL_PDV pdv;
+        if (DUL_NextPDV(&assoc->DULassociation, &pdv).bad()) {
+            // The PDVs of the PDU read last are used up: read the next PDU.
+            if (!ASC_dataWaiting(assoc, timeout)) return DIMSE_NODATAAVAILABLE;
+            const OFCondition read = DUL_ReadPDVs(&assoc->DULassociation, nullptr, DUL_NOBLOCK, timeout);
+            if (read != DUL_PDATAPDUARRIVED) return read.bad() ? read : DIMSE_READPDVFAILED;
+            const OFCondition next = DUL_NextPDV(&assoc->DULassociation, &pdv);
+            if (next.bad()) return next;
+        }
+        if (pdv.pdvType != DUL_DATASETPDV) return DIMSE_UNEXPECTEDPDVTYPE;
+        last = pdv.lastPDV;
+        if (!malformed.empty()) continue;  // the rest of a refused data set is read and dropped
+        if (pdv.presentationContextID != context_id) {
+            malformed = "a data set PDV on presentation context " + std::to_string(pdv.presentationContextID) +
+                        ", its command's is " + std::to_string(context_id);
+        } else if (pdv.fragmentLength % 2 != 0) {
+            // PS3.8 E.2 / PS3.5 7.1: data elements have even lengths, so fragments do too.
+            malformed = "PDV fragment of odd length " + std::to_string(pdv.fragmentLength);
+        } else if (pdv.fragmentLength > 0) {
+            stream.write(pdv.data, pdv.fragmentLength);
+        }
+    }
+    return EC_Normal;
+}
+
 void remove_quietly(const std::string& path) {
     std::error_code ec;
     fs::remove(path, ec);
@@ -92,8 +127,9 @@ OFCondition AssociationScp::handle_store(T_DIMSE_C_StoreRQ& request, const DcmPr
     instance.transfer_syntax_uid = context.acceptedTransferSyntax.c_str();
 
     int write_error = 0;
+    std::string malformed;
     const OFCondition received =
-        receive_data_set(request, context.presentationContextID, instance.temp_path, write_error);
+        receive_data_set(request, context.presentationContextID, instance.temp_path, write_error, malformed);
     if (received.bad()) {
         // The DIMSE stream itself broke: no response can be sent and the association ends.
         remove_quietly(instance.temp_path);
@@ -107,6 +143,9 @@ OFCondition AssociationScp::handle_store(T_DIMSE_C_StoreRQ& request, const DcmPr
     if (!services_.store) {
         // The storage contexts are there for C-GET only.
         refusal = Refusal{dimse::kSopClassNotSupported, "this server does not store instances"};
+    } else if (!malformed.empty()) {
+        refusal = Refusal{store_failure_status(ErrorCode::CorruptData).code,
+                          "data set cannot be parsed: " + malformed + " (instance " + instance.sop_instance_uid + ")"};
     } else if (write_error != 0) {
         refusal = write_refusal(write_error, instance, config_.temp_directory);
     } else {
@@ -123,7 +162,7 @@ OFCondition AssociationScp::handle_store(T_DIMSE_C_StoreRQ& request, const DcmPr
 }
 
 OFCondition AssociationScp::receive_data_set(const T_DIMSE_C_StoreRQ& request, T_ASC_PresentationContextID context_id,
-                                             const std::string& path, int& write_error) {
+                                             const std::string& path, int& write_error, std::string& malformed) {
     if (request.DataSetType == DIMSE_DATASET_NULL) return DIMSE_BADMESSAGE;
     // DCMTK writes the file meta information; its own stream would end the association on a failed
     // write, so the data set goes through one that drains the network whatever the disk does.
@@ -141,16 +180,11 @@ OFCondition AssociationScp::receive_data_set(const T_DIMSE_C_StoreRQ& request, T
         !meta_written ? (errno != 0 ? errno : EIO) : (errno == ENOSPC || errno == EDQUOT ? errno : 0);
 
     DrainingFileStream stream(path, meta_error);
-    T_ASC_PresentationContextID data_context = context_id;
-    const OFCondition received = DIMSE_receiveDataSetInFile(
-        assoc_, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &data_context, &stream, nullptr, nullptr);
+    const OFCondition received =
+        receive_pdvs(assoc_, int(config_.dimse_timeout.count()), context_id, stream, malformed);
     stream.close();
     write_error = stream.error();
-    if (received.bad()) return received;
-    if (data_context != context_id)
-        return makeDcmnetCondition(DIMSEC_INVALIDPRESENTATIONCONTEXTID, OF_error,
-                                   "the C-STORE data set arrived on another presentation context than its command");
-    return EC_Normal;
+    return received;
 }
 
 }  // namespace scalestain
