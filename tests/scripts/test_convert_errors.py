@@ -7,6 +7,8 @@
   - A folder with a good slide and a grayscale one: the good one is converted (exit 0, its pyramid on disk)
     and the bad one is reported on stderr by name.
   - A folder of two unusable files: non-zero exit and both reported.
+  - A Total Pixel Matrix of 10^9 x 10^9: exit 69 naming the attribute and the limit (not std::bad_alloc).
+  - A JPEG slide cut in half (every frame broken): exit 65, "all 12 frames are broken".
 """
 import os
 import shutil
@@ -62,6 +64,34 @@ def main():
     written = lib.dicom_files(out)
     fail.check(len(written) == 2,
                f"mixed folder: {len(written)} derived files, expected the 2 levels of w2d_raw below its start level")
+
+    # A Total Pixel Matrix of 10^9 x 10^9: refused by name before anything is allocated (it once ended in
+    # std::bad_alloc, "internal error", exit 70).
+    import pydicom
+    huge = os.path.join(lib.fresh_dir(os.path.join(args.work, "huge-in")), "huge.dcm")
+    ds = pydicom.dcmread(good)
+    ds.TotalPixelMatrixRows = ds.TotalPixelMatrixColumns = 10**9
+    ds.save_as(huge)
+    out = os.path.join(args.work, "huge-out")
+    r = convert_expecting_failure(args, [huge], out)
+    print(f"huge.dcm: exit {r.returncode}: {r.stderr.strip()}")
+    fail.check(r.returncode == 69, f"Total Pixel Matrix 10^9: exit {r.returncode}, expected 69 (unsupported)")
+    fail.check("Total Pixel Matrix Rows (0048,0007): 1000000000 exceeds 524288" in r.stderr and huge in r.stderr,
+               f"Total Pixel Matrix 10^9: stderr {r.stderr.strip()!r} does not name the file and the attribute")
+    fail.check("internal" not in r.stderr, f"Total Pixel Matrix 10^9: {r.stderr.strip()!r}")
+    fail.check(not lib.dicom_files(out), "Total Pixel Matrix 10^9: files were written")
+
+    # A JPEG slide cut in half: every frame's fragment is unreadable, so the conversion fails with that
+    # reason instead of writing a series of background (it once exited 0 with "12 broken frames").
+    truncated = os.path.join(lib.fresh_dir(os.path.join(args.work, "truncated-in")), "truncated.dcm")
+    with open(os.path.join(dicom, "w2d_jpeg.dicom"), "rb") as f:
+        whole = f.read()
+    with open(truncated, "wb") as f:
+        f.write(whole[:len(whole) // 2])
+    r = convert_expecting_failure(args, [truncated], os.path.join(args.work, "truncated-out"))
+    print(f"truncated.dcm: exit {r.returncode}: {r.stderr.strip().splitlines()[-1:]}")
+    fail.check(r.returncode == 65, f"truncated: exit {r.returncode}, expected 65 (corrupt data)")
+    fail.check("all 12 frames are broken" in r.stderr, f"truncated: stderr {r.stderr.strip()!r}")
 
     both_bad = lib.fresh_dir(os.path.join(args.work, "bad-in"))
     shutil.copy(wrong_class, both_bad)

@@ -209,9 +209,13 @@ InstanceDescription describe_instance(const std::string& path) {
     const auto total_columns = get_int(ds, DCM_TotalPixelMatrixColumns);
     const auto total_rows = get_int(ds, DCM_TotalPixelMatrixRows);
     if (total_columns && total_rows) {
-        // Clamped so that the int fields hold them; check_image_size refuses what is beyond the limits.
-        d.total_columns = int(std::clamp<long>(*total_columns, 0, kMaxTotalPixelMatrixSide + 1));
-        d.total_rows = int(std::clamp<long>(*total_rows, 0, kMaxTotalPixelMatrixSide + 1));
+        // Before anything is sized by them (a strip of a level is as wide as its matrix), and before the
+        // int fields would truncate them; sides below 1 are the geometry check's below.
+        if (auto problem = check_image_size(std::max(d.tile_rows, 1), std::max(d.tile_columns, 1),
+                                            std::max(*total_rows, 1L), std::max(*total_columns, 1L)))
+            throw Error(error_code_of(problem->fault), path + ": " + problem->message());
+        d.total_columns = int(*total_columns);
+        d.total_rows = int(*total_rows);
     } else if (inst.number_of_frames == 1) {
         d.total_columns = d.tile_columns;
         d.total_rows = d.tile_rows;
@@ -224,7 +228,6 @@ InstanceDescription describe_instance(const std::string& path) {
                                                 std::to_string(d.total_columns) + " x " + std::to_string(d.total_rows) +
                                                 ", " + std::to_string(inst.number_of_frames) + " frames)");
     }
-    // Before anything is sized by them: a strip of a level is as wide as its matrix.
     if (auto problem = check_image_size(d.tile_rows, d.tile_columns, d.total_rows, d.total_columns))
         throw Error(error_code_of(problem->fault), path + ": " + problem->message());
     if (d.flavor != ImageFlavor::Volume) return d;  // listed only: no tile map needed
