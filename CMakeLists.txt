@@ -25,6 +25,18 @@ if(SCALESTAIN_ODR_CHECK)
   add_link_options(-flto=auto -Wodr -Werror=odr -Wlto-type-mismatch -Werror=lto-type-mismatch)
 endif()
 
+# libFuzzer builds of tests/fuzz (clang only; tests/fuzz/run_long.sh): every library is instrumented for
+# coverage and built with AddressSanitizer and UndefinedBehaviorSanitizer, the fuzz targets link libFuzzer.
+# Build only the fuzz_* targets in such a tree; the normal build replays their corpora instead.
+option(SCALESTAIN_FUZZ "Build the fuzz targets for libFuzzer (needs clang)" OFF)
+if(SCALESTAIN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SCALESTAIN_FUZZ needs clang (CXX=clang++), not ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  add_compile_options(-g -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 # Every dependency comes from Debian's packages (deploy/install-deps.sh installs them).
@@ -58,4 +70,7 @@ add_subdirectory(service)
 if(SCALESTAIN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(SCALESTAIN_BUILD_TESTS OR SCALESTAIN_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

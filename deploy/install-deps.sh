@@ -6,6 +6,8 @@ set -euo pipefail
 packages=(
   # build
   build-essential cmake pkg-config git clang-format ccache
+  # fuzzing (tests/fuzz/run_long.sh): clang with libFuzzer and the sanitizers
+  clang libclang-rt-14-dev
   # pipeline codecs
   libturbojpeg0-dev libjpeg62-turbo-dev libopenjp2-7-dev libpng-dev
   # DICOM, network, storage
