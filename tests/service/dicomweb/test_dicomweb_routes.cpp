@@ -145,6 +145,33 @@ TEST_F(DicomWebTest, CorsPreflightAndStowToAnotherStudy) {
     EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[43264]}"), std::string::npos) << response.body;
 }
 
+// STOW-RS goes through the same intake validation as C-STORE, with the same statuses as Failure Reasons:
+// a part with Rows 0 (0xA900), one in PALETTE COLOR (0x0122), and a good one stored (202: some stored).
+TEST_F(DicomWebTest, StowRefusesWhatIntakeValidationRefuses) {
+    const auto read = [](const std::string& path) {
+        std::ifstream in(path, std::ios::binary);
+        return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    };
+    // Mutations of hd_sm_image.dcm kept in the fuzz corpus (tests/fuzz/corpus).
+    const std::string corpus = std::string(SCALESTAIN_TEST_DATA) + "/../fuzz/corpus/instance_validator/";
+    std::string body;
+    append_part(body, "b", "application/dicom", "", read(corpus + "rows-0.dcm"));
+    append_part(body, "b", "application/dicom", "", read(corpus + "palette-color.dcm"));
+    append_part(body, "b", "application/dicom", "", read(test::data_file("gmi_camelyon_jpeg.dcm")));
+    close_multipart(body, "b");
+    HttpRequest r;
+    r.method = "POST";
+    r.path = r.target = "/dicom-web/studies";
+    r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
+    r.body = body;
+    const HttpResponse response = router_.dispatch(r);
+    EXPECT_EQ(response.status, 202) << response.body;
+    EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[43264]}"), std::string::npos) << response.body;
+    EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[290]}"), std::string::npos) << response.body;
+    EXPECT_EQ(count(response.body, "\"00081197\""), 2u) << response.body;
+    EXPECT_EQ(count(response.body, "\"00081155\""), 3u) << response.body;  // two failed, one referenced
+}
+
 TEST_F(DicomWebTest, FramesAsStoredOrDecoded) {
     const InstanceMeta& jpeg = metas_[1];
     const std::string url = instance_path(jpeg) + "/frames/1,2";
