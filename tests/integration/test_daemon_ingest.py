@@ -10,8 +10,9 @@ levels). Checked:
   DERIVED VL WSI;
 - /metrics: instances received, jobs done, megapixels processed = the start levels' pixels (from pydicom);
 - the same file sent again is answered success and stored once (event=instance_duplicate);
-- a malformed instance (a letter in its Study Instance UID) is refused with 0xC000 and a log line naming its
-  SOP Instance UID, and counted under reason cannot_understand;
+- a malformed instance (a letter in its Study Instance UID) is refused with 0xA900 (Data Set does not match
+  SOP Class: not a PS3.5 UID) and a log line naming its SOP Instance UID, and counted under reason
+  data_set_mismatch;
 - /readyz is ready (storage, index, DICOM port); SIGTERM: exit 0, DICOM listening before HTTP, event=stopped
   last.
 """
@@ -105,14 +106,14 @@ def body(args, procs):
     lib.check(daemon.logged("event=instance_duplicate", f"sop={jpeg_ds.SOPInstanceUID}"),
               "no event=instance_duplicate for the re-sent instance")
 
-    # A malformed instance: refused with 0xC000, named in the log.
+    # A malformed instance: refused with 0xA900, named in the log.
     r = lib.storescu(daemon.dicom_port, [bad], calling_ae=CALLING_AE, check=False)[0]
-    lib.check("0xc000" in (r.stdout + r.stderr).lower() or r.returncode != 0,
+    lib.check("0xa900" in (r.stdout + r.stderr).lower() or r.returncode != 0,
               f"storescu did not report the refusal: {r.stdout}{r.stderr}")
-    lib.wait_until(lambda: daemon.logged("event=instance_refused", f"sop={raw_ds.SOPInstanceUID}", "status=0xC000"),
+    lib.wait_until(lambda: daemon.logged("event=instance_refused", f"sop={raw_ds.SOPInstanceUID}", "status=0xA900"),
                    10, "event=instance_refused naming the malformed instance", log=daemon)
-    refused = daemon.metrics().get('scalestain_instances_refused_total{reason="cannot_understand"}')
-    lib.check(refused == 1, f"the refusal is counted {refused} times under reason cannot_understand")
+    refused = daemon.metrics().get('scalestain_instances_refused_total{reason="data_set_mismatch"}')
+    lib.check(refused == 1, f"the refusal is counted {refused} times under reason data_set_mismatch")
     lib.check(not glob.glob(os.path.join(daemon.storage, "instances", "*", raw_ds.SeriesInstanceUID)),
               "the refused instance was stored")
 
