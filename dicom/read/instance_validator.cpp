@@ -1,12 +1,15 @@
 #include "dicom/read/instance_validator.hpp"
 
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <new>
 #include <set>
 #include <string_view>
 
 #include <dcmtk/config/osconfig.h>
 #include <dcmtk/dcmdata/dcdeftag.h>
 #include <dcmtk/dcmdata/dcfilefo.h>
-#include <dcmtk/dcmdata/dcistrmb.h>
 #include <dcmtk/dcmdata/dcmetinf.h>
 #include <dcmtk/dcmdata/dcpixel.h>
 #include <dcmtk/dcmdata/dcpixseq.h>
@@ -239,16 +242,23 @@ std::optional<InstanceProblem> validate_instance_file(const std::string& path) {
 }
 
 std::optional<InstanceProblem> validate_instance_bytes(const std::uint8_t* data, std::size_t size) {
-    dcmtk::init_once();
-    DcmInputBufferStream stream;
-    stream.setBuffer(data, offile_off_t(size));
-    stream.setEos();
-    DcmFileFormat file;
-    file.transferInit();
-    const OFCondition loaded = file.read(stream, EXS_Unknown, EGL_noChange, kMaxReadLength);
-    file.transferEnd();
-    if (loaded.bad()) return unparsable(loaded);
-    return validate(file);
+    // Through a file in memory, not DCMTK's buffer stream: from a buffer DCMTK loads every value at once,
+    // allocating whatever length an element claims (a fuzzed 4 GiB one), where from a file it leaves long
+    // values unread, as for a received instance.
+    const int fd = ::memfd_create("scalestain-validate", MFD_CLOEXEC);
+    if (fd < 0) throw std::bad_alloc();
+    std::size_t written = 0;
+    while (written < size) {
+        const ssize_t n = ::write(fd, data + written, size - written);
+        if (n <= 0) {
+            ::close(fd);
+            throw std::bad_alloc();
+        }
+        written += std::size_t(n);
+    }
+    auto problem = validate_instance_file("/proc/self/fd/" + std::to_string(fd));
+    ::close(fd);
+    return problem;
 }
 
 }  // namespace scalestain

@@ -25,8 +25,8 @@ inline constexpr long kMaxTotalPixelMatrixSide = 1L << 19;  // 524288: a 75 mm s
 // CannotUnderstand. Reads the attributes, not the pixel values. Throws only std::bad_alloc.
 std::optional<InstanceProblem> validate_instance_file(const std::string& path);
 
-// The same for a Part 10 file (or bare Explicit VR Little Endian data set) held in memory: the fuzz
-// target's entry point.
+// The same for a Part 10 file (or bare data set) held in memory: the fuzz target's entry point. Throws
+// std::bad_alloc also when no in-memory file can be made.
 std::optional<InstanceProblem> validate_instance_bytes(const std::uint8_t* data, std::size_t size);
 
 // The size limits alone, for readers that take files without the full intake check (the CLI):
