@@ -20,7 +20,8 @@ starts with the attribute (the README's refusal table):
    (JPEG) data set of w2d_jpeg.dicom on the Explicit VR Little Endian context;
 5. the intact data set:                                                 0x0000 Success
 6. then, on a second association, a data set sent with an odd-length PDV fragment: 0xC000 for that
-   instance, and the same association then stores the intact data set again (a duplicate, 0x0000).
+   instance; C-STOREs whose command has an empty or a 65-character Affected SOP Instance UID: 0xC000
+   naming (0000,1000); and the same association then stores the intact data set again (a duplicate).
 The statuses are the values of dimse::kCannotUnderstand, kDataSetMismatch and kSopClassNotSupported in
 dicom/net/dimse_status.hpp, which dicom/net/detail/store_scp.cpp (check_received) answers; they are written here as
 numbers, so that a change of the daemon's answer fails the test.
@@ -563,7 +564,15 @@ def body(args, procs):
                  + log_tail())
     lib.wait_until(lambda: [e for e in events(daemon, "instance_refused") if e.get("sop") == broken_uid],
                    10, f"event=instance_refused sop={broken_uid}", log=daemon)
-    next_status, next_comment = second.c_store(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, original_uid, 2, raw)
+    # 7. On the same association: C-STOREs whose command's Affected SOP Instance UID is empty or over 64
+    # characters (DCMTK cannot parse the command): 0xC000 naming the attribute, the association goes on.
+    for message_id, (what, command_uid) in enumerate([("empty", ""), ("over-long", "1." + "2" * 64)], start=2):
+        uid_status, uid_comment = second.c_store(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, command_uid, message_id, raw)
+        if uid_status != CANNOT_UNDERSTAND or not uid_comment.startswith("Affected SOP Instance UID (0000,1000): "):
+            lib.fail(f"case {what} Affected SOP Instance UID: status 0x{uid_status:04X} ({uid_comment!r}), "
+                     "expected 0xC000 naming the attribute" + log_tail())
+        print(f"case {what} Affected SOP Instance UID: 0x{uid_status:04X} {uid_comment!r}")
+    next_status, next_comment = second.c_store(lib.WSI_SOP_CLASS, lib.WSI_SOP_CLASS, original_uid, 4, raw)
     if next_status != SUCCESS:
         lib.fail(f"case odd fragment: the next instance on the association got 0x{next_status:04X} "
                  f"({next_comment!r})" + log_tail())
@@ -575,7 +584,7 @@ def body(args, procs):
     for case in cases:
         if case[4] != SUCCESS:
             expected_counts[case[5]] = expected_counts.get(case[5], 0) + 1
-    expected_counts["cannot_understand"] += 1  # the odd fragment
+    expected_counts["cannot_understand"] += 3  # the odd fragment, the empty and the over-long command UID
     if refused_counts(daemon) != expected_counts:
         lib.fail(f"scalestain_instances_refused_total is {refused_counts(daemon)}, expected {expected_counts}")
 

@@ -43,8 +43,15 @@ protected:
     void notifyReleaseRequest() override;
     void notifyAbortRequest() override;
     void notifyDIMSEError(const OFCondition& cond) override;
+    // DCMTK's command loop (DcmSCP::handleAssociation), but for a C-STORE-RQ whose command DCMTK refuses to
+    // parse (an empty or over-long Affected SOP Instance UID): its data set is read and dropped and the
+    // instance refused with a status (store_scp.cpp), where DCMTK would abort the association.
+    void handleAssociation() override;
 
 private:
+    // The answer to a C-STORE-RQ command that DCMTK could not parse (`why`): true when one was sent (the
+    // association goes on), false when the command is no C-STORE-RQ or the stream broke.
+    bool refuse_unparsable_store(DcmDataset& command, T_ASC_PresentationContextID context_id, const OFCondition& why);
     OFCondition handle_store(T_DIMSE_C_StoreRQ& request, const DcmPresentationContextInfo& context);
     // Receives the data set of `request` into a new Part 10 file at `path` (meta header by DCMTK, data set
     // bytes as received). A failed write (full disk) does not end the association: the rest of the data

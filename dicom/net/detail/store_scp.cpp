@@ -14,6 +14,7 @@
 #include <dcmtk/dcmnet/dul.h>
 
 #include "dicom/core/dcmtk_util.hpp"
+#include "dicom/core/uid_syntax.hpp"
 #include "dicom/net/detail/association_scp.hpp"
 #include "dicom/net/detail/dimse_refusal.hpp"
 #include "dicom/net/detail/draining_file_stream.hpp"
@@ -106,6 +107,85 @@ void remove_quietly(const std::string& path) {
 }
 
 }  // namespace
+
+void AssociationScp::handleAssociation() {
+    OFCondition cond = EC_Normal;
+    while (cond.good()) {
+        T_DIMSE_Message message;
+        T_ASC_PresentationContextID context_id = 0;
+        DcmDataset* raw_command = nullptr;  // a copy DCMTK makes before it parses the command
+        cond = DIMSE_receiveCommand(assoc_, getConfig().getDIMSEBlockingMode(), getConfig().getDIMSETimeout(),
+                                    &context_id, &message, nullptr, &raw_command);
+        const std::unique_ptr<DcmDataset> command(raw_command);
+        if (cond.good()) {
+            DcmPresentationContextInfo context;
+            getPresentationContextInfo(assoc_, context_id, context);
+            cond = handleIncomingCommand(&message, context);
+        } else if (command && cond.module() == OFM_dcmnet &&
+                   (cond.code() == DIMSEC_PARSEFAILED || cond.code() == DIMSEC_BADMESSAGE) &&
+                   refuse_unparsable_store(*command, context_id, cond)) {
+            cond = EC_Normal;
+        }
+    }
+    // As DcmSCP::handleAssociation ends an association.
+    if (cond == DUL_PEERREQUESTEDRELEASE) {
+        notifyReleaseRequest();
+        ASC_acknowledgeRelease(assoc_);
+    } else if (cond == DUL_PEERABORTEDASSOCIATION) {
+        notifyAbortRequest();
+    } else {
+        notifyDIMSEError(cond);
+        ASC_abortAssociation(assoc_);
+    }
+}
+
+bool AssociationScp::refuse_unparsable_store(DcmDataset& command, T_ASC_PresentationContextID context_id,
+                                             const OFCondition& why) {
+    const auto field = dcmtk::get_int(command, DCM_CommandField);
+    const auto message_id = dcmtk::get_int(command, DCM_MessageID);
+    const auto data_set_type = dcmtk::get_int(command, DCM_CommandDataSetType);
+    if (field != long(DIMSE_C_STORE_RQ) || !message_id || !data_set_type) return false;
+    IncomingInstance instance;
+    instance.calling_ae = info_.calling_ae;
+    instance.peer_address = info_.peer_address;
+    instance.association_id = info_.id;
+    instance.sop_class_uid = dcmtk::get_uid(command, DCM_AffectedSOPClassUID);
+    instance.sop_instance_uid = dcmtk::get_uid(command, DCM_AffectedSOPInstanceUID);
+    // DCMTK returns no presentation context for a command it could not parse: the one accepted for the
+    // command's SOP class carries it (the peer proposes one per class).
+    if (context_id == 0) context_id = ASC_findAcceptedPresentationContextID(assoc_, instance.sop_class_uid.c_str());
+    if (context_id == 0) return false;
+    if (*data_set_type != DIMSE_DATASET_NULL) {
+        DrainingFileStream dropped({}, EBADF);  // opens nothing: every byte is dropped
+        std::string malformed;
+        if (receive_pdvs(assoc_, int(config_.dimse_timeout.count()), context_id, dropped, malformed).bad())
+            return false;
+    }
+    std::string reason = uid_syntax_problem(instance.sop_instance_uid);
+    reason = reason.empty() ? std::string("the C-STORE command cannot be parsed: ") + why.text()
+                            : "Affected SOP Instance UID (0000,1000): " + reason;
+    const Refusal refusal{store_failure_status(ErrorCode::CorruptData).code, reason};
+    if (services_.store) services_.store->on_store_refused(instance, refusal.status, refusal.why);
+    DcmDataset detail = error_comment(refusal.why);
+    // The response names the instance only when it has a valid UID: DCMTK's sendSTOREResponse always
+    // includes the field, and refuses to send it empty.
+    T_DIMSE_Message response{};
+    response.CommandField = DIMSE_C_STORE_RSP;
+    T_DIMSE_C_StoreRSP& rsp = response.msg.CStoreRSP;
+    rsp.MessageIDBeingRespondedTo = Uint16(*message_id);
+    rsp.DimseStatus = refusal.status;
+    rsp.DataSetType = DIMSE_DATASET_NULL;
+    rsp.opts = O_STORE_AFFECTEDSOPCLASSUID;
+    OFStandard::strlcpy(rsp.AffectedSOPClassUID, instance.sop_class_uid.c_str(), sizeof(rsp.AffectedSOPClassUID));
+    if (is_valid_uid(instance.sop_instance_uid)) {
+        rsp.opts |= O_STORE_AFFECTEDSOPINSTANCEUID;
+        OFStandard::strlcpy(rsp.AffectedSOPInstanceUID, instance.sop_instance_uid.c_str(),
+                            sizeof(rsp.AffectedSOPInstanceUID));
+    }
+    const OFCondition sent =
+        DIMSE_sendMessageUsingMemoryData(assoc_, context_id, &response, &detail, nullptr, nullptr, nullptr);
+    return sent.good();
+}
 
 std::string AssociationScp::temp_file_name() {
     // The process id keeps names unique across restarts sharing the folder; leftovers of a crash are
