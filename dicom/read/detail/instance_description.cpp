@@ -230,6 +230,13 @@ InstanceDescription describe_instance(const std::string& path) {
     }
     if (auto problem = check_image_size(d.tile_rows, d.tile_columns, d.total_rows, d.total_columns))
         throw Error(error_code_of(problem->fault), path + ": " + problem->message());
+    // Every frame takes at least an item header (8 bytes) of the file: a count beyond that is no file's, and
+    // placing its frames would allocate without bound.
+    if (std::uint64_t(inst.number_of_frames) * 8 > d.instance.file_bytes) {
+        throw Error(ErrorCode::CorruptData, path + ": Number of Frames " + std::to_string(inst.number_of_frames) +
+                                                " is more than a file of " + std::to_string(d.instance.file_bytes) +
+                                                " bytes holds");
+    }
     if (d.flavor != ImageFlavor::Volume) return d;  // listed only: no tile map needed
 
     for (auto [tag, value] : {std::pair{DCM_ImagedVolumeWidth, &d.imaged_volume_width},
@@ -244,7 +251,10 @@ InstanceDescription describe_instance(const std::string& path) {
     }
     d.focal_planes = int(std::max<long>(1, get_int(ds, DCM_TotalPixelMatrixFocalPlanes).value_or(1)));
     d.optical_paths = optical_path_ids(ds);
-    const long declared_paths = get_int(ds, DCM_NumberOfOpticalPaths).value_or(long(d.optical_paths.size()));
+    // Each optical path has frames of its own: more paths than frames are no file's (and a count of
+    // millions would fill the placeholder list below).
+    const long declared_paths = std::min<long>(
+        get_int(ds, DCM_NumberOfOpticalPaths).value_or(long(d.optical_paths.size())), inst.number_of_frames);
     // Paths counted but not described get placeholder ids "#2", "#3", ... (by position).
     while (long(d.optical_paths.size()) < declared_paths) {
         std::string id(1, '#');
