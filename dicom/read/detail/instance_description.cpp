@@ -13,6 +13,7 @@
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/core/file_header.hpp"
 #include "dicom/core/transfer_syntax.hpp"
+#include "dicom/read/instance_validator.hpp"
 
 namespace scalestain {
 namespace {
@@ -208,6 +209,11 @@ InstanceDescription describe_instance(const std::string& path) {
     const auto total_columns = get_int(ds, DCM_TotalPixelMatrixColumns);
     const auto total_rows = get_int(ds, DCM_TotalPixelMatrixRows);
     if (total_columns && total_rows) {
+        // Before anything is sized by them (a strip of a level is as wide as its matrix), and before the
+        // int fields would truncate them; sides below 1 are the geometry check's below.
+        if (auto problem = check_image_size(std::max(d.tile_rows, 1), std::max(d.tile_columns, 1),
+                                            std::max(*total_rows, 1L), std::max(*total_columns, 1L)))
+            throw Error(error_code_of(problem->fault), path + ": " + problem->message());
         d.total_columns = int(*total_columns);
         d.total_rows = int(*total_rows);
     } else if (inst.number_of_frames == 1) {
@@ -221,6 +227,15 @@ InstanceDescription describe_instance(const std::string& path) {
                                                 " x " + std::to_string(d.tile_rows) + ", total pixel matrix " +
                                                 std::to_string(d.total_columns) + " x " + std::to_string(d.total_rows) +
                                                 ", " + std::to_string(inst.number_of_frames) + " frames)");
+    }
+    if (auto problem = check_image_size(d.tile_rows, d.tile_columns, d.total_rows, d.total_columns))
+        throw Error(error_code_of(problem->fault), path + ": " + problem->message());
+    // Every frame takes at least an item header (8 bytes) of the file: a count beyond that is no file's, and
+    // placing its frames would allocate without bound.
+    if (std::uint64_t(inst.number_of_frames) * 8 > d.instance.file_bytes) {
+        throw Error(ErrorCode::CorruptData, path + ": Number of Frames " + std::to_string(inst.number_of_frames) +
+                                                " is more than a file of " + std::to_string(d.instance.file_bytes) +
+                                                " bytes holds");
     }
     if (d.flavor != ImageFlavor::Volume) return d;  // listed only: no tile map needed
 
@@ -236,7 +251,10 @@ InstanceDescription describe_instance(const std::string& path) {
     }
     d.focal_planes = int(std::max<long>(1, get_int(ds, DCM_TotalPixelMatrixFocalPlanes).value_or(1)));
     d.optical_paths = optical_path_ids(ds);
-    const long declared_paths = get_int(ds, DCM_NumberOfOpticalPaths).value_or(long(d.optical_paths.size()));
+    // Each optical path has frames of its own: more paths than frames are no file's (and a count of
+    // millions would fill the placeholder list below).
+    const long declared_paths = std::min<long>(
+        get_int(ds, DCM_NumberOfOpticalPaths).value_or(long(d.optical_paths.size())), inst.number_of_frames);
     // Paths counted but not described get placeholder ids "#2", "#3", ... (by position).
     while (long(d.optical_paths.size()) < declared_paths) {
         std::string id(1, '#');
