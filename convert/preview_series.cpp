@@ -15,7 +15,7 @@
 namespace scalestain {
 namespace {
 
-// Series numbers of the derived pyramids start at 9000; their previews sit 500 above.
+// Series numbers of the derived pyramids lie in 9000..9199 (slide_converter.cpp); their previews sit 500 above.
 constexpr int kPreviewSeriesNumberOffset = 500;
 
 std::string g(double v) {

@@ -1,5 +1,6 @@
 #include "convert/slide_converter.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -267,6 +268,17 @@ std::string pyramid_label(const StartLevelPlan& start) {
                                        : "level " + std::to_string(start.source_level);
 }
 
+// The Series Number of a pyramid, fixed by its sensitivity rather than by the index of its start level:
+// a level that arrives late shifts the indices of the levels below it, and a rerun would then give a 5x
+// pyramid the number the 10x one had. Magnifications are 40x * 2^k: 40x is 9010, 20x 9011, 10x 9012,
+// 5x 9013 ... (80x 9009); a start level of unknown magnification ("level N") takes 9100 + N. Each stays
+// below the previews' offset of 500.
+int derived_series_number(const StartLevelPlan& start) {
+    if (!start.nominal_magnification || !(*start.nominal_magnification > 0)) return 9100 + start.source_level;
+    const long steps = std::lround(std::log2(40.0 / *start.nominal_magnification));
+    return 9010 + int(std::clamp(steps, -10L, 89L));
+}
+
 // The sensitivity plan of a series, as convert_series makes it.
 struct SeriesPlan {
     int tile_w = 0, tile_h = 0;
@@ -331,6 +343,31 @@ std::vector<std::string> sensitivity_labels(const WsiSeries& series) {
     std::vector<std::string> labels;
     for (const StartLevelPlan& p : plan_of(series).plan.start_levels) labels.push_back(pyramid_label(p));
     return labels;
+}
+
+std::vector<std::string> pyramid_gaps(const WsiSeries& series) {
+    // A step more than 1.5 times the smallest is at least one level missing in between (a missing level
+    // doubles the step); odd sizes round, which this margin leaves room for.
+    constexpr double kGapFactor = 1.5;
+    std::vector<const WsiLevel*> levels;
+    for (const WsiLevel& level : series.levels)
+        if (level.total_columns > 0 && level.total_rows > 0) levels.push_back(&level);
+    std::sort(levels.begin(), levels.end(), [](const WsiLevel* a, const WsiLevel* b) {
+        return std::int64_t(a->total_columns) * a->total_rows > std::int64_t(b->total_columns) * b->total_rows;
+    });
+    std::vector<double> steps;
+    for (std::size_t i = 0; i + 1 < levels.size(); ++i)
+        steps.push_back(std::max(double(levels[i]->total_columns) / levels[i + 1]->total_columns,
+                                 double(levels[i]->total_rows) / levels[i + 1]->total_rows));
+    std::vector<std::string> gaps;
+    if (steps.empty()) return gaps;
+    const double smallest = *std::min_element(steps.begin(), steps.end());
+    for (std::size_t i = 0; i < steps.size(); ++i)
+        if (steps[i] > kGapFactor * smallest)
+            gaps.push_back(std::to_string(levels[i]->total_columns) + "x" + std::to_string(levels[i]->total_rows) +
+                           " -> " + std::to_string(levels[i + 1]->total_columns) + "x" +
+                           std::to_string(levels[i + 1]->total_rows));
+    return gaps;
 }
 
 void check_preview(const WsiSeries& series, const PreviewOptions& preview) {
@@ -439,7 +476,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         spec.stain.nominal_magnification = start.nominal_magnification;
         spec.stain.software_version = SCALESTAIN_VERSION;
         spec.stain.sensitivity_label = out.sensitivity_label;
-        spec.series_number = 9000 + start.source_level;
+        spec.series_number = derived_series_number(start);
         spec.codec = params.codec;
         spec.jpeg_quality = params.jpeg_quality;
         spec.max_instance_bytes = params.max_instance_bytes;

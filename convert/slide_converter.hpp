@@ -89,6 +89,14 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
 // nothing to convert.
 std::vector<std::string> sensitivity_labels(const WsiSeries& series);
 
+// Where the pyramid of `series` visibly lacks levels: for each pair of neighbouring VOLUME levels (largest
+// first) whose step (the larger's size over the smaller's, in columns or rows, the larger ratio) is more
+// than 1.5 times the pyramid's smallest step, a text "4096x4096 -> 1024x1024". Empty for a pyramid of
+// uniform steps (2x, or 4x as in slides converted from SVS) and for one or two levels, where nothing shows
+// a level is missing. A scanner whose levels arrive one by one leaves such gaps for a while; a conversion
+// then gives pyramids that a rerun replaces. Pure.
+std::vector<std::string> pyramid_gaps(const WsiSeries& series);
+
 // Checks, without writing anything, that `preview` names a pyramid of `series`, by its label ("10x") or
 // by its start level ("level 0", whatever its label), and that its blend and quality are in range. Throws
 // Error(InvalidArgument) naming the labels the series yields, Error(Unsupported) as sensitivity_labels.

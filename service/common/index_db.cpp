@@ -115,6 +115,13 @@ CREATE INDEX outbox_due ON outbox(state, next_attempt_at, id);
 ALTER TABLE jobs ADD COLUMN od_background REAL;
 ALTER TABLE jobs ADD COLUMN od_full REAL;
 )sql",
+    // 2 -> 3: runs of a job cut short by the daemon's end (kill, crash, power loss), counted apart from
+    // attempts, which count the job's own failures; and the time before which a queued job is not claimed
+    // (a series whose pyramid lacks levels waits for them); NULL: at once.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN interruptions INTEGER NOT NULL DEFAULT 0;
+ALTER TABLE jobs ADD COLUMN not_before INTEGER;
+)sql",
 };
 
 int read_version(Database& db) {

@@ -244,12 +244,15 @@ StorageConfig read_storage(const Section& s) {
 }
 
 JobsConfig read_jobs(const Section& s) {
-    s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts", "strip_delay_ms"});
+    s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts", "max_interruptions",
+                   "incomplete_grace_seconds", "strip_delay_ms"});
     JobsConfig c;
     c.stable_seconds = int(s.integer("stable_seconds", c.stable_seconds, 0, kMaxSeconds));
     c.workers = int(s.integer("workers", c.workers, 1, 1024));
     c.threads_per_job = int(s.integer("threads_per_job", c.threads_per_job, 0, 1024));
     c.max_attempts = int(s.integer("max_attempts", c.max_attempts, 1, 1000));
+    c.max_interruptions = int(s.integer("max_interruptions", c.max_interruptions, 1, 1000));
+    c.incomplete_grace_seconds = int(s.integer("incomplete_grace_seconds", c.incomplete_grace_seconds, 0, kMaxSeconds));
     c.strip_delay_ms = int(s.integer("strip_delay_ms", c.strip_delay_ms, 0, 60000));
     return c;
 }
@@ -525,6 +528,8 @@ std::string to_toml(const Config& c) {
                              {"workers", c.jobs.workers},
                              {"threads_per_job", c.jobs.threads_per_job},
                              {"max_attempts", c.jobs.max_attempts},
+                             {"max_interruptions", c.jobs.max_interruptions},
+                             {"incomplete_grace_seconds", c.jobs.incomplete_grace_seconds},
                              {"strip_delay_ms", c.jobs.strip_delay_ms}}},
         {"processing", toml::table{{"default_stain", p.stain},
                                    {"default_channel", p.channel},

@@ -39,7 +39,13 @@ struct JobsConfig {
     int stable_seconds = 30;  // a series is converted once no instance arrived for this long
     int workers = 1;          // series converted at once
     int threads_per_job = 0;  // 0: one per core
-    int max_attempts = 3;
+    int max_attempts = 3;     // failures of a conversion before its job is failed
+    // Runs of one job cut short by the daemon's end (kill -9, crash) before the job is failed: the bound
+    // that stops a slide which crashes the process from looping forever (see JobQueue).
+    int max_interruptions = 5;
+    // A series whose pyramid visibly lacks levels waits this much longer after its last instance before it
+    // is converted anyway (0: converted at once).
+    int incomplete_grace_seconds = 300;
     // A pause after every strip of a conversion (0..60000 ms; 0: none): a throttle on a machine shared
     // with other work, and a way for fault tests to have a job certainly running when they strike.
     int strip_delay_ms = 0;

@@ -1,5 +1,7 @@
 #include "service/daemon/daemon.hpp"
 
+#include <algorithm>
+
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/signal_set.hpp>
@@ -78,7 +80,7 @@ void Daemon::open_storage() {
     for (const std::string& path : recovered.unindexable) log_warn("store_unindexable", {{"path", path}});
     for (const std::string& sop : recovered.missing) log_warn("store_file_missing", {{"sop", sop}});
     catalog_ = std::make_unique<InstanceCatalog>(root);
-    queue_ = std::make_unique<JobQueue>(root, config_.jobs.max_attempts);
+    queue_ = std::make_unique<JobQueue>(root, config_.jobs.max_attempts, config_.jobs.max_interruptions);
     OutboxPolicy policy;
     policy.retry_initial = std::chrono::seconds(config_.outbox.retry_initial_seconds);
     policy.retry_max = std::chrono::seconds(config_.outbox.retry_max_seconds);
@@ -121,6 +123,9 @@ void Daemon::start_processing() {
     w.threads_per_job = unsigned(config_.jobs.threads_per_job);
     w.defaults = config_.processing.defaults;
     w.strip_delay = std::chrono::milliseconds(config_.jobs.strip_delay_ms);
+    w.incomplete_grace = std::chrono::seconds(config_.jobs.incomplete_grace_seconds);
+    // An incomplete series is looked at again as often as a series is found stable, within 1..30 s.
+    w.incomplete_recheck = std::chrono::seconds(std::clamp(config_.jobs.stable_seconds, 1, 30));
     for (const auto& [name, destination] : config_.destinations) w.destinations.push_back(name);
     w.on_outbox_enqueued = [forwarder = forwarder_.get()] { forwarder->wake(); };
     workers_ = std::make_unique<JobWorkers>(*store_, *catalog_, *queue_, *outbox_, metrics_, std::move(w));

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <map>
+#include <set>
 
 #include "pipeline/error.hpp"
 #include "service/common/index_db.hpp"
@@ -148,6 +149,34 @@ OutboxEntry Outbox::mark_failed(std::int64_t id, const std::string& error, WallT
     OutboxEntry updated = load(id);
     tx.commit();
     return updated;
+}
+
+std::vector<std::string> Outbox::recipients(const std::vector<std::string>& sop_instance_uids) {
+    std::lock_guard lock(mutex_);
+    std::set<std::string> out;
+    Statement rows = db_.prepare(
+        "SELECT DISTINCT destination FROM outbox WHERE sop_instance_uid = ? AND (state = 'sent' OR"
+        " (state = 'pending' AND (attempts > 0 OR leased_until IS NOT NULL)))");
+    for (const std::string& sop : sop_instance_uids) {
+        rows.reset();
+        rows.bind(1, sop);
+        while (rows.step()) out.insert(rows.column_text(0));
+    }
+    return {out.begin(), out.end()};
+}
+
+std::size_t Outbox::withdraw(const std::vector<std::string>& sop_instance_uids) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    std::size_t deleted = 0;
+    Statement remove = db_.prepare("DELETE FROM outbox WHERE sop_instance_uid = ?");
+    for (const std::string& sop : sop_instance_uids) {
+        remove.reset();
+        remove.bind(1, sop).run();
+        deleted += std::size_t(db_.changes());
+    }
+    tx.commit();
+    return deleted;
 }
 
 std::vector<DeliverySummary> Outbox::deliveries(const std::vector<std::string>& series_instance_uids) {

@@ -88,6 +88,15 @@ public:
     // state; destinations without entries are left out.
     std::vector<DeliverySummary> deliveries(const std::vector<std::string>& series_instance_uids);
 
+    // The destinations (sorted, once each) that hold or may hold one of the instances: an entry sent, or
+    // pending and handed to a sender (leased) or tried before (an answer may have been lost after the peer
+    // stored it); not one that ended failed. They are the ones a rejection note of the instances must reach.
+    std::vector<std::string> recipients(const std::vector<std::string>& sop_instance_uids);
+
+    // Deletes every entry of the instances, whatever its state, so that they can leave the store: a
+    // pending send of a withdrawn instance is never made. Returns how many entries were deleted.
+    std::size_t withdraw(const std::vector<std::string>& sop_instance_uids);
+
     // Ends every lease, so entries handed to senders of a previous run are due again. Call at start-up;
     // returns how many entries were released.
     std::size_t recover_at_startup();

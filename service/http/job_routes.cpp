@@ -52,6 +52,7 @@ std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliver
     out += ",\"state\":" + json_quote(to_string(job.state));
     out += ",\"series\":" + json_quote(job.series_instance_uid);
     out += ",\"attempts\":" + std::to_string(job.attempts);
+    out += ",\"interruptions\":" + std::to_string(job.interruptions);
     out += ",\"progress\":" + number_text(job.progress);
     out += ",\"error\":" + json_quote(job.error);
     out += ",\"derived_series\":[";

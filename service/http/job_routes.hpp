@@ -1,6 +1,7 @@
 // The job API: GET /api/v1/jobs[?state=S&series=UID&limit=N] (newest first, default limit 100, at most
 // 1000) answers {"jobs":[JOB,...]}; GET /api/v1/jobs/{id} answers one JOB:
-//   {"id":7,"state":"done","series":"1.2.3","attempts":1,"progress":1,"error":"",
+//   {"id":7,"state":"done","series":"1.2.3","attempts":1,"interruptions":0,"progress":1,
+//    "error":"",
 //    "derived_series":["1.2.9"],"plan":{"stain":"H-DAB","channel":"dab","rule":""},
 //    "created_at_ms":1714567890123,"started_at_ms":...,"finished_at_ms":...}
 // (times in Unix epoch milliseconds, null when not reached). With an outbox, each JOB also has

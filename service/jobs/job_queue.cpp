@@ -34,11 +34,17 @@ JobState job_state_from(std::string_view text) {
     throw Error(ErrorCode::InvalidArgument, "unknown job state \"" + std::string(text) + "\"");
 }
 
-JobQueue::JobQueue(const std::string& storage_root, int max_attempts)
-    : max_attempts_(max_attempts), db_(open_index(index_path_for(storage_root))) {
+JobQueue::JobQueue(const std::string& storage_root, int max_attempts, int max_interruptions)
+    : max_attempts_(max_attempts),
+      max_interruptions_(max_interruptions),
+      db_(open_index(index_path_for(storage_root))) {
     if (max_attempts < 1) {
         throw Error(ErrorCode::InvalidArgument,
                     "jobs.max_attempts must be at least 1, not " + std::to_string(max_attempts));
+    }
+    if (max_interruptions < 1) {
+        throw Error(ErrorCode::InvalidArgument,
+                    "jobs.max_interruptions must be at least 1, not " + std::to_string(max_interruptions));
     }
 }
 
@@ -68,7 +74,7 @@ std::optional<std::int64_t> JobQueue::queued_job_of(const std::string& series_in
 Job JobQueue::load(std::int64_t id) {
     Statement row = db_.prepare(
         "SELECT id, series_instance_uid, state, attempts, progress, error, created_at, started_at, finished_at,"
-        " stain, channel, rule, od_background, od_full FROM jobs WHERE id = ?");
+        " stain, channel, rule, od_background, od_full, interruptions FROM jobs WHERE id = ?");
     row.bind(1, id);
     if (!row.step()) throw Error(ErrorCode::NotFound, not_found(id));
     Job job;
@@ -84,6 +90,7 @@ Job JobQueue::load(std::int64_t id) {
     job.plan = {row.column_text(9), row.column_text(10), row.column_text(11), std::nullopt};
     if (!row.column_is_null(12) && !row.column_is_null(13))
         job.plan.range = ImportanceRange{row.column_double(12), row.column_double(13)};
+    job.interruptions = int(row.column_int64(14));
     Statement derived =
         db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY rowid");
     derived.bind(1, id);
@@ -121,14 +128,15 @@ std::optional<Job> JobQueue::claim_next() {
     std::lock_guard lock(mutex_);
     Transaction tx(db_);
     Statement next = db_.prepare(
-        "SELECT id FROM jobs j WHERE state = 'queued' AND NOT EXISTS"
+        "SELECT id FROM jobs j WHERE state = 'queued' AND (not_before IS NULL OR not_before <= ?) AND NOT EXISTS"
         " (SELECT 1 FROM jobs r WHERE r.series_instance_uid = j.series_instance_uid AND r.state = 'running')"
         " ORDER BY id LIMIT 1");
+    next.bind(1, now());
     if (!next.step()) return std::nullopt;
     const std::int64_t id = next.column_int64(0);
     db_.prepare(
            "UPDATE jobs SET state = 'running', attempts = attempts + 1, progress = 0, started_at = ?,"
-           " finished_at = NULL, generation = coalesce((SELECT generation FROM series_activity a"
+           " finished_at = NULL, not_before = NULL, generation = coalesce((SELECT generation FROM series_activity a"
            " WHERE a.series_instance_uid = jobs.series_instance_uid), 0) WHERE id = ?")
         .bind(1, now())
         .bind(2, id)
@@ -167,10 +175,9 @@ void JobQueue::complete(std::int64_t id, const std::vector<std::string>& derived
     tx.commit();
 }
 
-JobState JobQueue::requeue_or_fail(std::int64_t id, const std::string& series, int attempts,
-                                   const std::string& reason) {
+JobState JobQueue::requeue_or_fail(std::int64_t id, const std::string& series, bool spent, const std::string& reason) {
     std::string error = reason;
-    JobState next = attempts < max_attempts_ ? JobState::Queued : JobState::Failed;
+    JobState next = spent ? JobState::Failed : JobState::Queued;
     if (next == JobState::Queued) {
         if (auto other = queued_job_of(series)) {
             next = JobState::Failed;
@@ -191,7 +198,7 @@ JobState JobQueue::fail(std::int64_t id, const std::string& reason) {
     Transaction tx(db_);
     const Job job = load(id);
     require_state(id, job.state, {JobState::Running}, "fail");
-    const JobState next = requeue_or_fail(id, job.series_instance_uid, job.attempts, reason);
+    const JobState next = requeue_or_fail(id, job.series_instance_uid, job.attempts >= max_attempts_, reason);
     tx.commit();
     return next;
 }
@@ -202,9 +209,31 @@ JobState JobQueue::release(std::int64_t id, const std::string& reason) {
     const Job job = load(id);
     require_state(id, job.state, {JobState::Running}, "release");
     db_.prepare("UPDATE jobs SET attempts = attempts - 1 WHERE id = ? AND attempts > 0").bind(1, id).run();
-    const JobState next = requeue_or_fail(id, job.series_instance_uid, 0, reason);
+    const JobState next = requeue_or_fail(id, job.series_instance_uid, false, reason);
     tx.commit();
     return next;
+}
+
+JobState JobQueue::defer(std::int64_t id, WallTime until, const std::string& reason) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    const Job job = load(id);
+    require_state(id, job.state, {JobState::Running}, "defer");
+    db_.prepare("UPDATE jobs SET attempts = max(attempts - 1, 0), progress = 0, not_before = ? WHERE id = ?")
+        .bind(1, to_index_time(until))
+        .bind(2, id)
+        .run();
+    const JobState next = requeue_or_fail(id, job.series_instance_uid, false, reason);
+    tx.commit();
+    return next;
+}
+
+std::optional<WallTime> JobQueue::last_activity(const std::string& series_instance_uid) {
+    std::lock_guard lock(mutex_);
+    Statement row = db_.prepare("SELECT last_instance_at FROM series_activity WHERE series_instance_uid = ?");
+    row.bind(1, series_instance_uid);
+    if (!row.step()) return std::nullopt;
+    return from_index_time(row.column_int64(0));
 }
 
 void JobQueue::skip(std::int64_t id, const std::string& rule) {
@@ -227,12 +256,23 @@ std::size_t JobQueue::recover_at_startup() {
     std::lock_guard lock(mutex_);
     Transaction tx(db_);
     std::vector<std::pair<std::int64_t, std::pair<std::string, int>>> running;
-    Statement rows = db_.prepare("SELECT id, series_instance_uid, attempts FROM jobs WHERE state = 'running'");
+    Statement rows = db_.prepare("SELECT id, series_instance_uid, interruptions FROM jobs WHERE state = 'running'");
     while (rows.step()) {
         running.push_back({rows.column_int64(0), {rows.column_text(1), int(rows.column_int64(2))}});
     }
     for (const auto& [id, job] : running) {
-        requeue_or_fail(id, job.first, job.second, "interrupted by a restart");
+        // The daemon ended under the job: not the job's failure, so its attempt is given back; but a slide
+        // that crashes the process would come here every time, hence the bound on interruptions.
+        const int interruptions = job.second + 1;
+        db_.prepare("UPDATE jobs SET attempts = max(attempts - 1, 0), interruptions = ?, progress = 0 WHERE id = ?")
+            .bind(1, interruptions)
+            .bind(2, id)
+            .run();
+        const bool spent = interruptions >= max_interruptions_;
+        requeue_or_fail(id, job.first, spent,
+                        spent ? "interrupted " + std::to_string(interruptions) +
+                                    " times by the daemon's end (a slide that crashes the daemon?)"
+                              : std::string("interrupted by a restart"));
     }
     tx.commit();
     return running.size();

@@ -2,6 +2,13 @@
 //   queued --claim_next--> running --complete--> done
 //                          running --fail--> queued (attempts left) | failed (max_attempts reached)
 //   queued|running --skip--> skipped          running --recover_at_startup--> queued | failed
+//   running --release|defer--> queued (defer: not claimed before a given time)
+// Attempts and interruptions are counted apart. `attempts` is the run under way plus the runs that failed:
+// claim_next counts one, and only a failure of the job itself (fail) keeps it spent. A run cut short by
+// the daemon's end (a SIGTERM checkpoint through release, or kill -9, a crash, power loss found by
+// recover_at_startup) gives its attempt back, since the same job may well succeed on the next run; a crash
+// also counts one `interruption`. A slide that crashes the process every time it is converted is what
+// max_interruptions bounds: its job fails once it was interrupted that often, instead of looping forever.
 // A series has at most one queued and at most one running job. The series' activity (a counter of
 // recorded instances, its "generation") tells which instances a job covers: a queued job covers whatever
 // is there when it is claimed, a claimed job the generation at claim time, so instances arriving while a
@@ -43,7 +50,8 @@ struct Job {
     std::int64_t id = 0;
     std::string series_instance_uid;
     JobState state = JobState::Queued;
-    int attempts = 0;
+    int attempts = 0;       // the run under way and the runs that failed
+    int interruptions = 0;  // runs cut short by a crash or kill of the daemon
     double progress = 0.0;
     std::string error;  // reason of the last failure, "" when none
     WallTime created_at;
@@ -61,9 +69,11 @@ struct JobFilter {
 class JobQueue {
 public:
     // Opens the index of the store at `storage_root` (creating and migrating it if needed). A job is
-    // failed for good after `max_attempts` claims (>= 1). Throws Error(InvalidArgument) for
-    // max_attempts < 1, and what open_index() throws.
-    JobQueue(const std::string& storage_root, int max_attempts);
+    // failed for good after `max_attempts` failed runs (>= 1) or `max_interruptions` runs cut short by
+    // crashes (>= 1). Throws Error(InvalidArgument) for a bound < 1, and what open_index() throws.
+    JobQueue(const std::string& storage_root, int max_attempts, int max_interruptions = kDefaultMaxInterruptions);
+
+    static constexpr int kDefaultMaxInterruptions = 5;
 
     // Every method is thread-safe (calls serialise on an internal mutex; other connections to the same
     // index are kept consistent by IMMEDIATE transactions) and throws Error(Io) when the index fails,
@@ -73,7 +83,8 @@ public:
     // is done, failed, skipped or still running). A non-empty `plan` replaces the queued job's plan.
     std::int64_t enqueue_or_requeue(const std::string& series_instance_uid, const JobPlan& plan = {});
 
-    // Atomically takes the oldest queued job whose series has no running job: it becomes running, its
+    // Atomically takes the oldest queued job whose series has no running job and whose deferral (defer) has
+    // passed: it becomes running, its
     // attempts grow by one and its progress restarts at 0. Returns nothing when no job is ready.
     std::optional<Job> claim_next();
 
@@ -94,13 +105,23 @@ public:
     // Returns the new state. Throws Error(InvalidArgument) unless running.
     JobState release(std::int64_t id, const std::string& reason);
 
+    // running -> queued without spending the attempt, not to be claimed before `until`: the job found its
+    // series incomplete and waits for the rest. `reason` is kept in error. -> failed (superseded) when the
+    // series already has another queued job. Returns the new state. Throws Error(InvalidArgument) unless
+    // running.
+    JobState defer(std::int64_t id, WallTime until, const std::string& reason);
+
+    // When the latest instance of the series arrived (record_activity); nothing when none was recorded.
+    std::optional<WallTime> last_activity(const std::string& series_instance_uid);
+
     // queued|running -> skipped, recording the rule that decided it. Throws Error(InvalidArgument) for a
     // job in another state.
     void skip(std::int64_t id, const std::string& rule);
 
-    // The crash case: every running job goes back to queued (or to failed once it has used all its
-    // attempts, so a slide that crashes the process cannot loop forever). Call at start-up before any
-    // worker runs. Returns how many jobs were requeued or failed.
+    // The crash case: every running job gives its attempt back, counts one interruption and goes back to
+    // queued, or to failed once it was interrupted max_interruptions times (a slide that crashes the
+    // process cannot loop forever). Call at start-up before any worker runs. Returns how many jobs were
+    // requeued or failed.
     std::size_t recover_at_startup();
 
     // Throws Error(NotFound) for an unknown id.
@@ -124,9 +145,11 @@ private:
     JobState state_of(std::int64_t id);
     void require_state(std::int64_t id, JobState actual, std::initializer_list<JobState> allowed, const char* action);
     std::optional<std::int64_t> queued_job_of(const std::string& series_instance_uid);
-    JobState requeue_or_fail(std::int64_t id, const std::string& series, int attempts, const std::string& reason);
+    // -> queued, unless `spent` (the job used up a bound) or another queued job supersedes it: -> failed.
+    JobState requeue_or_fail(std::int64_t id, const std::string& series, bool spent, const std::string& reason);
 
     int max_attempts_;
+    int max_interruptions_;
     std::mutex mutex_;
     Database db_;
 };

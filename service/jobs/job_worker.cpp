@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "dicom/read/wsi_series_reader.hpp"
+#include "dicom/write/rejection_note.hpp"
 #include "pipeline/error.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/instance_intake.hpp"
@@ -26,6 +27,8 @@ constexpr JobState kAllStates[] = {JobState::Queued, JobState::Running, JobState
 constexpr const char* kInterrupted = "interrupted: daemon stopping";
 // Share of a job's progress given to the conversion; storing and queueing the results is the rest.
 constexpr double kConversionShare = 0.9;
+// Series Number of the rejection notes: below the pyramids' 9000..9199 and their previews' 9500..9699.
+constexpr int kRejectionNoteSeriesNumber = 8999;
 
 // The folder a job converts into, removed with what it holds when the job ends (the derived files that
 // were stored have been moved out of it by then).
@@ -152,6 +155,77 @@ void JobWorkers::pause_after_strip() {
     wake_.wait_for(lock, options_.strip_delay, [this] { return stopping_.load(); });
 }
 
+bool JobWorkers::deferred_for_gaps(const Job& job, const WsiSeries& series) {
+    const std::vector<std::string> gaps = pyramid_gaps(series);
+    if (gaps.empty() || options_.incomplete_grace.count() <= 0) return false;
+    const WallTime now = WallClock::now();
+    const WallTime deadline = queue_.last_activity(job.series_instance_uid).value_or(now) + options_.incomplete_grace;
+    if (now >= deadline) {
+        log_info("conversion_note", {{"job", job.id},
+                                     {"series", job.series_instance_uid},
+                                     {"note", "pyramid lacks levels between " + joined(gaps) +
+                                                  " after jobs.incomplete_grace_seconds: converting what is there"}});
+        return false;
+    }
+    const WallTime until = std::min(deadline, now + options_.incomplete_recheck);
+    const JobState state = queue_.defer(job.id, until, "waiting for missing levels (" + joined(gaps) + ")");
+    log_info("job_deferred", {{"job", job.id},
+                              {"series", job.series_instance_uid},
+                              {"gaps", joined(gaps)},
+                              {"state", to_string(state)},
+                              {"grace_left_s", std::chrono::duration<double>(deadline - now).count()}});
+    return true;
+}
+
+std::size_t JobWorkers::replace_stale_series(const Job& job, const std::string& study_instance_uid,
+                                             const std::vector<std::string>& current, const std::string& staging) {
+    std::vector<std::string> stale_series;
+    std::vector<StoredInstance> stale;
+    for (const SeriesRecord& s : catalog_.series_of_study(study_instance_uid)) {
+        if (s.provenance.origin != Origin::Derived || s.provenance.derived_from_series != job.series_instance_uid)
+            continue;
+        // Rejection notes stay: they are what tells the destinations.
+        if (s.modality == "KO") continue;
+        if (std::find(current.begin(), current.end(), s.series_instance_uid) != current.end()) continue;
+        stale_series.push_back(s.series_instance_uid);
+        for (StoredInstance& inst : catalog_.instances_of_series(s.series_instance_uid))
+            stale.push_back(std::move(inst));
+    }
+    if (stale.empty()) return 0;
+    std::vector<std::string> uids;
+    for (const StoredInstance& inst : stale) uids.push_back(inst.meta.sop_instance_uid);
+
+    const std::vector<std::string> recipients = outbox_.recipients(uids);
+    std::string note_uid;
+    if (!recipients.empty()) {
+        RejectionNoteSpec spec;
+        spec.representative_path = stale.front().path;
+        for (const StoredInstance& inst : stale)
+            spec.rejected.push_back({inst.meta.sop_class_uid, inst.meta.sop_instance_uid, inst.meta.series_instance_uid,
+                                     inst.meta.study_instance_uid});
+        spec.derived_from_series = job.series_instance_uid;
+        spec.series_number = kRejectionNoteSeriesNumber;
+        spec.output_directory = staging;
+        note_uid = rejection_note_uids(spec).sop_instance_uid;
+        // Stored by an earlier run of this job that crashed afterwards: send that one.
+        if (!catalog_.find_instance(note_uid)) {
+            const WrittenInstance note = write_rejection_note(spec);
+            store_.store(note.path, read_instance_meta(note.path),
+                         Provenance{Origin::Derived, job.series_instance_uid});
+        }
+        for (const std::string& destination : recipients) outbox_.enqueue(note_uid, destination, WallClock::now());
+    }
+    outbox_.withdraw(uids);
+    const std::size_t removed = store_.remove(uids);
+    log_info("derived_series_replaced", {{"job", job.id},
+                                         {"series", job.series_instance_uid},
+                                         {"withdrawn_series", joined(stale_series)},
+                                         {"instances", removed},
+                                         {"rejection_note", note_uid},
+                                         {"sent_to", joined(recipients)}});
+    return removed;
+}
+
 void JobWorkers::run(const Job& job) {
     const auto t0 = std::chrono::steady_clock::now();
     const ConversionParams params = planned(options_.defaults, job.plan);
@@ -173,6 +247,7 @@ void JobWorkers::run(const Job& job) {
             first_received = std::min(first_received, inst.received_at_ms);
         }
         const WsiSeries series = read_single_series(paths);
+        if (deferred_for_gaps(job, series)) return;
         const StagingFolder staging(fs::path(store_.root()) / kTempFolder / ("job-" + std::to_string(job.id)));
 
         ConversionOptions o;
@@ -216,7 +291,9 @@ void JobWorkers::run(const Job& job) {
                     outbox_.enqueue(meta.sop_instance_uid, destination, WallClock::now());
             }
         }
-        if (!options_.destinations.empty() && stored_count && options_.on_outbox_enqueued)
+        const std::size_t withdrawn =
+            replace_stale_series(job, series.study_instance_uid, derived, staging.path().string());
+        if (!options_.destinations.empty() && (stored_count || withdrawn) && options_.on_outbox_enqueued)
             options_.on_outbox_enqueued();
         queue_.complete(job.id, derived);
         const double seconds = seconds_since(t0);
@@ -226,6 +303,7 @@ void JobWorkers::run(const Job& job) {
                                   {"series", job.series_instance_uid},
                                   {"derived_series", joined(derived)},
                                   {"instances", stored_count},
+                                  {"withdrawn", withdrawn},
                                   {"tiles", result.tiles_written},
                                   {"megapixels", double(result.pixels_deconvolved) / 1e6},
                                   {"duration_s", seconds}});

@@ -3,6 +3,9 @@
 // file (origin derived) and queues it in the outbox for every destination, then completes the job with
 // the derived series. A failure fails the job with its reason (requeued while attempts are left); a stop
 // cancels running conversions at the next strip and puts their jobs back in the queue.
+// A rerun (more instances of a converted series arrived) replaces what the earlier runs derived: derived
+// series of the same source that this run did not write again leave the store, the index and the outbox,
+// and every destination that received them gets an IOCM rejection note for them (rejection_note.hpp).
 #pragma once
 
 #include <atomic>
@@ -23,6 +26,7 @@ namespace scalestain {
 
 class InstanceStore;
 class InstanceCatalog;
+struct WsiSeries;
 class Outbox;
 struct DaemonMetrics;
 
@@ -35,6 +39,11 @@ struct JobWorkerOptions {
     std::chrono::milliseconds strip_delay{0};   // pause after every strip (jobs.strip_delay_ms); stop() ends it
     std::vector<std::string> destinations;      // names the outbox sends each derived instance to
     std::chrono::milliseconds idle_poll{1000};  // how often idle workers look for jobs without a wake()
+    // A series whose pyramid visibly lacks levels (pyramid_gaps) is not converted until this long after its
+    // last instance (jobs.incomplete_grace_seconds; 0: at once); until then its job is deferred, looked at
+    // again every `incomplete_recheck`, and converted as soon as the gap closes.
+    std::chrono::seconds incomplete_grace{0};
+    std::chrono::seconds incomplete_recheck{5};
     // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can
     // start at once. Must be thread-safe.
     std::function<void()> on_outbox_enqueued;
@@ -77,6 +86,14 @@ private:
     void loop();
     void run(const Job& job);
     void pause_after_strip();
+    // Defers the job when its series has gaps and the grace after its last instance has not passed; true
+    // when it did. After the grace the gaps are noted and the job converts what is there.
+    bool deferred_for_gaps(const Job& job, const WsiSeries& series);
+    // Withdraws the derived series of `source` other than `current` (see above); returns how many
+    // instances left the store. Steps are ordered so that a crash between any two is redone by the job's
+    // rerun: the note is queued before the outbox forgets who received what.
+    std::size_t replace_stale_series(const Job& job, const std::string& study_instance_uid,
+                                     const std::vector<std::string>& current, const std::string& staging);
 
     InstanceStore& store_;
     InstanceCatalog& catalog_;

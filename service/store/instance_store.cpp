@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -127,6 +128,36 @@ StoreResult InstanceStore::store(const std::string& temp_path, const InstanceMet
     const std::string absolute = (fs::path(root_) / relative).string();
     place_and_index(temp_path, absolute, guard, [&] { insert_instance(relative, meta, provenance, digest); });
     return {StoreOutcome::Stored, absolute, digest.sha256, digest.size};
+}
+
+std::size_t InstanceStore::remove(const std::vector<std::string>& sop_instance_uids) {
+    std::lock_guard lock(mutex_);
+    std::vector<std::pair<std::string, std::string>> found;  // sop, relative path
+    for (const std::string& sop : sop_instance_uids) {
+        Statement row = db_.prepare("SELECT path FROM instances WHERE sop_instance_uid = ?");
+        row.bind(1, sop);
+        if (row.step()) found.push_back({sop, row.column_text(0)});
+    }
+    std::vector<std::string> folders;
+    for (const auto& [sop, relative] : found) {
+        const fs::path absolute = fs::path(root_) / relative;
+        std::error_code ec;
+        fs::remove(absolute, ec);
+        if (ec) throw Error(ErrorCode::Io, "cannot remove " + absolute.string() + ": " + ec.message());
+        folders.push_back(absolute.parent_path().string());
+    }
+    std::sort(folders.begin(), folders.end());
+    folders.erase(std::unique(folders.begin(), folders.end()), folders.end());
+    for (const std::string& folder : folders) flush_path(folder);
+    Transaction tx(db_);
+    for (const auto& [sop, relative] : found) {
+        db_.prepare("DELETE FROM instances WHERE sop_instance_uid = ?").bind(1, sop).run();
+    }
+    db_.exec(
+        "DELETE FROM series WHERE NOT EXISTS (SELECT 1 FROM instances i WHERE i.series_instance_uid ="
+        " series.series_instance_uid)");
+    tx.commit();
+    return found.size();
 }
 
 void InstanceStore::insert_instance(const std::string& relative_path, const InstanceMeta& meta,

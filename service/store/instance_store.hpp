@@ -77,6 +77,14 @@ public:
     // is missing. Throws Error(Io) when the folders cannot be read. Thread-safe.
     RecoveryReport recover(const HeaderReader& read_header);
 
+    // Withdraws stored instances (the derived series a rerun replaced): their files are deleted and their
+    // folders flushed first, then their index rows, and the rows of series left without instances, in one
+    // transaction. In that order a crash in between leaves rows whose file is missing (recover() reports
+    // them; the caller redoes the removal), never a file that recovery would index again as received.
+    // Unknown UIDs are ignored. Rows of other tables referring to the instances (the outbox) must be gone
+    // before. Returns how many instances were removed. Throws Error(Io). Thread-safe.
+    std::size_t remove(const std::vector<std::string>& sop_instance_uids);
+
     // Bytes used (from the index) and free (from the file system). Thread-safe.
     StorageUsage usage();
 

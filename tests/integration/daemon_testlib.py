@@ -325,6 +325,16 @@ class Daemon(LoggedProcess):
         return db
 
 
+def read_job_row(daemon, series_uid):
+    """The newest job of a series as the index holds it: {id, state, attempts, interruptions}."""
+    with daemon.index() as db:
+        row = db.execute("SELECT id, state, attempts, interruptions FROM jobs WHERE series_instance_uid = ?"
+                         " ORDER BY id DESC LIMIT 1", (series_uid,)).fetchone()
+    if row is None:
+        fail(f"no job for series {series_uid}")
+    return dict(row)
+
+
 def normalise_job(j):
     """A job of the HTTP API with the names the tests use: id, state, progress, series, derived (list of
     Series Instance UIDs), error."""

@@ -72,7 +72,7 @@ def body(args, procs):
     rerun = d.wait_jobs_finished(series, JOB_TIMEOUT).popitem()[1]
     d.stop()
     # The checkpoint gives its attempt back: a shutdown is not the job's failure.
-    lib.check(rerun["id"] == job["id"] and rerun["raw"]["attempts"] == 1,
+    lib.check(rerun["id"] == job["id"] and rerun["raw"]["attempts"] == 1 and rerun["raw"]["interruptions"] == 0,
               f"the rerun is not the checkpointed job, on the attempt the shutdown gave back: {rerun['raw']}")
     lib.check(rerun["derived"] == reference["derived"],
               f"derived series {rerun['derived']} differ from the reference {reference['derived']}")

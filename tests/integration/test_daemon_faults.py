@@ -6,8 +6,11 @@
     data set exactly as sent; every index row has its file, every stored file its row, no temp file is left;
     sending the whole burst again then succeeds and stores each instance once.
 (b) kill -9 during a job: a synthetic 8192x8192 slide is converted once without a crash (reference) and once
-    killed while GET /api/v1/jobs says its job is running (the index still says running after the kill).
-    After a restart the same job reruns to done (2 attempts) and its derived series are the reference's: the same Series and SOP Instance UIDs, the same pixel data bytes.
+    killed twice while GET /api/v1/jobs says its job is running (the index still says running after each
+    kill). A kill is not the job's failure: after each restart the job reports 0 attempts spent and one more
+    interruption; after the last restart the same job reruns to done with 1 attempt and 2 interruptions
+    (before, it reached attempts 3 of 3, one kill from failing), and its derived series are the
+    reference's: the same Series and SOP Instance UIDs, the same pixel data bytes.
 (c) destination down, then up: derived instances fail to reach a destination nothing listens on
     (scalestain_send_failures_total > 0, scalestain_outbox_depth > 0), the daemon is restarted (the outbox
     is persistent), then a storescp starts on that port: every derived instance arrives, unchanged, and the
@@ -126,29 +129,39 @@ def part_b_job_crash(args, procs, work):
         lib.fail("the reference run stored no derived instance")
 
     storage = lib.fresh_dir(os.path.join(work, "b-crash"))
-    # A pause after every strip keeps the job running long after the poll below sees it start.
-    daemon = lib.Daemon(args, procs, storage, settings=settings + ["jobs.strip_delay_ms=300"])
-    lib.storescu(daemon.dicom_port, slide)
+    kills = 2
+    for kill in range(1, kills + 1):
+        # A pause after every strip keeps the job running long after the poll below sees it start.
+        daemon = lib.Daemon(args, procs, storage, settings=settings + ["jobs.strip_delay_ms=300"])
+        if kill == 1:
+            lib.storescu(daemon.dicom_port, slide)
+        else:
+            # Before a worker claims it again, the recovered job shows what the kills cost it.
+            recovered = lib.read_job_row(daemon, series)
+            if (recovered["attempts"], recovered["interruptions"]) != (0, kill - 1):
+                lib.fail(f"after kill {kill - 1} the job has attempts {recovered['attempts']}, interruptions "
+                         f"{recovered['interruptions']}: expected 0 and {kill - 1} (a kill spends no attempt)")
 
-    def running_job():
-        states = {j["state"] for j in daemon.jobs() if j["series"] == series}
-        if states & {"done", "failed", "skipped"}:
-            lib.fail(f"the job ended ({states}) before it was seen running, despite jobs.strip_delay_ms")
-        return "running" in states
+        def running_job():
+            states = {j["state"] for j in daemon.jobs() if j["series"] == series}
+            if states & {"done", "failed", "skipped"}:
+                lib.fail(f"the job ended ({states}) before it was seen running, despite jobs.strip_delay_ms")
+            return "running" in states
 
-    lib.wait_until(running_job, JOB_TIMEOUT, "the job to run", interval=0.05)
-    time.sleep(0.2)  # into the conversion, so part of its output may already be written
-    daemon.kill9()
-    with daemon.index() as db:
-        states = [r[0] for r in db.execute("SELECT state FROM jobs WHERE series_instance_uid = ?", (series,))]
-    if states != ["running"]:
-        lib.fail(f"at the kill the index holds jobs {states} for the series, expected one running: the kill "
-                 "missed the conversion")
+        lib.wait_until(running_job, JOB_TIMEOUT, "the job to run", interval=0.05)
+        time.sleep(0.2)  # into the conversion, so part of its output may already be written
+        daemon.kill9()
+        with daemon.index() as db:
+            states = [r[0] for r in db.execute("SELECT state FROM jobs WHERE series_instance_uid = ?", (series,))]
+        if states != ["running"]:
+            lib.fail(f"at kill {kill} the index holds jobs {states} for the series, expected one running: the kill "
+                     "missed the conversion")
 
     daemon = lib.Daemon(args, procs, storage, settings=settings)
     job = daemon.wait_jobs_finished({series}, JOB_TIMEOUT)[series]
-    if job["raw"].get("attempts") != 2:
-        lib.fail(f"the job after the crash reports {job['raw'].get('attempts')} attempts, expected 2 (killed, rerun)")
+    if (job["raw"].get("attempts"), job["raw"].get("interruptions")) != (1, kills):
+        lib.fail(f"the job after {kills} kills reports attempts {job['raw'].get('attempts')}, interruptions "
+                 f"{job['raw'].get('interruptions')}: expected 1 and {kills}")
     got = derived_output(daemon)
     if set(got) != set(expected):
         lib.fail(f"after the crash the derived instances differ: {len(set(got) - set(expected))} extra, "
@@ -158,8 +171,8 @@ def part_b_job_crash(args, procs, work):
         lib.fail(f"{len(changed)} derived instance(s) differ from the reference (series or pixels), e.g. {changed[0]}")
     if sorted(job["derived"]) != sorted({s for s, _ in expected.values()}):
         lib.fail(f"the job lists derived series {job['derived']}, the store holds {sorted({s for s, _ in expected.values()})}")
-    print(f"(b) killed during the job; after restart job {job['id']} is done, {len(got)} derived instances "
-          f"identical to the reference")
+    print(f"(b) killed {kills} times during the job; after restart job {job['id']} is done with 1 attempt and "
+          f"{kills} interruptions, {len(got)} derived instances identical to the reference")
     if daemon.stop() != 0:
         lib.fail("scalestaind did not exit 0 after SIGTERM")
 

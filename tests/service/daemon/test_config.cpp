@@ -60,6 +60,8 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.jobs.workers, 1);
     EXPECT_EQ(c.jobs.threads_per_job, 0);
     EXPECT_EQ(c.jobs.max_attempts, 3);
+    EXPECT_EQ(c.jobs.max_interruptions, 5);
+    EXPECT_EQ(c.jobs.incomplete_grace_seconds, 300);
     EXPECT_EQ(c.jobs.strip_delay_ms, 0);
     EXPECT_EQ(c.processing.defaults.stain, "H-DAB");
     EXPECT_EQ(c.processing.defaults.channel, "dab");
@@ -258,6 +260,8 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.storage.min_free_bytes = 12345;
     c.jobs.threads_per_job = 4;
     c.jobs.strip_delay_ms = 250;
+    c.jobs.max_interruptions = 7;
+    c.jobs.incomplete_grace_seconds = 12;
     c.processing.defaults.codec = FrameCodec::JpegBaseline;
     c.processing.defaults.jpeg_quality = 75;
     c.processing.skip_he = false;

@@ -39,7 +39,7 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
     EXPECT_EQ(r.content_type.rfind("application/json", 0), 0u) << r.content_type;
     const std::string expected =
         "{\"id\":" + std::to_string(id) +
-        ",\"state\":\"done\",\"series\":\"1.2.3\",\"attempts\":1,\"progress\":1,\"error\":\"\","
+        ",\"state\":\"done\",\"series\":\"1.2.3\",\"attempts\":1,\"interruptions\":0,\"progress\":1,\"error\":\"\","
         "\"derived_series\":[\"1.2.9\"],\"plan\":{\"stain\":\"H-DAB\",\"channel\":\"dab\","
         "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null},\"created_at_ms\":" +
         std::to_string(to_index_time(done.created_at)) +

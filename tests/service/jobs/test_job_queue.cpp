@@ -157,7 +157,7 @@ TEST(JobQueue, FailOfARunningJobWithAWaitingSuccessorFailsIt) {
     EXPECT_EQ(q.claim_next()->id, a2);
 }
 
-TEST(JobQueue, RecoverAtStartupRequeuesRunningJobsAndFailsExhaustedOnes) {
+TEST(JobQueue, RecoverAtStartupGivesTheAttemptBackAndCountsAnInterruption) {
     TempDir dir;
     std::int64_t a = 0, b = 0, c = 0;
     {
@@ -167,7 +167,7 @@ TEST(JobQueue, RecoverAtStartupRequeuesRunningJobsAndFailsExhaustedOnes) {
         c = q.enqueue_or_requeue("1.3");
         ASSERT_EQ(q.claim_next()->id, a);
         ASSERT_EQ(q.claim_next()->id, b);
-        EXPECT_EQ(q.fail(b, "crash-like"), JobState::Queued);
+        EXPECT_EQ(q.fail(b, "bad frame"), JobState::Queued);
         ASSERT_EQ(q.claim_next()->id, b);  // b is on its last attempt
         // The process is killed here: a and b are running.
     }
@@ -175,13 +175,70 @@ TEST(JobQueue, RecoverAtStartupRequeuesRunningJobsAndFailsExhaustedOnes) {
     EXPECT_EQ(q.recover_at_startup(), 2u);
     EXPECT_EQ(q.get(a).state, JobState::Queued);
     EXPECT_EQ(q.get(a).error, "interrupted by a restart");
-    EXPECT_EQ(q.get(b).state, JobState::Failed);
+    EXPECT_EQ(q.get(a).attempts, 0);  // the killed run spent nothing
+    EXPECT_EQ(q.get(a).interruptions, 1);
+    // b's last attempt was cut short, not failed: it runs again, with its one real failure on record.
+    EXPECT_EQ(q.get(b).state, JobState::Queued);
+    EXPECT_EQ(q.get(b).attempts, 1);
+    EXPECT_EQ(q.get(b).interruptions, 1);
     EXPECT_EQ(q.get(c).state, JobState::Queued);
+    EXPECT_EQ(q.get(c).interruptions, 0);
     EXPECT_EQ(q.recover_at_startup(), 0u);
     auto counts = q.counts();
-    EXPECT_EQ(counts[JobState::Queued], 2);
-    EXPECT_EQ(counts[JobState::Failed], 1);
+    EXPECT_EQ(counts[JobState::Queued], 3);
     EXPECT_EQ(counts.count(JobState::Running), 0u);
+    // The next run succeeding shows one attempt for its whole history of kills.
+    const std::optional<Job> rerun = q.claim_next();
+    ASSERT_TRUE(rerun);
+    EXPECT_EQ(rerun->id, a);
+    EXPECT_EQ(rerun->attempts, 1);
+    q.complete(a, {});
+    EXPECT_EQ(q.get(a).attempts, 1);
+    EXPECT_EQ(q.get(a).interruptions, 1);
+}
+
+TEST(JobQueue, KilledAsOftenAsMaxAttemptsStillRuns) {
+    // The finding this guards: a job killed twice reached "attempts 3 of 3" and was one kill from failing.
+    TempDir dir;
+    std::int64_t id = 0;
+    for (int kill = 0; kill < 3; ++kill) {
+        JobQueue q(dir.path(), 3);
+        q.recover_at_startup();
+        if (kill == 0) id = q.enqueue_or_requeue("1.1");
+        const std::optional<Job> claimed = q.claim_next();
+        ASSERT_TRUE(claimed);
+        EXPECT_EQ(claimed->attempts, 1);
+        // killed while running
+    }
+    JobQueue q(dir.path(), 3);
+    q.recover_at_startup();
+    EXPECT_EQ(q.get(id).state, JobState::Queued);
+    EXPECT_EQ(q.get(id).attempts, 0);
+    EXPECT_EQ(q.get(id).interruptions, 3);
+}
+
+TEST(JobQueue, ASlideThatCrashesTheDaemonEveryTimeFailsAfterMaxInterruptions) {
+    TempDir dir;
+    std::int64_t id = 0;
+    for (int crash = 0; crash < 4; ++crash) {
+        JobQueue q(dir.path(), 3, 4);
+        q.recover_at_startup();
+        if (crash == 0) id = q.enqueue_or_requeue("1.1");
+        ASSERT_TRUE(q.claim_next()) << "crash " << crash;
+    }
+    JobQueue q(dir.path(), 3, 4);
+    EXPECT_EQ(q.recover_at_startup(), 1u);
+    const Job job = q.get(id);
+    EXPECT_EQ(job.state, JobState::Failed);
+    EXPECT_EQ(job.interruptions, 4);
+    EXPECT_EQ(job.attempts, 0);
+    EXPECT_NE(job.error.find("interrupted 4 times"), std::string::npos) << job.error;
+    EXPECT_FALSE(q.claim_next());  // no endless loop
+}
+
+TEST(JobQueue, RejectsMaxInterruptionsBelowOne) {
+    TempDir dir;
+    EXPECT_EQ(code_of([&] { JobQueue q(dir.path(), 3, 0); }), ErrorCode::InvalidArgument);
 }
 
 TEST(JobQueue, ListFiltersByStateAndSeriesNewestFirst) {
