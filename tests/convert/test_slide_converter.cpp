@@ -42,6 +42,31 @@ TEST(SensitivityLabel, PrintsTheMagnificationWithoutTrailingZeros) {
     EXPECT_EQ(sensitivity_label(0.3125), "0.3125x");
 }
 
+WsiSeries series_of_sizes(const std::vector<std::pair<int, int>>& sizes) {
+    WsiSeries series;
+    for (const auto& [columns, rows] : sizes) {
+        WsiLevel level;
+        level.total_columns = columns;
+        level.total_rows = rows;
+        series.levels.push_back(level);
+    }
+    return series;
+}
+
+TEST(PyramidGaps, AStepTwiceTheOthersIsAMissingLevel) {
+    EXPECT_TRUE(pyramid_gaps(series_of_sizes({{2048, 2048}, {1024, 1024}, {512, 512}, {256, 256}})).empty());
+    // Odd sizes round up: still complete.
+    EXPECT_TRUE(pyramid_gaps(series_of_sizes({{1101, 901}, {551, 451}, {276, 226}})).empty());
+    // Uniform 4x steps (slides converted from SVS) are complete too.
+    EXPECT_TRUE(pyramid_gaps(series_of_sizes({{16384, 16384}, {4096, 4096}, {1024, 1024}})).empty());
+    EXPECT_TRUE(pyramid_gaps(series_of_sizes({{2048, 2048}})).empty());
+    EXPECT_EQ(pyramid_gaps(series_of_sizes({{2048, 2048}, {512, 512}, {256, 256}})),
+              std::vector<std::string>{"2048x2048 -> 512x512"});
+    // The order the levels arrived in does not matter.
+    EXPECT_EQ(pyramid_gaps(series_of_sizes({{256, 256}, {4096, 4096}, {2048, 2048}, {512, 512}})),
+              std::vector<std::string>{"2048x2048 -> 512x512"});
+}
+
 TEST(ConvertSeries, WritesThePlannedPyramidAndReportsProgress) {
     const WsiSeries series = read_single_series({kSlide});
     TempDir dir;

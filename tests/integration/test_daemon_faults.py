@@ -136,11 +136,13 @@ def part_b_job_crash(args, procs, work):
         if kill == 1:
             lib.storescu(daemon.dicom_port, slide)
         else:
-            # Before a worker claims it again, the recovered job shows what the kills cost it.
+            # The recovered job shows what the kills cost it: no attempt but the run under way, if a worker
+            # has claimed it again already.
             recovered = lib.read_job_row(daemon, series)
-            if (recovered["attempts"], recovered["interruptions"]) != (0, kill - 1):
-                lib.fail(f"after kill {kill - 1} the job has attempts {recovered['attempts']}, interruptions "
-                         f"{recovered['interruptions']}: expected 0 and {kill - 1} (a kill spends no attempt)")
+            cost = (1 if recovered["state"] == "running" else 0, kill - 1)
+            if (recovered["attempts"], recovered["interruptions"]) != cost:
+                lib.fail(f"after kill {kill - 1} the {recovered['state']} job has attempts {recovered['attempts']}, "
+                         f"interruptions {recovered['interruptions']}: expected {cost} (a kill spends no attempt)")
 
         def running_job():
             states = {j["state"] for j in daemon.jobs() if j["series"] == series}

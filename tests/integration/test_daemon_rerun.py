@@ -1,8 +1,9 @@
 """A series rerun replaces what the earlier run derived, in the store, in C-FIND and at the destinations.
 
 A synthetic 2048x2048 slide (levels 2048, 1024, 512, 256; 40x, 20x, 10x, 5x) is sent without its 1024 level,
-as a scanner whose middle level arrives late would: the daemon converts it (pyramids 40x and 10x, the 10x
-one starting from the second level there is). The 1024 level then arrives and the series is converted again:
+as a scanner whose middle level arrives late would: the daemon sees the gap, defers the job
+(event=job_deferred) for jobs.incomplete_grace_seconds, then converts it anyway (pyramids 40x and 10x, the
+10x one starting from the second level there is). The 1024 level then arrives and the series is converted again:
 40x, 20x and 10x, the 10x pyramid now from the third level, so under another Series Instance UID. Checked:
 - the store, the index and C-FIND (findscu, series and image level) hold exactly one derived series per
   sensitivity, none of the first run's 10x instances, and no two series of the study share a Series Number;
@@ -20,6 +21,7 @@ import daemon_testlib as lib  # noqa: E402
 JOB_TIMEOUT = 180
 KOS = "1.2.840.10008.5.1.4.1.1.88.59"
 LATE_LEVEL_COLUMNS = 1024
+GRACE_SECONDS = 3
 
 
 def start_storescp(procs, ae, port, out_dir):
@@ -76,12 +78,18 @@ def body(args, procs):
 
     settings = ["jobs.stable_seconds=1", "outbox.retry_initial_seconds=1", "outbox.retry_max_seconds=2",
                 "destinations.plain.ae_title=PLAIN", "destinations.plain.host=127.0.0.1",
-                f"destinations.plain.port={dest_port}"]
+                f"destinations.plain.port={dest_port}", f"jobs.incomplete_grace_seconds={GRACE_SECONDS}"]
     daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")), settings=settings)
 
     lib.storescu(daemon.dicom_port, early)
     first_job = daemon.wait_jobs_finished({series}, JOB_TIMEOUT)[series]
     first = {r["sop_instance_uid"]: r for r in derived_rows(daemon, series)}
+    lib.check(daemon.logged("event=job_deferred", f"series={series}"),
+              "the job of the series with a missing level was not deferred")
+    raw = first_job["raw"]
+    lib.check(raw["finished_at_ms"] - raw["created_at_ms"] >= GRACE_SECONDS * 1000 - 1500,
+              f"the incomplete series was converted {raw['finished_at_ms'] - raw['created_at_ms']} ms after its job "
+              f"was queued, before the {GRACE_SECONDS} s grace")
     wait_delivered(daemon, dest_dir, first, f"the first run's {len(first)} derived instances at storescp")
     print(f"first run (without the {LATE_LEVEL_COLUMNS} level): "
           f"{sorted({r['series_description'] for r in first.values()})}")

@@ -236,6 +236,29 @@ TEST(JobQueue, ASlideThatCrashesTheDaemonEveryTimeFailsAfterMaxInterruptions) {
     EXPECT_FALSE(q.claim_next());  // no endless loop
 }
 
+TEST(JobQueue, ADeferredJobWaitsWithoutSpendingItsAttempt) {
+    TempDir dir;
+    JobQueue q(dir.path(), 3);
+    const std::int64_t id = q.enqueue_or_requeue("1.1");
+    ASSERT_TRUE(q.claim_next());
+    EXPECT_EQ(q.defer(id, WallClock::now() + 1h, "waiting for missing levels"), JobState::Queued);
+    EXPECT_EQ(q.get(id).attempts, 0);
+    EXPECT_EQ(q.get(id).error, "waiting for missing levels");
+    EXPECT_FALSE(q.claim_next());  // not before its time
+    q.record_activity("1.1", t0);
+    EXPECT_EQ(q.last_activity("1.1"), t0);
+    EXPECT_FALSE(q.last_activity("9.9"));
+    // A deferral that has passed lets it run.
+    JobQueue q2(dir.path(), 3);
+    const std::int64_t other = q2.enqueue_or_requeue("1.2");
+    ASSERT_EQ(q2.claim_next()->id, other);
+    q2.defer(other, WallClock::now() - 1s, "waiting");
+    const std::optional<Job> again = q2.claim_next();
+    ASSERT_TRUE(again);
+    EXPECT_EQ(again->id, other);
+    EXPECT_EQ(again->attempts, 1);
+}
+
 TEST(JobQueue, RejectsMaxInterruptionsBelowOne) {
     TempDir dir;
     EXPECT_EQ(code_of([&] { JobQueue q(dir.path(), 3, 0); }), ErrorCode::InvalidArgument);
