@@ -72,6 +72,25 @@ TEST_F(OutboxTest, EnqueueIsIdempotentPerPendingPairAndNeedsAStoredInstance) {
     EXPECT_EQ(entry.next_attempt_at, t0);
 }
 
+TEST_F(OutboxTest, RecipientsAreTheDestinationsThatHoldOrMayHoldAnInstanceAndWithdrawForgetsThem) {
+    Outbox outbox(dir_.path(), policy(1));
+    outbox.enqueue("1.1", "QUEUED", t0 + 100s);  // not due yet, never handed out: nothing reached it
+    const std::int64_t sent = outbox.enqueue("1.1", "SENT", t0);
+    const std::int64_t failed = outbox.enqueue("1.1", "FAILED", t0);
+    const std::int64_t leased = outbox.enqueue("1.2", "LEASED", t0 + 1s);
+    for (const OutboxEntry& e : outbox.due(t0, 10)) {
+        if (e.id == sent) outbox.mark_sent(e.id, t0);
+        if (e.id == failed) outbox.mark_failed(e.id, "no context", t0, true);
+    }
+    ASSERT_EQ(outbox.due(t0 + 1s, 10).size(), 1u);  // the LEASED entry, now at a sender
+    ASSERT_EQ(outbox.get(leased).state, OutboxState::Pending);
+    EXPECT_EQ(outbox.recipients({"1.1"}), (std::vector<std::string>{"SENT"}));
+    EXPECT_EQ(outbox.recipients({"1.1", "1.2"}), (std::vector<std::string>{"LEASED", "SENT"}));
+    EXPECT_EQ(outbox.withdraw({"1.1", "7.7"}), 3u);
+    EXPECT_TRUE(outbox.recipients({"1.1"}).empty());
+    EXPECT_EQ(outbox.depth(), 1);  // 1.2's entry stays
+}
+
 TEST_F(OutboxTest, DueLeasesEntriesSoTheyAreHandedOutOnce) {
     Outbox outbox(dir_.path(), policy());
     const std::int64_t a = outbox.enqueue("1.1", "PACS", t0);

@@ -71,6 +71,33 @@ TEST(InstanceStore, StoresDurablyUnderTheLayoutAndIndexes) {
     EXPECT_GT(store.usage().free_bytes, 0u);
 }
 
+TEST(InstanceStore, RemoveWithdrawsFilesRowsAndEmptiedSeries) {
+    TempDir dir;
+    InstanceStore store(dir.path());
+    std::vector<std::string> paths;
+    for (const char* sop : {"1.2.3.4.5", "1.2.3.4.6"}) {
+        const InstanceMeta meta = test::make_meta("1.2.3", "1.2.3.4", sop);
+        paths.push_back(store.store(incoming(store, test::instance_bytes(meta, 100, 1)), meta).path);
+    }
+    const InstanceMeta other = test::make_meta("1.2.3", "1.2.3.7", "1.2.3.7.1");
+    store.store(incoming(store, test::instance_bytes(other, 100, 2)), other);
+    InstanceCatalog catalog(dir.path());
+
+    EXPECT_EQ(store.remove({"1.2.3.4.5", "9.9"}), 1u);  // an unknown UID is ignored
+    EXPECT_FALSE(fs::exists(paths[0]));
+    EXPECT_FALSE(catalog.find_instance("1.2.3.4.5"));
+    EXPECT_TRUE(catalog.find_series("1.2.3.4"));  // one instance left
+    EXPECT_EQ(store.remove({"1.2.3.4.6"}), 1u);
+    EXPECT_FALSE(fs::exists(paths[1]));
+    EXPECT_FALSE(catalog.find_series("1.2.3.4"));
+    EXPECT_TRUE(catalog.find_instance("1.2.3.7.1"));
+    // Nothing for recovery to index again.
+    const RecoveryReport report = store.recover(
+        [](const std::string&) -> InstanceMeta { throw Error(ErrorCode::Internal, "no file should need reading"); });
+    EXPECT_TRUE(report.reindexed.empty());
+    EXPECT_TRUE(report.missing.empty());
+}
+
 TEST(InstanceStore, IdenticalResendIsADuplicateAndStoresNothingTwice) {
     TempDir dir;
     InstanceStore store(dir.path());
