@@ -11,13 +11,18 @@
 #include "dicom/write/derived_series_writer.hpp"
 #include "dicom/write/frame_encoder.hpp"
 #include "pipeline/deconvolver.hpp"
+#include "pipeline/importance_gate.hpp"
 
 namespace scalestain {
 
 struct ConversionParams {
     std::string stain = "H-DAB";  // preset name or custom vectors (stain_matrix_from_spec)
     std::string channel = "dab";
-    ImportanceRange range{};                 // od_background, od_full: concentrations mapped to 0 and 255
+    // od_background, od_full: concentrations mapped to 0 and 255 without a gate; with the median gate
+    // (the default), od_background is the OD that keeps a pixel whatever its neighbours, and the map runs
+    // linearly from the gate's floor.
+    ImportanceRange range{};
+    ImportanceGate gate{};
     FrameCodec codec = kDefaultFrameCodec;   // of the derived frames (frame_encoder.hpp)
     int jpeg_quality = kDefaultJpegQuality;  // 1..100, for FrameCodec::JpegBaseline only
     // Leave each pyramid's start level out of its derived series (the paper's storage saving, on by

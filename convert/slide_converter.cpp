@@ -1,5 +1,6 @@
 #include "convert/slide_converter.hpp"
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -16,6 +17,7 @@
 #include "dicom/read/frame_source.hpp"
 #include "dicom/core/uid_generator.hpp"
 #include "pipeline/error.hpp"
+#include "pipeline/importance_gate.hpp"
 #include "pipeline/pyramid_builder.hpp"
 #include "pipeline/sensitivity_plan.hpp"
 #include "pipeline/stain_presets.hpp"
@@ -342,7 +344,8 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
     const auto t0 = std::chrono::steady_clock::now();
 
     const StainMatrix matrix = stain_matrix_from_spec(params.stain);
-    const Deconvolver deconvolver(matrix, params.channel, params.range);
+    const GateLevels gate = gate_levels(params.gate, params.range);
+    const Deconvolver deconvolver(matrix, params.channel, gated_range(params.gate, params.range));
     const std::string preset = preset_name(params.stain);
 
     NoteSink note(options.on_note);
@@ -431,8 +434,13 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         spec.stain.channel_names = matrix.channel_names();
         spec.stain.od_vectors = matrix.rows();
         spec.stain.target_channel = int(deconvolver.channel());
-        spec.stain.od_background = params.range.od_background;
+        spec.stain.od_background = deconvolver.range().od_background;
         spec.stain.od_full = params.range.od_full;
+        spec.stain.gate_kind = params.gate.kind;
+        if (params.gate.kind != GateKind::None) {
+            spec.stain.gate_size = params.gate.size;
+            spec.stain.od_strong = params.range.od_background;
+        }
         spec.stain.start_level = start.source_level;
         spec.stain.start_pixel_spacing_row_mm = spacing_row;
         spec.stain.start_pixel_spacing_column_mm = spacing_col;
@@ -466,34 +474,33 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         bo.level_count = int(start.levels.size());
         PyramidBuilder builder(bo, preview ? preview->tee(sink) : sink, pool);
 
-        // Each strip is made in column chunks (PyramidBuilder::feed_produced), each decoded and deconvolved
-        // by one thread while its pixels are in cache. Chunks start on the source level's tile boundaries
-        // too (the derived tiles take the base level's width, or 256 when it is odd), so no source tile is
-        // decoded by two chunks, unless the two widths have too large a common multiple for the strip.
-        RgbImage strip;
-        int y = 0;
+        // Each strip is decoded and deconvolved in column chunks, each by one thread while its pixels are in
+        // cache; the chunks start on the source level's tile boundaries (the derived tiles take the base
+        // level's width, or 256 when it is odd), so no source tile is decoded by two chunks. The gate of a
+        // strip needs the top rows of the next one, so the feeder reads one strip ahead: strip k's RGB, which
+        // the preview blends, is in rgb[k % 2] when strip k is fed.
+        GatedMapFeeder feeder(builder, pool, gate, level.total_columns, level.total_rows, level.tile_columns);
+        // Strips start on multiples of tile_h, so rows y..y+tile_h of the start level go to rgb[y / tile_h % 2].
+        std::array<RgbImage, 2> rgb{RgbImage(level.total_columns, tile_h), RgbImage(level.total_columns, tile_h)};
+        std::atomic<int> broken{0};
+        const auto produce = [&](int x, int y, GrayView map) {
+            const RgbView part = rgb[std::size_t(y / tile_h) % 2].view().sub(x, 0, map.width(), map.height());
+            {
+                const FrameSourcePool::Lease source(sources);
+                broken += source->read_region(level, x, y, part);
+            }
+            deconvolver.run(part, map);
+        };
         while (!builder.complete()) {
             if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
             const int h = builder.next_strip_height();
-            if (strip.width() != level.total_columns || strip.height() != h) strip = RgbImage(level.total_columns, h);
-            std::atomic<int> broken{0};
-            builder.feed_produced(
-                [&](int x, GrayView map) {
-                    const RgbView rgb = strip.view().sub(x, 0, map.width(), h);
-                    {
-                        const FrameSourcePool::Lease source(sources);
-                        broken += source->read_region(level, x, y, rgb);
-                    }
-                    deconvolver.run(rgb, map);
-                },
-                level.tile_columns);
-            result.broken_frames += broken.load();
-            if (preview) preview->feed(strip.view());
+            const int y = feeder.feed_next(produce);
+            if (preview) preview->feed(rgb[std::size_t(y / tile_h) % 2].view().sub(0, 0, level.total_columns, h));
             result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);
-            y += h;
             ++progress.strips_done;
             if (options.on_progress) options.on_progress(progress);
         }
+        result.broken_frames += broken.load();
         sink.drain();
         out.instances = writer.finish();
         if (preview) {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <optional>
 #include <vector>
 
 #include <dcmtk/config/osconfig.h>
@@ -31,6 +32,9 @@ enum Element : Uint16 {
     kMagnification = 0x09,
     kSoftwareVersion = 0x0A,
     kSensitivity = 0x0B,
+    kGateKind = 0x0C,
+    kGateSize = 0x0D,
+    kOdStrong = 0x0E,
 };
 
 const Uint16 kGroup = Uint16(kStainPrivateGroup);
@@ -190,6 +194,13 @@ void validate_stain_metadata(const StainMetadata& m) {
         throw Error(ErrorCode::InvalidArgument, "stain metadata: start level out of range");
     if (m.nominal_magnification && !(*m.nominal_magnification > 0 && std::isfinite(*m.nominal_magnification)))
         throw Error(ErrorCode::InvalidArgument, "stain metadata: nominal magnification must be positive");
+    if (m.gate_kind == GateKind::Median) {
+        require_finite(m.od_strong, "od_strong");
+        if (m.gate_size < 3 || m.gate_size > 9 || m.gate_size % 2 == 0)
+            throw Error(ErrorCode::InvalidArgument, "stain metadata: gate size must be odd in 3..9");
+        if (!(m.od_background < m.od_strong && m.od_strong < m.od_full))
+            throw Error(ErrorCode::InvalidArgument, "stain metadata: od_strong must lie within the OD range");
+    }
 }
 
 void put_stain_metadata(DcmItem& item, const StainMetadata& m) {
@@ -218,6 +229,12 @@ void put_stain_metadata(DcmItem& item, const StainMetadata& m) {
     if (m.nominal_magnification) put_doubles(kMagnification, {*m.nominal_magnification});
     put_text(kSoftwareVersion, m.software_version);
     put_text(kSensitivity, m.sensitivity_label);
+    if (m.gate_kind != GateKind::None) {
+        put_text(kGateKind, std::string(gate_kind_name(m.gate_kind)));
+        check_internal(item.putAndInsertUint16(private_tag(block, kGateSize, EVR_US), Uint16(m.gate_size)),
+                       "writing stain metadata");
+        put_doubles(kOdStrong, {m.od_strong});
+    }
 }
 
 StainMetadata get_stain_metadata(DcmItem& item) {
@@ -246,6 +263,15 @@ StainMetadata get_stain_metadata(DcmItem& item) {
         m.nominal_magnification = get_doubles(item, block, kMagnification, "nominal magnification", 1)[0];
     m.software_version = get_text(item, block, kSoftwareVersion, "software version");
     m.sensitivity_label = get_text(item, block, kSensitivity, "sensitivity label");
+    // Instances written before the gate existed carry none of its elements: no gate.
+    if (item.tagExists(DcmTagKey(kGroup, Uint16((block << 8) | kGateKind)))) {
+        const std::string kind = get_text(item, block, kGateKind, "gate kind");
+        const std::optional<GateKind> parsed = parse_gate_kind(kind);
+        if (!parsed) corrupt("unknown gate kind " + kind);
+        m.gate_kind = *parsed;
+        m.gate_size = get_u16(item, block, kGateSize, "gate size");
+        m.od_strong = get_doubles(item, block, kOdStrong, "od_strong", 1)[0];
+    }
     return m;
 }
 

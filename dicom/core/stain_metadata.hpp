@@ -6,13 +6,16 @@
 //   (0099,xx02) LO  channel names, VM 3, in stain-matrix row order
 //   (0099,xx03) FD  OD vectors, VM 9, row-major: channel 0 (R,G,B), channel 1 (R,G,B), channel 2 (R,G,B)
 //   (0099,xx04) US  target channel, 0-based index into the channel names
-//   (0099,xx05) FD  OD mapped to pixel value 0 (background)
+//   (0099,xx05) FD  OD mapped to pixel value 0 (background; with the median gate, its floor)
 //   (0099,xx06) FD  OD mapped to pixel value 255 (full); values in between map linearly, clamped
 //   (0099,xx07) US  start level: index of the source pyramid level the map was computed at (0 = base)
 //   (0099,xx08) FD  start level pixel spacing, mm, VM 2: row spacing then column spacing
 //   (0099,xx09) FD  nominal magnification of the start level (absent when unknown)
 //   (0099,xx0A) LO  software version that computed the map
 //   (0099,xx0B) LO  sensitivity label ("10x")
+//   (0099,xx0C) LO  spatial gate of the start level's map: "median" (absent: "none", no gate)
+//   (0099,xx0D) US  gate neighbourhood side, pixels (median only)
+//   (0099,xx0E) FD  OD at or above which a pixel is kept whatever its neighbourhood (median only)
 //
 // The stain is also recorded where the standard has room for it: a Staining step in the Specimen
 // Preparation Sequence, with the stains that CID 8112 codes and the others as text.
@@ -22,6 +25,7 @@
 #include <optional>
 #include <string>
 
+#include "pipeline/importance_gate.hpp"
 #include "pipeline/stain_matrix.hpp"
 
 namespace scalestain {
@@ -42,12 +46,18 @@ struct StainMetadata {
     std::optional<double> nominal_magnification;
     std::string software_version;
     std::string sensitivity_label;  // "10x"
+    // The spatial gate (pipeline/importance_gate.hpp): with Median, a pixel is kept when the median of its
+    // gate_size^2 neighbourhood reaches od_background, or its own OD reaches od_strong.
+    GateKind gate_kind = GateKind::None;
+    int gate_size = 0;
+    double od_strong = 0.0;
 
     friend bool operator==(const StainMetadata&, const StainMetadata&) = default;
 };
 
 // Checks that the metadata can be written: names and labels non-empty and free of '\\', target channel in
-// [0, 3), all numbers finite, od_full > od_background, spacings > 0, start level >= 0.
+// [0, 3), all numbers finite, od_full > od_background, spacings > 0, start level >= 0; with a median gate, an
+// odd gate size in 3..9 and od_background < od_strong < od_full.
 // Throws Error(InvalidArgument) naming the offending field. Thread-safe.
 void validate_stain_metadata(const StainMetadata& metadata);
 

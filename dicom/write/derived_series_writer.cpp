@@ -96,7 +96,12 @@ std::string canonical_parameters(const DerivedSeriesSpec& spec) {
             ";start=" + std::to_string(s.start_level) + ";version=" + s.software_version +
             ";sensitivity=" + s.sensitivity_label + ";spacing=" + g17(spec.pixel_spacing_row_mm) + "," +
             g17(spec.pixel_spacing_column_mm) + ";origin=" + g17(spec.origin_x_mm) + "," + g17(spec.origin_y_mm) +
-            ";tile=" + std::to_string(spec.tile_columns) + "x" + std::to_string(spec.tile_rows) + ";levels=";
+            ";tile=" + std::to_string(spec.tile_columns) + "x" + std::to_string(spec.tile_rows);
+    // Ungated series keep the UIDs they had before the gate existed.
+    if (s.gate_kind != GateKind::None)
+        text += ";gate=" + std::string(gate_kind_name(s.gate_kind)) + "," + std::to_string(s.gate_size) + "," +
+                g17(s.od_strong);
+    text += ";levels=";
     for (const DerivedLevel& level : spec.levels)
         text += std::to_string(level.columns) + "x" + std::to_string(level.rows) + "/" +
                 std::to_string(level.downsample) + ",";

@@ -157,8 +157,9 @@ int run_convert(const Args& args) {
     ConversionParams params;
     params.stain = cl.required("stain");
     params.channel = cl.required("channel");
-    const Deconvolver check = deconvolver_from(cl);  // validates stain, channel and range before any work
-    params.range = check.range();
+    const StainMapping check = stain_mapping_from(cl);  // validates stain, channel, range and gate before any work
+    params.range = check.range;
+    params.gate = check.gate;
     if (const auto codec = cl.value("codec")) params.codec = frame_codec_from_string(*codec);
     params.jpeg_quality = int(cl.integer_or("jpeg-quality", params.jpeg_quality, 1, 100));
     params.omit_start_level = !cl.flag("keep-start-level");

@@ -17,17 +17,17 @@ int run_deconvolve(const Args& args) {
         std::printf(
             "usage: scalestain deconvolve --stain NAME --channel NAME IN OUT.png\n\n"
             "Writes the 8-bit importance map of one stain channel of IN (PNG or JPEG): colour\n"
-            "deconvolution (Ruifrok & Johnston) to the channel's concentration, mapped linearly from\n"
-            "--od-background (0) to --od-full (255).\n\noptions:\n%s",
+            "deconvolution (Ruifrok & Johnston) to the channel's concentration, mapped linearly to\n"
+            "0..255 and gated as the start level of 'scalestain convert' is (see --gate).\n\noptions:\n%s",
             stain_options_help().c_str());
         return 0;
     }
     cl.expect_positionals(2, "scalestain deconvolve --stain NAME --channel NAME IN OUT.png");
-    const Deconvolver deconvolver = deconvolver_from(cl);
+    const StainMapping mapping = stain_mapping_from(cl);
     const std::string& in = cl.positionals()[0];
     const std::string& out = cl.positionals()[1];
     const RgbImage image = decode_rgb(read_file(in));
-    const GrayImage map = deconvolver.run(image.view());
+    const GrayImage map = mapping.map(image.view());
     write_file_atomic(out, encode_png(map.view()));
     return 0;
 }

@@ -35,7 +35,12 @@ void print_stain(const StainMetadata& m) {
                 m.preset.c_str(), m.channel_names[std::size_t(m.target_channel)].c_str(), m.sensitivity_label.c_str(),
                 m.start_level, m.start_pixel_spacing_column_mm, m.start_pixel_spacing_row_mm);
     if (m.nominal_magnification) std::printf(", %gx", *m.nominal_magnification);
-    std::printf("), od %g -> 0 .. %g -> 255, software %s\n", m.od_background, m.od_full, m.software_version.c_str());
+    std::printf("), od %g -> 0 .. %g -> 255", m.od_background, m.od_full);
+    if (m.gate_kind == GateKind::Median)
+        std::printf(", gate median %dx%d: kept where the median reaches %g or the pixel %g", m.gate_size, m.gate_size,
+                    m.od_background, m.od_strong);
+    else std::printf(", gate none");
+    std::printf(", software %s\n", m.software_version.c_str());
     for (std::size_t c = 0; c < 3; ++c)
         std::printf("    %-16s od %.4f %.4f %.4f\n", m.channel_names[c].c_str(), m.od_vectors[c][0], m.od_vectors[c][1],
                     m.od_vectors[c][2]);

@@ -29,7 +29,7 @@ int run_pyramid(const Args& args) {
         return 0;
     }
     cl.expect_positionals(2, "scalestain pyramid --stain NAME --channel NAME IN OUTDIR");
-    const Deconvolver deconvolver = deconvolver_from(cl);
+    const StainMapping mapping = stain_mapping_from(cl);
     const std::string& in = cl.positionals()[0];
     const std::filesystem::path out_dir = cl.positionals()[1];
 
@@ -38,7 +38,7 @@ int run_pyramid(const Args& args) {
     std::filesystem::create_directories(out_dir, ec);
     if (ec) throw Error(ErrorCode::Io, "cannot create " + out_dir.string() + ": " + ec.message());
 
-    GrayImage level = deconvolver.run(image.view());
+    GrayImage level = mapping.map(image.view());
     for (int index = 0;; ++index) {
         const std::string path = (out_dir / ("level-" + std::to_string(index) + ".png")).string();
         write_file_atomic(path, encode_png(level.view()));

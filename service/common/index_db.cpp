@@ -115,6 +115,12 @@ CREATE INDEX outbox_due ON outbox(state, next_attempt_at, id);
 ALTER TABLE jobs ADD COLUMN od_background REAL;
 ALTER TABLE jobs ADD COLUMN od_full REAL;
 )sql",
+    // 2 -> 3: a job's spatial gate, from a processing rule that sets one; NULL: the workers' default.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN gate TEXT;
+ALTER TABLE jobs ADD COLUMN gate_size INTEGER;
+ALTER TABLE jobs ADD COLUMN gate_floor REAL;
+)sql",
 };
 
 int read_version(Database& db) {

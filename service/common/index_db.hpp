@@ -10,7 +10,7 @@
 
 namespace scalestain {
 
-inline constexpr int kIndexSchemaVersion = 2;
+inline constexpr int kIndexSchemaVersion = 3;
 
 // Where the index lives under a storage root: "<root>/index.sqlite".
 std::string index_path_for(const std::string& storage_root);

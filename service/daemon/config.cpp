@@ -270,9 +270,28 @@ void check_range(const Section& s, const ImportanceRange& range, const std::stri
     }
 }
 
+// The gate kind named by key `gate` of section `s`.
+GateKind read_gate_kind(const Section& s, GateKind fallback) {
+    if (!s.node("gate")) return fallback;
+    const std::string name = s.string("gate", "");
+    const std::optional<GateKind> kind = parse_gate_kind(name);
+    if (!kind) fail(s.origin(), s.key("gate"), s.node("gate"), "must be \"median\" or \"none\", got \"" + name + "\"");
+    return *kind;
+}
+
+// Checks a gate given in section `s` against its range: the message names gate_floor when it was given.
+void check_gate(const Section& s, const ImportanceGate& gate, const ImportanceRange& range) {
+    try {
+        gate_levels(gate, range);
+    } catch (const Error& e) {
+        const std::string key = s.node("gate_floor") ? "gate_floor" : s.node("gate_size") ? "gate_size" : "gate";
+        fail(s.origin(), s.key(key), s.node(key), e.what());
+    }
+}
+
 ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
     s.expect_only({"coded_stain", "series_description", "study_description", "calling_ae", "stain", "channel", "skip",
-                   "od_background", "od_full"});
+                   "od_background", "od_full", "gate", "gate_size", "gate_floor"});
     ProcessingRule r;
     r.match_coded_stain = s.string("coded_stain", "");
     r.match_series_description = s.string("series_description", "");
@@ -284,26 +303,30 @@ ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
     r.channel = s.string("channel", "");
     if (s.node("od_background")) r.od_background = s.real("od_background", 0.0, -10.0, 10.0);
     if (s.node("od_full")) r.od_full = s.real("od_full", 0.0, -10.0, 10.0);
+    if (s.node("gate")) r.gate = read_gate_kind(s, GateKind::None);
+    if (s.node("gate_size")) r.gate_size = int(s.integer("gate_size", 0, 3, 9));
+    if (s.node("gate_floor")) r.gate_floor = s.real("gate_floor", 0.0, 0.0, 10.0);
     const bool has_range = r.od_background || r.od_full;
-    const bool has_action = !r.stain.empty() || !r.channel.empty() || has_range;
+    const bool has_action = !r.stain.empty() || !r.channel.empty() || has_range || r.sets_gate();
     if (r.skip && has_action)
         fail(s.origin(), s.key("skip"), s.node("skip"),
-             "a rule either skips or sets stain, channel, od_background or od_full, not both");
+             "a rule either skips or sets stain, channel, od_background, od_full or a gate, not both");
     if (!r.skip && !has_action)
         fail(s.origin(), s.prefix(), s.raw(),
-             "a rule needs an action: skip = true, stain, channel, od_background or od_full");
+             "a rule needs an action: skip = true, stain, channel, od_background, od_full or a gate");
     if (!r.skip) {
         // What the rule leaves out comes from the defaults, so the whole must fit together.
         const ConversionParams params = r.applied_to(processing.defaults);
         check_stain(s, "stain", params.stain, "channel", params.channel);
         if (has_range) check_range(s, params.range, params.stain, params.channel);
+        if (has_range || r.sets_gate()) check_gate(s, params.gate, params.range);
     }
     return r;
 }
 
 ProcessingConfig read_processing(const Section& s) {
     s.expect_only({"default_stain", "default_channel", "codec", "jpeg_quality", "skip_he", "omit_start_level",
-                   "palette", "od_background", "od_full", "rules"});
+                   "palette", "od_background", "od_full", "gate", "gate_size", "gate_floor", "rules"});
     ProcessingConfig c;
     ConversionParams& d = c.defaults;
     d.stain = s.string("default_stain", d.stain);
@@ -324,6 +347,10 @@ ProcessingConfig read_processing(const Section& s) {
     d.range.od_background = s.real("od_background", d.range.od_background, -10.0, 10.0);
     d.range.od_full = s.real("od_full", d.range.od_full, -10.0, 10.0);
     check_range(s, d.range, d.stain, d.channel);
+    d.gate.kind = read_gate_kind(s, d.gate.kind);
+    d.gate.size = int(s.integer("gate_size", d.gate.size, 3, 9));
+    d.gate.od_floor = s.real("gate_floor", d.gate.od_floor, 0.0, 10.0);
+    check_gate(s, d.gate, d.range);
     if (const auto* n = s.node("rules")) {
         const auto* rules = n->as_array();
         if (!rules)
@@ -498,6 +525,9 @@ std::string to_toml(const Config& c) {
         put("channel", r.channel);
         if (r.od_background) t.insert("od_background", *r.od_background);
         if (r.od_full) t.insert("od_full", *r.od_full);
+        if (r.gate) t.insert("gate", std::string(gate_kind_name(*r.gate)));
+        if (r.gate_size) t.insert("gate_size", *r.gate_size);
+        if (r.gate_floor) t.insert("gate_floor", *r.gate_floor);
         rules.push_back(std::move(t));
     }
     const ConversionParams& p = c.processing.defaults;
@@ -535,6 +565,9 @@ std::string to_toml(const Config& c) {
                                    {"palette", p.palette},
                                    {"od_background", p.range.od_background},
                                    {"od_full", p.range.od_full},
+                                   {"gate", std::string(gate_kind_name(p.gate.kind))},
+                                   {"gate_size", p.gate.size},
+                                   {"gate_floor", p.gate.od_floor},
                                    {"rules", std::move(rules)}}},
         {"destinations", std::move(destinations)},
         {"outbox", toml::table{{"retry_initial_seconds", c.outbox.retry_initial_seconds},

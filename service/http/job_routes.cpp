@@ -61,7 +61,15 @@ std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliver
            ",\"rule\":" + json_quote(job.plan.rule);
     // The rule's importance mapping, null when the job takes the workers' processing.od_background/od_full.
     out += ",\"od_background\":" + (job.plan.range ? number_text(job.plan.range->od_background) : std::string("null"));
-    out += ",\"od_full\":" + (job.plan.range ? number_text(job.plan.range->od_full) : std::string("null")) + "}";
+    out += ",\"od_full\":" + (job.plan.range ? number_text(job.plan.range->od_full) : std::string("null"));
+    // The rule's spatial gate, null when the job takes the workers' processing.gate*.
+    out += ",\"gate\":";
+    if (job.plan.gate)
+        out += "{\"kind\":\"" + std::string(gate_kind_name(job.plan.gate->kind)) +
+               "\",\"size\":" + std::to_string(job.plan.gate->size) +
+               ",\"floor\":" + number_text(job.plan.gate->od_floor) + "}";
+    else out += "null";
+    out += "}";
     out += ",\"created_at_ms\":" + time_json(job.created_at);
     out += ",\"started_at_ms\":" + time_json(job.started_at);
     out += ",\"finished_at_ms\":" + time_json(job.finished_at);

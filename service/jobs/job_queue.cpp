@@ -23,6 +23,17 @@ void bind_range(Statement& statement, int first, const std::optional<ImportanceR
     }
 }
 
+// Binds a plan's gate to parameters `first` .. `first + 2`: NULLs when unset.
+void bind_gate(Statement& statement, int first, const std::optional<ImportanceGate>& gate) {
+    if (gate) {
+        statement.bind(first, std::string(gate_kind_name(gate->kind)))
+            .bind(first + 1, std::int64_t(gate->size))
+            .bind(first + 2, gate->od_floor);
+    } else {
+        statement.bind_null(first).bind_null(first + 1).bind_null(first + 2);
+    }
+}
+
 }  // namespace
 
 const char* to_string(JobState state) noexcept { return kStateNames[std::size_t(state)]; }
@@ -68,7 +79,7 @@ std::optional<std::int64_t> JobQueue::queued_job_of(const std::string& series_in
 Job JobQueue::load(std::int64_t id) {
     Statement row = db_.prepare(
         "SELECT id, series_instance_uid, state, attempts, progress, error, created_at, started_at, finished_at,"
-        " stain, channel, rule, od_background, od_full FROM jobs WHERE id = ?");
+        " stain, channel, rule, od_background, od_full, gate, gate_size, gate_floor FROM jobs WHERE id = ?");
     row.bind(1, id);
     if (!row.step()) throw Error(ErrorCode::NotFound, not_found(id));
     Job job;
@@ -81,9 +92,14 @@ Job JobQueue::load(std::int64_t id) {
     job.created_at = from_index_time(row.column_int64(6));
     if (auto t = row.column_optional_int64(7)) job.started_at = from_index_time(*t);
     if (auto t = row.column_optional_int64(8)) job.finished_at = from_index_time(*t);
-    job.plan = {row.column_text(9), row.column_text(10), row.column_text(11), std::nullopt};
+    job.plan = {row.column_text(9), row.column_text(10), row.column_text(11), std::nullopt, std::nullopt};
     if (!row.column_is_null(12) && !row.column_is_null(13))
         job.plan.range = ImportanceRange{row.column_double(12), row.column_double(13)};
+    if (!row.column_is_null(14) && !row.column_is_null(15) && !row.column_is_null(16)) {
+        const std::optional<GateKind> kind = parse_gate_kind(row.column_text(14));
+        if (!kind) throw Error(ErrorCode::CorruptData, "job " + std::to_string(id) + " has an unknown gate");
+        job.plan.gate = ImportanceGate{*kind, int(row.column_int64(15)), row.column_double(16)};
+    }
     Statement derived =
         db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY rowid");
     derived.bind(1, id);
@@ -97,19 +113,22 @@ std::int64_t JobQueue::enqueue_or_requeue(const std::string& series_instance_uid
     std::int64_t id = 0;
     if (auto queued = queued_job_of(series_instance_uid)) {
         id = *queued;
-        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty() || plan.range) {
+        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty() || plan.range || plan.gate) {
             Statement update = db_.prepare(
-                "UPDATE jobs SET stain = ?, channel = ?, rule = ?, od_background = ?, od_full = ? WHERE id = ?");
+                "UPDATE jobs SET stain = ?, channel = ?, rule = ?, od_background = ?, od_full = ?, gate = ?,"
+                " gate_size = ?, gate_floor = ? WHERE id = ?");
             update.bind(1, plan.stain).bind(2, plan.channel).bind(3, plan.rule);
             bind_range(update, 4, plan.range);
-            update.bind(6, id).run();
+            bind_gate(update, 6, plan.gate);
+            update.bind(9, id).run();
         }
     } else {
         Statement insert = db_.prepare(
-            "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule, od_background, od_full)"
-            " VALUES (?, 'queued', ?, ?, ?, ?, ?, ?)");
+            "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule, od_background, od_full,"
+            " gate, gate_size, gate_floor) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?, ?)");
         insert.bind(1, series_instance_uid).bind(2, now()).bind(3, plan.stain).bind(4, plan.channel).bind(5, plan.rule);
         bind_range(insert, 6, plan.range);
+        bind_gate(insert, 8, plan.gate);
         insert.run();
         id = db_.last_insert_rowid();
     }

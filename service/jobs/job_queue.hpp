@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "pipeline/deconvolver.hpp"
+#include "pipeline/importance_gate.hpp"
 #include "service/common/index_time.hpp"
 #include "service/common/sqlite.hpp"
 
@@ -37,6 +38,7 @@ struct JobPlan {
     std::string channel;
     std::string rule;
     std::optional<ImportanceRange> range;  // the rule's importance mapping; unset: the workers' default
+    std::optional<ImportanceGate> gate;    // the rule's spatial gate; unset: the workers' default
 };
 
 struct Job {

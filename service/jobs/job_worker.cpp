@@ -59,6 +59,7 @@ ConversionParams planned(const ConversionParams& defaults, const JobPlan& plan) 
     if (!plan.stain.empty()) p.stain = plan.stain;
     if (!plan.channel.empty()) p.channel = plan.channel;
     if (plan.range) p.range = *plan.range;
+    if (plan.gate) p.gate = *plan.gate;
     return p;
 }
 

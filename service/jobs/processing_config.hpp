@@ -24,6 +24,12 @@ struct ProcessingRule {
     // the default mapping.
     std::optional<double> od_background;
     std::optional<double> od_full;
+    // The spatial gate for this rule's slides (pipeline/importance_gate.hpp); each unset field: the default's.
+    std::optional<GateKind> gate;
+    std::optional<int> gate_size;
+    std::optional<double> gate_floor;
+
+    bool sets_gate() const { return gate || gate_size || gate_floor; }
 
     // A copy of `defaults` with what this (not skipping) rule sets in place of theirs.
     ConversionParams applied_to(const ConversionParams& defaults) const {
@@ -31,6 +37,8 @@ struct ProcessingRule {
         if (!stain.empty()) p.stain = stain;
         if (!channel.empty()) p.channel = channel;
         p.range = {od_background.value_or(defaults.range.od_background), od_full.value_or(defaults.range.od_full)};
+        p.gate = {gate.value_or(defaults.gate.kind), gate_size.value_or(defaults.gate.size),
+                  gate_floor.value_or(defaults.gate.od_floor)};
         return p;
     }
 
@@ -39,7 +47,7 @@ struct ProcessingRule {
 
 struct ProcessingConfig {
     // What every series gets unless a rule says otherwise: processing.default_stain, default_channel,
-    // od_background, od_full, codec, jpeg_quality and omit_start_level.
+    // od_background, od_full, gate, gate_size, gate_floor, codec, jpeg_quality and omit_start_level.
     ConversionParams defaults;
     bool skip_he = true;  // H&E slides carry no target stain: do not convert them
     std::vector<ProcessingRule> rules;

@@ -96,6 +96,7 @@ ProcessingDecision ProcessingRules::decide(const SeriesFacts& facts) const {
             d.stain = params.stain;
             d.channel = params.channel;
             if (rule.od_background || rule.od_full) d.range = params.range;
+            if (rule.sets_gate()) d.gate = params.gate;
         }
         return d;
     }

@@ -33,6 +33,9 @@ struct ProcessingDecision {
     // Set when the deciding rule sets od_background or od_full (the other from processing.*); unset: the
     // workers' processing.od_background / od_full.
     std::optional<ImportanceRange> range;
+    // Set when the deciding rule sets gate, gate_size or gate_floor (the others from processing.*); unset:
+    // the workers' processing.gate*.
+    std::optional<ImportanceGate> gate;
     // Who decided, for logs and the job record: "processing.rules[N]" (N from 0, as in the TOML array),
     // "processing.skip_he", or "" for the defaults.
     std::string rule;

@@ -136,6 +136,10 @@ std::unique_ptr<DcmDataset> DerivedDatasetBuilder::instance(const InstancePlacem
                               spec_.stain.preset + "): colour deconvolution at source level " +
                               std::to_string(spec_.stain.start_level) + ", optical density " +
                               ds(spec_.stain.od_background) + " to " + ds(spec_.stain.od_full) + " mapped to 0 to 255";
+    if (spec_.stain.gate_kind == GateKind::Median)
+        description += ", kept where the " + std::to_string(spec_.stain.gate_size) + "x" +
+                       std::to_string(spec_.stain.gate_size) + " median reaches " + ds(spec_.stain.od_background) +
+                       " or the pixel " + ds(spec_.stain.od_strong);
     if (level.downsample > 1)
         description += ", then maximum of 2x2 blocks down to 1/" + std::to_string(level.downsample);
     put(*d, DCM_DerivationDescription, description);

@@ -1,0 +1,150 @@
+#include "pipeline/importance_gate.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "pipeline/error.hpp"
+
+namespace scalestain {
+
+std::string_view gate_kind_name(GateKind kind) noexcept { return kind == GateKind::Median ? "median" : "none"; }
+
+std::optional<GateKind> parse_gate_kind(std::string_view name) noexcept {
+    if (name == "median") return GateKind::Median;
+    if (name == "none") return GateKind::None;
+    return std::nullopt;
+}
+
+GateLevels gate_levels(const ImportanceGate& gate, ImportanceRange range) {
+    if (gate.kind == GateKind::None) return GateLevels{};
+    if (gate.size < 3 || gate.size > 9 || gate.size % 2 == 0)
+        throw Error(ErrorCode::InvalidArgument,
+                    "gate size must be odd and within 3..9, got " + std::to_string(gate.size));
+    if (!std::isfinite(gate.od_floor) || gate.od_floor < 0 || !(gate.od_floor < range.od_background))
+        throw Error(ErrorCode::InvalidArgument,
+                    "gate floor must be within [0, od_background = " + std::to_string(range.od_background) + "), got " +
+                        std::to_string(gate.od_floor));
+    GateLevels levels;
+    levels.halo = (gate.size - 1) / 2;
+    levels.majority = (gate.size * gate.size + 1) / 2;
+    // The level the Deconvolver's tables give a concentration of exactly od_background (they round).
+    const double strong = 255.0 * (range.od_background - gate.od_floor) / (range.od_full - gate.od_floor);
+    levels.strong = std::uint8_t(std::clamp(std::floor(strong + 0.5), 1.0, 255.0));
+    return levels;
+}
+
+ImportanceRange gated_range(const ImportanceGate& gate, ImportanceRange range) {
+    if (gate.kind == GateKind::None) return range;
+    return ImportanceRange{gate.od_floor, range.od_full};
+}
+
+void apply_gate(ConstGrayView in, GrayView out, const GateLevels& levels) {
+    const int r = levels.halo;
+    if (in.width() != out.width() + 2 * r || in.height() != out.height() + 2 * r)
+        throw Error(ErrorCode::InvalidArgument, "gate input of " + std::to_string(in.width()) + "x" +
+                                                    std::to_string(in.height()) + " does not frame an output of " +
+                                                    std::to_string(out.width()) + "x" + std::to_string(out.height()) +
+                                                    " with a halo of " + std::to_string(r));
+    if (r == 0) {
+        for (int y = 0; y < out.height(); ++y) std::memcpy(out.row(y), in.row(y), std::size_t(out.width()));
+        return;
+    }
+    const int side = 2 * r + 1;
+    // Per output row: non-zero counts of each input column over the row's `side` input rows, then a
+    // sliding sum across: two passes of additions, whatever the size.
+    std::vector<int> column(std::size_t(in.width()));
+    for (int y = 0; y < out.height(); ++y) {
+        std::fill(column.begin(), column.end(), 0);
+        for (int dy = 0; dy < side; ++dy) {
+            const std::uint8_t* row = in.row(y + dy);
+            for (int x = 0; x < in.width(); ++x) column[std::size_t(x)] += row[x] != 0;
+        }
+        int count = 0;
+        for (int x = 0; x < side - 1; ++x) count += column[std::size_t(x)];
+        const std::uint8_t* centre = in.row(y + r) + r;
+        std::uint8_t* dst = out.row(y);
+        for (int x = 0; x < out.width(); ++x) {
+            count += column[std::size_t(x + side - 1)];
+            const std::uint8_t m = centre[x];
+            dst[x] = (m >= levels.strong || count >= levels.majority) ? m : 0;
+            count -= column[std::size_t(x)];
+        }
+    }
+}
+
+GrayImage apply_gate(ConstGrayView premap, const GateLevels& levels) {
+    const int r = levels.halo;
+    GrayImage framed(premap.width() + 2 * r, premap.height() + 2 * r, 0);
+    for (int y = 0; y < premap.height(); ++y)
+        std::memcpy(framed.view().row(y + r) + r, premap.row(y), std::size_t(premap.width()));
+    GrayImage out(premap.width(), premap.height());
+    apply_gate(framed.view(), out.view(), levels);
+    return out;
+}
+
+GatedMapFeeder::GatedMapFeeder(PyramidBuilder& builder, ThreadPool& pool, const GateLevels& levels, int width,
+                               int height, int column_alignment)
+    : builder_(builder),
+      pool_(pool),
+      levels_(levels),
+      width_(width),
+      height_(height),
+      alignment_(column_alignment),
+      column_alignment_(column_alignment) {
+    const LevelSize start = builder.level_size(0);
+    if (start.width != width || start.height != height || column_alignment < 0)
+        throw Error(ErrorCode::InvalidArgument, "gated feeder of " + std::to_string(width) + "x" +
+                                                    std::to_string(height) + " for a start level of " +
+                                                    std::to_string(start.width) + "x" + std::to_string(start.height));
+    if (alignment_ == 0) alignment_ = kDefaultChunk;
+    append_rows(levels_.halo);  // above the image
+}
+
+GrayView GatedMapFeeder::append_rows(int rows) {
+    const std::size_t stride = std::size_t(width_ + 2 * levels_.halo);
+    window_.resize(window_.size() + stride * std::size_t(rows), 0);
+    window_rows_ += rows;
+    return GrayView(window_.data() + stride * std::size_t(window_rows_ - rows) + levels_.halo, width_, rows,
+                    std::ptrdiff_t(stride));
+}
+
+void GatedMapFeeder::produce_strip(const Producer& produce, int y, int rows) {
+    const GrayView strip = append_rows(rows);
+    const std::size_t chunks = std::size_t((width_ + alignment_ - 1) / alignment_);
+    pool_.parallel_for(chunks, [&](std::size_t i) {
+        const int x = int(i) * alignment_;
+        produce(x, y, strip.sub(x, 0, std::min(alignment_, width_ - x), rows));
+    });
+    produced_y_ = y + rows;
+}
+
+int GatedMapFeeder::feed_next(const Producer& produce) {
+    if (builder_.complete()) throw Error(ErrorCode::InvalidArgument, "gated feeder: the start level is complete");
+    const int h = builder_.next_strip_height();
+    // Everything the strip's gate reaches: its rows and `halo` below, produced a strip at a time.
+    while (produced_y_ < std::min(height_, next_y_ + h + levels_.halo)) {
+        const int rows = std::min(builder_.level_size(0).height - produced_y_, h);
+        produce_strip(produce, produced_y_, rows);
+    }
+    if (produced_y_ == height_ && !padded_bottom_) {
+        append_rows(levels_.halo);  // below the image
+        padded_bottom_ = true;
+    }
+
+    const std::ptrdiff_t stride = std::ptrdiff_t(width_ + 2 * levels_.halo);
+    const ConstGrayView framed(window_.data(), width_ + 2 * levels_.halo, h + 2 * levels_.halo, stride);
+    builder_.feed_produced(
+        [&](int x, GrayView out) {
+            apply_gate(framed.sub(x, 0, out.width() + 2 * levels_.halo, h + 2 * levels_.halo), out, levels_);
+        },
+        column_alignment_);
+    // Keep the halo above the next strip: the last `halo` rows of this one.
+    const int first = next_y_;
+    window_.erase(window_.begin(), window_.begin() + stride * h);
+    window_rows_ -= h;
+    next_y_ += h;
+    return first;
+}
+
+}  // namespace scalestain
