@@ -313,16 +313,37 @@ def stain_colour(cli, preset="H-DAB", channel="dab"):
 
 # --- reference computations ----------------------------------------------------------------------------
 
-def importance_map(rgb, od_rows, channel, od_background, od_full):
-    """pipeline/deconvolver.hpp's formula in float64: od = -log10(max(I, 1) / 255), c = od . (column
-    `channel` of the inverse of the OD row matrix), value = clamp(round(255 (c - bg) / (full - bg)))."""
+def importance_levels(rgb, od_rows, channel, od_background, od_full):
+    """pipeline/deconvolver.hpp's formula in float64 before rounding: od = -log10(max(I, 1) / 255),
+    c = od . (column `channel` of the inverse of the OD row matrix), 255 (c - bg) / (full - bg) + 0.5."""
     import numpy as np
     m = np.asarray(od_rows, float).reshape(3, 3)
     column = np.linalg.inv(m)[:, channel]
     od = -np.log10(np.maximum(np.arange(256, dtype=float), 1.0) / 255.0)  # per 8-bit value: same numbers
     c = od[rgb[..., 0]] * column[0] + od[rgb[..., 1]] * column[1] + od[rgb[..., 2]] * column[2]
-    v = np.floor(255.0 * (c - od_background) / (od_full - od_background) + 0.5)
+    return 255.0 * (c - od_background) / (od_full - od_background) + 0.5
+
+
+def importance_map(rgb, od_rows, channel, od_background, od_full):
+    """The ungated map: clamp(round(255 (c - bg) / (full - bg)))."""
+    import numpy as np
+    v = np.floor(importance_levels(rgb, od_rows, channel, od_background, od_full))
     return np.clip(v, 0, 255).astype(np.uint8)
+
+
+def gate_masks(levels, size, strong, slack):
+    """pipeline/importance_gate.hpp's median gate written with scipy: a pixel is kept when the median of its
+    size x size neighbourhood of the map (0 beyond the image) is non-zero or its own value reaches `strong`.
+    `levels` is importance_levels; returns (surely kept, possibly kept): the decision with every value `slack`
+    grey levels lower and higher, since decoders and tables round a grey level differently."""
+    import numpy as np
+    from scipy import ndimage
+
+    def kept(shift):
+        v = np.clip(np.floor(levels + shift), 0, 255).astype(np.uint8)
+        median = ndimage.median_filter(v, size=size, mode="constant", cval=0)
+        return (median > 0) | (v >= strong)
+    return kept(-slack), kept(slack)
 
 
 def maxpool2(a):
@@ -366,13 +387,28 @@ def check_derived_pyramid(fail, name, levels, sources):
         maps.append(pixels)
 
     rgb = _assembled_source(sources[source_index])
-    expected = importance_map(rgb, as_list(block[0x03]), int(block[0x04]), float(block[0x05]), float(block[0x06]))
+    args = (rgb, as_list(block[0x03]), int(block[0x04]), float(block[0x05]), float(block[0x06]))
+    expected = importance_map(*args)
     fail.check(bool(expected.max() > 0), f"{name}: the reference map is all zero, the check proves nothing")
+    gated = block.get(0x0C) == "median"
+    lower = expected
+    if gated:
+        # The gate's decision, with every value 2 grey levels lower (surely kept) and higher (possibly kept):
+        # where a grey level of rounding decides, the map may hold the pixel or 0.
+        strong = int(np.floor(255.0 * (float(block[0x0E]) - args[3]) / (args[4] - args[3]) + 0.5))
+        sure, maybe = gate_masks(importance_levels(*args), int(block[0x0D]), strong, 2)
+        print(f"{name}: median gate {int(block[0x0D])}, {100 * np.mean(sure):.1f} % surely kept, "
+              f"{100 * np.mean(maybe & ~sure):.2f} % undecided")
+        lower = np.where(sure, expected, 0).astype(np.uint8)
+        expected = np.where(maybe, expected, 0).astype(np.uint8)
     if not holds_start:
-        expected = maxpool2(expected)  # max over 2x2 keeps the +-1 and +-2 bounds of the start level
+        # max over 2x2 keeps the +-1 and +-2 bounds of the start level
+        expected, lower = maxpool2(expected), maxpool2(lower)
     if not fail.check(expected.shape == maps[0].shape, f"{name}: first level {maps[0].shape} vs {expected.shape}"):
         return None
-    diff = np.abs(maps[0].astype(int) - expected.astype(int))
+    got = maps[0].astype(int)
+    # The distance from the map to [lower, expected] (one value without a gate).
+    diff = np.maximum(lower.astype(int) - got, 0) + np.maximum(got - expected.astype(int), 0)
     jpeg = str(sources[source_index][0].file_meta.TransferSyntaxUID).startswith(JPEG_TS_PREFIX)
     off2 = float(np.mean(diff == 2))
     print(f"{name}: {'start level' if holds_start else 'start level left out, first level'} "

@@ -1,6 +1,10 @@
 #!/usr/bin/env python3
-"""The default --od-background (the DAB concentration mapped to 0) lies past the unstained mode of real
-H-DAB scans, and not in the stained range.
+"""The default --od-background lies past the unstained mode of real H-DAB scans, and not in the stained range.
+
+With the default median gate (pipeline/importance_gate.hpp) it is the concentration at or above which a pixel
+is kept whatever its neighbours, (0099,xx0E) in the private block: the cut-off a lone pixel must pass, as
+every pixel had to before the gate; below it, down to the gate's floor, only spatially coherent stain is
+kept (tests/scripts/test_importance_gate.py). Without a gate it is the concentration mapped to 0, (0099,xx05).
 
 For each real image, the DAB concentration of every pixel is computed here in numpy (Beer-Lambert OD
 projected on the DAB column of the inverse of the H-DAB rows `scalestain stains` prints) and binned at
@@ -76,7 +80,7 @@ def main():
     block = lib.private_block(pydicom.dcmread(derived[0], stop_before_pixels=True)) if derived else None
     if not fail.check(block is not None and 0x05 in block, f"no private block with the OD range in {derived[:1]}"):
         fail.finish()
-    cutoff = float(block[0x05])
+    cutoff = float(block[0x0E] if 0x0E in block else block[0x05])
     fail.check(0 < cutoff <= MAX_CUTOFF, f"the default cut-off {cutoff} is beyond {MAX_CUTOFF} OD")
     rows = lib.stain_preset_rows(args.cli)
 

@@ -26,8 +26,10 @@ sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import scalestain_testlib as lib  # noqa: E402
 
-OD_BACKGROUND = 0.1
+OD_BACKGROUND = 0.1  # with the median gate: a pixel at or above it is kept whatever its neighbours
 OD_FULL = 1.5
+GATE_SIZE = 5
+GATE_FLOOR = 0.05  # the gate's floor: the OD mapped to 0
 # Ruifrok & Johnston 2001, Table 1 (as normalised by the ImageJ plugin): hematoxylin and DAB.
 RUIFROK = {"hematoxylin": (0.650, 0.704, 0.286), "dab": (0.268, 0.570, 0.776)}
 
@@ -64,8 +66,12 @@ def check_block(fail, name, ds, stains, source_index, source_spacing):
             fail.check(max(abs(a - b) for a, b in zip(row, unit(RUIFROK[ch]))) < 2e-3,
                        f"{name}: {ch} OD {row} is not Ruifrok's {RUIFROK[ch]}")
     fail.check(int(block.get(0x04, -1)) == 1, f"{name}: target channel {block.get(0x04)}, dab is 1")
-    fail.check(float(block.get(0x05, -1)) == OD_BACKGROUND and float(block.get(0x06, -1)) == OD_FULL,
-               f"{name}: OD range {block.get(0x05)}..{block.get(0x06)}, asked {OD_BACKGROUND}..{OD_FULL}")
+    fail.check(float(block.get(0x05, -1)) == GATE_FLOOR and float(block.get(0x06, -1)) == OD_FULL,
+               f"{name}: OD range {block.get(0x05)}..{block.get(0x06)}, asked {GATE_FLOOR}..{OD_FULL}")
+    fail.check(block.get(0x0C) == "median" and int(block.get(0x0D, -1)) == GATE_SIZE and
+               float(block.get(0x0E, -1)) == OD_BACKGROUND,
+               f"{name}: gate {block.get(0x0C)} {block.get(0x0D)} {block.get(0x0E)}, asked median {GATE_SIZE} "
+               f"{OD_BACKGROUND}")
     fail.check(int(block.get(0x07, -1)) == source_index, f"{name}: start level {block.get(0x07)}, not {source_index}")
     spacing = [float(x) for x in lib.as_list(block.get(0x08, []))]
     fail.check(len(spacing) == 2 and all(abs(a - b) <= 1e-9 for a, b in zip(spacing, source_spacing)),
@@ -94,7 +100,8 @@ def main():
 
     for label, paths in inputs:
         out = os.path.join(args.work, label)
-        lib.convert(args.cli, paths, out, "--od-background", str(OD_BACKGROUND), "--od-full", str(OD_FULL))
+        lib.convert(args.cli, paths, out, "--od-background", str(OD_BACKGROUND), "--od-full", str(OD_FULL),
+                    "--gate-size", str(GATE_SIZE), "--gate-floor", str(GATE_FLOOR))
         import pydicom
         source_files = [f for p in paths for f in (lib.dicom_files(p) if os.path.isdir(p) else [p])]
         source = [pydicom.dcmread(f, stop_before_pixels=True) for f in source_files]
@@ -170,8 +177,9 @@ def main():
         for pyramid_label in labels:
             line = f"Scale Stain: stain H-DAB, target channel dab, sensitivity {pyramid_label} "
             fail.check(line in info, f"{label}: `scalestain info` lacks {line!r}:\n{info}")
-        fail.check(f"od {OD_BACKGROUND:g} -> 0 .. {OD_FULL:g} -> 255" in info,
-                   f"{label}: `scalestain info` does not print the OD range asked")
+        asked = (f"od {GATE_FLOOR:g} -> 0 .. {OD_FULL:g} -> 255, gate median {GATE_SIZE}x{GATE_SIZE}: kept where "
+                 f"the median reaches {GATE_FLOOR:g} or the pixel {OD_BACKGROUND:g}")
+        fail.check(asked in info, f"{label}: `scalestain info` does not print the mapping asked ({asked})")
         print(f"{label}: {len(derived)} pyramids {labels} checked")
     fail.finish()
 

@@ -222,7 +222,30 @@ TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
     const auto both = write("[[processing.rules]]\nskip = true\nod_full = 2\n");
     EXPECT_EQ(error_of(both), both +
                                   ":2: processing.rules[0].skip: a rule either skips or sets stain, channel, "
-                                  "od_background or od_full, not both");
+                                  "od_background, od_full or a gate, not both");
+}
+
+TEST_F(ConfigTest, GateKeysAndPerRuleOverrides) {
+    const auto path = write(
+        "[processing]\ngate_floor = 0.05\ngate_size = 5\n\n[[processing.rules]]\ncoded_stain = \"AEC\"\n"
+        "gate = \"none\"\n\n[[processing.rules]]\ncoded_stain = \"FR\"\ngate_floor = 0.08\n");
+    const Config c = load_config(path);
+    EXPECT_EQ(c.processing.defaults.gate, (ImportanceGate{GateKind::Median, 5, 0.05}));
+    ASSERT_EQ(c.processing.rules.size(), 2u);
+    EXPECT_EQ(c.processing.rules[0].applied_to(c.processing.defaults).gate, (ImportanceGate{GateKind::None, 5, 0.05}));
+    EXPECT_EQ(c.processing.rules[1].applied_to(c.processing.defaults).gate,
+              (ImportanceGate{GateKind::Median, 5, 0.08}));
+    EXPECT_EQ(load_config(write(to_toml(c))), c);
+    // The floor must stay below od_background (0.15), also where a rule leaves it to the defaults.
+    const auto high = write("[processing]\ngate_floor = 0.2\n");
+    EXPECT_NE(error_of(high).find(":2: processing.gate_floor: gate floor must be within [0, od_background"),
+              std::string::npos)
+        << error_of(high);
+    const auto rule = write("[[processing.rules]]\nstain = \"H-DAB\"\nod_background = 0.05\n");
+    EXPECT_NE(error_of(rule).find("processing.rules[0].gate: gate floor must be within"), std::string::npos)
+        << error_of(rule);
+    const auto kind = write("[processing]\ngate = \"open\"\n");
+    EXPECT_EQ(error_of(kind), kind + ":2: processing.gate: must be \"median\" or \"none\", got \"open\"");
 }
 
 TEST_F(ConfigTest, RuleErrorsPointAtTheRule) {
@@ -231,11 +254,11 @@ TEST_F(ConfigTest, RuleErrorsPointAtTheRule) {
         "\"H-E\"\n");
     EXPECT_EQ(error_of(path), path +
                                   ":6: processing.rules[1].skip: a rule either skips or sets stain, channel, "
-                                  "od_background or od_full, not both");
+                                  "od_background, od_full or a gate, not both");
     const auto no_action = write("[[processing.rules]]\ncalling_ae = \"A\"\n");
     EXPECT_EQ(error_of(no_action), no_action +
                                        ":1: processing.rules[0]: a rule needs an action: skip = true, stain, "
-                                       "channel, od_background or od_full");
+                                       "channel, od_background, od_full or a gate");
     // H-E has no dab channel, and the rule leaves the channel at the default "dab".
     const auto mismatch = write("[[processing.rules]]\nstain = \"H-E\"\n");
     const std::string message = error_of(mismatch);

@@ -41,7 +41,8 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
         "{\"id\":" + std::to_string(id) +
         ",\"state\":\"done\",\"series\":\"1.2.3\",\"attempts\":1,\"progress\":1,\"error\":\"\","
         "\"derived_series\":[\"1.2.9\"],\"plan\":{\"stain\":\"H-DAB\",\"channel\":\"dab\","
-        "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null},\"created_at_ms\":" +
+        "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null,\"gate\":null},"
+        "\"created_at_ms\":" +
         std::to_string(to_index_time(done.created_at)) +
         ",\"started_at_ms\":" + std::to_string(to_index_time(*done.started_at)) +
         ",\"finished_at_ms\":" + std::to_string(to_index_time(*done.finished_at)) + "}";
@@ -66,8 +67,17 @@ TEST_F(JobRoutesTest, APlanWithARulesRangeShowsIt) {
     const std::int64_t id =
         queue.enqueue_or_requeue("1.2.4", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.08, 1.5}});
     const std::string json = job_json(queue.get(id));
-    EXPECT_NE(json.find("\"rule\":\"processing.rules[0]\",\"od_background\":0.08,\"od_full\":1.5}"), std::string::npos)
+    EXPECT_NE(json.find("\"rule\":\"processing.rules[0]\",\"od_background\":0.08,\"od_full\":1.5,\"gate\":null}"),
+              std::string::npos)
         << json;
+    // A rule's gate is kept in the queue's database and shown.
+    const std::int64_t gated = queue.enqueue_or_requeue(
+        "1.2.5", {"H-DAB", "dab", "processing.rules[1]", std::nullopt, ImportanceGate{GateKind::Median, 5, 0.04}});
+    EXPECT_EQ(queue.get(gated).plan.gate, (ImportanceGate{GateKind::Median, 5, 0.04}));
+    const std::string gated_json = job_json(queue.get(gated));
+    EXPECT_NE(gated_json.find("\"od_full\":null,\"gate\":{\"kind\":\"median\",\"size\":5,\"floor\":0.04}}"),
+              std::string::npos)
+        << gated_json;
 }
 
 TEST_F(JobRoutesTest, AQueuedJobHasNullTimesAndEscapedText) {

@@ -136,16 +136,21 @@ TEST_F(JobWorkerTest, TheConfiguredImportanceRangeAndStartLevelReachTheDerivedSe
     ASSERT_EQ(instances.size(), 3u);  // 957x715 kept, 479x358 and 240x179
     for (const StoredInstance& inst : instances) {
         const StainMetadata m = read_stain_metadata(inst.path);
-        EXPECT_DOUBLE_EQ(m.od_background, 0.3) << inst.path;
+        // The default median gate: mapped from its floor, a pixel at od_background kept whatever its neighbours.
+        EXPECT_EQ(m.gate_kind, GateKind::Median) << inst.path;
+        EXPECT_DOUBLE_EQ(m.od_background, ImportanceGate{}.od_floor) << inst.path;
+        EXPECT_DOUBLE_EQ(m.od_strong, 0.3) << inst.path;
         EXPECT_DOUBLE_EQ(m.od_full, 1.7) << inst.path;
     }
 }
 
 TEST_F(JobWorkerTest, ARulesImportanceRangeWinsOverTheWorkersDefault) {
     receive("w2d_raw.dicom");
-    queue.enqueue_or_requeue(kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.25, 1.4}});
+    queue.enqueue_or_requeue(kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.25, 1.4},
+                                              ImportanceGate{GateKind::None, 3, 0.06}});
     JobWorkerOptions o = options();
     o.defaults.range = {0.3, 1.7};
+    o.defaults.gate = {GateKind::Median, 5, 0.1};
     JobWorkers workers(store, catalog, queue, outbox, metrics, o);
     const std::optional<Job> job = workers.run_one();
     ASSERT_TRUE(job.has_value());
@@ -153,6 +158,7 @@ TEST_F(JobWorkerTest, ARulesImportanceRangeWinsOverTheWorkersDefault) {
     ASSERT_EQ(job->derived_series.size(), 1u);
     for (const StoredInstance& inst : catalog.instances_of_series(job->derived_series.front())) {
         const StainMetadata m = read_stain_metadata(inst.path);
+        EXPECT_EQ(m.gate_kind, GateKind::None) << inst.path;  // the rule's gate, not the workers' median
         EXPECT_DOUBLE_EQ(m.od_background, 0.25) << inst.path;
         EXPECT_DOUBLE_EQ(m.od_full, 1.4) << inst.path;
     }
