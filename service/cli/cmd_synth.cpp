@@ -1,7 +1,12 @@
 // `scalestain synth`: a synthetic H-DAB slide with exact ground truth, written as a scanner would deliver
 // it (a DICOM VL WSI series with its pyramid), optionally also as a tiled JPEG TIFF.
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <vector>
 
 #include "dicom/write/frame_encoder.hpp"
 #include "pipeline/error.hpp"
@@ -28,6 +33,16 @@ constexpr const char* kHelp =
     "  --tile N         square tile size, even, 16..4096 (default 256)\n"
     "  --seed N         slide seed (default 1)\n"
     "  --density D      expected DAB objects per megapixel of tissue, 0..5000 (default 30)\n"
+    "  --dab-strength MIN,MAX\n"
+    "                   peak concentration (OD) of the DAB objects, uniform in [MIN, MAX], 0 < MIN <= MAX\n"
+    "                   <= 3 (default 0.1,1.2); e.g. 0.12,0.2 for a population of weakly stained cells\n"
+    "  --dab-radius MIN,MAX\n"
+    "                   semi-major axis of the DAB objects in pixels, uniform in [MIN, MAX], 1 <= MIN <=\n"
+    "                   MAX <= 64 (default 3,15)\n"
+    "  --stain-od R,G,B OD vector of the objects' stain (default DAB's 0.268,0.570,0.776), to draw another\n"
+    "                   preset's target stain\n"
+    "  --counterstain-od R,G,B\n"
+    "                   OD vector of the counterstain (default hematoxylin's 0.650,0.704,0.286)\n"
     "  --sparse         TILED_SPARSE: leave out tiles that are entirely glass (default TILED_FULL)\n"
     "  --codec NAME     jpeg (baseline, 4:2:0, YBR_FULL_422), j2k (lossless) or uncompressed\n"
     "                   (default jpeg)\n"
@@ -43,11 +58,36 @@ FrameCodec codec_named(const std::string& name) {
     throw Error(ErrorCode::InvalidArgument, "--codec must be jpeg, j2k or uncompressed, got '" + name + "'");
 }
 
+// "a,b,c" as `count` numbers; Throws Error(InvalidArgument) naming the option otherwise.
+std::vector<double> numbers(const std::string& option, const std::string& text, std::size_t count) {
+    std::vector<double> out;
+    std::size_t at = 0;
+    while (at <= text.size()) {
+        const std::size_t comma = std::min(text.find(',', at), text.size());
+        const std::string item = text.substr(at, comma - at);
+        char* end = nullptr;
+        const double v = std::strtod(item.c_str(), &end);
+        if (item.empty() || end != item.c_str() + item.size() || !std::isfinite(v)) break;
+        out.push_back(v);
+        at = comma + 1;
+    }
+    if (out.size() != count || at != text.size() + 1)
+        throw Error(ErrorCode::InvalidArgument,
+                    "--" + option + " needs " + std::to_string(count) + " comma-separated numbers, got '" + text + "'");
+    return out;
+}
+
+OdVector od_vector(const std::string& option, const std::string& text) {
+    const std::vector<double> v = numbers(option, text, 3);
+    return {float(v[0]), float(v[1]), float(v[2])};
+}
+
 }  // namespace
 
 int run_synth(const Args& args) {
     OptionSpec spec;
-    spec.with_value = {"out", "width", "height", "tile", "seed", "density", "codec", "quality", "levels", "threads"};
+    spec.with_value = {"out",     "width",  "height",  "tile",         "seed",       "density",  "codec",
+                       "quality", "levels", "threads", "dab-strength", "dab-radius", "stain-od", "counterstain-od"};
     spec.flags = {"sparse", "tiff"};
     const CommandLine cl(args, spec);
     if (cl.help()) {
@@ -65,6 +105,18 @@ int run_synth(const Args& args) {
     options.slide.height = int(cl.integer_or("height", 0, 1, 1 << 24));
     options.slide.seed = std::uint64_t(cl.integer_or("seed", 1, 0, (1LL << 62)));
     options.slide.dab_objects_per_megapixel = cl.real_or("density", 30.0, 0.0, 5000.0);
+    if (const auto strength = cl.value("dab-strength")) {
+        const std::vector<double> range = numbers("dab-strength", *strength, 2);
+        options.slide.dab_min_strength = float(range[0]);
+        options.slide.dab_max_strength = float(range[1]);
+    }
+    if (const auto radius = cl.value("dab-radius")) {
+        const std::vector<double> range = numbers("dab-radius", *radius, 2);
+        options.slide.dab_min_radius = float(range[0]);
+        options.slide.dab_max_radius = float(range[1]);
+    }
+    if (const auto od = cl.value("stain-od")) options.slide.dab_od = od_vector("stain-od", *od);
+    if (const auto od = cl.value("counterstain-od")) options.slide.hematoxylin_od = od_vector("counterstain-od", *od);
     options.tile = int(cl.integer_or("tile", 256, 16, 4096));
     options.codec = codec_named(cl.value_or("codec", "jpeg"));
     options.jpeg_quality = int(cl.integer_or("quality", 90, 1, 100));
