@@ -8,6 +8,9 @@
 // finite (the ImageJ plugin uses I + 1 instead; scikit-image clamps I/255 at 1e-6 and divides the OD by 6;
 // neither changes the rank order of c).
 //
+// A conversion's default is the median gate of pipeline/importance_gate.hpp on top of this map: the
+// Deconvolver then maps from the gate's floor (0.06), and od_background is the concentration that keeps a
+// pixel whatever its neighbours. Without a gate (--gate none), everything below says why 0.15:
 // od_background is a concentration below which the map is 0: glass, and the faint bleed-through of the
 // counterstain that source compression leaves (JPEG chroma errors at the edges of hematoxylin nuclei
 // deconvolve into a little of every other stain). The default 0.15 is where the DAB histogram of real H-DAB

@@ -5,7 +5,8 @@
     RLE codecs; the fixed date and time are the ones written.
   - A conversion without --content-datetime has the same UIDs and, read with pydicom, the same attributes
     and pixels apart from the date and time ones.
-  - --threads 1 and --threads 2 give byte-identical files (the strip is split in column chunks per thread).
+  - --threads 1, 2 and 4 give byte-identical files (the strip is split in column chunks per thread, and the
+    median gate reads across their edges and one strip ahead), also with the start level kept.
   - A malformed --content-datetime is refused before any work, naming the option.
 """
 import filecmp
@@ -77,10 +78,12 @@ def main():
         threads_sources.append(("cmu1_series", [cmu]))
     for label, paths in threads_sources:
         one = os.path.join(work, f"{label}-threads1")
-        two = os.path.join(work, f"{label}-threads2")
-        lib.convert(args.cli, paths, one, "--threads", "1", "--content-datetime", FIXED)
-        lib.convert(args.cli, paths, two, "--threads", "2", "--content-datetime", FIXED)
-        compare_trees(fail, f"{label}: --threads 1 vs 2", one, two)
+        lib.convert(args.cli, paths, one, "--threads", "1", "--keep-start-level", "--content-datetime", FIXED)
+        for threads in (2, 4):
+            other = os.path.join(work, f"{label}-threads{threads}")
+            lib.convert(args.cli, paths, other, "--threads", str(threads), "--keep-start-level", "--content-datetime",
+                        FIXED)
+            compare_trees(fail, f"{label}: --threads 1 vs {threads}", one, other)
 
     bad = lib.run_cli(args.cli, "convert", "--stain", "H-DAB", "--channel", "dab", "--out",
                       os.path.join(work, "bad"), "--content-datetime", "2024-02-29", *raw_source, expect_ok=False)
