@@ -22,7 +22,8 @@
 // objects) at 0.15, and the noise had taken most of the derived bytes. 0.15 OD of DAB transmits 76-91 %
 // (B, G, R), a pale tan. od_full is the concentration mapped to 255: 1.2 saturates 0.3 % of the pixels of
 // skimage_ihc.png. With c in OD units along the unit stain vector, the Spearman correlation of 16x16 block
-// means with scikit-image's separate_stains DAB channel is 0.983 (0.9955 at 0.05; the zeros tie)
+// means with scikit-image's separate_stains DAB channel is 0.983 (0.9955 at 0.05; the zeros tie), and
+// 0.9915 with the default median gate, which `scalestain deconvolve` applies
 // (tests/scripts/test_deconvolve_vs_skimage.py).
 #pragma once
 

@@ -131,6 +131,20 @@ TEST(ProcessingRules, ARuleCanSetTheImportanceRangeTheRestComesFromTheDefaults) 
     EXPECT_FALSE(rules.decide({{}, {}, "strong", "", "A"}).range.has_value());
 }
 
+TEST(ProcessingRules, ARuleCanSetTheGateTheRestComesFromTheDefaults) {
+    ProcessingRule faint = convert_rule("H-DAB");
+    faint.match_series_description = "*faint*";
+    faint.gate_floor = 0.04;
+    ProcessingConfig config = config_with({faint});
+    config.defaults.gate = {GateKind::Median, 5, 0.06};
+    const ProcessingRules rules(config);
+    const ProcessingDecision d = rules.decide({{}, {}, "a faint stain", "", "A"});
+    ASSERT_TRUE(d.gate.has_value());
+    EXPECT_EQ(*d.gate, (ImportanceGate{GateKind::Median, 5, 0.04}));  // size and kind: processing's
+    EXPECT_FALSE(d.range.has_value());                                // the rule sets no range
+    EXPECT_FALSE(rules.decide({{}, {}, "strong", "", "A"}).gate.has_value());
+}
+
 TEST(ProcessingRules, CodedStainMatchesCodeValueAndTextStains) {
     ProcessingRule r = convert_rule("H-DAB");
     r.match_coded_stain = "C1234";
