@@ -122,6 +122,12 @@ ALTER TABLE jobs ADD COLUMN od_full REAL;
 ALTER TABLE jobs ADD COLUMN interruptions INTEGER NOT NULL DEFAULT 0;
 ALTER TABLE jobs ADD COLUMN not_before INTEGER;
 )sql",
+    // 3 -> 4: a job's spatial gate, from a processing rule that sets one; NULL: the workers' default.
+    R"sql(
+ALTER TABLE jobs ADD COLUMN gate TEXT;
+ALTER TABLE jobs ADD COLUMN gate_size INTEGER;
+ALTER TABLE jobs ADD COLUMN gate_floor REAL;
+)sql",
 };
 
 int read_version(Database& db) {
