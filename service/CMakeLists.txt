@@ -14,7 +14,7 @@ find_package(Boost 1.74 REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 
 scalestain_module(scalestain_service_common service/common
-  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3)
+  PUBLIC scalestain_pipeline scalestain_platform Threads::Threads PRIVATE SQLite::SQLite3)
 scalestain_module(scalestain_service_store service/store
   PUBLIC scalestain_service_common scalestain_platform scalestain_dicom_core)
 scalestain_module(scalestain_service_forward service/forward

@@ -15,5 +15,6 @@ int run_pyramid(const Args& args);
 int run_info(const Args& args);
 int run_convert(const Args& args);
 int run_synth(const Args& args);
+int run_token(const Args& args);
 
 }  // namespace scalestain::cli

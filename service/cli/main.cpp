@@ -27,6 +27,8 @@ constexpr Command kCommands[] = {
     {"convert", "write the Scale Stain derived series of DICOM WSI files or folders", scalestain::cli::run_convert},
     {"synth", "write a synthetic H-DAB slide with ground truth as a DICOM WSI series (and a TIFF)",
      scalestain::cli::run_synth},
+    {"token", "add a bearer token for scalestaind's HTTP (token add --file F --name N --role R)",
+     scalestain::cli::run_token},
 };
 
 void usage(std::FILE* out) {

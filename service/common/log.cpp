@@ -135,11 +135,15 @@ void set_log_sink(std::function<void(std::string_view line)> sink) {
     state().sink = std::move(sink);
 }
 
+std::string format_log_event(LogLevel level, std::string_view event, LogFields fields) {
+    return format_log_line(state().format.load(), utc_timestamp(), level, event, fields);
+}
+
 void log_event(LogLevel level, std::string_view event, LogFields fields) noexcept {
     if (!log_enabled(level)) return;
     try {
         auto& s = state();
-        std::string line = format_log_line(s.format.load(), utc_timestamp(), level, event, fields);
+        std::string line = format_log_event(level, event, fields);
         std::lock_guard lock(s.mutex);
         if (s.sink) {
             s.sink(line);

@@ -52,6 +52,10 @@ using LogFields = std::initializer_list<LogField>;
 std::string format_log_line(LogFormat format, std::string_view timestamp, LogLevel level, std::string_view event,
                             LogFields fields);
 
+// The line log_event writes for this event (configured format, stamped now), for streams of their own
+// (the audit file).
+std::string format_log_event(LogLevel level, std::string_view event, LogFields fields);
+
 // Sets the lowest level written and the format. Defaults: Info, Logfmt.
 void configure_log(LogLevel min_level, LogFormat format);
 // Whether events of `level` are written (to skip building costly fields).

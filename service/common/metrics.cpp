@@ -248,7 +248,10 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       outbox_depth(r.gauge("scalestain_outbox_depth", "Sends waiting in the outbox")),
       send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")),
       outbox_failed(r.counter_family("scalestain_outbox_failed_total",
-                                     "Outbox entries given up (failed for good), by reason", {"reason"})) {
+                                     "Outbox entries given up (failed for good), by reason", {"reason"})),
+      http_auth_failures(r.counter_family("scalestain_http_auth_failures_total",
+                                          "HTTP requests refused by the token check: missing, invalid or forbidden",
+                                          {"reason"})) {
     r.callback_gauge("scalestain_storage_bytes_used", "Bytes used by stored instances");
     r.callback_gauge("scalestain_storage_bytes_free", "Bytes free on the storage file system");
 }

@@ -154,16 +154,17 @@ struct DaemonMetrics {
     void set_storage_probes(GaugeCallback bytes_used, GaugeCallback bytes_free);
 
     MetricsRegistry& registry;
-    Counter& instances_received;               // scalestain_instances_received_total
-    Counter& bytes_received;                   // scalestain_bytes_received_total
-    MetricFamily<Counter>& instances_refused;  // scalestain_instances_refused_total{reason}
-    Gauge& associations_active;                // scalestain_associations_active
-    MetricFamily<Gauge>& jobs;                 // scalestain_jobs{state}
-    Histogram& job_duration;                   // scalestain_job_duration_seconds
-    Counter& megapixels_processed;             // scalestain_megapixels_processed_total
-    Gauge& outbox_depth;                       // scalestain_outbox_depth
-    Counter& send_failures;                    // scalestain_send_failures_total
-    MetricFamily<Counter>& outbox_failed;      // scalestain_outbox_failed_total{reason}
+    Counter& instances_received;                // scalestain_instances_received_total
+    Counter& bytes_received;                    // scalestain_bytes_received_total
+    MetricFamily<Counter>& instances_refused;   // scalestain_instances_refused_total{reason}
+    Gauge& associations_active;                 // scalestain_associations_active
+    MetricFamily<Gauge>& jobs;                  // scalestain_jobs{state}
+    Histogram& job_duration;                    // scalestain_job_duration_seconds
+    Counter& megapixels_processed;              // scalestain_megapixels_processed_total
+    Gauge& outbox_depth;                        // scalestain_outbox_depth
+    Counter& send_failures;                     // scalestain_send_failures_total
+    MetricFamily<Counter>& outbox_failed;       // scalestain_outbox_failed_total{reason}
+    MetricFamily<Counter>& http_auth_failures;  // scalestain_http_auth_failures_total{reason}
 };
 
 }  // namespace scalestain

@@ -216,7 +216,7 @@ DicomConfig read_dicom(const Section& s) {
 }
 
 HttpConfig read_http(const Section& s) {
-    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes", "viewer_directory"});
+    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes", "viewer_directory", "tokens_file"});
     HttpConfig c;
     c.bind = s.string("bind", c.bind);
     if (c.bind.empty()) fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IP address, got \"\"");
@@ -230,6 +230,14 @@ HttpConfig read_http(const Section& s) {
     c.viewer_directory = s.string("viewer_directory", c.viewer_directory);
     if (c.viewer_directory.empty())
         fail(s.origin(), s.key("viewer_directory"), s.node("viewer_directory"), "expected a folder, got \"\"");
+    c.tokens_file = s.string("tokens_file", c.tokens_file);
+    return c;
+}
+
+AuditConfig read_audit(const Section& s) {
+    s.expect_only({"path"});
+    AuditConfig c;
+    c.path = s.string("path", c.path);
     return c;
 }
 
@@ -464,7 +472,7 @@ Config load_config(const std::string& path, const std::vector<std::string>& over
     for (const auto& o : overrides) apply_override(root, o, origin);
 
     const Section top(&root, "", origin);
-    top.expect_only({"dicom", "http", "storage", "jobs", "processing", "destinations", "outbox", "log"});
+    top.expect_only({"dicom", "http", "storage", "jobs", "processing", "destinations", "outbox", "log", "audit"});
     Config c;
     c.dicom = read_dicom(top.table("dicom"));
     c.http = read_http(top.table("http"));
@@ -474,6 +482,7 @@ Config load_config(const std::string& path, const std::vector<std::string>& over
     c.destinations = read_destinations(top.table("destinations"));
     c.outbox = read_outbox(top.table("outbox"));
     c.log = read_log(top.table("log"));
+    c.audit = read_audit(top.table("audit"));
     return c;
 }
 
@@ -518,7 +527,8 @@ std::string to_toml(const Config& c) {
                              {"port", c.http.port},
                              {"cors_origins", string_array(c.http.cors_origins)},
                              {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)},
-                             {"viewer_directory", c.http.viewer_directory}}},
+                             {"viewer_directory", c.http.viewer_directory},
+                             {"tokens_file", c.http.tokens_file}}},
         {"storage", toml::table{{"path", c.storage.path},
                                 {"min_free_bytes", static_cast<std::int64_t>(c.storage.min_free_bytes)}}},
         {"jobs", toml::table{{"stable_seconds", c.jobs.stable_seconds},
@@ -542,6 +552,7 @@ std::string to_toml(const Config& c) {
                                {"max_attempts", c.outbox.max_attempts}}},
         {"log",
          toml::table{{"level", std::string(to_string(c.log.level))}, {"format", std::string(to_string(c.log.format))}}},
+        {"audit", toml::table{{"path", c.audit.path}}},
     };
     std::ostringstream os;
     os << doc << '\n';

@@ -24,6 +24,8 @@ struct HttpConfig {
     // The bundled browser viewer, served under /viewer/; the default is where this build's
     // deploy/install-deps.sh bundles it (service/viewer/dist of the source tree).
     std::string viewer_directory = SCALESTAIN_VIEWER_DIRECTORY;
+    // Bearer tokens (service/common/access_tokens.hpp); empty: HTTP unauthenticated, warned at start-up.
+    std::string tokens_file;
 
     bool operator==(const HttpConfig&) const = default;
 };
@@ -62,6 +64,12 @@ struct LogConfig {
     bool operator==(const LogConfig&) const = default;
 };
 
+struct AuditConfig {
+    std::string path;  // the audit file; empty: audit lines go to the normal log
+
+    bool operator==(const AuditConfig&) const = default;
+};
+
 struct Config {
     DicomConfig dicom;
     HttpConfig http;
@@ -71,6 +79,7 @@ struct Config {
     std::map<std::string, Destination> destinations;  // by name (the TOML table name)
     OutboxConfig outbox;
     LogConfig log;
+    AuditConfig audit;
 
     bool operator==(const Config&) const = default;
 };

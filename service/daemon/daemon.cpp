@@ -19,6 +19,7 @@
 #include "service/dicomweb/dicomweb_routes.hpp"
 #include "service/http/static_files.hpp"
 #include "service/jobs/job_worker.hpp"
+#include "service/common/audit.hpp"
 #include "service/common/log.hpp"
 #include "service/forward/outbox.hpp"
 #include "service/jobs/processing_rules.hpp"
@@ -64,6 +65,7 @@ void Daemon::start() {
                           {"workers", config_.jobs.workers},
                           {"destinations", config_.destinations.size()}});
     signals_ = std::make_unique<Signals>();
+    configure_audit(config_.audit.path);
     open_storage();
     start_forwarding();
     start_processing();
@@ -154,6 +156,16 @@ void Daemon::start_http() {
     web.cors_origins = config_.http.cors_origins;
     add_dicomweb_routes(router, *catalog_, store_.get(), intake_.get(), web);
     add_static_routes(router, "/viewer", config_.http.viewer_directory);
+    if (config_.http.tokens_file.empty()) {
+        log_warn("http_unauthenticated", {{"message",
+                                           "http.tokens_file is not set: every HTTP endpoint, patient "
+                                           "data included, answers without credentials"}});
+    } else {
+        std::vector<AccessToken> tokens = read_token_file(config_.http.tokens_file);
+        log_info("http_tokens_loaded", {{"path", config_.http.tokens_file}, {"tokens", tokens.size()}});
+        access_gate_ = std::make_unique<AccessGate>(std::move(tokens), web.prefix, &metrics_.http_auth_failures);
+        router.set_gate(access_gate_->as_router_gate());
+    }
     HttpServerOptions options;
     options.bind = config_.http.bind;
     options.port = static_cast<unsigned short>(config_.http.port);

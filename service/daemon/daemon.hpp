@@ -15,6 +15,7 @@
 
 #include "service/daemon/config.hpp"
 #include "service/http/health_routes.hpp"
+#include "service/http/access_policy.hpp"
 #include "service/http/http_server.hpp"
 #include "service/common/metrics.hpp"
 
@@ -91,6 +92,7 @@ private:
     std::unique_ptr<Scheduler> scheduler_;
     std::unique_ptr<DimseServices> dimse_;  // before the server, which is destroyed first
     std::unique_ptr<DicomServer> dicom_;
+    std::unique_ptr<AccessGate> access_gate_;  // before the server, whose router calls it
     std::unique_ptr<HttpServer> http_;
     bool started_ = false;
     bool stopped_ = false;

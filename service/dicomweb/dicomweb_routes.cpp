@@ -14,6 +14,7 @@
 #include "dicom/core/wsi_level.hpp"
 #include "dicom/read/instance_frames.hpp"
 #include "pipeline/error.hpp"
+#include "service/common/audit.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/log.hpp"
 #include "service/http/query_string.hpp"
@@ -520,6 +521,8 @@ public:
                                                               : "http",
                                                           0},
                                              kVlWholeSlideMicroscopySopClass);
+                        audit({request.principal, "STOW", meta.study_instance_uid, meta.series_instance_uid,
+                               request.client, result.outcome, meta.sop_instance_uid});
                         if (std::string(result.outcome) == "conflict") {
                             reason = 0x0111;  // duplicate SOP Instance with other content
                             why = "another instance is stored under this SOP Instance UID";
@@ -580,6 +583,23 @@ private:
     FramesCache frames_;
 };
 
+// ------------------------------------------------------------------------------------------ audit
+
+// The audit line of a QIDO-RS or WADO-RS request: the study and series its path names, else those its
+// query matches on (QIDO: StudyInstanceUID / 0020000D, SeriesInstanceUID / 0020000E).
+void audit_read(const char* how, const HttpRequest& request, int status) {
+    const auto named = [&](const char* param, const char* keyword, const char* tag) {
+        if (const auto it = request.params.find(param); it != request.params.end()) return it->second;
+        for (const auto& [key, value] : parse_query(request.query))
+            if (key == keyword || key == tag) return value;
+        return std::string();
+    };
+    const std::string study = named("study", "StudyInstanceUID", "0020000D");
+    const std::string series = named("series", "SeriesInstanceUID", "0020000E");
+    const std::string instance = request.params.count("instance") ? request.params.at("instance") : std::string();
+    audit({request.principal, how, study, series, request.client, std::to_string(status), instance});
+}
+
 // ------------------------------------------------------------------------------------------ CORS
 
 void add_cors(const DicomWebOptions& options, const HttpRequest& request, HttpResponse& response) {
@@ -604,8 +624,9 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
     auto web = std::make_shared<DicomWeb>(catalog, store, intake, std::move(options));
     const std::string& prefix = web->options().prefix;
     // Every answer, errors included, goes through here: PS3.18 statuses and the CORS headers.
-    const auto wrap = [web](auto handler) {
-        return [web, handler](const HttpRequest& request) {
+    // Reads are audited here, one line per request; STOW-RS audits each instance it stores (`how` empty).
+    const auto wrap = [web](const char* how, auto handler) {
+        return [web, how, handler](const HttpRequest& request) {
             HttpResponse response;
             try {
                 response = handler(*web, request);
@@ -615,6 +636,7 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
                 response = error(500, "internal", e.what());
             }
             add_cors(web->options(), request, response);
+            if (*how) audit_read(how, request, response.status);
             return response;
         };
     };
@@ -648,25 +670,26 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
     for (const Qido& q : qidos) {
         const Level level = q.level;
         router.add("GET", prefix + q.pattern,
-                   wrap([level](DicomWeb& w, const HttpRequest& r) { return w.qido(r, level); }));
+                   wrap("QIDO", [level](DicomWeb& w, const HttpRequest& r) { return w.qido(r, level); }));
         const bool post = std::string(q.pattern) == "/studies" && web->stow_offered();
         router.add("OPTIONS", prefix + q.pattern, preflight(post ? "GET, HEAD, POST, OPTIONS" : "GET, HEAD, OPTIONS"));
     }
     for (const char* pattern : {"/studies/{study}/metadata", "/studies/{study}/series/{series}/metadata",
                                 "/studies/{study}/series/{series}/instances/{instance}/metadata"}) {
-        router.add("GET", prefix + pattern, wrap([](DicomWeb& w, const HttpRequest& r) { return w.metadata(r); }));
+        router.add("GET", prefix + pattern,
+                   wrap("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.metadata(r); }));
         router.add("OPTIONS", prefix + pattern, preflight("GET, HEAD, OPTIONS"));
     }
     const std::string frames = prefix + "/studies/{study}/series/{series}/instances/{instance}/frames/{frames}";
-    router.add("GET", frames, wrap([](DicomWeb& w, const HttpRequest& r) { return w.frames(r); }));
+    router.add("GET", frames, wrap("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.frames(r); }));
     router.add("OPTIONS", frames, preflight("GET, HEAD, OPTIONS"));
     const std::string bulk = prefix + "/studies/{study}/series/{series}/instances/{instance}/bulkdata/{tag}";
-    router.add("GET", bulk, wrap([](DicomWeb& w, const HttpRequest& r) { return w.pixel_data(r); }));
+    router.add("GET", bulk, wrap("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.pixel_data(r); }));
     router.add("OPTIONS", bulk, preflight("GET, HEAD, OPTIONS"));
     if (web->stow_offered()) {
-        router.add("POST", prefix + "/studies", wrap([](DicomWeb& w, const HttpRequest& r) { return w.stow(r); }));
+        router.add("POST", prefix + "/studies", wrap("", [](DicomWeb& w, const HttpRequest& r) { return w.stow(r); }));
         router.add("POST", prefix + "/studies/{study}",
-                   wrap([](DicomWeb& w, const HttpRequest& r) { return w.stow(r); }));
+                   wrap("", [](DicomWeb& w, const HttpRequest& r) { return w.stow(r); }));
         router.add("OPTIONS", prefix + "/studies/{study}", preflight("POST, OPTIONS"));
     }
 }

@@ -4,8 +4,10 @@
 #include <cctype>
 #include <set>
 #include <unordered_map>
+#include <utility>
 
 #include "pipeline/error.hpp"
+#include "service/common/audit.hpp"
 #include "service/common/glob_match.hpp"
 
 namespace scalestain {
@@ -302,6 +304,59 @@ std::vector<std::string> QueryHandler::retrieve_files(const Query& query) {
         if (entity_matches(query, e)) paths.push_back(instance.path);
     }
     return paths;
+}
+
+namespace {
+
+// The C-MOVE destination resolved on this association's thread: the server resolves it right before it asks
+// for the files of that C-MOVE, so a retrieve that finds one set is a C-MOVE, one that finds none a C-GET.
+thread_local std::optional<std::string> t_move_destination;
+
+std::string key_value(const Query& query, std::uint32_t tag) {
+    const QueryAttribute* key = key_of(query, tag);
+    return key ? key->value : std::string();
+}
+
+void audit_query(const Query& query, const char* how, const std::string& outcome, const std::string& detail) {
+    audit({query.calling_ae, how, key_value(query, kStudyInstanceUid), key_value(query, kSeriesInstanceUid), "",
+           outcome, detail});
+}
+
+}  // namespace
+
+void QueryHandler::on_find(const Query& query, const MatchSink& sink) {
+    std::size_t matches = 0;
+    try {
+        find(query, [&](const QueryMatch& m) {
+            ++matches;
+            return sink(m);
+        });
+    } catch (const Error& e) {
+        audit_query(query, "C-FIND", "refused", e.what());
+        throw;
+    }
+    audit_query(query, "C-FIND", "success",
+                std::string("level=") + level_name(query.level) + " matches=" + std::to_string(matches));
+}
+
+std::vector<std::string> QueryHandler::on_retrieve(const Query& query) {
+    const std::optional<std::string> destination = std::exchange(t_move_destination, std::nullopt);
+    const char* how = destination ? "C-MOVE" : "C-GET";
+    const std::string to = destination ? " destination=" + *destination : std::string();
+    try {
+        std::vector<std::string> files = retrieve_files(query);
+        audit_query(query, how, "success", "instances=" + std::to_string(files.size()) + to);
+        return files;
+    } catch (const Error& e) {
+        audit_query(query, how, "refused", e.what() + to);
+        throw;
+    }
+}
+
+std::optional<MoveDestination> QueryHandler::resolve_move_destination(const std::string& ae_title) {
+    std::optional<MoveDestination> found = move_destination(ae_title);
+    t_move_destination = found ? std::optional<std::string>(ae_title) : std::nullopt;
+    return found;
 }
 
 std::optional<MoveDestination> QueryHandler::move_destination(const std::string& ae_title) const {

@@ -64,12 +64,12 @@ public:
     // destination has that AE title (the server answers 0xA801).
     std::optional<MoveDestination> move_destination(const std::string& ae_title) const;
 
-    // The DICOM server's FindHandler and RetrieveHandler: find(), retrieve_files(), move_destination().
-    void on_find(const Query& query, const MatchSink& sink) override { find(query, sink); }
-    std::vector<std::string> on_retrieve(const Query& query) override { return retrieve_files(query); }
-    std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) override {
-        return move_destination(ae_title);
-    }
+    // The DICOM server's FindHandler and RetrieveHandler: find(), retrieve_files(), move_destination(),
+    // each access audited (service/common/audit.hpp) with the calling AE; DICOMweb calls the plain ones and
+    // audits on its own.
+    void on_find(const Query& query, const MatchSink& sink) override;
+    std::vector<std::string> on_retrieve(const Query& query) override;
+    std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) override;
 
 private:
     InstanceCatalog& catalog_;

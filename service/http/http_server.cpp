@@ -94,7 +94,16 @@ void HttpRouter::add(std::string method, std::string pattern, HttpHandler handle
     routes_.push_back(Route{std::move(method), std::move(segments), std::move(handler)});
 }
 
+void HttpRouter::set_gate(HttpGate gate) { gate_ = std::move(gate); }
+
 HttpResponse HttpRouter::dispatch(HttpRequest request) const {
+    if (gate_) {
+        try {
+            if (auto refused = gate_(request)) return std::move(*refused);
+        } catch (const std::exception& e) {
+            return HttpResponse::json(500, http_error_body("internal", e.what()));
+        }
+    }
     const auto segments = path_segments(request.path);
     const std::string method = request.method == "HEAD" ? "GET" : request.method;
     std::string allowed;
@@ -244,6 +253,9 @@ private:
             value += (value.empty() ? "" : ", ") + std::string(field.value());
         }
         request.body = std::move(req.body());
+        beast::error_code ignored;
+        const auto peer = stream_.socket().remote_endpoint(ignored);
+        if (!ignored) request.client = peer.address().to_string();
         const bool head = req.method() == http::verb::head;
         const bool keep_alive = req.keep_alive();
         reply(router_.dispatch(std::move(request)), keep_alive, head);

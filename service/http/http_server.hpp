@@ -9,6 +9,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,8 @@ struct HttpRequest {
     std::map<std::string, std::string> params;   // from the route pattern: {"id": "42"} for "/jobs/{id}"
     std::map<std::string, std::string> headers;  // names lower-cased
     std::string body;
+    std::string client;     // the peer's IP address
+    std::string principal;  // the name of the token the request was authorised by (empty: none asked)
 };
 
 struct HttpResponse {
@@ -35,6 +38,9 @@ struct HttpResponse {
 };
 
 using HttpHandler = std::function<HttpResponse(const HttpRequest&)>;
+// Runs before every route: nullopt lets the request through (possibly annotated, e.g. its principal), a
+// response refuses it (service/http/access_policy is the daemon's).
+using HttpGate = std::function<std::optional<HttpResponse>(HttpRequest&)>;
 
 // (method, path pattern) -> handler. A pattern is a path whose segments are literal or "{name}" (one
 // whole segment, captured into HttpRequest::params). Add routes before the server starts; dispatch is
@@ -43,6 +49,8 @@ class HttpRouter {
 public:
     // Throws Error(InvalidArgument) for a pattern not starting with '/' or a duplicate (method, pattern).
     void add(std::string method, std::string pattern, HttpHandler handler);
+    // The gate every request passes before routing, unknown paths included. None: every request routed.
+    void set_gate(HttpGate gate);
 
     // The response of the first route matching the request: 404 when no pattern matches the path, 405
     // with an Allow header when patterns match but not the method. HEAD is served by GET routes. A handler
@@ -57,6 +65,7 @@ private:
         HttpHandler handler;
     };
     std::vector<Route> routes_;
+    HttpGate gate_;
 };
 
 // The JSON error body {"error": code, "message": message}.

@@ -1,0 +1,70 @@
+#include "service/http/access_policy.hpp"
+
+#include "service/common/log.hpp"
+
+namespace scalestain {
+
+namespace {
+
+bool under(std::string_view path, std::string_view prefix) {
+    return path == prefix ||
+           (path.substr(0, prefix.size()) == prefix && path.size() > prefix.size() && path[prefix.size()] == '/');
+}
+
+constexpr std::string_view kRealm = "Bearer realm=\"scalestain\"";
+
+}  // namespace
+
+std::optional<AccessRole> required_role(std::string_view method, std::string_view path,
+                                        std::string_view dicomweb_prefix) {
+    if (method == "OPTIONS") return std::nullopt;
+    if (path == "/healthz" || path == "/readyz" || under(path, "/viewer")) return std::nullopt;
+    if (under(path, dicomweb_prefix)) return method == "POST" ? AccessRole::Ingest : AccessRole::Viewer;
+    return AccessRole::Ops;
+}
+
+AccessGate::AccessGate(std::vector<AccessToken> tokens, std::string dicomweb_prefix, MetricFamily<Counter>* failures)
+    : tokens_(std::move(tokens)), dicomweb_prefix_(std::move(dicomweb_prefix)), failures_(failures) {}
+
+std::optional<HttpResponse> AccessGate::check(HttpRequest& request) const {
+    const std::optional<AccessRole> needed = required_role(request.method, request.path, dicomweb_prefix_);
+    if (!needed) return std::nullopt;
+    const auto refuse = [&](int status, std::string_view reason, std::string_view code, const std::string& message,
+                            std::string_view challenge) {
+        if (failures_) failures_->with({std::string(reason)}).inc();
+        log_warn("http_auth_failed", {{"reason", reason},
+                                      {"token_name", request.principal},
+                                      {"client", request.client},
+                                      {"method", request.method},
+                                      {"path", request.path}});
+        auto r = HttpResponse::json(status, http_error_body(code, message));
+        if (!challenge.empty()) r.headers["WWW-Authenticate"] = std::string(challenge);
+        return std::optional<HttpResponse>(std::move(r));
+    };
+    const auto header = request.headers.find("authorization");
+    // RFC 6750 2.1: the scheme is case-insensitive, the token follows one space.
+    std::string_view token;
+    if (header != request.headers.end()) {
+        const std::string_view value = header->second;
+        if (value.size() > 7 && (value.substr(0, 7) == "Bearer " || value.substr(0, 7) == "bearer "))
+            token = value.substr(7);
+    }
+    if (token.empty()) return refuse(401, "missing", "unauthorized", "a bearer token is required", kRealm);
+    const AccessToken* found = find_token(tokens_, token);
+    if (!found)
+        return refuse(401, "invalid", "unauthorized", "the bearer token is not known",
+                      std::string(kRealm) + ", error=\"invalid_token\"");
+    request.principal = found->name;
+    if (found->role != *needed)
+        return refuse(403, "forbidden", "forbidden",
+                      "token '" + found->name + "' (role " + std::string(to_string(found->role)) + ") may not " +
+                          request.method + " " + request.path + ": role " + std::string(to_string(*needed)) + " needed",
+                      "");
+    return std::nullopt;
+}
+
+HttpGate AccessGate::as_router_gate() const {
+    return [this](HttpRequest& request) { return check(request); };
+}
+
+}  // namespace scalestain
