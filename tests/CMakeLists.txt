@@ -108,6 +108,13 @@ add_test(NAME browser.test_scalestain_viewer_scalestaind
     --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_scalestain_viewer_scalestaind)
 set_tests_properties(browser.test_scalestain_viewer_scalestaind PROPERTIES SKIP_RETURN_CODE 77 LABELS browser
   RUN_SERIAL TRUE TIMEOUT 600)
+# And with the daemon requiring a bearer token (http.tokens_file), given to the page as #token=...
+add_test(NAME browser.test_scalestain_viewer_scalestaind_token
+  COMMAND ${DEBIAN_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/browser/test_scalestain_viewer.py --server scalestaind
+    --token --cli $<TARGET_FILE:scalestain> --data ${SCALESTAIN_TEST_DATA} --shared ${SCALESTAIN_SHARED_DATA}
+    --work ${CMAKE_CURRENT_BINARY_DIR}/work/browser/test_scalestain_viewer_scalestaind_token)
+set_tests_properties(browser.test_scalestain_viewer_scalestaind_token PROPERTIES SKIP_RETURN_CODE 77 LABELS browser
+  RUN_SERIAL TRUE TIMEOUT 600)
 
 # The same viewer check against scalestaind's own DICOMweb (/dicom-web) instead of Orthanc's.
 add_test(NAME browser.test_viewer_dicomweb_scalestaind

@@ -7,6 +7,8 @@
 //
 // node scalestain_viewer_test.mjs --dicomweb http://127.0.0.1:PORT/dicom-web --dist DIR --scenario S.json
 //   --out RESULTS.json [--viewer http://127.0.0.1:PORT/viewer] [--chromium /usr/bin/chromium] [--timeout SECONDS]
+//   [--fragment token=...]
+// --fragment is appended as the URL fragment of every step's page (a bearer token the viewer adopts).
 // With --viewer the page's files come from that server (scalestaind's /viewer) instead of DIR, through the
 // same proxy, so that every request is still counted.
 // Scenario: [{"name", "query" | "urlOf": step name, "drag": [[b0, t0], [b1, t1]] (picker blend, depth 0..1),
@@ -127,7 +129,7 @@ async function main() {
       page.on('pageerror', (e) => console_.push(String(e)))
       const url = step.urlOf ? results.find((r) => r.name === step.urlOf).url.replace(/^http:\/\/[^/]+/, `http://127.0.0.1:${port}`)
         : `http://127.0.0.1:${port}/?${step.query}`
-      await page.goto(url)
+      await page.goto(args.fragment ? `${url}#${args.fragment}` : url)
       let state = await waitDrawn(page, traffic, 0, deadline)
       if (step.click) {
         // A link to another view of the viewer (the study list's first entry)

@@ -16,6 +16,10 @@ synth -> convert (the default codec, or --codec CODEC: rle, uncompressed) -> upl
 the page ->
 scalestain_viewer_test.mjs (playwright-core, screenshots) -> the checks here. Screenshots stay in WORK.
 
+With --server scalestaind --token the daemon requires a bearer token (http.tokens_file) and every page gets
+it in its URL fragment (#token=...): every check above then also proves the viewer sends it on each DICOMweb
+request, tile loads included.
+
 Run: /usr/bin/python3 tests/browser/test_scalestain_viewer.py --cli BUILD/scalestain --work DIR [--codec rle]
 Needs `npm ci` and the bundle in service/viewer and `npm ci` in tests/browser (deploy/install-deps.sh runs
 them), the chromium and orthanc-dicomweb packages; a missing one fails the test.
@@ -172,6 +176,22 @@ def object_colours(result, shot, objects):
     return np.array(out)
 
 
+def check_token_required(daemon, token):
+    """The daemon really refuses DICOMweb without the token, so the rendering below proves the page sent it."""
+    import urllib.error
+    import urllib.request
+    try:
+        urllib.request.urlopen(daemon + "/dicom-web/studies", timeout=10)
+        lib.fail("the daemon answered QIDO-RS without a token")
+    except urllib.error.HTTPError as e:
+        if e.code != 401:
+            lib.fail(f"QIDO-RS without a token: HTTP {e.code}, expected 401")
+    request = urllib.request.Request(daemon + "/dicom-web/studies", headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(request, timeout=10) as answer:
+        if answer.status != 200:
+            lib.fail(f"QIDO-RS with the viewer token: HTTP {answer.status}")
+
+
 def body(args, procs):
     plugins = vlib.require_orthanc("dicomweb") if args.server == "orthanc" else []
     node = vlib.require_browser(HERE, "playwright-core")
@@ -189,8 +209,17 @@ def body(args, procs):
     else:
         # The daemon serves both: its DICOMweb and the viewer's page (http.viewer_directory, by default this
         # tree's service/viewer/dist), as a hospital gets them.
-        daemon = vlib.daemon_dicomweb(args, procs, work, slide.all_files())
-        served = ["--dicomweb", daemon + "/dicom-web", "--viewer", daemon + "/viewer", "--dist", DIST]
+        settings, fragment = [], []
+        if args.token:
+            # A viewer token made by the CLI, as an administrator makes it; the page gets it in its fragment.
+            tokens = os.path.join(work, "tokens")
+            token = lib.run([args.cli, "token", "add", "--file", tokens, "--name", "browser", "--role", "viewer"]
+                            ).stdout.strip()
+            settings, fragment = [f"http.tokens_file={tokens}"], ["--fragment", f"token={token}"]
+        daemon = vlib.daemon_dicomweb(args, procs, work, slide.all_files(), settings)
+        if args.token:
+            check_token_required(daemon, token)
+        served = ["--dicomweb", daemon + "/dicom-web", "--viewer", daemon + "/viewer", "--dist", DIST, *fragment]
     levels = Levels(slide, work)
     print(f"slide made, converted, uploaded and decoded in {time.monotonic() - started:.1f} s")
     for name in ("40x", "10x"):

@@ -37,6 +37,9 @@ def parse_args():
                         choices=("orthanc", "scalestaind"),
                         help="who serves DICOMweb (and, for scalestaind, the viewer's page): Orthanc or the daemon")
     parser.add_argument("--series", default="", help="the derived series folder to show (sensitivity-NAME)")
+    parser.add_argument("--token", action="store_true",
+                        help="with --server scalestaind: the daemon requires a bearer token (http.tokens_file), "
+                             "which every page's URL carries as #token=...")
     args = parser.parse_args()
     args.cli = os.path.abspath(args.cli)
     args.work = os.path.abspath(args.work)
@@ -64,13 +67,14 @@ def require_browser(npm_folder, *packages):
     return node
 
 
-def daemon_dicomweb(args, procs, work, files):
+def daemon_dicomweb(args, procs, work, files, settings=()):
     """A scalestaind holding `files` (sent by storescu, its jobs held back by jobs.stable_seconds so it serves
-    what was sent); returns the URL of its HTTP server (DICOMweb under /dicom-web, the viewer under /viewer)."""
+    what was sent), with more `settings` (KEY=VALUE); returns the URL of its HTTP server (DICOMweb under
+    /dicom-web, the viewer under /viewer)."""
     lib.require_tools("storescu")
     args.daemon = os.path.join(os.path.dirname(args.cli), "scalestaind")
     daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")),
-                        settings=["jobs.stable_seconds=86400"])
+                        settings=["jobs.stable_seconds=86400", *settings])
     lib.storescu(daemon.dicom_port, files, calling_ae="VIEWERTEST")
     return f"http://127.0.0.1:{daemon.http_port}"
 

@@ -1,13 +1,27 @@
 // A small DICOMweb (PS3.18) client: QIDO-RS searches, WADO-RS series metadata and frames.
-// The base URL is a parameter (same origin /dicom-web by default); nothing else is fetched.
+// The base URL is a parameter (same origin /dicom-web by default); nothing else is fetched. Every request
+// carries the bearer token when there is one (auth.js); a 401 asks for one once and repeats the request.
+
+import { withToken, askToken } from './auth.js'
 
 export class DicomWeb {
   constructor(base) {
     this.base = base.replace(/\/+$/, '')
+    this.asked = null  // the one prompt in flight: concurrent 401s (tile loads) share it
+  }
+
+  async get(path, accept) {
+    const send = () => fetch(this.base + path, { headers: withToken({ Accept: accept }) })
+    let answer = await send()
+    if (answer.status === 401) {
+      this.asked = this.asked || Promise.resolve(askToken())
+      if (await this.asked) answer = await send()
+    }
+    return answer
   }
 
   async json(path) {
-    const answer = await fetch(this.base + path, { headers: { Accept: 'application/dicom+json' } })
+    const answer = await this.get(path, 'application/dicom+json')
     if (!answer.ok) throw new Error(`DICOMweb ${path}: HTTP ${answer.status}`)
     const text = await answer.text()
     return text ? JSON.parse(text) : []
@@ -28,9 +42,7 @@ export class DicomWeb {
   // The bytes of one frame (1-based number) in its stored transfer syntax.
   async frame(study, series, sop, number) {
     const path = `/studies/${study}/series/${series}/instances/${sop}/frames/${number}`
-    const answer = await fetch(this.base + path, {
-      headers: { Accept: 'multipart/related; type="application/octet-stream"; transfer-syntax=*' },
-    })
+    const answer = await this.get(path, 'multipart/related; type="application/octet-stream"; transfer-syntax=*')
     if (!answer.ok) throw new Error(`DICOMweb frame ${number} of ${sop}: HTTP ${answer.status}`)
     const body = new Uint8Array(await answer.arrayBuffer())
     const type = answer.headers.get('Content-Type') || ''

@@ -19,7 +19,9 @@ import { DicomWeb, value } from './dicomweb.js'
 import { loadSlide, zoomFade, hex, parseHex, isDerived, framePart } from './slide.js'
 import { TrianglePicker } from './picker.js'
 import { decodeSource, decodeMap } from './decode.js'
+import { adoptFragmentToken } from './auth.js'
 
+adoptFragmentToken()
 const params = new URLSearchParams(location.search)
 const client = new DicomWeb(params.get('dicomweb') || '/dicom-web')
 const state = (window.viewerState = { status: 'starting', errors: [], tilesLoading: 0, tilesLoaded: 0,
