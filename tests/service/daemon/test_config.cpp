@@ -272,6 +272,8 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.outbox.max_attempts = 0;
     c.log.level = LogLevel::Debug;
     c.log.format = LogFormat::Json;
+    c.http.tokens_file = "/etc/scalestain/tokens";
+    c.audit.path = "/var/log/scalestain/audit.log";
     EXPECT_EQ(load_config(write(to_toml(c))), c) << to_toml(c);
     EXPECT_EQ(load_config(write(to_toml(Config{}))), Config{});
 }
