@@ -163,7 +163,8 @@ void Daemon::start_http() {
     } else {
         std::vector<AccessToken> tokens = read_token_file(config_.http.tokens_file);
         log_info("http_tokens_loaded", {{"path", config_.http.tokens_file}, {"tokens", tokens.size()}});
-        access_gate_ = std::make_unique<AccessGate>(std::move(tokens), web.prefix, &metrics_.http_auth_failures);
+        access_gate_ = std::make_unique<AccessGate>(std::move(tokens), web.prefix, &metrics_.http_auth_failures,
+                                                    config_.http.cors_origins);
         router.set_gate(access_gate_->as_router_gate());
     }
     HttpServerOptions options;

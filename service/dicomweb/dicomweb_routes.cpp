@@ -17,6 +17,7 @@
 #include "service/common/audit.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/log.hpp"
+#include "service/http/cors.hpp"
 #include "service/http/query_string.hpp"
 #include "service/dicomweb/multipart.hpp"
 #include "service/dimse/query_handler.hpp"
@@ -600,23 +601,6 @@ void audit_read(const char* how, const HttpRequest& request, int status) {
     audit({request.principal, how, study, series, request.client, std::to_string(status), instance});
 }
 
-// ------------------------------------------------------------------------------------------ CORS
-
-void add_cors(const DicomWebOptions& options, const HttpRequest& request, HttpResponse& response) {
-    if (options.cors_origins.empty()) return;
-    const auto origin = request.headers.find("origin");
-    if (origin == request.headers.end()) return;
-    const bool any =
-        std::find(options.cors_origins.begin(), options.cors_origins.end(), "*") != options.cors_origins.end();
-    const bool listed = std::find(options.cors_origins.begin(), options.cors_origins.end(), origin->second) !=
-                        options.cors_origins.end();
-    if (!any && !listed) return;
-    response.headers["Access-Control-Allow-Origin"] = any ? "*" : origin->second;
-    if (!any)
-        response.headers["Vary"] = response.headers.count("Vary") ? response.headers["Vary"] + ", Origin" : "Origin";
-    response.headers["Access-Control-Expose-Headers"] = "ETag, Content-Type, Content-Length, Content-Location";
-}
-
 }  // namespace
 
 void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceStore* store, InstanceIntake* intake,
@@ -635,7 +619,7 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
             } catch (const std::exception& e) {
                 response = error(500, "internal", e.what());
             }
-            add_cors(web->options(), request, response);
+            add_cors(web->options().cors_origins, request, response);
             if (*how) audit_read(how, request, response.status);
             return response;
         };
@@ -645,7 +629,7 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
             HttpResponse response;
             response.status = 204;
             response.headers["Allow"] = methods;
-            add_cors(web->options(), request, response);
+            add_cors(web->options().cors_origins, request, response);
             if (response.headers.count("Access-Control-Allow-Origin")) {
                 response.headers["Access-Control-Allow-Methods"] = methods;
                 const auto asked = request.headers.find("access-control-request-headers");

@@ -1,6 +1,7 @@
 #include "service/http/access_policy.hpp"
 
 #include "service/common/log.hpp"
+#include "service/http/cors.hpp"
 
 namespace scalestain {
 
@@ -23,8 +24,12 @@ std::optional<AccessRole> required_role(std::string_view method, std::string_vie
     return AccessRole::Ops;
 }
 
-AccessGate::AccessGate(std::vector<AccessToken> tokens, std::string dicomweb_prefix, MetricFamily<Counter>* failures)
-    : tokens_(std::move(tokens)), dicomweb_prefix_(std::move(dicomweb_prefix)), failures_(failures) {}
+AccessGate::AccessGate(std::vector<AccessToken> tokens, std::string dicomweb_prefix, MetricFamily<Counter>* failures,
+                       std::vector<std::string> cors_origins)
+    : tokens_(std::move(tokens)),
+      dicomweb_prefix_(std::move(dicomweb_prefix)),
+      failures_(failures),
+      cors_origins_(std::move(cors_origins)) {}
 
 std::optional<HttpResponse> AccessGate::check(HttpRequest& request) const {
     const std::optional<AccessRole> needed = required_role(request.method, request.path, dicomweb_prefix_);
@@ -39,6 +44,7 @@ std::optional<HttpResponse> AccessGate::check(HttpRequest& request) const {
                                       {"path", request.path}});
         auto r = HttpResponse::json(status, http_error_body(code, message));
         if (!challenge.empty()) r.headers["WWW-Authenticate"] = std::string(challenge);
+        add_cors(cors_origins_, request, r);
         return std::optional<HttpResponse>(std::move(r));
     };
     const auto header = request.headers.find("authorization");

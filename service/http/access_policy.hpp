@@ -32,7 +32,9 @@ std::optional<AccessRole> required_role(std::string_view method, std::string_vie
 class AccessGate {
 public:
     // `failures` (scalestain_http_auth_failures_total{reason}) may be null; it must outlive the gate.
-    AccessGate(std::vector<AccessToken> tokens, std::string dicomweb_prefix, MetricFamily<Counter>* failures);
+    // Refusals carry the CORS headers of `cors_origins` (http.cors_origins).
+    AccessGate(std::vector<AccessToken> tokens, std::string dicomweb_prefix, MetricFamily<Counter>* failures,
+               std::vector<std::string> cors_origins = {});
 
     // nullopt when `request` may proceed, with request.principal set to the token's name (left empty on
     // open routes); otherwise the refusal: 401 with WWW-Authenticate for a missing or unknown token, 403
@@ -47,6 +49,7 @@ private:
     std::vector<AccessToken> tokens_;
     std::string dicomweb_prefix_;
     MetricFamily<Counter>* failures_;
+    std::vector<std::string> cors_origins_;
 };
 
 }  // namespace scalestain

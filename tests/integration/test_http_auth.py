@@ -5,7 +5,8 @@ an audit file receives a synthetic slide by storescu. Checked with urllib:
 - no token: 401 with WWW-Authenticate: Bearer realm="scalestain"; an unknown token: 401 with
   error="invalid_token"; the viewer token on /metrics: 403; the ops token on /metrics and the job API: 200;
 - the viewer token on QIDO-RS: 200 with the study; the ingest token on STOW-RS: 200, on QIDO-RS: 403;
-- /healthz, /readyz and a CORS preflight (OPTIONS, allowing Authorization) without a token;
+- /healthz, /readyz and a CORS preflight (OPTIONS, allowing Authorization) without a token; a 401 to an
+  allowed origin carries the CORS headers (so a cross-origin viewer can read it);
 - scalestain_http_auth_failures_total{reason} counts exactly the refusals made, and no log line holds a token;
 - the audit file has a line per access with who/how/what: WADO-RS metadata (the viewer token's name, the
   study and series), STOW-RS (the ingest token's name, the stowed series), C-FIND by findscu (its calling AE,
@@ -102,7 +103,11 @@ def body(args, procs):
         lib.fail(f"401 for an unknown token: WWW-Authenticate {headers.get('WWW-Authenticate')!r}")
     expect(daemon, "GET", "/metrics", 403, token=viewer)
     expect(daemon, "GET", "/api/v1/jobs", 403, token=ingest)
-    expect(daemon, "GET", "/dicom-web/studies", 401)
+    headers, _ = expect(daemon, "GET", "/dicom-web/studies", 401, headers={"Origin": ORIGIN})
+    # A cross-origin viewer can only read a 401 (and ask for a token) when it carries the CORS headers.
+    if headers.get("Access-Control-Allow-Origin") != ORIGIN or \
+            "WWW-Authenticate" not in headers.get("Access-Control-Expose-Headers", ""):
+        lib.fail(f"the 401 to an allowed origin lacks CORS headers: {headers}")
     expect(daemon, "GET", "/api/v1/jobs", 200, token=ops)
 
     # Roles on DICOMweb.
