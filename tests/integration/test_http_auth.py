@@ -10,7 +10,8 @@ an audit file receives a synthetic slide by storescu. Checked with urllib:
 - scalestain_http_auth_failures_total{reason} counts exactly the refusals made, and no log line holds a token;
 - the audit file has a line per access with who/how/what: WADO-RS metadata (the viewer token's name, the
   study and series), STOW-RS (the ingest token's name, the stowed series), C-FIND by findscu (its calling AE,
-  the study asked for); audit lines go to that file, not to the normal log;
+  the study asked for), C-GET by getscu and C-MOVE by movescu (calling AE, study, series, the destination),
+  C-STORE by storescu; audit lines go to that file, not to the normal log;
 - a daemon without http.tokens_file warns at start-up that HTTP is unauthenticated, and answers as before.
 """
 import json
@@ -67,7 +68,7 @@ def stow_body(files, boundary="auth-boundary"):
 
 
 def body(args, procs):
-    lib.require_tools("storescu", "findscu")
+    lib.require_tools("storescu", "findscu", "getscu", "movescu")
     work = lib.fresh_dir(args.work)
     files = lib.synth(args.cli, os.path.join(work, "synth"), 600, 400, "--tile", "256", "--seed", "7")
     stowed = lib.synth(args.cli, os.path.join(work, "synth-stow"), 500, 300, "--tile", "256", "--seed", "8")
@@ -91,7 +92,8 @@ def body(args, procs):
     audit_path = os.path.join(work, "audit.log")
     daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")), settings=[
         "jobs.stable_seconds=86400", f"http.tokens_file={tokens_file}", f"audit.path={audit_path}",
-        f'http.cors_origins=["{ORIGIN}"]'])
+        f'http.cors_origins=["{ORIGIN}"]', "destinations.rx.ae_title=RX", "destinations.rx.host=127.0.0.1",
+        f"destinations.rx.port={lib.free_port()}"])
     lib.storescu(daemon.dicom_port, files, calling_ae="E2EAUTH")
 
     # 401 without a token, and with an unknown one; 403 for a role that does not cover the route.
@@ -141,8 +143,19 @@ def body(args, procs):
     # C-FIND by findscu, audited with its calling AE.
     lib.findscu(daemon.dicom_port, "STUDY", {"StudyInstanceUID": study}, work)
 
-    lib.wait_until(lambda: os.path.exists(audit_path) and "C-FIND" in open(audit_path).read(), 10,
-                   "the C-FIND audit line")
+    # C-GET into a folder and a C-MOVE to a configured destination (nobody listens there: the retrieve is
+    # still asked for, and audited, before its sub-operations fail).
+    get_dir = lib.fresh_dir(os.path.join(work, "got"))
+    lib.run(["getscu", "-S", *lib.prefer_option(str(first.file_meta.TransferSyntaxUID)), "-aet", "E2EGET",
+             "-aec", daemon.ae_title, "-od", get_dir, "-k", "QueryRetrieveLevel=SERIES",
+             "-k", f"StudyInstanceUID={study}", "-k", f"SeriesInstanceUID={series}", "127.0.0.1",
+             str(daemon.dicom_port)])
+    lib.run(["movescu", "-S", "-aet", "E2EMOVE", "-aec", daemon.ae_title, "-aem", "RX",
+             "-k", "QueryRetrieveLevel=SERIES", "-k", f"StudyInstanceUID={study}",
+             "-k", f"SeriesInstanceUID={series}", "127.0.0.1", str(daemon.dicom_port)], check=False)
+
+    lib.wait_until(lambda: os.path.exists(audit_path) and "C-MOVE" in open(audit_path).read(), 10,
+                   "the C-MOVE audit line")
     log = daemon.log(last=100000)
     for t in (ops, viewer, ingest):
         if t in log:
@@ -164,6 +177,10 @@ def body(args, procs):
     audited(event="audit", who="scanner-1", how="STOW", series=stow_series, outcome="stored")
     audited(event="audit", who="E2EFIND", how="C-FIND", study=study, outcome="success")
     audited(event="audit", who="E2EAUTH", how="C-STORE", outcome="stored")
+    audited(event="audit", who="E2EGET", how="C-GET", study=study, series=series, outcome="success",
+            detail=f"instances={len(files)}")
+    audited(event="audit", who="E2EMOVE", how="C-MOVE", study=study, series=series, outcome="success",
+            detail=f"instances={len(files)} destination=RX")
     # Refused requests reach no data and leave no audit line: the viewer's refused STOW is not there.
     if any(a.get("how") == "STOW" and a.get("who") == "alice" for a in audit):
         lib.fail("a refused STOW-RS was audited as an access")
