@@ -252,7 +252,10 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
       outbox_depth(r.gauge("scalestain_outbox_depth", "Sends waiting in the outbox")),
       send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")),
       outbox_failed(r.counter_family("scalestain_outbox_failed_total",
-                                     "Outbox entries given up (failed for good), by reason", {"reason"})) {
+                                     "Outbox entries given up (failed for good), by reason", {"reason"})),
+      http_auth_failures(r.counter_family("scalestain_http_auth_failures_total",
+                                          "HTTP requests refused by the token check: missing, invalid or forbidden",
+                                          {"reason"})) {
     // Both states from the start, so that a scrape before the first connection shows 0, not nothing.
     dicom_associations.with({"handshake"});
     dicom_associations.with({"active"});

@@ -161,13 +161,14 @@ struct DaemonMetrics {
     // scalestain_dicom_associations{state}: the slots of dicom.max_associations in use, "handshake"
     // (A-ASSOCIATE-RQ awaited) and "active".
     MetricFamily<Gauge>& dicom_associations;
-    Counter& handshake_timeouts;           // scalestain_dicom_handshake_timeouts_total
-    MetricFamily<Gauge>& jobs;             // scalestain_jobs{state}
-    Histogram& job_duration;               // scalestain_job_duration_seconds
-    Counter& megapixels_processed;         // scalestain_megapixels_processed_total
-    Gauge& outbox_depth;                   // scalestain_outbox_depth
-    Counter& send_failures;                // scalestain_send_failures_total
-    MetricFamily<Counter>& outbox_failed;  // scalestain_outbox_failed_total{reason}
+    Counter& handshake_timeouts;                // scalestain_dicom_handshake_timeouts_total
+    MetricFamily<Gauge>& jobs;                  // scalestain_jobs{state}
+    Histogram& job_duration;                    // scalestain_job_duration_seconds
+    Counter& megapixels_processed;              // scalestain_megapixels_processed_total
+    Gauge& outbox_depth;                        // scalestain_outbox_depth
+    Counter& send_failures;                     // scalestain_send_failures_total
+    MetricFamily<Counter>& outbox_failed;       // scalestain_outbox_failed_total{reason}
+    MetricFamily<Counter>& http_auth_failures;  // scalestain_http_auth_failures_total{reason}
 };
 
 }  // namespace scalestain
