@@ -9,21 +9,22 @@
 // neither changes the rank order of c).
 //
 // A conversion's default is the median gate of pipeline/importance_gate.hpp on top of this map: the
-// Deconvolver then maps from the gate's floor (0.06), and od_background is the concentration that keeps a
-// pixel whatever its neighbours. Without a gate (--gate none), everything below says why 0.15:
+// Deconvolver then maps from the gate's floor (0.09), and od_background is the concentration that keeps a
+// pixel whatever its neighbours. Without a gate (--gate none), everything below says why 0.17 (0.15 while
+// the H-DAB preset's third vector came from the squares rule, whose DAB concentrations are lower):
 // od_background is a concentration below which the map is 0: glass, and the faint bleed-through of the
 // counterstain that source compression leaves (JPEG chroma errors at the edges of hematoxylin nuclei
-// deconvolve into a little of every other stain). The default 0.15 is where the DAB histogram of real H-DAB
+// deconvolve into a little of every other stain). The default 0.17 is where the DAB histogram of real H-DAB
 // scans has come down from that unstained mode to the floor of the valley before the stained pixels: at
-// 1.0x the floor in skimage_ihc.png (floor at 0.14) and 2.1x in the Ki-67 scan qupath_OS-2-ndpi (a flat
-// stained plateau), against 6x and 20x at 0.05 (tests/scripts/test_background_cutoff.py). The cut-off
+// 1.0x the floor in skimage_ihc.png (floor at 0.17) and 2.7x in the Ki-67 scan qupath_OS-2-ndpi (a flat
+// stained plateau), against 12x and 97x at 0.05 (tests/scripts/test_background_cutoff.py). The cut-off
 // matters more than it seems, because max-subsampling keeps the upper tail of that noise: on an 8192^2
 // synthetic slide, 64 % of the overview of the base sensitivity was non-zero at 0.05, 2.7 % (the DAB
 // objects) at 0.15, and the noise had taken most of the derived bytes. 0.15 OD of DAB transmits 76-91 %
 // (B, G, R), a pale tan. od_full is the concentration mapped to 255: 1.2 saturates 0.3 % of the pixels of
 // skimage_ihc.png. With c in OD units along the unit stain vector, the Spearman correlation of 16x16 block
 // means with scikit-image's separate_stains DAB channel is 0.983 (0.9955 at 0.05; the zeros tie), and
-// 0.9915 with the default median gate, which `scalestain deconvolve` applies
+// 0.9900 with the default median gate and the cross-product third vector, which `scalestain deconvolve` applies
 // (tests/scripts/test_deconvolve_vs_skimage.py).
 #pragma once
 
@@ -39,7 +40,7 @@
 namespace scalestain {
 
 struct ImportanceRange {
-    double od_background = 0.15;
+    double od_background = 0.17;
     double od_full = 1.2;
 
     bool operator==(const ImportanceRange&) const = default;

@@ -42,11 +42,11 @@ struct ImportanceGate {
     GateKind kind = GateKind::Median;
     int size = 3;  // odd neighbourhood side, 3..9 (Median only)
     // The concentration mapped to 0 by the median gate, which kept pixels must reach in their
-    // neighbourhood's median. 0.06 is calibrated on the Ki-67 scan in tests/data against scikit-image's
-    // rgb2hed (tests/scripts/test_importance_gate.py): 48 of 103 faint nuclei kept (none without the gate),
-    // 0.25 % of the far field non-zero, the 1/16 overview 1.07x the objects' share; 0.05 keeps 56 but triples
-    // the far field, 0.07 keeps 33.
-    double od_floor = 0.06;
+    // neighbourhood's median. 0.09 is calibrated on the Ki-67 scan in tests/data against scikit-image's
+    // rgb2hed (tests/scripts/test_importance_gate.py), with the H-DAB preset's cross-product third vector:
+    // 103 of 103 faint nuclei kept (16 without the gate), 0.28 % of the far field non-zero, the 1/16
+    // overview 1.19x the objects' share; 0.08 keeps as many with 0.65 % far field, 0.10 keeps 86, 0.12 45.
+    double od_floor = 0.09;
 
     bool operator==(const ImportanceGate&) const = default;
 };

@@ -25,15 +25,20 @@ struct StainVector {
 
 // How a missing third vector is completed when only two stains are given.
 enum class ThirdVector {
-    // The ImageJ Colour Deconvolution plugin (Landini), the reference implementation of the method and the
-    // source of most published vectors: component k is sqrt(1 - a_k^2 - b_k^2) where that is positive,
-    // else 0, then the vector is normalised. Default, so that concentrations match the plugin's.
+    // The ImageJ Colour Deconvolution plugin (Landini), the source of most published vectors: component k
+    // is sqrt(1 - a_k^2 - b_k^2) where that is positive, else 0, then the vector is normalised. Its
+    // concentrations match the plugin's, but the completed vector is not orthogonal to the given ones and
+    // takes part of a faint stain's OD: weakly DAB-positive Ki-67 nuclei came out at about half the DAB OD
+    // scikit-image finds (0.074 against 0.13 OD, median), below any floor that keeps the haze out.
     SquaresComplement,
-    // scikit-image (colorconv.py, e.g. hdx_from_rgb): the cross product a x b. Its advantage is that the
-    // two given stains' columns of the inverse then lie in their own plane, so OD off that plane (noise,
-    // a third dye) does not leak into them.
+    // scikit-image (colorconv.py, e.g. hdx_from_rgb): the cross product a x b. The two given stains'
+    // columns of the inverse then lie in their own plane, so OD off that plane (noise, a third dye) does not
+    // leak into them and a faint stain keeps its OD. The default (kDefaultThirdVector).
     CrossProduct,
 };
+
+// The completion every preset and custom two-stain spec gets unless told otherwise.
+inline constexpr ThirdVector kDefaultThirdVector = ThirdVector::CrossProduct;
 
 // Name given to a completed third channel.
 inline constexpr std::string_view kResidualChannel = "residual";
@@ -54,7 +59,7 @@ public:
     // Throws Error(InvalidArgument) when the count is not 2 or 3, a name is empty, contains ':', ';' or ','
     // or repeats another (ignoring case), a component is negative or not finite, a vector is zero, or the
     // matrix is singular (vectors linearly dependent, or a completion that degenerates).
-    explicit StainMatrix(std::vector<StainVector> stains, ThirdVector completion = ThirdVector::SquaresComplement);
+    explicit StainMatrix(std::vector<StainVector> stains, ThirdVector completion = kDefaultThirdVector);
 
     // Number of stains given (2 or 3); the matrix itself is always 3x3.
     int given_count() const noexcept { return given_count_; }
@@ -84,6 +89,6 @@ private:
 
 // Parses "name:r,g,b;name:r,g,b[;name:r,g,b]" (spaces around tokens allowed) into a StainMatrix with the
 // given completion. Throws Error(InvalidArgument) naming the malformed part, or any error of StainMatrix.
-StainMatrix parse_stain_matrix(std::string_view text, ThirdVector completion = ThirdVector::SquaresComplement);
+StainMatrix parse_stain_matrix(std::string_view text, ThirdVector completion = kDefaultThirdVector);
 
 }  // namespace scalestain

@@ -30,11 +30,11 @@ std::span<const StainPreset> stain_presets() noexcept;
 const StainPreset& find_stain_preset(std::string_view name);
 
 // The preset's matrix (third vector, if missing, completed by `completion`). Throws as find_stain_preset.
-StainMatrix preset_stain_matrix(std::string_view name, ThirdVector completion = ThirdVector::SquaresComplement);
+StainMatrix preset_stain_matrix(std::string_view name, ThirdVector completion = kDefaultThirdVector);
 
 // A command-line stain argument: custom vectors when `spec` contains ':' ("name:r,g,b;name:r,g,b", see
 // parse_stain_matrix), else a preset name. Throws as parse_stain_matrix or find_stain_preset.
-StainMatrix stain_matrix_from_spec(std::string_view spec, ThirdVector completion = ThirdVector::SquaresComplement);
+StainMatrix stain_matrix_from_spec(std::string_view spec, ThirdVector completion = kDefaultThirdVector);
 
 // How a channel is named to people (series descriptions, legends): stains known by their acronym in
 // capitals ("dab" -> "DAB", "aec" -> "AEC", "pas" -> "PAS"), others with spaces for hyphens

@@ -12,7 +12,8 @@ namespace scalestain {
 namespace {
 
 const StainMatrix& h_dab() {
-    static const StainMatrix m = preset_stain_matrix("H-DAB");
+    // The hand-computed values below were worked out with the squares-rule third vector.
+    static const StainMatrix m = preset_stain_matrix("H-DAB", ThirdVector::SquaresComplement);
     return m;
 }
 
@@ -75,19 +76,19 @@ TEST(Deconvolver, HandComputedHDabPixels) {
 }
 
 TEST(Deconvolver, DefaultCutOffDropsFaintBleedThrough) {
-    // Identity matrix: the concentration of channel 1 is od(G). Default range 0.15 .. 1.2.
+    // Identity matrix: the concentration of channel 1 is od(G). Default range 0.17 .. 1.2.
     const StainMatrix rgb({{"r", {1, 0, 0}}, {"g", {0, 1, 0}}, {"b", {0, 0, 1}}});
     const Deconvolver g(rgb, 1);
-    EXPECT_DOUBLE_EQ(g.range().od_background, 0.15);
+    EXPECT_DOUBLE_EQ(g.range().od_background, 0.17);
     EXPECT_DOUBLE_EQ(g.range().od_full, 1.2);
     // od(190) = 0.127795: bleed-through, 0 (the cut-off 0.05 gave 17).
     EXPECT_EQ(g.importance({0, 190, 0}), 0);
     EXPECT_EQ(Deconvolver(rgb, 1, kLowCutOff).importance({0, 190, 0}), 17);
-    // od(180) = 0.151268: 255 * 0.001268 / 1.05 = 0.31 -> 0; od(170) = 0.176091: 6.34 -> 6.
+    // od(180) = 0.151268, below the cut-off: 0; od(160) = 0.202488: 255 * 0.032488 / 1.03 = 8.04 -> 8.
     EXPECT_EQ(g.importance({0, 180, 0}), 0);
-    EXPECT_EQ(g.importance({0, 170, 0}), 6);
-    // od(100) = 0.406540: 255 * 0.256540 / 1.05 = 62.30 -> 62.
-    EXPECT_EQ(g.importance({0, 100, 0}), 62);
+    EXPECT_EQ(g.importance({0, 160, 0}), 8);
+    // od(110) = 0.365140: 255 * 0.195140 / 1.03 = 48.31 -> 48.
+    EXPECT_EQ(g.importance({0, 110, 0}), 48);
 }
 
 TEST(Deconvolver, TablesFollowTheFormulaForEveryColour) {

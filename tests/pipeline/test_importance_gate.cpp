@@ -17,7 +17,7 @@ using testing::expected_level_sizes;
 using testing::naive_max_pyramid;
 using testing::sizes_of;
 
-const ImportanceRange kRange{};  // od_background 0.15, od_full 1.2
+const ImportanceRange kRange{};  // od_background 0.17, od_full 1.2
 
 GateLevels median_levels(int size = 3) { return gate_levels({GateKind::Median, size, 0.07}, kRange); }
 
@@ -58,19 +58,19 @@ TEST(ImportanceGate, LevelsFollowTheRange) {
     const GateLevels l = median_levels();
     EXPECT_EQ(l.halo, 1);
     EXPECT_EQ(l.majority, 5);
-    // 255 * (0.15 - 0.07) / (1.2 - 0.07) = 18.05
-    EXPECT_EQ(l.strong, 18);
-    EXPECT_EQ(gate_levels({}, kRange).strong, 20);  // the default floor 0.06: 255 * 0.09 / 1.14 = 20.13
+    // 255 * (0.17 - 0.07) / (1.2 - 0.07) = 22.57
+    EXPECT_EQ(l.strong, 23);
+    EXPECT_EQ(gate_levels({}, kRange).strong, 18);  // the default floor 0.09: 255 * 0.08 / 1.11 = 18.38
     EXPECT_EQ(median_levels(5).majority, 13);
     EXPECT_EQ(gate_levels({GateKind::None, 0, -1.0}, kRange).halo, 0);
-    EXPECT_EQ(gated_range({}, kRange), (ImportanceRange{0.06, 1.2}));
+    EXPECT_EQ(gated_range({}, kRange), (ImportanceRange{0.09, 1.2}));
     EXPECT_EQ(gated_range({GateKind::None, 3, 0.07}, kRange), kRange);
 }
 
 TEST(ImportanceGate, RejectsBadParameters) {
     for (const ImportanceGate& g :
          {ImportanceGate{GateKind::Median, 4, 0.07}, ImportanceGate{GateKind::Median, 1, 0.07},
-          ImportanceGate{GateKind::Median, 11, 0.07}, ImportanceGate{GateKind::Median, 3, 0.15},
+          ImportanceGate{GateKind::Median, 11, 0.07}, ImportanceGate{GateKind::Median, 3, 0.17},
           ImportanceGate{GateKind::Median, 3, -0.01}})
         EXPECT_THROW(gate_levels(g, kRange), Error);
     EXPECT_EQ(parse_gate_kind("median"), GateKind::Median);

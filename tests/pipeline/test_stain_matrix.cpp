@@ -71,7 +71,7 @@ TEST(StainMatrix, InverseTimesMatrixIsIdentity) {
 
 TEST(StainMatrix, SquaresComplementOnHandValues) {
     // 1 - 0.36 - 0 = 0.64 -> 0.8;  1 - 0.64 - 0.36 = 0 -> 0;  1 - 0 - 0.64 = 0.36 -> 0.6; already unit length.
-    const StainMatrix m({{"a", {0.6, 0.8, 0}}, {"b", {0, 0.6, 0.8}}});
+    const StainMatrix m({{"a", {0.6, 0.8, 0}}, {"b", {0, 0.6, 0.8}}}, ThirdVector::SquaresComplement);
     expect_vec(m.rows()[2], {0.8, 0.0, 0.6});
     EXPECT_EQ(m.channel_names()[2], kResidualChannel);
     EXPECT_EQ(m.given_count(), 2);
@@ -80,7 +80,7 @@ TEST(StainMatrix, SquaresComplementOnHandValues) {
 TEST(StainMatrix, SquaresComplementClampsNegativeToZero) {
     // a = (1,0,0), b = (1,1,0)/sqrt2: R: 1 - 1 - 0.5 < 0 -> 0; G: 1 - 0.5 -> sqrt(0.5); B: 1 -> 1;
     // normalised by sqrt(1.5).
-    const StainMatrix m({{"a", {1, 0, 0}}, {"b", {1, 1, 0}}});
+    const StainMatrix m({{"a", {1, 0, 0}}, {"b", {1, 1, 0}}}, ThirdVector::SquaresComplement);
     expect_vec(m.rows()[2], {0.0, std::sqrt(0.5 / 1.5), std::sqrt(1.0 / 1.5)});
 }
 

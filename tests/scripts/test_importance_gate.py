@@ -14,12 +14,10 @@ Required with the default mapping (LIMITS, per image):
   - far field non-zero at most the share given, and below that of a plain cut-off at the gate's floor
     (--gate none --od-background FLOOR): the gate, not the lower floor alone, keeps the noise out;
   - overview non-zero <= 2x the share of 16x16 blocks that hold an object.
-The faint share is below the 80 % one might ask for: the H-DAB preset completes its third vector by the
-squares rule, scikit-image by the cross product, and in the hematoxylin-rich pixels of a weakly positive
-nucleus the preset's DAB concentration is on average 0.13 OD lower than the reference's (with the cross
-product completion given as custom vectors, all 103 faint nuclei of the Ki-67 scan pass the same gate at a
-floor of 0.09). No gate on the preset's concentration gets there without the haze: a floor of 0.05 keeps
-56 of 103 with three times the far field. The far field of skimage_ihc.png (FHL2, a cytoplasmic stain)
+The Ki-67 limits are the issue's: faint >= 80 %, far field <= 1 %. They hold because the H-DAB preset
+completes its third vector by the cross product, as scikit-image does: with the squares rule (ImageJ's
+plugin) a weakly positive nucleus' DAB concentration came out about half the reference's, and no floor
+kept more than 56 of 103 faint nuclei without tripling the far field. The far field of skimage_ihc.png (FHL2, a cytoplasmic stain)
 holds tan cytoplasm below the object threshold, hence its looser limit.
 Images:
   - the Ki-67 scan tests/data/ihc/qupath_OS-2-ndpi.ome.tif made DICOM by OrthancWSIDicomizer, its colour as
@@ -42,7 +40,7 @@ OVERVIEW = 16
 MIN_STRONG_KEPT, MAX_OVERVIEW_RATIO = 0.95, 2.0
 # Per image: the least faint share kept, the most far-field share non-zero, the least faint objects to judge by.
 LIMITS = {
-    "Ki-67 qupath_OS-2-ndpi": {"faint": 0.40, "far": 0.01, "faint_objects": 50},
+    "Ki-67 qupath_OS-2-ndpi": {"faint": 0.80, "far": 0.01, "faint_objects": 50},
     "skimage_ihc.png": {"faint": 1.0, "far": 0.04, "faint_objects": 3},
 }
 
@@ -100,7 +98,7 @@ def measure(name, importance, od):
 def check_image(fail, name, mapper, od, floor):
     limits = LIMITS[name]
     gated = measure(f"{name}, default", mapper(), od)
-    old = measure(f"{name}, --gate none (the fixed 0.15 cut-off)", mapper("--gate", "none"), od)
+    old = measure(f"{name}, --gate none (the fixed od_background cut-off)", mapper("--gate", "none"), od)
     plain = measure(f"{name}, --gate none --od-background {floor:g} (a plain cut-off at the floor)",
                     mapper("--gate", "none", "--od-background", f"{floor:g}"), od)
     fail.check(gated["faint"] >= limits["faint_objects"], f"{name}: only {gated['faint']} faint objects to judge by")

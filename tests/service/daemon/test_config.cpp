@@ -70,7 +70,7 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.processing.defaults.channel, "dab");
     EXPECT_TRUE(c.processing.skip_he);
     EXPECT_TRUE(c.processing.defaults.omit_start_level);
-    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_background, 0.15);
+    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_background, 0.17);
     EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_full, 1.2);
     EXPECT_TRUE(c.processing.rules.empty());
     EXPECT_TRUE(c.destinations.empty());
@@ -209,8 +209,8 @@ TEST_F(ConfigTest, DestinationTransferSyntaxesAreNamesOrUids) {
 }
 
 TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
-    const Config c = load_config(write("[processing]\nod_background = 0.08\nod_full = 2\n"));
-    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_background, 0.08);
+    const Config c = load_config(write("[processing]\nod_background = 0.12\nod_full = 2\n"));
+    EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_background, 0.12);
     EXPECT_DOUBLE_EQ(c.processing.defaults.range.od_full, 2.0);  // an integer is a number too
     EXPECT_DOUBLE_EQ(load_config("", {"processing.od_background=0.3"}).processing.defaults.range.od_background, 0.3);
     EXPECT_EQ(error_of("", {"processing.od_background=1.5"}),
@@ -219,7 +219,7 @@ TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
     EXPECT_EQ(narrow.rfind("--set processing.od_full=0.1000000001: processing.od_full: importance range", 0), 0u)
         << narrow;
     EXPECT_EQ(error_of("", {"processing.od_full=0.1"}),
-              "--set processing.od_full=0.1: processing.od_full: must exceed od_background (0.15)");
+              "--set processing.od_full=0.1: processing.od_full: must exceed od_background (0.17)");
     EXPECT_EQ(error_of("", {"processing.od_full=\"high\""}),
               "--set processing.od_full=\"high\": processing.od_full: expected a number from -10 to 10, got \"high\"");
     EXPECT_EQ(error_of("", {"processing.od_full=nan"}),
@@ -228,9 +228,9 @@ TEST_F(ConfigTest, ImportanceRangeIsNumbersWithFullAboveBackground) {
 
 TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
     const Config c = load_config(
-        write("[processing]\nod_full = 1.5\n[[processing.rules]]\ncoded_stain = \"C1*\"\nod_background = 0.08\n"));
+        write("[processing]\nod_full = 1.5\n[[processing.rules]]\ncoded_stain = \"C1*\"\nod_background = 0.12\n"));
     ASSERT_EQ(c.processing.rules.size(), 1u);
-    EXPECT_EQ(c.processing.rules[0].od_background, 0.08);  // the rule's only action
+    EXPECT_EQ(c.processing.rules[0].od_background, 0.12);  // the rule's only action
     EXPECT_FALSE(c.processing.rules[0].od_full.has_value());
     // Checked against the value it leaves to processing: 2.0 is above processing.od_full (1.2).
     const auto high = write("[[processing.rules]]\nstain = \"H-DAB\"\nod_background = 2\n");
@@ -252,7 +252,7 @@ TEST_F(ConfigTest, GateKeysAndPerRuleOverrides) {
     EXPECT_EQ(c.processing.rules[1].applied_to(c.processing.defaults).gate,
               (ImportanceGate{GateKind::Median, 5, 0.08}));
     EXPECT_EQ(load_config(write(to_toml(c))), c);
-    // The floor must stay below od_background (0.15), also where a rule leaves it to the defaults.
+    // The floor must stay below od_background (0.17), also where a rule leaves it to the defaults.
     const auto high = write("[processing]\ngate_floor = 0.2\n");
     EXPECT_NE(error_of(high).find(":2: processing.gate_floor: gate floor must be within [0, od_background"),
               std::string::npos)
@@ -303,7 +303,7 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.processing.defaults.jpeg_quality = 75;
     c.processing.skip_he = false;
     c.processing.defaults.omit_start_level = false;
-    c.processing.defaults.range = {0.07, 1.75};
+    c.processing.defaults.range = {0.12, 1.75};
     c.processing.rules.push_back(ProcessingRule{"", "*CD3*", "", "", false, "H-E-DAB", "dab"});
     c.processing.rules.push_back(ProcessingRule{"", "", "", "SCANNER", true, "", ""});
     c.processing.rules.push_back(ProcessingRule{"ZN*", "", "", "", false, "", "", 0.3, std::nullopt});

@@ -66,8 +66,8 @@ TEST_F(SchedulerTest, AStableSeriesIsQueuedOnceWithItsRulesPlan) {
     EXPECT_EQ(jobs[0].plan.stain, "H-DAB");
     EXPECT_EQ(jobs[0].plan.channel, "hematoxylin");
     EXPECT_EQ(jobs[0].plan.rule, "processing.rules[0]");
-    // The rule's od_full with processing's od_background (the default 0.15).
-    EXPECT_EQ(jobs[0].plan.range, (ImportanceRange{0.15, 1.6}));
+    // The rule's od_full with processing's od_background (the default 0.17).
+    EXPECT_EQ(jobs[0].plan.range, (ImportanceRange{0.17, 1.6}));
     EXPECT_EQ(woken, 1);
     EXPECT_EQ(metrics.jobs.with({"queued"}).value(), 1.0);
 
