@@ -261,6 +261,12 @@ std::vector<std::string> sensitivity_labels(const WsiSeries& series) {
     return labels;
 }
 
+std::vector<int> start_source_levels(const WsiSeries& series) {
+    std::vector<int> levels;
+    for (const StartLevelPlan& p : plan_of(series).plan.start_levels) levels.push_back(p.source_level);
+    return levels;
+}
+
 std::vector<std::string> pyramid_gaps(const WsiSeries& series) {
     // A step more than 1.5 times the smallest is at least one level missing in between (a missing level
     // doubles the step); odd sizes round, which this margin leaves room for.

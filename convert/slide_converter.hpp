@@ -89,6 +89,9 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
 // when the level's spacing is unknown. Throws Error(Unsupported) as convert_series does for a series with
 // nothing to convert.
 std::vector<std::string> sensitivity_labels(const WsiSeries& series);
+// The source levels those pyramids start from (indices into series.levels), in the same order: the levels
+// a conversion decodes. Throws as sensitivity_labels does.
+std::vector<int> start_source_levels(const WsiSeries& series);
 
 // Where the pyramid of `series` visibly lacks levels: for each pair of neighbouring VOLUME levels (largest
 // first) whose step (the larger's size over the smaller's, in columns or rows, the larger ratio) is more

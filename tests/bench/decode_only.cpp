@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "dicom/read/frame_source.hpp"
+#include "convert/slide_converter.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
-#include "pipeline/sensitivity_plan.hpp"
 #include "pipeline/thread_pool.hpp"
 
 using namespace scalestain;
@@ -34,26 +34,15 @@ int main(int argc, char** argv) {
     }
     try {
         const WsiSeries series = read_single_series(paths);
-        std::vector<SourceLevel> levels;
-        for (const WsiLevel& level : series.levels) {
-            SourceLevel s{level.total_columns, level.total_rows, std::nullopt};
-            if (level.pixel_spacing_column_mm && *level.pixel_spacing_column_mm > 0)
-                s.spacing_um = *level.pixel_spacing_column_mm * 1000.0;
-            levels.push_back(s);
-        }
-        // convert plans with the base level's tile size when even, else 256 (slide_converter.cpp).
-        const WsiLevel& base = series.levels.front();
-        const int tile_w = base.tile_columns % 2 == 0 ? base.tile_columns : 256;
-        const int tile_h = base.tile_rows % 2 == 0 ? base.tile_rows : 256;
-        const SensitivityPlan plan = plan_sensitivities(levels, tile_w, tile_h);
+        const std::vector<int> start_levels = start_source_levels(series);
 
         ThreadPool pool(threads);
         std::vector<FrameSource> sources(pool.size());
         std::atomic<unsigned> next_source{0};
         std::atomic<std::uint64_t> frames{0}, pixels{0};
         const auto t0 = std::chrono::steady_clock::now();
-        for (const StartLevelPlan& start : plan.start_levels) {
-            const WsiLevel& level = series.levels[std::size_t(start.source_level)];
+        for (const int start : start_levels) {
+            const WsiLevel& level = series.levels[std::size_t(start)];
             const int across = (level.total_columns + level.tile_columns - 1) / level.tile_columns;
             const int down = (level.total_rows + level.tile_rows - 1) / level.tile_rows;
             // One chunk of tiles per pool thread, each with its own FrameSource and tile buffer.

@@ -45,17 +45,18 @@ import uuid
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import daemon_testlib as lib  # noqa: E402
+from dicom_ul import (A_ABORT, A_ASSOCIATE_AC, A_ASSOCIATE_RJ, A_ASSOCIATE_RQ, A_RELEASE_RP,  # noqa: E402
+                      A_RELEASE_RQ, APPLICATION_CONTEXT, P_DATA_TF, ul_item, ul_items)
+from dicom_ul import TEST_IMPLEMENTATION_CLASS_UID as IMPLEMENTATION_CLASS_UID  # noqa: E402
 
 CALLING_AE = "E2EMALFORMED"
 SOCKET_TIMEOUT = 30  # seconds: every read from and write to the daemon's socket is bounded by this
 NO_JOBS = "jobs.stable_seconds=3600"  # the stored series must not be converted during the test
 
 # UIDs (PS3.6 Annex A)
-APPLICATION_CONTEXT = "1.2.840.10008.3.1.1.1"  # DICOM Application Context Name
 EXPLICIT_VR_LE = "1.2.840.10008.1.2.1"
 VERIFICATION = "1.2.840.10008.1.1"
 CT_IMAGE_STORAGE = "1.2.840.10008.5.1.4.1.1.2"  # a storage class the daemon does not accept
-IMPLEMENTATION_CLASS_UID = "1.2.826.0.1.3680043.8.498.1.57.1"  # this test client (under pydicom's root)
 UID_ROOT = "1.2.826.0.1.3680043.8.498."
 
 # DIMSE statuses (PS3.4 B.2.3, PS3.7 C) the daemon answers, see dicom/net/dimse_status.hpp
@@ -71,7 +72,6 @@ GARBAGE_BYTES = 100_000
 # --- DICOM Upper Layer client (PS3.8 section 9) ----------------------------------------------------------
 
 # PDU types (PS3.8 9.3.1)
-A_ASSOCIATE_RQ, A_ASSOCIATE_AC, A_ASSOCIATE_RJ, P_DATA_TF, A_RELEASE_RQ, A_RELEASE_RP, A_ABORT = range(1, 8)
 OUR_MAX_PDU = 16384  # the largest P-DATA-TF variable field we accept (user information sub-item 0x51)
 
 
@@ -79,21 +79,6 @@ OUR_MAX_PDU = 16384  # the largest P-DATA-TF variable field we accept (user info
 COMMENT_START = {"cannot_understand": "data set cannot be parsed",
                  "data_set_mismatch": "data set does not match the C-STORE command",
                  "sop_class_not_supported": "C-STORE of SOP class"}
-
-def ul_item(item_type, payload):
-    """A variable item of an A-ASSOCIATE PDU: type, reserved, 2-byte big-endian length, value (PS3.8 9.3.2)."""
-    return struct.pack(">BBH", item_type, 0, len(payload)) + payload
-
-
-def ul_items(data):
-    """(type, value) of each variable item in `data`."""
-    out, offset = [], 0
-    while offset + 4 <= len(data):
-        item_type, _, length = struct.unpack_from(">BBH", data, offset)
-        out.append((item_type, data[offset + 4:offset + 4 + length]))
-        offset += 4 + length
-    return out
-
 
 def command_element(element, value):
     """One element of group 0000, Implicit VR Little Endian: tag, 4-byte length, value (PS3.5 7.1.3)."""

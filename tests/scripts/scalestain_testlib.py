@@ -458,3 +458,20 @@ def blend(original, importance, colour, factor):
     numerator = background * (255 * n - alpha) + c * n * alpha
     d = 255 * n * n
     return ((numerator + d // 2) // d).astype(np.uint8)
+
+
+def ki67_scan_dicom(fail, args):
+    """The Ki-67 scan tests/data/ihc/qupath_OS-2-ndpi.ome.tif made a DICOM pyramid by Debian's
+    OrthancWSIDicomizer, in WORK/ki67; returns the folder (fails the test when the scan or the tool is
+    missing or the conversion fails)."""
+    import subprocess
+    dicomizer = require_tool("OrthancWSIDicomizer", "orthanc-wsi")
+    tif = os.path.join(args.data, "ihc", "qupath_OS-2-ndpi.ome.tif")
+    if not fail.check(os.path.exists(tif), f"the Ki-67 scan {tif} is absent"):
+        fail.finish()
+    folder = fresh_dir(os.path.join(args.work, "ki67"))
+    made = subprocess.run([dicomizer, "--folder", folder, "--pyramid", "1", "--threads", "2", tif],
+                          capture_output=True, text=True)
+    if not fail.check(made.returncode == 0, f"OrthancWSIDicomizer exited {made.returncode}: {made.stderr[-300:]}"):
+        fail.finish()
+    return folder

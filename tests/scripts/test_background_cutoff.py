@@ -18,7 +18,6 @@ Images:
     and decoded by pydicom (OrthancWSIDicomizer missing fails the test).
 """
 import os
-import subprocess
 import sys
 
 sys.dont_write_bytecode = True  # no __pycache__ in the source tree
@@ -87,15 +86,7 @@ def main():
     png = os.path.join(args.data, "skimage_ihc.png")
     check_image(fail, "skimage_ihc.png", dab_concentration(np.asarray(Image.open(png).convert("RGB")), rows), cutoff)
 
-    dicomizer = lib.require_tool("OrthancWSIDicomizer", "orthanc-wsi")
-    tif = os.path.join(args.data, "ihc", "qupath_OS-2-ndpi.ome.tif")
-    if not fail.check(os.path.exists(tif), f"the Ki-67 scan {tif} is absent"):
-        fail.finish()
-    folder = lib.fresh_dir(os.path.join(args.work, "ki67"))
-    made = subprocess.run([dicomizer, "--folder", folder, "--pyramid", "1", "--threads", "2", tif],
-                          capture_output=True, text=True)
-    if not fail.check(made.returncode == 0, f"OrthancWSIDicomizer exited {made.returncode}: {made.stderr[-300:]}"):
-        fail.finish()
+    folder = lib.ki67_scan_dicom(fail, args)
     levels = lib.source_levels([folder])
     base = lib.assemble(levels[0])[0]
     check_image(fail, "Ki-67 qupath_OS-2-ndpi", dab_concentration(base, rows), cutoff)

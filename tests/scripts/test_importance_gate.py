@@ -25,7 +25,6 @@ Images:
   - tests/data/skimage_ihc.png, mapped by `scalestain deconvolve` (the whole-image path).
 """
 import os
-import subprocess
 import sys
 
 sys.dont_write_bytecode = True  # no __pycache__ in the source tree
@@ -147,15 +146,7 @@ def main():
 
     check_image(fail, "skimage_ihc.png", png_map, reference_od(rgb), floor)
 
-    dicomizer = lib.require_tool("OrthancWSIDicomizer", "orthanc-wsi")
-    tif = os.path.join(args.data, "ihc", "qupath_OS-2-ndpi.ome.tif")
-    if not fail.check(os.path.exists(tif), f"the Ki-67 scan {tif} is absent"):
-        fail.finish()
-    folder = lib.fresh_dir(os.path.join(args.work, "ki67"))
-    made = subprocess.run([dicomizer, "--folder", folder, "--pyramid", "1", "--threads", "2", tif],
-                          capture_output=True, text=True)
-    if not fail.check(made.returncode == 0, f"OrthancWSIDicomizer exited {made.returncode}: {made.stderr[-300:]}"):
-        fail.finish()
+    folder = lib.ki67_scan_dicom(fail, args)
     base = lib.assemble(lib.source_levels([folder])[0])[0]
 
     def ki67_map(*extra):

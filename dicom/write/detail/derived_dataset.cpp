@@ -122,13 +122,7 @@ std::unique_ptr<DcmDataset> DerivedDatasetBuilder::instance(const InstancePlacem
     instance.columns = level.columns;
     instance.rows = level.rows;
     instance.downsample = level.downsample;
-    const LevelGeometry geometry = derived_level_geometry(spec_, p.level);
-    instance.spacing_row_mm = geometry.spacing_row_mm;
-    instance.spacing_column_mm = geometry.spacing_column_mm;
-    instance.origin_x_mm = geometry.origin_x_mm;
-    instance.origin_y_mm = geometry.origin_y_mm;
-    instance.imaged_volume_width_mm = geometry.imaged_volume_width_mm;
-    instance.imaged_volume_height_mm = geometry.imaged_volume_height_mm;
+    instance.geometry = derived_level_geometry(spec_, p.level);
     instance.slice_thickness_mm = slice_thickness_mm_;
     put_wsi_level(*d, instance);
 

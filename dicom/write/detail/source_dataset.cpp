@@ -119,12 +119,7 @@ std::unique_ptr<DcmDataset> source_instance_dataset(const SourceSeriesSpec& spec
     instance.columns = level.columns;
     instance.rows = level.rows;
     instance.downsample = level.downsample;
-    instance.spacing_row_mm = geometry.spacing_row_mm;
-    instance.spacing_column_mm = geometry.spacing_column_mm;
-    instance.origin_x_mm = geometry.origin_x_mm;
-    instance.origin_y_mm = geometry.origin_y_mm;
-    instance.imaged_volume_width_mm = geometry.imaged_volume_width_mm;
-    instance.imaged_volume_height_mm = geometry.imaged_volume_height_mm;
+    instance.geometry = geometry;
     // A derived series shows the source's section; a scanner-side one the spec's.
     const SectionDepth section = source_file
                                      ? source_section(*source_file->getDataset(), spec.section_thickness_um)

@@ -98,18 +98,18 @@ DcmItem& put_wsi_level(DcmItem& d, const WsiLevelInstance& level) {
     put(d, DCM_NumberOfFrames, std::to_string(level.frames));
     put_u32(d, DCM_TotalPixelMatrixColumns, Uint32(level.columns));
     put_u32(d, DCM_TotalPixelMatrixRows, Uint32(level.rows));
-    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeWidth, Float32(level.imaged_volume_width_mm)),
+    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeWidth, Float32(level.geometry.imaged_volume_width_mm)),
                    "Imaged Volume Width");
-    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeHeight, Float32(level.imaged_volume_height_mm)),
+    check_internal(d.putAndInsertFloat32(DCM_ImagedVolumeHeight, Float32(level.geometry.imaged_volume_height_mm)),
                    "Imaged Volume Height");
     DcmItem& origin = append_item(d, DCM_TotalPixelMatrixOriginSequence);
-    put(origin, DCM_XOffsetInSlideCoordinateSystem, ds(level.origin_x_mm));
-    put(origin, DCM_YOffsetInSlideCoordinateSystem, ds(level.origin_y_mm));
+    put(origin, DCM_XOffsetInSlideCoordinateSystem, ds(level.geometry.origin_x_mm));
+    put(origin, DCM_YOffsetInSlideCoordinateSystem, ds(level.geometry.origin_y_mm));
     if (level.downsample > 1) append_code(d, DCM_DerivationCodeSequence, kSpatialResampling);
 
     DcmItem& shared = append_item(d, DCM_SharedFunctionalGroupsSequence);
     DcmItem& measures = append_item(shared, DCM_PixelMeasuresSequence);
-    put(measures, DCM_PixelSpacing, ds(level.spacing_row_mm) + "\\" + ds(level.spacing_column_mm));
+    put(measures, DCM_PixelSpacing, ds(level.geometry.spacing_row_mm) + "\\" + ds(level.geometry.spacing_column_mm));
     put(measures, DCM_SliceThickness, ds(level.slice_thickness_mm));
     put(append_item(shared, DCM_WholeSlideMicroscopyImageFrameTypeSequence), DCM_FrameType, level.image_type);
     return shared;

@@ -14,6 +14,7 @@
 #include <dcmtk/dcmdata/dcitem.h>
 
 #include "dicom/core/dcmtk_util.hpp"
+#include "dicom/write/derived_series_writer.hpp"
 #include "dicom/write/frame_encoder.hpp"
 #include "dicom/core/lossy_history.hpp"
 #include "pipeline/image.hpp"
@@ -75,13 +76,8 @@ struct WsiLevelInstance {
     int frames = 0;
     int columns = 0;  // Total Pixel Matrix
     int rows = 0;
-    int downsample = 1;  // from the base level
-    double spacing_row_mm = 0;
-    double spacing_column_mm = 0;
-    double origin_x_mm = 0;  // Total Pixel Matrix Origin, slide coordinates
-    double origin_y_mm = 0;
-    double imaged_volume_width_mm = 0;
-    double imaged_volume_height_mm = 0;
+    int downsample = 1;      // from the base level
+    LevelGeometry geometry;  // spacing, Total Pixel Matrix Origin (slide coordinates), Imaged Volume size
     double slice_thickness_mm = 0;
 };
 
