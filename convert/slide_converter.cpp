@@ -74,50 +74,64 @@ private:
 };
 
 // One FrameSource per pool thread, lent to whichever thread runs a column chunk: a source caches open files
-// and decoders, so two chunks must not share one at a time, but any thread may use any idle one.
+// and decoders, so two chunks must not share one at a time, but any thread may use any idle one. Each comes
+// with a scratch image for the chunk's RGB when no preview needs the strip's: a tile that stays in cache
+// between decoding and deconvolution, instead of a strip of the slide's width.
 class FrameSourcePool {
+    struct Entry {
+        explicit Entry(NoteSink& note) : source([&note](const std::string& m) { note(m); }) {}
+        FrameSource source;
+        RgbImage scratch;
+    };
+
 public:
     FrameSourcePool(std::size_t count, NoteSink& note) {
-        sources_.reserve(count);
-        for (std::size_t i = 0; i < count; ++i) sources_.emplace_back([&note](const std::string& m) { note(m); });
-        for (FrameSource& s : sources_) idle_.push_back(&s);
+        entries_.reserve(count);
+        for (std::size_t i = 0; i < count; ++i) entries_.emplace_back(note);
+        for (Entry& e : entries_) idle_.push_back(&e);
     }
 
     class Lease {
     public:
-        explicit Lease(FrameSourcePool& pool) : pool_(pool), source_(pool.take()) {}
-        ~Lease() { pool_.give_back(source_); }
+        explicit Lease(FrameSourcePool& pool) : pool_(pool), entry_(pool.take()) {}
+        ~Lease() { pool_.give_back(entry_); }
         Lease(const Lease&) = delete;
         Lease& operator=(const Lease&) = delete;
-        FrameSource& operator*() const { return *source_; }
-        FrameSource* operator->() const { return source_; }
+        FrameSource& operator*() const { return entry_->source; }
+        FrameSource* operator->() const { return &entry_->source; }
+        // width x height pixels of this lease's scratch image, grown when needed.
+        RgbView scratch(int width, int height) const {
+            RgbImage& image = entry_->scratch;
+            if (image.width() < width || image.height() < height) image = RgbImage(width, height);
+            return image.view().sub(0, 0, width, height);
+        }
 
     private:
         FrameSourcePool& pool_;
-        FrameSource* source_;
+        Entry* entry_;
     };
 
     // Closes the files of every source; call between levels, while no lease is out.
     void close_all() {
-        for (FrameSource& s : sources_) s.close_all();
+        for (Entry& e : entries_) e.source.close_all();
     }
 
 private:
     // The pool's threads never hold more leases than there are sources, so one is always idle.
-    FrameSource* take() {
+    Entry* take() {
         const std::lock_guard lock(mutex_);
         if (idle_.empty()) throw Error(ErrorCode::Internal, "more concurrent column chunks than frame sources");
-        FrameSource* s = idle_.back();
+        Entry* e = idle_.back();
         idle_.pop_back();
-        return s;
+        return e;
     }
-    void give_back(FrameSource* s) {
+    void give_back(Entry* e) {
         const std::lock_guard lock(mutex_);
-        idle_.push_back(s);
+        idle_.push_back(e);
     }
 
-    std::vector<FrameSource> sources_;  // never resized after construction: idle_ points into it
-    std::vector<FrameSource*> idle_;
+    std::vector<Entry> entries_;  // never resized after construction: idle_ points into it
+    std::vector<Entry*> idle_;
     std::mutex mutex_;
 };
 
@@ -453,25 +467,28 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         // Each strip is decoded and deconvolved in column chunks, each by one thread while its pixels are in
         // cache; the chunks start on the source level's tile boundaries (the derived tiles take the base
         // level's width, or 256 when it is odd), so no source tile is decoded by two chunks. The gate of a
-        // strip needs the top rows of the next one, so the feeder reads one strip ahead: strip k's RGB, which
-        // the preview blends, is in rgb[k % 2] when strip k is fed.
-        GatedMapFeeder feeder(builder, pool, gate, level.total_columns, level.total_rows, level.tile_columns);
-        // Strips start on multiples of tile_h, so rows y..y+tile_h of the start level go to rgb[y / tile_h % 2].
-        std::array<RgbImage, 2> rgb{RgbImage(level.total_columns, tile_h), RgbImage(level.total_columns, tile_h)};
+        // strip needs the top rows of the next one, so the feeder reads ahead, the strip after that in the
+        // background (declared after everything `produce` refers to: its destructor waits for that strip).
+        // Only the preview needs a strip's RGB after its map is made: strip k's is then in
+        // rgb[k % rgb.size()] when strip k is fed, since strips start on multiples of tile_h.
+        std::vector<RgbImage> rgb;
         std::atomic<int> broken{0};
         const auto produce = [&](int x, int y, GrayView map) {
-            const RgbView part = rgb[std::size_t(y / tile_h) % 2].view().sub(x, 0, map.width(), map.height());
-            {
-                const FrameSourcePool::Lease source(sources);
-                broken += source->read_region(level, x, y, part);
-            }
+            const FrameSourcePool::Lease source(sources);
+            const RgbView part =
+                rgb.empty() ? source.scratch(map.width(), map.height())
+                            : rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(x, 0, map.width(), map.height());
+            broken += source->read_region(level, x, y, part);
             deconvolver.run(part, map);
         };
+        GatedMapFeeder feeder(builder, pool, gate, level.total_columns, level.total_rows, level.tile_columns);
+        if (preview) rgb.assign(std::size_t(feeder.strips_ahead() + 1), RgbImage(level.total_columns, tile_h));
         while (!builder.complete()) {
             if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
             const int h = builder.next_strip_height();
             const int y = feeder.feed_next(produce);
-            if (preview) preview->feed(rgb[std::size_t(y / tile_h) % 2].view().sub(0, 0, level.total_columns, h));
+            if (preview)
+                preview->feed(rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(0, 0, level.total_columns, h));
             result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);
             ++progress.strips_done;
             if (options.on_progress) options.on_progress(progress);

@@ -125,6 +125,7 @@ GatedMapFeeder::GatedMapFeeder(PyramidBuilder& builder, ThreadPool& pool, const 
                                                     std::to_string(height) + " for a start level of " +
                                                     std::to_string(start.width) + "x" + std::to_string(start.height));
     if (alignment_ == 0) alignment_ = kDefaultChunk;
+    strip_height_ = std::max(1, builder.next_strip_height());
     append_rows(levels_.halo);  // above the image
 }
 
@@ -138,17 +139,34 @@ GrayView GatedMapFeeder::append_rows(int rows) {
 
 void GatedMapFeeder::produce_strip(const Producer& produce, int y, int rows) {
     const GrayView strip = append_rows(rows);
-    const std::size_t chunks = std::size_t((width_ + alignment_ - 1) / alignment_);
-    pool_.parallel_for(chunks, [&](std::size_t i) {
-        const int x = int(i) * alignment_;
-        produce(x, y, strip.sub(x, 0, std::min(alignment_, width_ - x), rows));
-    });
+    pool_.parallel_for(chunk_count(), [&](std::size_t i) { produce_chunk(produce, strip, y, i); });
     produced_y_ = y + rows;
 }
 
+std::size_t GatedMapFeeder::chunk_count() const noexcept { return std::size_t((width_ + alignment_ - 1) / alignment_); }
+
+void GatedMapFeeder::produce_chunk(const Producer& produce, GrayView strip, int y, std::size_t chunk) const {
+    const int x = int(chunk) * alignment_;
+    produce(x, y, strip.sub(x, 0, std::min(alignment_, width_ - x), strip.height()));
+}
+
+void GatedMapFeeder::finish_look_ahead() {
+    if (!look_ahead_.running()) return;
+    look_ahead_.wait();
+    produced_y_ = look_ahead_end_;
+}
+
+GatedMapFeeder::~GatedMapFeeder() = default;  // look_ahead_'s destructor waits for a strip still in production
+
 int GatedMapFeeder::feed_next(const Producer& produce) {
     if (builder_.complete()) throw Error(ErrorCode::InvalidArgument, "gated feeder: the start level is complete");
+    finish_look_ahead();
     const int h = builder_.next_strip_height();
+    const std::size_t stride = std::size_t(width_ + 2 * levels_.halo);
+    // The strip gated last time is no longer needed, but for the `halo` rows above this one. It is dropped
+    // only now, since the window's rows must not move while a strip is being produced into them.
+    window_.erase(window_.begin(), window_.begin() + std::ptrdiff_t(stride * std::size_t(dropped_rows_)));
+    window_rows_ -= dropped_rows_;
     // Everything the strip's gate reaches: its rows and `halo` below, produced a strip at a time.
     while (produced_y_ < std::min(height_, next_y_ + h + levels_.halo)) {
         const int rows = std::min(builder_.level_size(0).height - produced_y_, h);
@@ -158,18 +176,25 @@ int GatedMapFeeder::feed_next(const Producer& produce) {
         append_rows(levels_.halo);  // below the image
         padded_bottom_ = true;
     }
+    // The next strip is produced on the pool's workers while this one is gated and subsampled here: the
+    // workers decode while the caller runs the serial part. Its rows lie below every row this gate reads.
+    if (produced_y_ < height_) {
+        const int rows = std::min(height_ - produced_y_, h);
+        const GrayView strip = append_rows(rows);
+        const int y = produced_y_;
+        look_ahead_end_ = y + rows;
+        look_ahead_ = pool_.start(chunk_count(),
+                                  [this, produce, strip, y](std::size_t i) { produce_chunk(produce, strip, y, i); });
+    }
 
-    const std::ptrdiff_t stride = std::ptrdiff_t(width_ + 2 * levels_.halo);
-    const ConstGrayView framed(window_.data(), width_ + 2 * levels_.halo, h + 2 * levels_.halo, stride);
+    const ConstGrayView framed(window_.data(), width_ + 2 * levels_.halo, h + 2 * levels_.halo, std::ptrdiff_t(stride));
     builder_.feed_produced(
         [&](int x, GrayView out) {
             apply_gate(framed.sub(x, 0, out.width() + 2 * levels_.halo, h + 2 * levels_.halo), out, levels_);
         },
         column_alignment_);
-    // Keep the halo above the next strip: the last `halo` rows of this one.
+    dropped_rows_ = h;
     const int first = next_y_;
-    window_.erase(window_.begin(), window_.begin() + stride * h);
-    window_rows_ -= h;
     next_y_ += h;
     return first;
 }

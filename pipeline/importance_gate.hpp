@@ -82,11 +82,23 @@ public:
     // chunks of one strip (starting on multiples of column_alignment, the builder's tile width when 0), so
     // it must be thread-safe; what it throws propagates. Each row is produced exactly once, in order, in
     // strips of the builder's strip height. column_alignment is passed on to feed_produced as well.
+    // The strip after the look-ahead is produced in the background, on the pool's workers, while a feed
+    // gates and subsamples its strip: a copy of `produce` may still run after feed_next has returned, until
+    // the next feed (or the destructor), so what it refers to must outlive the feeder. It writes rows at
+    // most strips_ahead() strips below the one feed_next returned.
     using Producer = std::function<void(int x, int y, GrayView out)>;
 
     // Throws as gate_levels. builder and pool must outlive the feeder, which the builder is fed only by.
     GatedMapFeeder(PyramidBuilder& builder, ThreadPool& pool, const GateLevels& levels, int width, int height,
                    int column_alignment = 0);
+    // Waits for a strip still being produced (its errors are dropped).
+    ~GatedMapFeeder();
+    GatedMapFeeder(const GatedMapFeeder&) = delete;
+    GatedMapFeeder& operator=(const GatedMapFeeder&) = delete;
+
+    // How many strips below the strip fed the producer may be writing: the look-ahead the halo needs, and
+    // the one in the background. A caller that keeps per-strip data (the source RGB) keeps this many + 1.
+    int strips_ahead() const noexcept { return (levels_.halo + strip_height_ - 1) / strip_height_ + 1; }
 
     // Feeds the builder its next strip (next_strip_height() rows); returns the first row of the strip fed.
     // Throws Error(InvalidArgument) once the builder is complete, and whatever produce or the builder throw.
@@ -97,6 +109,10 @@ private:
     void produce_strip(const Producer& produce, int y, int rows);
     // Appends `rows` rows of 0: beyond the image.
     GrayView append_rows(int rows);
+    std::size_t chunk_count() const noexcept;
+    void produce_chunk(const Producer& produce, GrayView strip, int y, std::size_t chunk) const;
+    // Waits for the strip in the background, if any, and counts its rows as produced; rethrows its error.
+    void finish_look_ahead();
 
     static constexpr int kDefaultChunk = 256;
 
@@ -113,7 +129,11 @@ private:
     std::vector<std::uint8_t> window_;
     int window_rows_ = 0;
     int next_y_ = 0;      // first row of the strip the next feed gates
-    int produced_y_ = 0;  // rows of the image produced so far
+    int produced_y_ = 0;  // rows of the image produced so far (the background strip's once it is finished)
+    int strip_height_ = 1;
+    int dropped_rows_ = 0;  // rows at the window's top that the next feed drops (the last strip gated)
+    int look_ahead_end_ = 0;
+    ThreadPool::Background look_ahead_;  // last: waited for before the window it writes into goes
 };
 
 }  // namespace scalestain

@@ -10,6 +10,8 @@ namespace scalestain {
 namespace {
 // The pool whose loop the current thread is running, to detect nested parallel_for calls.
 thread_local const ThreadPool* running_pool = nullptr;
+// The pool whose started loop the current thread has not finished yet: its parallel_for calls run inline.
+thread_local const ThreadPool* background_pool = nullptr;
 
 struct RunningPoolScope {
     const ThreadPool* previous;
@@ -46,7 +48,7 @@ ThreadPool::~ThreadPool() {
 
 void ThreadPool::parallel_for(std::size_t n, const std::function<void(std::size_t)>& fn) {
     if (n == 0) return;
-    if (workers_.empty() || n == 1 || running_pool == this) {
+    if (workers_.empty() || n == 1 || running_pool == this || background_pool == this) {
         for (std::size_t i = 0; i < n; ++i) fn(i);
         return;
     }
@@ -73,6 +75,60 @@ void ThreadPool::parallel_for(std::size_t n, const std::function<void(std::size_
         error = error_;
         error_ = nullptr;
     }
+    if (error) std::rethrow_exception(error);
+}
+
+ThreadPool::Background ThreadPool::start(std::size_t n, std::function<void(std::size_t)> fn) {
+    if (background_pool == this || running_pool == this)
+        throw Error(ErrorCode::Internal, "a thread pool loop was started while another runs on this thread");
+    background_call_ = std::unique_lock(call_mutex_);
+    background_fn_ = std::move(fn);
+    {
+        std::lock_guard lock(mutex_);
+        fn_ = &background_fn_;
+        count_ = n;
+        next_ = 0;
+        error_ = nullptr;
+        loop_open_ = true;
+        ++generation_;
+    }
+    background_pool = this;
+    if (!workers_.empty() && n > 0) wake_.notify_all();
+    return Background(this);
+}
+
+std::exception_ptr ThreadPool::finish_background() {
+    background_pool = nullptr;
+    run_indices();
+    std::exception_ptr error;
+    {
+        std::unique_lock lock(mutex_);
+        loop_open_ = false;
+        idle_.wait(lock, [this] { return busy_ == 0; });
+        fn_ = nullptr;
+        error = error_;
+        error_ = nullptr;
+    }
+    background_fn_ = nullptr;
+    background_call_.unlock();
+    return error;
+}
+
+ThreadPool::Background::~Background() {
+    if (pool_) pool_->finish_background();  // the error is dropped: a destructor must not throw
+}
+
+ThreadPool::Background& ThreadPool::Background::operator=(Background&& other) noexcept {
+    if (this != &other) {
+        if (pool_) pool_->finish_background();
+        pool_ = std::exchange(other.pool_, nullptr);
+    }
+    return *this;
+}
+
+void ThreadPool::Background::wait() {
+    if (!pool_) return;
+    const std::exception_ptr error = std::exchange(pool_, nullptr)->finish_background();
     if (error) std::rethrow_exception(error);
 }
 

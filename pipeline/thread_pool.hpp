@@ -7,6 +7,7 @@
 #include <functional>
 #include <mutex>
 #include <thread>
+#include <utility>
 #include <vector>
 
 namespace scalestain {
@@ -31,7 +32,37 @@ public:
     // a call from inside fn (nested) runs its loop inline on the calling thread.
     void parallel_for(std::size_t n, const std::function<void(std::size_t)>& fn);
 
+    // A loop started by start(): its indices run on the workers while the starting thread does other work.
+    // wait() (or the destructor) runs on the caller the indices no worker has claimed and returns once every
+    // call has finished; wait() rethrows the first exception, the destructor drops it.
+    class Background {
+    public:
+        Background() = default;
+        ~Background();
+        Background(Background&& other) noexcept : pool_(std::exchange(other.pool_, nullptr)) {}
+        Background& operator=(Background&& other) noexcept;
+        Background(const Background&) = delete;
+        Background& operator=(const Background&) = delete;
+
+        bool running() const noexcept { return pool_ != nullptr; }
+        void wait();
+
+    private:
+        friend class ThreadPool;
+        explicit Background(ThreadPool* pool) : pool_(pool) {}
+        ThreadPool* pool_ = nullptr;
+    };
+
+    // Starts fn(i) for every i in [0, n) on the workers and returns at once, so that the caller overlaps its
+    // own serial work with the loop (a strip's gate and subsampling with the decoding of the next one). Until
+    // the Background finishes, the starting thread's parallel_for calls run inline (the workers are busy with
+    // the loop) and other threads' calls wait; it must be finished on the thread that started it. A pool of
+    // one runs the whole loop in wait().
+    Background start(std::size_t n, std::function<void(std::size_t)> fn);
+
 private:
+    // Runs the started loop's unclaimed indices, waits for the workers, and closes it.
+    std::exception_ptr finish_background();
     void worker_loop();
     // Claims and runs indices of the current loop until none are left.
     void run_indices();
@@ -52,6 +83,9 @@ private:
     std::size_t count_ = 0;
     std::size_t next_ = 0;      // next unclaimed index, under mutex_
     std::exception_ptr error_;  // first exception, under mutex_
+
+    std::function<void(std::size_t)> background_fn_;  // the started loop's, while a Background runs
+    std::unique_lock<std::mutex> background_call_;    // call_mutex_, held from start() to its finish
 };
 
 }  // namespace scalestain

@@ -1,7 +1,9 @@
 // parallel_for runs every index exactly once at any pool size, really runs on several threads, rethrows
-// the first exception, stays usable afterwards, and tolerates nested and concurrent callers.
+// the first exception, stays usable afterwards, and tolerates nested and concurrent callers. A started
+// (background) loop runs on the workers while the caller works, and its wait() completes and rethrows.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <mutex>
 #include <set>
@@ -93,6 +95,60 @@ TEST(ThreadPool, ConcurrentCallersAreServedOneAfterAnother) {
         });
     for (auto& t : callers) t.join();
     EXPECT_EQ(total.load(), 4L * 50 * 190);
+}
+
+TEST(ThreadPoolBackground, RunsEveryIndexOnceAlongsideTheCallersOwnLoops) {
+    for (unsigned threads : {1u, 2u, 4u}) {
+        ThreadPool pool(threads);
+        for (std::size_t n : {0u, 1u, 3u, 200u}) {
+            std::vector<std::atomic<int>> hits(n);
+            ThreadPool::Background background = pool.start(n, [&](std::size_t i) { hits[i].fetch_add(1); });
+            EXPECT_TRUE(background.running());
+            // The caller's own loop meanwhile runs inline, every index once, on the calling thread.
+            const std::thread::id caller = std::this_thread::get_id();
+            std::vector<int> own(50, 0);
+            bool all_on_caller = true;
+            pool.parallel_for(own.size(), [&](std::size_t i) {
+                ++own[i];
+                all_on_caller = all_on_caller && std::this_thread::get_id() == caller;
+            });
+            EXPECT_TRUE(all_on_caller);
+            EXPECT_TRUE(std::all_of(own.begin(), own.end(), [](int v) { return v == 1; }));
+            background.wait();
+            EXPECT_FALSE(background.running());
+            for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(hits[i].load(), 1) << threads << " threads, n=" << n;
+        }
+    }
+}
+
+// The workers take the started loop without the caller: it can go on with other work.
+TEST(ThreadPoolBackground, WorkersRunItWhileTheCallerDoesSomethingElse) {
+    ThreadPool pool(2);
+    std::atomic<int> done{0};
+    ThreadPool::Background background = pool.start(4, [&](std::size_t) { done.fetch_add(1); });
+    // Only the worker can make progress here; without it this loop would never end.
+    while (done.load() < 4) std::this_thread::yield();
+    background.wait();
+    EXPECT_EQ(done.load(), 4);
+}
+
+TEST(ThreadPoolBackground, WaitRethrowsAndThePoolStaysUsable) {
+    for (unsigned threads : {1u, 3u}) {
+        ThreadPool pool(threads);
+        ThreadPool::Background background = pool.start(40, [](std::size_t i) {
+            if (i == 5) throw std::runtime_error("index 5");
+        });
+        EXPECT_THROW(background.wait(), std::runtime_error);
+        std::atomic<int> count{0};
+        pool.parallel_for(10, [&](std::size_t) { count.fetch_add(1); });
+        EXPECT_EQ(count.load(), 10);
+        // The destructor waits too, and drops the error.
+        {
+            ThreadPool::Background dropped = pool.start(10, [](std::size_t) { throw std::runtime_error("dropped"); });
+        }
+        pool.parallel_for(10, [&](std::size_t) { count.fetch_add(1); });
+        EXPECT_EQ(count.load(), 20);
+    }
 }
 
 }  // namespace
