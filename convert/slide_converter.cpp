@@ -35,7 +35,7 @@ int derived_tile(int source_tile) { return source_tile > 0 && source_tile % 2 ==
 std::vector<SourceLevel> source_levels(const WsiSeries& series) {
     std::vector<SourceLevel> out;
     for (const WsiLevel& level : series.levels) {
-        SourceLevel s{level.total_columns, level.total_rows, std::nullopt};
+        SourceLevel s{level.grid.total_columns, level.grid.total_rows, std::nullopt};
         if (level.pixel_spacing_column_mm && *level.pixel_spacing_column_mm > 0)
             s.spacing_um = *level.pixel_spacing_column_mm * 1000.0;
         out.push_back(s);
@@ -158,8 +158,8 @@ bool has_frame_of_reference(const WsiSeries& series) {
 // The slide area the start level covers: its Imaged Volume Width/Height as stated, else its pixels times
 // its spacing. Every derived level covers the same area.
 std::pair<double, double> start_extent_mm(const WsiLevel& level, double spacing_row, double spacing_col) {
-    return {level.imaged_volume_width_mm.value_or(level.total_columns * spacing_col),
-            level.imaged_volume_height_mm.value_or(level.total_rows * spacing_row)};
+    return {level.imaged_volume_width_mm.value_or(level.grid.total_columns * spacing_col),
+            level.imaged_volume_height_mm.value_or(level.grid.total_rows * spacing_row)};
 }
 
 // The geometry of a source level, for a derived level of its size: its spacing, origin and imaged volume
@@ -174,8 +174,8 @@ std::optional<LevelGeometry> source_geometry(const WsiLevel& level, const LevelG
     g.spacing_column_mm = *level.pixel_spacing_column_mm;
     g.origin_x_mm = level.origin_x_mm.value_or(start_geometry.origin_x_mm);
     g.origin_y_mm = level.origin_y_mm.value_or(start_geometry.origin_y_mm);
-    g.imaged_volume_width_mm = level.imaged_volume_width_mm.value_or(level.total_columns * g.spacing_column_mm);
-    g.imaged_volume_height_mm = level.imaged_volume_height_mm.value_or(level.total_rows * g.spacing_row_mm);
+    g.imaged_volume_width_mm = level.imaged_volume_width_mm.value_or(level.grid.total_columns * g.spacing_column_mm);
+    g.imaged_volume_height_mm = level.imaged_volume_height_mm.value_or(level.grid.total_rows * g.spacing_row_mm);
     return g;
 }
 
@@ -206,8 +206,8 @@ SeriesPlan plan_of(const WsiSeries& series) {
         throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
     const WsiLevel& base = series.levels.front();
     SeriesPlan p;
-    p.tile_w = derived_tile(base.tile_columns);
-    p.tile_h = derived_tile(base.tile_rows);
+    p.tile_w = derived_tile(base.grid.tile_columns);
+    p.tile_h = derived_tile(base.grid.tile_rows);
     const std::vector<SourceLevel> levels = source_levels(series);
     p.plan = plan_sensitivities(levels, p.tile_w, p.tile_h);
     if (p.plan.start_levels.empty())
@@ -273,22 +273,24 @@ std::vector<std::string> pyramid_gaps(const WsiSeries& series) {
     constexpr double kGapFactor = 1.5;
     std::vector<const WsiLevel*> levels;
     for (const WsiLevel& level : series.levels)
-        if (level.total_columns > 0 && level.total_rows > 0) levels.push_back(&level);
+        if (level.grid.total_columns > 0 && level.grid.total_rows > 0) levels.push_back(&level);
     std::sort(levels.begin(), levels.end(), [](const WsiLevel* a, const WsiLevel* b) {
-        return std::int64_t(a->total_columns) * a->total_rows > std::int64_t(b->total_columns) * b->total_rows;
+        return std::int64_t(a->grid.total_columns) * a->grid.total_rows >
+               std::int64_t(b->grid.total_columns) * b->grid.total_rows;
     });
     std::vector<double> steps;
     for (std::size_t i = 0; i + 1 < levels.size(); ++i)
-        steps.push_back(std::max(double(levels[i]->total_columns) / levels[i + 1]->total_columns,
-                                 double(levels[i]->total_rows) / levels[i + 1]->total_rows));
+        steps.push_back(std::max(double(levels[i]->grid.total_columns) / levels[i + 1]->grid.total_columns,
+                                 double(levels[i]->grid.total_rows) / levels[i + 1]->grid.total_rows));
     std::vector<std::string> gaps;
     if (steps.empty()) return gaps;
     const double smallest = *std::min_element(steps.begin(), steps.end());
     for (std::size_t i = 0; i < steps.size(); ++i)
         if (steps[i] > kGapFactor * smallest)
-            gaps.push_back(std::to_string(levels[i]->total_columns) + "x" + std::to_string(levels[i]->total_rows) +
-                           " -> " + std::to_string(levels[i + 1]->total_columns) + "x" +
-                           std::to_string(levels[i + 1]->total_rows));
+            gaps.push_back(std::to_string(levels[i]->grid.total_columns) + "x" +
+                           std::to_string(levels[i]->grid.total_rows) + " -> " +
+                           std::to_string(levels[i + 1]->grid.total_columns) + "x" +
+                           std::to_string(levels[i + 1]->grid.total_rows));
     return gaps;
 }
 
@@ -321,7 +323,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
 
     ConversionResult result;
     result.source_bytes = series.total_source_bytes;
-    result.base_pixels = std::uint64_t(base.total_columns) * std::uint64_t(base.total_rows);
+    result.base_pixels = std::uint64_t(base.grid.total_columns) * std::uint64_t(base.grid.total_rows);
 
     ThreadPool pool(options.threads);
     FrameSourcePool sources(pool.size(), note);
@@ -375,7 +377,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         for (const PlannedLevel& pl : start.levels) {
             DerivedLevel derived{pl.width, pl.height, int(pl.downsample)};
             for (const WsiLevel& source : series.levels)
-                if (source.total_columns == pl.width && source.total_rows == pl.height) {
+                if (source.grid.total_columns == pl.width && source.grid.total_rows == pl.height) {
                     derived.geometry = source_geometry(source, start_geometry);
                     break;
                 }
@@ -443,8 +445,8 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
                             (folder.parent_path() / ("preview-" + folder_safe(out.sensitivity_label))).string(), pool);
 
         PyramidBuilderOptions bo;
-        bo.width = level.total_columns;
-        bo.height = level.total_rows;
+        bo.width = level.grid.total_columns;
+        bo.height = level.grid.total_rows;
         bo.tile_width = tile_w;
         bo.tile_height = tile_h;
         bo.level_count = int(start.levels.size());
@@ -455,9 +457,11 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         // level's width, or 256 when it is odd), so no source tile is decoded by two chunks. The gate of a
         // strip needs the top rows of the next one, so the feeder reads one strip ahead: strip k's RGB, which
         // the preview blends, is in rgb[k % 2] when strip k is fed.
-        GatedMapFeeder feeder(builder, pool, gate, level.total_columns, level.total_rows, level.tile_columns);
+        GatedMapFeeder feeder(builder, pool, gate, level.grid.total_columns, level.grid.total_rows,
+                              level.grid.tile_columns);
         // Strips start on multiples of tile_h, so rows y..y+tile_h of the start level go to rgb[y / tile_h % 2].
-        std::array<RgbImage, 2> rgb{RgbImage(level.total_columns, tile_h), RgbImage(level.total_columns, tile_h)};
+        std::array<RgbImage, 2> rgb{RgbImage(level.grid.total_columns, tile_h),
+                                    RgbImage(level.grid.total_columns, tile_h)};
         std::atomic<int> broken{0};
         const auto produce = [&](int x, int y, GrayView map) {
             const RgbView part = rgb[std::size_t(y / tile_h) % 2].view().sub(x, 0, map.width(), map.height());
@@ -471,8 +475,8 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
             if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
             const int h = builder.next_strip_height();
             const int y = feeder.feed_next(produce);
-            if (preview) preview->feed(rgb[std::size_t(y / tile_h) % 2].view().sub(0, 0, level.total_columns, h));
-            result.pixels_deconvolved += std::uint64_t(level.total_columns) * std::uint64_t(h);
+            if (preview) preview->feed(rgb[std::size_t(y / tile_h) % 2].view().sub(0, 0, level.grid.total_columns, h));
+            result.pixels_deconvolved += std::uint64_t(level.grid.total_columns) * std::uint64_t(h);
             ++progress.strips_done;
             if (options.on_progress) options.on_progress(progress);
         }
@@ -483,8 +487,9 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
             std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& tile) { return tile.present(); });
         if (present == 0 || broken.load() >= present) {
             throw Error(ErrorCode::CorruptData,
-                        "level " + std::to_string(start.source_level) + " (" + std::to_string(level.total_columns) +
-                            " x " + std::to_string(level.total_rows) + "): " +
+                        "level " + std::to_string(start.source_level) + " (" +
+                            std::to_string(level.grid.total_columns) + " x " + std::to_string(level.grid.total_rows) +
+                            "): " +
                             (present == 0 ? std::string("no frames")
                                           : "all " + std::to_string(present) + " frames are broken") +
                             ", nothing to convert");

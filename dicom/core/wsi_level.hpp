@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "dicom/core/tile_grid.hpp"
+
 namespace scalestain {
 
 inline constexpr const char* kVlWholeSlideMicroscopySopClass = "1.2.840.10008.5.1.4.1.1.77.1.6";
@@ -54,10 +56,7 @@ struct WsiLevel {
     std::string series_instance_uid;
     std::string frame_of_reference_uid;  // may differ between levels of one series (reported, not fatal)
 
-    int total_columns = 0;  // Total Pixel Matrix Columns / Rows
-    int total_rows = 0;
-    int tile_columns = 0;  // Columns / Rows of every frame
-    int tile_rows = 0;
+    TileGrid grid;  // shared by every instance of the level
 
     // Pixel Spacing in mm: spacing between rows (vertical), then between columns (horizontal).
     // Absent when neither the functional groups nor the Imaged Volume Width give it.
@@ -88,18 +87,16 @@ struct WsiLevel {
     bool frame_order_assumed = false;
 
     std::vector<WsiInstance> instances;
-    // tiles_across() * tiles_down() entries, row-major: tiles[row * tiles_across() + col]. An absent
-    // entry (sparse level with holes) is read as background.
+    // grid.tiles_across() * grid.tiles_down() entries, row-major: tiles[row * grid.tiles_across() + col].
+    // An absent entry (sparse level with holes) is read as background.
     std::vector<FrameRef> tiles;
 
     std::vector<std::string> notes;  // lenient-reading decisions worth logging ("assumed TILED_FULL ...")
 
-    int tiles_across() const { return tile_columns > 0 ? (total_columns + tile_columns - 1) / tile_columns : 0; }
-    int tiles_down() const { return tile_rows > 0 ? (total_rows + tile_rows - 1) / tile_rows : 0; }
     // The frame holding tile (col, row); an absent FrameRef when outside the grid or missing.
     FrameRef tile(int col, int row) const {
-        if (col < 0 || row < 0 || col >= tiles_across() || row >= tiles_down()) return {};
-        return tiles[std::size_t(row) * std::size_t(tiles_across()) + std::size_t(col)];
+        if (col < 0 || row < 0 || col >= grid.tiles_across() || row >= grid.tiles_down()) return {};
+        return tiles[std::size_t(row) * std::size_t(grid.tiles_across()) + std::size_t(col)];
     }
 };
 

@@ -38,14 +38,14 @@ double seam(const std::vector<int>& a, const std::vector<int>& b) {
 }  // namespace
 
 bool resolve_assumed_frame_order(WsiLevel& level, FrameSource& source) {
-    const int across = level.tiles_across(), down = level.tiles_down();
+    const int across = level.grid.tiles_across(), down = level.grid.tiles_down();
     if (!level.frame_order_assumed || level.instances.size() != 1 || across < 2 || down < 2 ||
         level.instances.front().number_of_frames != across * down)
         return false;
 
     // Frames are decoded through the current (row-by-row) map: frame f is tile (f % across, f / across).
     std::map<int, Edges> decoded;
-    RgbImage tile(level.tile_columns, level.tile_rows);
+    RgbImage tile(level.grid.tile_columns, level.grid.tile_rows);
     auto edges = [&](int frame) -> const Edges& {
         auto it = decoded.find(frame);
         if (it == decoded.end()) {

@@ -108,7 +108,7 @@ struct FrameSource::State {
         const std::string& photometric = desc.photometric_interpretation;
         switch (inst.encoding) {
             case PixelEncoding::Native: {
-                const std::size_t size = native_frame_bytes(photometric, level.tile_columns, level.tile_rows);
+                const std::size_t size = native_frame_bytes(photometric, level.grid.tile_columns, level.grid.tile_rows);
                 bytes.resize(size);
                 dcmtk::check(inst.pixel_data->getPartialValue(bytes.data(), Uint32(size * std::size_t(frame)),
                                                               Uint32(size), &inst.cache),
@@ -139,7 +139,7 @@ struct FrameSource::State {
             case PixelEncoding::JpegLs:
             case PixelEncoding::Rle: {
                 // Rare in slides: DCMTK's own decoders, frame by frame.
-                const std::size_t size = std::size_t(level.tile_columns) * std::size_t(level.tile_rows) * 3;
+                const std::size_t size = std::size_t(level.grid.tile_columns) * std::size_t(level.grid.tile_rows) * 3;
                 bytes.resize(size + (size & 1));
                 Uint32 start = inst.index.frames.at(std::size_t(frame)).first_item;
                 OFString colour_model;
@@ -167,16 +167,16 @@ FrameSource::FrameSource(FrameSource&&) noexcept = default;
 FrameSource& FrameSource::operator=(FrameSource&&) noexcept = default;
 
 TileStatus FrameSource::read_tile(const WsiLevel& level, int col, int row, RgbView out) {
-    if (col < 0 || row < 0 || col >= level.tiles_across() || row >= level.tiles_down()) {
+    if (col < 0 || row < 0 || col >= level.grid.tiles_across() || row >= level.grid.tiles_down()) {
         throw Error(ErrorCode::InvalidArgument, "tile (" + std::to_string(col) + ", " + std::to_string(row) +
-                                                    ") is outside the " + std::to_string(level.tiles_across()) + " x " +
-                                                    std::to_string(level.tiles_down()) + " tile grid");
+                                                    ") is outside the " + std::to_string(level.grid.tiles_across()) +
+                                                    " x " + std::to_string(level.grid.tiles_down()) + " tile grid");
     }
-    if (out.width() != level.tile_columns || out.height() != level.tile_rows) {
+    if (out.width() != level.grid.tile_columns || out.height() != level.grid.tile_rows) {
         throw Error(ErrorCode::InvalidArgument, "tile buffer is " + std::to_string(out.width()) + " x " +
                                                     std::to_string(out.height()) + ", the level's tiles are " +
-                                                    std::to_string(level.tile_columns) + " x " +
-                                                    std::to_string(level.tile_rows));
+                                                    std::to_string(level.grid.tile_columns) + " x " +
+                                                    std::to_string(level.grid.tile_rows));
     }
     const FrameRef ref = level.tile(col, row);
     if (!ref.present() || std::size_t(ref.instance) >= level.instances.size()) {
@@ -200,9 +200,9 @@ int FrameSource::read_region(const WsiLevel& level, int x, int y, RgbView out) {
         throw Error(ErrorCode::InvalidArgument,
                     "region origin (" + std::to_string(x) + ", " + std::to_string(y) + ") is negative");
     }
-    const int x_end = std::min(x + out.width(), level.total_columns);
-    const int y_end = std::min(y + out.height(), level.total_rows);
-    if (out.empty() || level.tile_columns <= 0 || level.tile_rows <= 0 || x >= x_end || y >= y_end) {
+    const int x_end = std::min(x + out.width(), level.grid.total_columns);
+    const int y_end = std::min(y + out.height(), level.grid.total_rows);
+    if (out.empty() || level.grid.tile_columns <= 0 || level.grid.tile_rows <= 0 || x >= x_end || y >= y_end) {
         fill_pixels(out, kBackground);
         return 0;
     }
@@ -212,26 +212,26 @@ int FrameSource::read_region(const WsiLevel& level, int x, int y, RgbView out) {
     if (y_end - y < out.height())
         fill_pixels(out.sub(0, y_end - y, x_end - x, out.height() - (y_end - y)), kBackground);
     int broken = 0;
-    for (int row = y / level.tile_rows; row * level.tile_rows < y_end; ++row) {
-        for (int col = x / level.tile_columns; col * level.tile_columns < x_end; ++col) {
-            const int tx = col * level.tile_columns;
-            const int ty = row * level.tile_rows;
+    for (int row = y / level.grid.tile_rows; row * level.grid.tile_rows < y_end; ++row) {
+        for (int col = x / level.grid.tile_columns; col * level.grid.tile_columns < x_end; ++col) {
+            const int tx = col * level.grid.tile_columns;
+            const int ty = row * level.grid.tile_rows;
             const int left = std::max(x, tx);
             const int top = std::max(y, ty);
-            const int right = std::min(x_end, tx + level.tile_columns);
-            const int bottom = std::min(y_end, ty + level.tile_rows);
+            const int right = std::min(x_end, tx + level.grid.tile_columns);
+            const int bottom = std::min(y_end, ty + level.grid.tile_rows);
             // A tile wholly inside the region is decoded in place (read_tile fills absent and broken tiles
             // with background); one cut by the region's edge goes through the scratch tile.
-            const bool whole = left == tx && top == ty && tx + level.tile_columns <= x + out.width() &&
-                               ty + level.tile_rows <= y + out.height();
+            const bool whole = left == tx && top == ty && tx + level.grid.tile_columns <= x + out.width() &&
+                               ty + level.grid.tile_rows <= y + out.height();
             if (whole) {
                 const TileStatus status =
-                    read_tile(level, col, row, out.sub(tx - x, ty - y, level.tile_columns, level.tile_rows));
+                    read_tile(level, col, row, out.sub(tx - x, ty - y, level.grid.tile_columns, level.grid.tile_rows));
                 if (status == TileStatus::Broken) ++broken;
                 continue;
             }
-            if (state_->tile.width() != level.tile_columns || state_->tile.height() != level.tile_rows)
-                state_->tile = RgbImage(level.tile_columns, level.tile_rows);
+            if (state_->tile.width() != level.grid.tile_columns || state_->tile.height() != level.grid.tile_rows)
+                state_->tile = RgbImage(level.grid.tile_columns, level.grid.tile_rows);
             const TileStatus status = read_tile(level, col, row, state_->tile.view());
             if (status == TileStatus::Broken) ++broken;
             copy_pixels<Rgb8>(state_->tile.view().sub(left - tx, top - ty, right - left, bottom - top),
@@ -242,17 +242,17 @@ int FrameSource::read_region(const WsiLevel& level, int x, int y, RgbView out) {
 }
 
 int FrameSource::read_tile_row(const WsiLevel& level, int row, RgbView out) {
-    if (row < 0 || row >= level.tiles_down())
+    if (row < 0 || row >= level.grid.tiles_down())
         throw Error(ErrorCode::InvalidArgument, "tile row " + std::to_string(row) + " is outside the level's " +
-                                                    std::to_string(level.tiles_down()) + " rows");
-    const int height = std::min(level.tile_rows, level.total_rows - row * level.tile_rows);
-    if (out.width() != level.total_columns || out.height() != height) {
+                                                    std::to_string(level.grid.tiles_down()) + " rows");
+    const int height = std::min(level.grid.tile_rows, level.grid.total_rows - row * level.grid.tile_rows);
+    if (out.width() != level.grid.total_columns || out.height() != height) {
         throw Error(ErrorCode::InvalidArgument, "strip buffer is " + std::to_string(out.width()) + " x " +
                                                     std::to_string(out.height()) + ", tile row " + std::to_string(row) +
-                                                    " is " + std::to_string(level.total_columns) + " x " +
+                                                    " is " + std::to_string(level.grid.total_columns) + " x " +
                                                     std::to_string(height));
     }
-    return read_region(level, 0, row * level.tile_rows, out);
+    return read_region(level, 0, row * level.grid.tile_rows, out);
 }
 
 void FrameSource::close_all() noexcept { state_->open.clear(); }

@@ -50,14 +50,11 @@ ImageLayout read_image_layout(const std::string& path) {
     const InstanceDescription d = describe_instance(path, PixelFormats::Any);
     ImageLayout layout;
     layout.flavor = d.flavor;
-    layout.total_columns = d.total_columns;
-    layout.total_rows = d.total_rows;
-    layout.tile_columns = d.tile_columns;
-    layout.tile_rows = d.tile_rows;
+    layout.grid = d.grid;
     layout.samples_per_pixel = d.samples_per_pixel;
     layout.bits_allocated = d.bits_allocated;
     layout.photometric_interpretation = d.instance.photometric_interpretation;
-    layout.tile_frames.assign(std::size_t(layout.tiles_across()) * std::size_t(layout.tiles_down()), 0);
+    layout.tile_frames.assign(std::size_t(layout.grid.tiles_across()) * std::size_t(layout.grid.tiles_down()), 0);
     if (d.frames.empty()) {
         // An associated image (label, overview, thumbnail): its frames in TILED_FULL order.
         for (int f = 0; f < d.instance.number_of_frames && f < int(layout.tile_frames.size()); ++f)

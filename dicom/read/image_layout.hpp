@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "dicom/core/tile_grid.hpp"
 #include "dicom/core/wsi_level.hpp"
 #include "pipeline/image.hpp"
 
@@ -15,20 +16,16 @@ namespace scalestain {
 
 struct ImageLayout {
     ImageFlavor flavor = ImageFlavor::Volume;
-    int total_columns = 0, total_rows = 0;  // the whole image (a single frame's size when not tiled)
-    int tile_columns = 0, tile_rows = 0;    // Columns / Rows of every frame
+    TileGrid grid;
     int samples_per_pixel = 3;
     int bits_allocated = 8;
     std::string photometric_interpretation;
-    // tiles_across() x tiles_down(), row-major: the 1-based frame of each tile on the first focal plane and
-    // optical path, 0 where none is stored (background).
+    // grid.tiles_across() x grid.tiles_down(), row-major: the 1-based frame of each tile on the first focal
+    // plane and optical path, 0 where none is stored (background).
     std::vector<int> tile_frames;
     // The first optical path's Palette Color Lookup Table as 256 colours for pixel values 0..255, when it
     // has one of 256 entries starting at 0 (what derived maps carry).
     std::optional<std::vector<Rgb8>> palette;
-
-    int tiles_across() const { return (total_columns + tile_columns - 1) / tile_columns; }
-    int tiles_down() const { return (total_rows + tile_rows - 1) / tile_rows; }
 };
 
 // The layout of the VL WSI instance at `path` (any pixel format). Throws like describe_instance: Error(Io),

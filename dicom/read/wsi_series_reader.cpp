@@ -30,26 +30,18 @@ void collect_files(const std::string& path, std::vector<std::string>& out) {
     out.insert(out.end(), found.begin(), found.end());
 }
 
-struct LevelKey {
-    int total_columns, total_rows, tile_columns, tile_rows;
-    auto operator<=>(const LevelKey&) const = default;
-};
-
 void add_note(WsiLevel& level, const std::string& note) {
     if (std::find(level.notes.begin(), level.notes.end(), note) == level.notes.end()) level.notes.push_back(note);
 }
 
-// Builds one level from instances of equal geometry: merges their frames and keeps one focal plane and
+// Builds one level from instances with equal tile grids: merges their frames and keeps one focal plane and
 // one optical path.
 WsiLevel assemble_level(std::vector<InstanceDescription*>& parts, const ScanOptions& options) {
     const InstanceDescription& first = *parts.front();
     WsiLevel level;
     level.series_instance_uid = first.series_uid;
     level.frame_of_reference_uid = first.frame_of_reference_uid;
-    level.total_columns = first.total_columns;
-    level.total_rows = first.total_rows;
-    level.tile_columns = first.tile_columns;
-    level.tile_rows = first.tile_rows;
+    level.grid = first.grid;
     level.pixel_spacing_row_mm = first.spacing_row;
     level.pixel_spacing_column_mm = first.spacing_column;
     level.origin_x_mm = first.origin_x;
@@ -107,7 +99,7 @@ WsiLevel assemble_level(std::vector<InstanceDescription*>& parts, const ScanOpti
         add_note(level, std::to_string(level.optical_paths.size()) + " optical paths: using '" +
                             level.chosen_optical_path + "'");
 
-    level.tiles.assign(std::size_t(level.tiles_across()) * std::size_t(level.tiles_down()), FrameRef{});
+    level.tiles.assign(std::size_t(level.grid.tiles_across()) * std::size_t(level.grid.tiles_down()), FrameRef{});
     int duplicates = 0;
     for (std::size_t i = 0; i < parts.size(); ++i) {
         for (const FramePlacement& frame : parts[i]->frames) {
@@ -132,21 +124,22 @@ WsiLevel assemble_level(std::vector<InstanceDescription*>& parts, const ScanOpti
 
 WsiSeries assemble_series(std::vector<InstanceDescription*>& members, const ScanOptions& options) {
     WsiSeries series;
-    std::map<LevelKey, std::vector<InstanceDescription*>> by_geometry;
+    std::map<TileGrid, std::vector<InstanceDescription*>> by_grid;
     for (InstanceDescription* d : members) {
         series.total_source_bytes += d->instance.file_bytes;
         if (series.container_identifier.empty()) series.container_identifier = d->container_identifier;
         series.has_specimen_description |= d->has_specimen_description;
         if (d->flavor == ImageFlavor::Volume) {
-            by_geometry[{d->total_columns, d->total_rows, d->tile_columns, d->tile_rows}].push_back(d);
+            by_grid[d->grid].push_back(d);
         } else {
             series.associated_images.push_back(
-                {d->flavor, d->instance.path, d->instance.sop_instance_uid, d->total_columns, d->total_rows});
+                {d->flavor, d->instance.path, d->instance.sop_instance_uid, d->grid.total_columns, d->grid.total_rows});
         }
     }
-    for (auto& [key, parts] : by_geometry) series.levels.push_back(assemble_level(parts, options));
+    for (auto& [key, parts] : by_grid) series.levels.push_back(assemble_level(parts, options));
     std::stable_sort(series.levels.begin(), series.levels.end(), [](const WsiLevel& a, const WsiLevel& b) {
-        return std::int64_t(a.total_columns) * a.total_rows > std::int64_t(b.total_columns) * b.total_rows;
+        return std::int64_t(a.grid.total_columns) * a.grid.total_rows >
+               std::int64_t(b.grid.total_columns) * b.grid.total_rows;
     });
     for (const WsiLevel& level : series.levels) {
         if (std::find(series.frame_of_reference_uids.begin(), series.frame_of_reference_uids.end(),

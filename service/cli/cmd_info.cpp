@@ -111,8 +111,9 @@ int run_info(const Args& args) {
         for (std::size_t i = 0; i < s.levels.size(); ++i) {
             const WsiLevel& l = s.levels[i];
             std::printf("  level %zu: %dx%d, tiles %dx%d (%dx%d grid, %d frames in %zu instance%s), %s, %s, %s", i,
-                        l.total_columns, l.total_rows, l.tile_columns, l.tile_rows, l.tiles_across(), l.tiles_down(),
-                        l.number_of_frames, l.instances.size(), l.instances.size() == 1 ? "" : "s",
+                        l.grid.total_columns, l.grid.total_rows, l.grid.tile_columns, l.grid.tile_rows,
+                        l.grid.tiles_across(), l.grid.tiles_down(), l.number_of_frames, l.instances.size(),
+                        l.instances.size() == 1 ? "" : "s",
                         l.organization == TileOrganization::TiledFull ? "TILED_FULL" : "TILED_SPARSE",
                         l.photometric_interpretation.c_str(), l.transfer_syntax_uid.c_str());
             if (l.pixel_spacing_column_mm) std::printf(", %.6g mm/px", *l.pixel_spacing_column_mm);

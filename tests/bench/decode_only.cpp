@@ -43,20 +43,20 @@ int main(int argc, char** argv) {
         const auto t0 = std::chrono::steady_clock::now();
         for (const int start : start_levels) {
             const WsiLevel& level = series.levels[std::size_t(start)];
-            const int across = (level.total_columns + level.tile_columns - 1) / level.tile_columns;
-            const int down = (level.total_rows + level.tile_rows - 1) / level.tile_rows;
+            const int across = level.grid.tiles_across();
+            const int down = level.grid.tiles_down();
             // One chunk of tiles per pool thread, each with its own FrameSource and tile buffer.
             next_source = 0;
             pool.parallel_for(pool.size(), [&](std::size_t chunk) {
                 FrameSource& source = sources[next_source++];
-                RgbImage tile(level.tile_columns, level.tile_rows);
+                RgbImage tile(level.grid.tile_columns, level.grid.tile_rows);
                 for (std::size_t t = chunk; t < std::size_t(across) * std::size_t(down); t += pool.size()) {
                     if (source.read_tile(level, int(t % std::size_t(across)), int(t / std::size_t(across)),
                                          tile.view()) == TileStatus::Decoded)
                         ++frames;
                 }
             });
-            pixels += std::uint64_t(level.total_columns) * std::uint64_t(level.total_rows);
+            pixels += std::uint64_t(level.grid.total_columns) * std::uint64_t(level.grid.total_rows);
         }
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         std::printf("decode-only: %llu frames, %.1f Mpixel in %.3f s (%.1f Mpixel/s) on %u threads\n",

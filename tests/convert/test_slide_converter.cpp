@@ -46,8 +46,8 @@ WsiSeries series_of_sizes(const std::vector<std::pair<int, int>>& sizes) {
     WsiSeries series;
     for (const auto& [columns, rows] : sizes) {
         WsiLevel level;
-        level.total_columns = columns;
-        level.total_rows = rows;
+        level.grid.total_columns = columns;
+        level.grid.total_rows = rows;
         series.levels.push_back(level);
     }
     return series;

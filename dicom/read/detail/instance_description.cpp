@@ -57,8 +57,8 @@ void read_spacing(DcmItem& ds, InstanceDescription& d) {
     const auto& width = d.imaged_volume_width;
     const auto& height = d.imaged_volume_height;
     if (width && height) {
-        d.spacing_column = *width / d.total_columns;
-        d.spacing_row = *height / d.total_rows;
+        d.spacing_column = *width / d.grid.total_columns;
+        d.spacing_row = *height / d.grid.total_rows;
         d.notes.push_back("pixel spacing derived from Imaged Volume Width/Height");
         return;
     }
@@ -84,8 +84,8 @@ std::string frame_optical_path(DcmItem* groups) {
 }
 
 void place_tiled_full(const std::string& path, DcmItem& ds, InstanceDescription& d) {
-    const long across = (d.total_columns + d.tile_columns - 1) / d.tile_columns;
-    const long down = (d.total_rows + d.tile_rows - 1) / d.tile_rows;
+    const long across = d.grid.tiles_across();
+    const long down = d.grid.tiles_down();
     const long per_plane = across * down;
     const long paths = std::max<long>(1, long(d.optical_paths.size()));
     const long capacity = per_plane * d.focal_planes * paths;
@@ -110,7 +110,7 @@ void place_tiled_full(const std::string& path, DcmItem& ds, InstanceDescription&
 }
 
 void place_tiled_sparse(const std::string& path, DcmItem& ds, InstanceDescription& d) {
-    const int across = (d.total_columns + d.tile_columns - 1) / d.tile_columns;
+    const int across = d.grid.tiles_across();
     DcmItem* shared = get_item(ds, DCM_SharedFunctionalGroupsSequence);
     const std::string shared_path = frame_optical_path(shared);
     int outside = 0;
@@ -129,19 +129,19 @@ void place_tiled_sparse(const std::string& path, DcmItem& ds, InstanceDescriptio
                                                     " of a TILED_SPARSE image has no position in the "
                                                     "Plane Position (Slide) Sequence");
         }
-        if (*x < 1 || *y < 1 || *x > d.total_columns || *y > d.total_rows) {
+        if (*x < 1 || *y < 1 || *x > d.grid.total_columns || *y > d.grid.total_rows) {
             ++outside;
             continue;
         }
-        if ((*x - 1) % d.tile_columns != 0 || (*y - 1) % d.tile_rows != 0) {
+        if ((*x - 1) % d.grid.tile_columns != 0 || (*y - 1) % d.grid.tile_rows != 0) {
             throw Error(ErrorCode::Unsupported, path + ": frame " + std::to_string(f + 1) + " at column " +
                                                     std::to_string(*x) + ", row " + std::to_string(*y) +
-                                                    " is not on the " + std::to_string(d.tile_columns) + " x " +
-                                                    std::to_string(d.tile_rows) + " tile grid");
+                                                    " is not on the " + std::to_string(d.grid.tile_columns) + " x " +
+                                                    std::to_string(d.grid.tile_rows) + " tile grid");
         }
         FramePlacement p;
         p.frame = f;
-        p.tile_index = int((*y - 1) / d.tile_rows) * across + int((*x - 1) / d.tile_columns);
+        p.tile_index = int((*y - 1) / d.grid.tile_rows) * across + int((*x - 1) / d.grid.tile_columns);
         p.plane_key = get_double(*position, DCM_ZOffsetInSlideCoordinateSystem).value_or(0.0);
         p.optical_path = frame_optical_path(groups);
         if (p.optical_path.empty()) p.optical_path = shared_path;
@@ -204,32 +204,33 @@ InstanceDescription describe_instance(const std::string& path, PixelFormats form
     d.patient_id = get_string(ds, DCM_PatientID);
     d.patient_name = get_string(ds, DCM_PatientName);
 
-    d.tile_columns = int(get_int(ds, DCM_Columns).value_or(0));
-    d.tile_rows = int(get_int(ds, DCM_Rows).value_or(0));
+    d.grid.tile_columns = int(get_int(ds, DCM_Columns).value_or(0));
+    d.grid.tile_rows = int(get_int(ds, DCM_Rows).value_or(0));
     inst.number_of_frames = int(get_int(ds, DCM_NumberOfFrames).value_or(1));
     const auto total_columns = get_int(ds, DCM_TotalPixelMatrixColumns);
     const auto total_rows = get_int(ds, DCM_TotalPixelMatrixRows);
     if (total_columns && total_rows) {
         // Before anything is sized by them (a strip of a level is as wide as its matrix), and before the
         // int fields would truncate them; sides below 1 are the geometry check's below.
-        if (auto problem = check_image_size(std::max(d.tile_rows, 1), std::max(d.tile_columns, 1),
+        if (auto problem = check_image_size(std::max(d.grid.tile_rows, 1), std::max(d.grid.tile_columns, 1),
                                             std::max(*total_rows, 1L), std::max(*total_columns, 1L)))
             throw Error(error_code_of(problem->fault), path + ": " + problem->message());
-        d.total_columns = int(*total_columns);
-        d.total_rows = int(*total_rows);
+        d.grid.total_columns = int(*total_columns);
+        d.grid.total_rows = int(*total_rows);
     } else if (inst.number_of_frames == 1) {
-        d.total_columns = d.tile_columns;
-        d.total_rows = d.tile_rows;
+        d.grid.total_columns = d.grid.tile_columns;
+        d.grid.total_rows = d.grid.tile_rows;
         d.notes.push_back("no Total Pixel Matrix size: the single frame is the whole image");
     }
-    if (d.tile_columns <= 0 || d.tile_rows <= 0 || d.total_columns <= 0 || d.total_rows <= 0 ||
+    if (d.grid.tile_columns <= 0 || d.grid.tile_rows <= 0 || d.grid.total_columns <= 0 || d.grid.total_rows <= 0 ||
         inst.number_of_frames <= 0) {
-        throw Error(ErrorCode::CorruptData, path + ": geometry makes no sense (tile " + std::to_string(d.tile_columns) +
-                                                " x " + std::to_string(d.tile_rows) + ", total pixel matrix " +
-                                                std::to_string(d.total_columns) + " x " + std::to_string(d.total_rows) +
-                                                ", " + std::to_string(inst.number_of_frames) + " frames)");
+        throw Error(ErrorCode::CorruptData,
+                    path + ": geometry makes no sense (tile " + std::to_string(d.grid.tile_columns) + " x " +
+                        std::to_string(d.grid.tile_rows) + ", total pixel matrix " +
+                        std::to_string(d.grid.total_columns) + " x " + std::to_string(d.grid.total_rows) + ", " +
+                        std::to_string(inst.number_of_frames) + " frames)");
     }
-    if (auto problem = check_image_size(d.tile_rows, d.tile_columns, d.total_rows, d.total_columns))
+    if (auto problem = check_image_size(d.grid.tile_rows, d.grid.tile_columns, d.grid.total_rows, d.grid.total_columns))
         throw Error(error_code_of(problem->fault), path + ": " + problem->message());
     // Every frame takes at least an item header (8 bytes) of the file: a count beyond that is no file's, and
     // placing its frames would allocate without bound.

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "dicom/core/tile_grid.hpp"
 #include "dicom/core/wsi_level.hpp"
 
 namespace scalestain {
@@ -25,7 +26,7 @@ struct InstanceDescription {
     std::string study_uid, series_uid, frame_of_reference_uid;
     std::string container_identifier, series_description, study_description, patient_id, patient_name;
     bool has_specimen_description = false;
-    int total_columns = 0, total_rows = 0, tile_columns = 0, tile_rows = 0;
+    TileGrid grid;  // handed on whole to the level or layout built from this instance
     int bits_allocated = 8, bits_stored = 8, samples_per_pixel = 3;
     std::optional<double> spacing_row, spacing_column, origin_x, origin_y;
     std::optional<double> imaged_volume_width, imaged_volume_height;  // mm, as stated (FL)

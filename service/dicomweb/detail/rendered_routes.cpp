@@ -63,11 +63,13 @@ Picture frame_of(InstanceFrames& frames, const ImageLayout& layout, int n) {
 
 // The whole image of an instance: every tile of its first focal plane and optical path in place.
 Picture whole_image(InstanceFrames& frames, const ImageLayout& layout) {
-    Picture canvas = blank_picture(frames.samples_per_pixel() == 3, layout.total_columns, layout.total_rows);
-    for (int row = 0; row < layout.tiles_down(); ++row) {
-        for (int col = 0; col < layout.tiles_across(); ++col) {
-            const int n = layout.tile_frames[std::size_t(row) * std::size_t(layout.tiles_across()) + std::size_t(col)];
-            if (n > 0) paste(frame_of(frames, layout, n), canvas, col * layout.tile_columns, row * layout.tile_rows);
+    Picture canvas = blank_picture(frames.samples_per_pixel() == 3, layout.grid.total_columns, layout.grid.total_rows);
+    for (int row = 0; row < layout.grid.tiles_down(); ++row) {
+        for (int col = 0; col < layout.grid.tiles_across(); ++col) {
+            const int n =
+                layout.tile_frames[std::size_t(row) * std::size_t(layout.grid.tiles_across()) + std::size_t(col)];
+            if (n > 0)
+                paste(frame_of(frames, layout, n), canvas, col * layout.grid.tile_columns, row * layout.grid.tile_rows);
         }
     }
     return canvas;
@@ -106,7 +108,7 @@ HttpResponse answer(const HttpRequest& request, const std::string& etag_source, 
 }
 
 std::uint64_t pixels_of(const ImageLayout& layout) {
-    return std::uint64_t(layout.total_columns) * std::uint64_t(layout.total_rows);
+    return std::uint64_t(layout.grid.total_columns) * std::uint64_t(layout.grid.total_rows);
 }
 
 }  // namespace
@@ -138,8 +140,9 @@ HttpResponse RenderedRoutes::instance(const HttpRequest& request) {
     const ImageLayout& layout = *held;
     if (pixels_of(layout) > max_pixels_)
         throw Error(ErrorCode::InvalidArgument,
-                    "the instance is " + std::to_string(layout.total_columns) + " x " +
-                        std::to_string(layout.total_rows) + " pixels, more than the " + std::to_string(max_pixels_) +
+                    "the instance is " + std::to_string(layout.grid.total_columns) + " x " +
+                        std::to_string(layout.grid.total_rows) + " pixels, more than the " +
+                        std::to_string(max_pixels_) +
                         " rendered whole: ask for its frames (frames/{n}/rendered) or the series' thumbnail");
     return answer(request, instance.sha256 + "-r", kImmutable, std::nullopt,
                   [&] { return shown(whole_image(*frames_.get(instance.path), layout), layout); });

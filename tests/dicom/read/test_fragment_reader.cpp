@@ -65,7 +65,7 @@ RgbImage whole(const std::string& path) {
     const WsiSeries series = read_single_series({path});
     const WsiLevel& level = series.levels.front();
     FrameSource source;
-    RgbImage image(level.total_columns, level.total_rows);
+    RgbImage image(level.grid.total_columns, level.grid.total_rows);
     EXPECT_EQ(source.read_region(level, 0, 0, image.view()), 0) << path;
     return image;
 }

@@ -17,7 +17,7 @@ WsiLevel base_level(const std::string& path) { return read_single_series({path})
 
 RgbImage read_whole(const WsiLevel& level) {
     FrameSource source;
-    RgbImage image(level.total_columns, level.total_rows);
+    RgbImage image(level.grid.total_columns, level.grid.total_rows);
     source.read_region(level, 0, 0, image.view());
     return image;
 }

@@ -32,7 +32,7 @@ WsiLevel base_level(const std::vector<std::string>& paths) {
 // The whole total pixel matrix of a level; counts broken frames into *broken when given.
 RgbImage read_whole(const WsiLevel& level, int* broken = nullptr, FrameSource::ProblemHandler handler = {}) {
     FrameSource source(std::move(handler));
-    RgbImage image(level.total_columns, level.total_rows);
+    RgbImage image(level.grid.total_columns, level.grid.total_rows);
     const int b = source.read_region(level, 0, 0, image.view());
     if (broken) *broken = b;
     return image;
@@ -236,9 +236,9 @@ TEST(FrameSource, RealSeriesLabelledRgbButYCbCrCodedLooksLikeHe) {
     for (const WsiLevel& level : s.levels) {
         int broken = -1;
         const MeanColour m = mean_colour(read_whole(level, &broken));
-        EXPECT_EQ(broken, 0) << level.total_columns;
+        EXPECT_EQ(broken, 0) << level.grid.total_columns;
         // Read as RGB the YCbCr samples would give green (G far above R).
-        EXPECT_GT(m.r, m.g) << "level " << level.total_columns << " x " << level.total_rows;
+        EXPECT_GT(m.r, m.g) << "level " << level.grid.total_columns << " x " << level.grid.total_rows;
     }
 }
 

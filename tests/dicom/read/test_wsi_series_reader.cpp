@@ -40,12 +40,12 @@ TEST(WsiSeriesReader, DescribesUncompressedLevel) {
     EXPECT_FALSE(s.has_specimen_description);
     ASSERT_EQ(s.levels.size(), 1u);
     const WsiLevel& l = s.levels[0];
-    EXPECT_EQ(l.total_columns, 957);
-    EXPECT_EQ(l.total_rows, 715);
-    EXPECT_EQ(l.tile_columns, 256);
-    EXPECT_EQ(l.tile_rows, 256);
-    EXPECT_EQ(l.tiles_across(), 4);  // ceil(957 / 256)
-    EXPECT_EQ(l.tiles_down(), 3);    // ceil(715 / 256)
+    EXPECT_EQ(l.grid.total_columns, 957);
+    EXPECT_EQ(l.grid.total_rows, 715);
+    EXPECT_EQ(l.grid.tile_columns, 256);
+    EXPECT_EQ(l.grid.tile_rows, 256);
+    EXPECT_EQ(l.grid.tiles_across(), 4);  // ceil(957 / 256)
+    EXPECT_EQ(l.grid.tiles_down(), 3);    // ceil(715 / 256)
     EXPECT_EQ(l.number_of_frames, 12);
     EXPECT_EQ(l.transfer_syntax_uid, "1.2.840.10008.1.2.1");
     EXPECT_EQ(l.photometric_interpretation, "RGB");
@@ -259,11 +259,11 @@ TEST(WsiSeriesReader, RealSeriesOfTwelveLevels) {
         GTEST_SKIP() << "shared data folder " << slide_files::shared_path("cmu1_small_region_series") << " absent";
     const WsiSeries s = read_single_series({slide_files::shared_path("cmu1_small_region_series")});
     ASSERT_EQ(s.levels.size(), 12u);
-    EXPECT_EQ(s.levels[0].total_columns, 2220);
-    EXPECT_EQ(s.levels[0].total_rows, 2967);
-    EXPECT_EQ(s.levels[0].tiles_across() * s.levels[0].tiles_down(), 30);
-    EXPECT_EQ(s.levels[1].total_columns, 1110);
-    EXPECT_EQ(s.levels[11].total_columns, 1);
+    EXPECT_EQ(s.levels[0].grid.total_columns, 2220);
+    EXPECT_EQ(s.levels[0].grid.total_rows, 2967);
+    EXPECT_EQ(s.levels[0].grid.tiles_across() * s.levels[0].grid.tiles_down(), 30);
+    EXPECT_EQ(s.levels[1].grid.total_columns, 1110);
+    EXPECT_EQ(s.levels[11].grid.total_columns, 1);
     EXPECT_EQ(s.frame_of_reference_uids.size(), 12u);  // every level has its own
     EXPECT_TRUE(has_note_containing(s.notes, "Frame of Reference"));
     EXPECT_EQ(s.representative_path, slide_files::shared_path("cmu1_small_region_series/level-0-frames-0-30.dcm"));
@@ -277,8 +277,8 @@ TEST(WsiSeriesReader, NonStandardFileIsReadLeniently) {
     const WsiSeries s = read_single_series({slide_files::shared_path("pathml_small_dicom.dcm")});
     ASSERT_EQ(s.levels.size(), 1u);
     const WsiLevel& l = s.levels[0];
-    EXPECT_EQ(l.total_columns, 3236);
-    EXPECT_EQ(l.total_rows, 2638);
+    EXPECT_EQ(l.grid.total_columns, 3236);
+    EXPECT_EQ(l.grid.total_rows, 2638);
     EXPECT_EQ(l.number_of_frames, 42);  // 7 x 6 tiles of 500
     EXPECT_EQ(l.organization, TileOrganization::TiledFull);
     EXPECT_TRUE(has_note_containing(l.notes, "no Image Type value 3"));

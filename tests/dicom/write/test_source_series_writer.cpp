@@ -108,8 +108,8 @@ void check_series(const SourceSeriesSpec& spec, const std::vector<SourceInstance
     for (std::size_t l = 0; l < spec.levels.size(); ++l) {
         const WsiLevel& level = series.levels[l];
         SCOPED_TRACE("level " + std::to_string(l));
-        EXPECT_EQ(level.total_columns, spec.levels[l].columns);
-        EXPECT_EQ(level.total_rows, spec.levels[l].rows);
+        EXPECT_EQ(level.grid.total_columns, spec.levels[l].columns);
+        EXPECT_EQ(level.grid.total_rows, spec.levels[l].rows);
         ASSERT_TRUE(level.pixel_spacing_row_mm.has_value());
         // Every level covers the base level's extent: spacing = extent / pixels (not base spacing x downsample,
         // which makes odd-sized levels cover more than the slide).
@@ -123,15 +123,15 @@ void check_series(const SourceSeriesSpec& spec, const std::vector<SourceInstance
         EXPECT_EQ(level.frame_of_reference_uid, uids.frame_of_reference_uid);
         EXPECT_EQ(level.organization, spec.sparse ? TileOrganization::TiledSparse : TileOrganization::TiledFull);
         int max_error = 0;
-        for (int row = 0; row < level.tiles_down(); ++row)
-            for (int col = 0; col < level.tiles_across(); ++col) {
+        for (int row = 0; row < level.grid.tiles_down(); ++row)
+            for (int col = 0; col < level.grid.tiles_across(); ++col) {
                 const bool present = !(spec.sparse && skipped(col, row));
                 ASSERT_EQ(level.tile(col, row).present(), present) << "tile " << col << "," << row;
                 if (!present) continue;
                 source.read_tile(level, col, row, tile.view());
                 // Pixels past the matrix are padding, whatever the frame holds there.
-                const int inside_w = std::min(spec.tile_columns, level.total_columns - col * spec.tile_columns);
-                const int inside_h = std::min(spec.tile_rows, level.total_rows - row * spec.tile_rows);
+                const int inside_w = std::min(spec.tile_columns, level.grid.total_columns - col * spec.tile_columns);
+                const int inside_h = std::min(spec.tile_rows, level.grid.total_rows - row * spec.tile_rows);
                 for (int y = 0; y < inside_h; ++y)
                     for (int x = 0; x < inside_w; ++x) {
                         const Rgb8 e = expected_pixel(int(l), col * spec.tile_columns + x, row * spec.tile_rows + y);
