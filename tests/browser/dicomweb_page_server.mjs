@@ -1,10 +1,12 @@
-// What the browser tests share: a small HTTP server on a free loopback port that serves page/ and the pinned
-// npm packages and forwards /dicom-web/ to a DICOMweb server (one origin: no CORS), counting the page's
-// DICOMweb traffic; the wait for a rendered view; the decoding of a screenshot.
+// What the dicom-microscopy-viewer checks (viewer_test.mjs, parametric_map_test.mjs) share: a small HTTP server
+// on a free loopback port that serves page/ and the pinned npm packages and forwards /dicom-web/ to a DICOMweb
+// server (one origin: no CORS), counting the page's DICOMweb traffic; how a check runs in Chromium and reports
+// PASS or FAIL; the wait for a rendered view; the decoding of a screenshot; the positions checked in it.
 import fs from 'node:fs'
 import http from 'node:http'
 import path from 'node:path'
 import { fileURLToPath } from 'node:url'
+import { chromium } from 'playwright-core'
 
 const here = path.dirname(fileURLToPath(import.meta.url))
 
@@ -12,7 +14,6 @@ const STATIC = {
   '/': path.join(here, 'page', 'index.html'),
   '/viewer-page.js': path.join(here, 'page', 'viewer-page.js'),
   '/page-common.js': path.join(here, 'page', 'page-common.js'),
-  '/parametric-map.html': path.join(here, 'page', 'parametric-map.html'),
   '/parametric-map-page.js': path.join(here, 'page', 'parametric-map-page.js'),
   '/lib/dicomweb-client.js': path.join(here, 'node_modules', 'dicomweb-client', 'build', 'dicomweb-client.js'),
 }
@@ -72,6 +73,74 @@ export function startServer(orthancUrl) {
 }
 
 export const sleep = (ms) => new Promise((r) => setTimeout(r, ms))
+
+const VIEWPORT = { width: 1024, height: 768 }
+
+// The command line: --name value pairs over the defaults; every name in `required` must be given.
+function parseArgs(argv, required) {
+  const args = { chromium: '/usr/bin/chromium', timeout: '90', 'min-peak': '0.5' }
+  for (let i = 0; i < argv.length; i += 2) {
+    if (!argv[i].startsWith('--') || argv[i + 1] === undefined) throw new Error(`bad argument ${argv[i]}`)
+    args[argv[i].slice(2)] = argv[i + 1]
+  }
+  for (const key of required) {
+    if (!args[key]) throw new Error(`--${key} is required`)
+  }
+  return args
+}
+
+// Runs one check and ends the process with its verdict: the command line (the names in `required` must be
+// given), the page server in front of --orthanc, Chromium (--chromium, WebGL by SwiftShader) with a page that
+// collects the browser's console, then check({ args, browser, page, traffic, port, deadline }), which opens
+// the test page and returns { problems, passed }. Problems print the console's last 40 lines and FAIL with
+// every problem, exit 1; none print PASS with `passed`, exit 0. An exception (a bad argument too) is a FAIL.
+export function runCheck(required, check) {
+  const run = async () => {
+    const args = parseArgs(process.argv.slice(2), required)
+    const deadline = Date.now() + Number(args.timeout) * 1000
+    const { server, traffic, port } = await startServer(args.orthanc)
+    const browser = await chromium.launch({
+      executablePath: args.chromium,
+      args: ['--use-gl=swiftshader', '--enable-unsafe-swiftshader', '--no-sandbox'],
+    })
+    const consoleLines = []
+    try {
+      const page = await browser.newPage({ viewport: VIEWPORT })
+      page.on('console', (m) => { if (!m.text().startsWith('[INFO]')) consoleLines.push(`${m.type()}: ${m.text()}`) })
+      page.on('requestfailed', (r) => consoleLines.push(`requestfailed: ${r.url()}`))
+      page.on('worker', (w) => consoleLines.push(`worker: ${w.url()}`))
+      page.on('pageerror', (e) => consoleLines.push(`pageerror: ${e.message}`))
+      const { problems, passed } = await check({ args, browser, page, traffic, port, deadline })
+      if (problems.length) {
+        console.log(`browser console (last 40 lines):\n  ${consoleLines.slice(-40).join('\n  ')}`)
+        console.log(`FAIL: ${problems.join('\n  ')}`)
+        return 1
+      }
+      console.log(`PASS: ${passed}`)
+      return 0
+    } finally {
+      await browser.close()
+      server.close()
+    }
+  }
+  run().then((code) => process.exit(code), (error) => {
+    console.log(`FAIL: ${error && error.stack ? error.stack : error}`)
+    process.exit(1)
+  })
+}
+
+// What the page's DICOMweb traffic shows wrong: failed frame requests, files the page asked for and was not served.
+export function trafficProblems(traffic) {
+  const problems = []
+  if (traffic.frameErrors.length) problems.push(`frame requests failed: ${traffic.frameErrors.slice(0, 5).join(', ')}`)
+  if (traffic.unknown.length) problems.push(`the page asked for files not served: ${traffic.unknown.join(', ')}`)
+  return problems
+}
+
+export function median(values) {
+  const sorted = [...values].sort((a, b) => a - b)
+  return sorted.length ? sorted[Math.floor(sorted.length / 2)] : NaN
+}
 
 export async function waitRendered(page, traffic, deadline) {
   // Rendered: the page got past its setup, the map fired rendercomplete after frames were fetched, and no
@@ -135,4 +204,33 @@ export function pointsToCheck(sourceObjects, slide, minPeak) {
     for (let col = step / 2; col < w; col += step) if (far(col, row)) background.push([col, row])
   }
   return { corners, strong, background, f }
+}
+
+// The page's view of pointsToCheck's points (window.viewerGeometry of corners, strong objects' centres,
+// background, in that order), or null when the viewer was not set up.
+export function viewGeometry(page, points) {
+  const asked = [...points.corners, ...points.strong.map((o) => [o.x, o.y]), ...points.background]
+  return page.evaluate((q) => (window.viewerGeometry ? window.viewerGeometry(q) : null), asked)
+}
+
+// viewGeometry's answer in a screenshot's pixels (the page's CSS pixels times its device pixel ratio) of
+// width x height: the corners, centres and background points; the viewer's controls drawn over the image and
+// `inside`, true where a position is in the screenshot and clear of them; screenshot pixels per base level
+// pixel of the displayed series.
+export function inScreenshot(geometry, points, width, height) {
+  const scale = geometry.devicePixelRatio
+  const mapped = geometry.points.map(([x, y]) => [x * scale, y * scale])
+  const corners = mapped.slice(0, 4)
+  const controls = geometry.controls.map((r) => r.map((v) => v * scale))
+  const underControl = (x, y) => controls.some(([l, t, r, b]) => x >= l - 2 && x <= r + 2 && y >= t - 2 && y <= b + 2)
+  return {
+    corners,
+    centres: mapped.slice(4, 4 + points.strong.length),
+    background: mapped.slice(4 + points.strong.length),
+    controls,
+    underControl,
+    inside: (x, y) => x >= 1 && y >= 1 && x < width - 1 && y < height - 1 && !underControl(x, y),
+    screenPerBase: Math.hypot(corners[1][0] - corners[0][0], corners[1][1] - corners[0][1]) /
+      (points.corners[1][0] - points.corners[0][0]),
+  }
 }

@@ -1,7 +1,7 @@
 // A Scale Stain Parametric Map overlaid by dicom-microscopy-viewer (the library behind Slim) on its source
 // slide in Debian's Chromium, driven by playwright-core, and checked on the screenshots' pixels.
 //
-// page/parametric-map.html shows the source's VOLUME levels and the map (addParameterMappings, then
+// page/index.html?page=parametric-map shows the source's VOLUME levels and the map (addParameterMappings, then
 // showParameterMapping with --opacity and a palette: stored 0 transparent, any other value --colour). Two
 // screenshots of the same view are taken once rendering is done: with the overlay and without it. With
 // the ground truth's strongly stained objects (peak concentration >= --min-peak, large enough to see)
@@ -18,49 +18,22 @@
 // node parametric_map_test.mjs --orthanc URL --study UID --source UID --map UID --truth ground_truth.json
 //   --width W --height H --opacity F --colour R,G,B --screenshot PREFIX [--chromium PATH] [--timeout SECONDS]
 import fs from 'node:fs'
-import { chromium } from 'playwright-core'
-import { decodeScreenshot, pointsToCheck, sleep, startServer, waitRendered } from './dicomweb_page_server.mjs'
+import { decodeScreenshot, inScreenshot, median, pointsToCheck, runCheck, sleep, trafficProblems, viewGeometry,
+  waitRendered } from './dicomweb_page_server.mjs'
 
-const VIEWPORT = { width: 1024, height: 768 }
 const OBJECT_TOLERANCE = 16
 const OBJECT_SHARE = 0.9
 const MIN_SHIFT = 20
 const BACKGROUND_TOLERANCE = 3
 const BACKGROUND_SHARE = 0.98
 
-function parseArgs(argv) {
-  const args = { chromium: '/usr/bin/chromium', timeout: '90', 'min-peak': '0.5' }
-  for (let i = 0; i < argv.length; i += 2) {
-    if (!argv[i].startsWith('--') || argv[i + 1] === undefined) throw new Error(`bad argument ${argv[i]}`)
-    args[argv[i].slice(2)] = argv[i + 1]
-  }
-  for (const key of ['orthanc', 'study', 'source', 'map', 'truth', 'width', 'height', 'opacity', 'colour', 'screenshot']) {
-    if (!args[key]) throw new Error(`--${key} is required`)
-  }
-  return args
-}
-
-function median(values) {
-  const sorted = [...values].sort((a, b) => a - b)
-  return sorted.length ? sorted[Math.floor(sorted.length / 2)] : NaN
-}
-
 function checkOverlay(withMap, without, geometry, points, opacity, colour) {
   const problems = []
-  const scale = geometry.devicePixelRatio
-  const mapped = geometry.points.map(([x, y]) => [x * scale, y * scale])
-  const corners = mapped.slice(0, 4)
-  const centres = mapped.slice(4, 4 + points.strong.length)
-  const background = mapped.slice(4 + points.strong.length)
-  const controls = geometry.controls.map((r) => r.map((v) => v * scale))
-  const underControl = (x, y) => controls.some(([l, t, r, b]) => x >= l - 2 && x <= r + 2 && y >= t - 2 && y <= b + 2)
-  const inside = (x, y) => x >= 1 && y >= 1 && x < withMap.width - 1 && y < withMap.height - 1 && !underControl(x, y)
+  const { centres, background, inside, screenPerBase } = inScreenshot(geometry, points, withMap.width, withMap.height)
   const rgb = (image, x, y) => {
     const i = 3 * (Math.round(y) * image.width + Math.round(x))
     return [image.data[i], image.data[i + 1], image.data[i + 2]]
   }
-  const screenPerBase = Math.hypot(corners[1][0] - corners[0][0], corners[1][1] - corners[0][1]) /
-    (points.corners[1][0] - points.corners[0][0])
   const summary = { screenPerBase: Number(screenPerBase.toFixed(3)) }
 
   const seen = []
@@ -107,28 +80,16 @@ function checkOverlay(withMap, without, geometry, points, opacity, colour) {
   return { problems, summary }
 }
 
-async function main() {
-  const args = parseArgs(process.argv.slice(2))
-  const truth = JSON.parse(fs.readFileSync(args.truth, 'utf8'))
-  const slide = { width: Number(args.width), height: Number(args.height), mapWidth: Number(args.width),
-    mapHeight: Number(args.height) }
-  const opacity = Number(args.opacity)
-  const colour = args.colour.split(',').map(Number)
-  const deadline = Date.now() + Number(args.timeout) * 1000
-  const { server, traffic, port } = await startServer(args.orthanc)
-  const browser = await chromium.launch({
-    executablePath: args.chromium,
-    args: ['--use-gl=swiftshader', '--enable-unsafe-swiftshader', '--no-sandbox'],
-  })
-  const consoleLines = []
-  let code = 1
-  try {
-    const page = await browser.newPage({ viewport: VIEWPORT })
-    page.on('console', (m) => { if (!m.text().startsWith('[INFO]')) consoleLines.push(`${m.type()}: ${m.text()}`) })
-    page.on('pageerror', (e) => consoleLines.push(`pageerror: ${e.message}`))
-    const query = new URLSearchParams({ study: args.study, source: args.source, map: args.map, opacity: args.opacity,
-      colour: args.colour })
-    await page.goto(`http://127.0.0.1:${port}/parametric-map.html?${query}`, { timeout: 60000 })
+runCheck(['orthanc', 'study', 'source', 'map', 'truth', 'width', 'height', 'opacity', 'colour', 'screenshot'],
+  async ({ args, browser, page, traffic, port, deadline }) => {
+    const truth = JSON.parse(fs.readFileSync(args.truth, 'utf8'))
+    const slide = { width: Number(args.width), height: Number(args.height), mapWidth: Number(args.width),
+      mapHeight: Number(args.height) }
+    const opacity = Number(args.opacity)
+    const colour = args.colour.split(',').map(Number)
+    const query = new URLSearchParams({ page: 'parametric-map', study: args.study, source: args.source, map: args.map,
+      opacity: args.opacity, colour: args.colour })
+    await page.goto(`http://127.0.0.1:${port}/?${query}`, { timeout: 60000 })
     const state = await waitRendered(page, traffic, deadline)
     await sleep(500)
     const withPng = await page.screenshot({ path: `${args.screenshot}-overlay.png` })
@@ -146,16 +107,14 @@ async function main() {
     await sleep(1000)
     const withoutPng = await page.screenshot({ path: `${args.screenshot}-source.png` })
     const points = pointsToCheck(truth.dab_objects, slide, Number(args['min-peak']))
-    const asked = [...points.corners, ...points.strong.map((o) => [o.x, o.y]), ...points.background]
-    const geometry = await page.evaluate((q) => (window.viewerGeometry ? window.viewerGeometry(q) : null), asked)
+    const geometry = await viewGeometry(page, points)
     if (geometry) geometry.controls.push(...shownControls)
     const final = await page.evaluate(() => window.viewerState)
     console.log(`viewer: ${final.images} source images, ${final.mappings} mappings, events [${final.events.join('; ')}], ` +
       `${traffic.requests} DICOMweb requests (${frames} frames with the overlay shown); screenshots ${args.screenshot}-*.png`)
     const problems = [...final.errors]
     if (final.mappings < 1) problems.push('the viewer made no parameter mapping of the Parametric Map')
-    if (traffic.frameErrors.length) problems.push(`frame requests failed: ${traffic.frameErrors.slice(0, 5).join(', ')}`)
-    if (traffic.unknown.length) problems.push(`the page asked for files not served: ${traffic.unknown.join(', ')}`)
+    problems.push(...trafficProblems(traffic))
     if (geometry && !problems.length) {
       const result = checkOverlay(await decodeScreenshot(browser, withPng, true),
         await decodeScreenshot(browser, withoutPng, true), geometry, points, opacity, colour)
@@ -164,22 +123,6 @@ async function main() {
     } else if (!geometry) {
       problems.push('the viewer was not set up (no view geometry)')
     }
-    if (problems.length) {
-      console.log(`browser console (last 40 lines):\n  ${consoleLines.slice(-40).join('\n  ')}`)
-      console.log(`FAIL: ${problems.join('\n  ')}`)
-    } else {
-      console.log(`PASS: the Parametric Map overlays the stained objects in ${args.colour} at opacity ${opacity}, ` +
-        'the background stays the source\'s')
-      code = 0
-    }
-  } finally {
-    await browser.close()
-    server.close()
-  }
-  return code
-}
-
-main().then((code) => process.exit(code), (error) => {
-  console.log(`FAIL: ${error && error.stack ? error.stack : error}`)
-  process.exit(1)
-})
+    return { problems, passed: `the Parametric Map overlays the stained objects in ${args.colour} at opacity ${opacity}, ` +
+      'the background stays the source\'s' }
+  })

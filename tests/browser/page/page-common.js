@@ -1,7 +1,7 @@
 // What the test pages share: window.viewerState (how far the page got, for the test driver) with note and
 // failed, window.viewerGeometry (page positions of base level pixel positions through an OpenLayers map of
-// dicom-microscopy-viewer, and the viewer's controls drawn over the image), and how a page runs.
-/* exported note, failed, viewerGeometryOf, exposeViewer, runPage */
+// dicom-microscopy-viewer, and the viewer's controls drawn over the image), which page script runs and how.
+/* exported note, failed, viewerGeometryOf, exposeViewer, runPage, loadPageScript */
 window.viewerState = { status: 'starting', errors: [], events: [], rendercomplete: 0, images: 0 }
 
 function note(message) {
@@ -60,4 +60,18 @@ function runPage(main) {
   })
   window.addEventListener('unhandledrejection', (event) => failed(`page: ${event.reason}`))
   main().catch((error) => failed(error && error.stack ? error.stack : error))
+}
+
+// index.html serves every check: ?page=NAME loads NAME-page.js (viewer: one series; parametric-map: a
+// Parametric Map over its slide), which sets the title and calls runPage.
+function loadPageScript() {
+  const name = new URLSearchParams(window.location.search).get('page')
+  if (!/^[a-z-]+$/.test(name || '')) {
+    failed(`no page script named: ?page=${name}`)
+    return
+  }
+  const script = document.createElement('script')
+  script.src = `/${name}-page.js`
+  script.onerror = () => failed(`page script ${script.src} did not load`)
+  document.body.appendChild(script)
 }

@@ -1,12 +1,13 @@
-// Shows a source slide (?study=UID&source=UID) and overlays a Parametric Map series (&map=UID) on it the
-// way Slim does: the slide's VOLUME instances in a VolumeImageViewer with every optical path shown, the
-// map's instances given to addParameterMappings, each mapping shown with showParameterMapping at an
-// opacity (&opacity=, the blending factor) and a palette (&colour=R,G,B): stored value 0 transparent,
-// every other value the colour, once the viewer's map has its container (see below).
+// Shows a source slide (index.html?page=parametric-map&study=UID&source=UID) and overlays a Parametric Map
+// series (&map=UID) on it the way Slim does: the slide's VOLUME instances in a VolumeImageViewer with every
+// optical path shown, the map's instances given to addParameterMappings, each mapping shown with
+// showParameterMapping at an opacity (&opacity=, the blending factor) and a palette (&colour=R,G,B): stored
+// value 0 transparent, every other value the colour, once the viewer's map has its container (see below).
 // window.setOverlay(visible) shows or hides the mappings, so that the test driver can compare the same view
 // with and without them; window.viewerState and window.viewerGeometry as in viewer-page.js.
 /* global DICOMwebClient, dicomMicroscopyViewer, note, failed, exposeViewer, runPage */
 window.viewerState.mappings = 0
+document.title = 'Scale Stain Parametric Map over its slide in dicom-microscopy-viewer'
 
 // Orthanc writes BulkDataURIs (the source's ICC profile) against its own address; the page reaches
 // DICOMweb through its own origin (as Slim does behind a reverse proxy), so they are rewritten to it.

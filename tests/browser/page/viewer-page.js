@@ -1,9 +1,12 @@
-// Displays one series (?study=UID&series=UID) from the DICOMweb server behind /dicom-web the way Slim does:
-// dicomweb-client retrieves the series metadata, every VOLUME/THUMBNAIL instance becomes a
-// VLWholeSlideMicroscopyImage, a VolumeImageViewer renders them and every optical path is shown.
+// Displays one series (index.html?page=viewer&study=UID&series=UID) from the DICOMweb server behind
+// /dicom-web the way Slim does: dicomweb-client retrieves the series metadata, every VOLUME/THUMBNAIL
+// instance becomes a VLWholeSlideMicroscopyImage, a VolumeImageViewer renders them and every optical path
+// is shown.
 // window.viewerState tells the test driver how far it got; window.viewerGeometry() maps base-level pixel
 // positions of the slide to positions in the page, from the OpenLayers view's extent.
 /* global DICOMwebClient, dicomMicroscopyViewer, note, failed, exposeViewer, runPage */
+
+document.title = 'Scale Stain map in dicom-microscopy-viewer'
 
 async function main() {
   const params = new URLSearchParams(window.location.search)
