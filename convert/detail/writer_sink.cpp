@@ -39,16 +39,26 @@ void WriterSink::write_tile(const PyramidTile& tile) {
     GrayImage copy(tile.pixels.width(), tile.pixels.height());
     copy_pixels<std::uint8_t>(tile.pixels, copy.view());
     std::unique_lock lock(mutex_);
-    space_.wait(lock, [this] { return queue_.size() < kMaxQueued || failure_; });
+    if (queue_.size() >= kMaxQueued && !failure_) {
+        ++space_waiters_;
+        space_.wait(lock, [this] { return queue_.size() < kMaxQueued || failure_; });
+        --space_waiters_;
+    }
     if (failure_) std::rethrow_exception(failure_);
     queue_.push_back({tile.level - first_level_, std::move(copy), {}, false});
     ++tiles;
-    work_.notify_one();
+    // Encoders are woken a batch at a time: one woken per tile preempted the threads decoding the slide on
+    // every tile (three context switches per tile, with the writer). An awake encoder takes every tile
+    // queued before it sleeps again; drain() wakes them for the last ones.
+    if (front_sequence_ + queue_.size() - next_to_encode_ >= kWakeBatch) work_.notify_one();
 }
 
 void WriterSink::drain() {
     std::unique_lock lock(mutex_);
+    work_.notify_all();
+    ++space_waiters_;
     space_.wait(lock, [this] { return (queue_.empty() && !writing_) || failure_; });
+    --space_waiters_;
     if (failure_) std::rethrow_exception(failure_);
 }
 
@@ -80,7 +90,8 @@ void WriterSink::encode_loop(DerivedTileEncoder& encoder) {
             continue;
         }
         item.ready = true;
-        encoded_.notify_all();
+        // Only the front tile lets the writer go on; it writes every ready tile behind it without waiting.
+        if (&item == &queue_.front()) encoded_.notify_one();
     }
 }
 
@@ -103,7 +114,7 @@ void WriterSink::write_loop() {
         lock.lock();
         writing_ = false;
         if (error) fail(error);
-        space_.notify_all();
+        if (space_waiters_ > 0) space_.notify_all();
     }
 }
 

@@ -39,6 +39,7 @@ public:
 
 private:
     static constexpr std::size_t kMaxQueued = 64;
+    static constexpr std::size_t kWakeBatch = 8;  // tiles queued and not taken that wake an encoder
     struct Item {
         int level;
         GrayImage pixels;
@@ -60,6 +61,7 @@ private:
     std::uint64_t front_sequence_ = 0;  // sequence number of queue_.front()
     std::uint64_t next_to_encode_ = 0;  // sequence number of the first item no encoder has taken
     bool writing_ = false;              // the writer thread holds an item taken off the queue
+    int space_waiters_ = 0;             // threads in space_.wait: the writer wakes them only if there are
     bool stopping_ = false;
     std::exception_ptr failure_;
     std::vector<DerivedTileEncoder> encoders_;

@@ -3,7 +3,7 @@
 # pyramid, two of them of real tissue texture tiled and mirrored by `scalestain synth --texture`, as real
 # scans in bytes per pixel:
 # - "ki67": the real Ki-67 scan in tests/data/ihc (a nuclear stain: DAB in a minority of nuclei), JPEG
-#   quality 90, about 0.6 byte per pixel; its texture is made by tests/bench/ki67_texture.py;
+#   quality 97, about 0.5 byte per pixel; its texture is made by tests/bench/ki67_texture.py;
 # - "tissue": tests/data/skimage_ihc.png (FHL2, a cytoplasmic H-DAB stain: DAB nearly everywhere, the worst
 #   case for the map's codec), JPEG quality 95, about 0.7 byte per pixel;
 # - "sparse": the synthetic IHC slide (mostly glass, sparse DAB objects, 0.2 byte per pixel).
@@ -55,7 +55,7 @@ for slide in ${SLIDES:-ki67 tissue sparse}; do
   case $slide in
     ki67)
       [[ -f $work/ki67.png ]] || /usr/bin/python3 "$root/tests/bench/ki67_texture.py" "$work/ki67.png"
-      args=(--texture "$work/ki67.png" --quality 90) ;;
+      args=(--texture "$work/ki67.png" --quality 97) ;;
     tissue) args=(--texture "$root/tests/data/skimage_ihc.png" --quality 95) ;;
     sparse) args=(--seed 1 --density 20) ;;
     *) echo "unknown slide $slide" >&2; exit 64 ;;
@@ -67,7 +67,8 @@ for slide in ${SLIDES:-ki67 tissue sparse}; do
   decoded=$(tail -n 1 "$work/out.log")
   read -r floor_s _ < <(median_of - "$decode_only" --threads "$threads" --deconvolve "$work/slide")
   awk -v n="$size" -v b="$src_bytes" -v slide="$slide" -v d="$decoded" -v f="$floor_s" -v ds="$dec_s" 'BEGIN {
-    printf "\n%s slide: source %.1f MiB, %.2f byte (all levels) per base pixel\n  %s\n", slide, b / 1048576, b / (n * n), d
+    printf "\n%s slide: source %.1f MiB, %.2f byte (all levels) per base pixel\n", slide, b / 1048576, b / (n * n)
+    printf "  decode-only: %.2f s (the last run: %s)\n", ds, d
     printf "  decode+deconvolve: %.2f s = %.2fx decode-only\n", f, f / ds }'
   for codec in ${CODECS:-j2k rle}; do
     read -r our_s our_kib < <(median_of "$work/derived" "$cli" convert --quiet --threads "$threads" --codec "$codec" \
