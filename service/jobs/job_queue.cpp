@@ -342,17 +342,30 @@ void JobQueue::record_activity(const std::string& series_instance_uid, WallTime 
         .run();
 }
 
+// The series_activity rows (alias a) whose current instances no job has covered or will cover.
+constexpr const char* kUncovered =
+    " NOT EXISTS (SELECT 1 FROM jobs j WHERE j.series_instance_uid = a.series_instance_uid"
+    "  AND (j.state = 'queued' OR j.generation >= a.generation))";
+
 std::vector<std::string> JobQueue::due_series(WallTime now_time, std::chrono::seconds stable) {
     std::lock_guard lock(mutex_);
-    Statement rows = db_.prepare(
-        "SELECT a.series_instance_uid FROM series_activity a WHERE a.last_instance_at <= ? AND NOT EXISTS"
-        " (SELECT 1 FROM jobs j WHERE j.series_instance_uid = a.series_instance_uid"
-        "  AND (j.state = 'queued' OR j.generation >= a.generation))"
-        " ORDER BY a.last_instance_at, a.series_instance_uid");
+    Statement rows = db_.prepare(std::string("SELECT a.series_instance_uid FROM series_activity a"
+                                             " WHERE a.last_instance_at <= ? AND") +
+                                 kUncovered + " ORDER BY a.last_instance_at, a.series_instance_uid");
     rows.bind(1, to_index_time(now_time - stable));
     std::vector<std::string> out;
     while (rows.step()) out.push_back(rows.column_text(0));
     return out;
+}
+
+std::optional<WallTime> JobQueue::next_due(std::chrono::seconds stable) {
+    std::lock_guard lock(mutex_);
+    Statement row =
+        db_.prepare(std::string("SELECT min(a.last_instance_at) FROM series_activity a WHERE") + kUncovered);
+    if (!row.step()) return std::nullopt;
+    const std::optional<std::int64_t> oldest = row.column_optional_int64(0);
+    if (!oldest) return std::nullopt;
+    return from_index_time(*oldest) + stable;
 }
 
 }  // namespace scalestain

@@ -142,6 +142,9 @@ public:
     // covered or will cover (no queued job, and no job claimed after the last instance), oldest activity
     // first.
     std::vector<std::string> due_series(WallTime now, std::chrono::seconds stable);
+    // When the first series that due_series would list becomes due: the oldest last activity of a series
+    // no job covers, plus `stable` (perhaps already past). Nothing when no series waits.
+    std::optional<WallTime> next_due(std::chrono::seconds stable);
 
 private:
     Job load(std::int64_t id);

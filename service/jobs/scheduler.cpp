@@ -1,5 +1,8 @@
 #include "service/jobs/scheduler.hpp"
 
+#include <algorithm>
+#include <optional>
+
 #include "dicom/core/instance_header.hpp"
 #include "pipeline/error.hpp"
 #include "service/store/instance_catalog.hpp"
@@ -38,8 +41,19 @@ void Scheduler::loop() {
         } catch (const std::exception& e) {
             log_error("scheduler_failed", {{"message", e.what()}});
         }
+        // Until the next series is due, if that comes before the period is over: a slide is converted as
+        // soon as it is stable, not up to a period later.
+        // A series due already was just looked at and left (no instance stored yet): it waits the period.
+        const WallTime now = WallClock::now();
+        WallTime wake = now + options_.period;
+        try {
+            const std::optional<WallTime> due = queue_.next_due(options_.stable);
+            if (due && *due > now) wake = std::min(wake, *due);
+        } catch (const std::exception& e) {
+            log_error("scheduler_failed", {{"message", e.what()}});
+        }
         lock.lock();
-        cv_.wait_for(lock, options_.period, [this] { return stopping_; });
+        cv_.wait_until(lock, wake, [this] { return stopping_; });
     }
 }
 

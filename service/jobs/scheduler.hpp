@@ -1,5 +1,6 @@
-// Turns stable series into jobs: once a second, every series whose last instance is jobs.stable_seconds
-// old and that no job covers yet is decided by the processing rules and queued with its plan, or
+// Turns stable series into jobs: as soon as a series' last instance is jobs.stable_seconds old (the
+// scheduler sleeps until the next series is due, and looks at least once a period), every series that
+// is and that no job covers yet is decided by the processing rules and queued with its plan, or
 // recorded as a skipped job naming the rule that skipped it.
 #pragma once
 
@@ -35,7 +36,7 @@ public:
     Scheduler(const Scheduler&) = delete;
     Scheduler& operator=(const Scheduler&) = delete;
 
-    // Starts the thread that calls run_once every period. Call once.
+    // Starts the thread that calls run_once when a series is due, and at least every period. Call once.
     void start();
     // Stops and joins the thread. Idempotent; thread-safe.
     void stop();

@@ -322,6 +322,29 @@ TEST(JobQueue, SeriesIsDueOnceStableAndUntilAJobCoversItsInstances) {
     EXPECT_EQ(q.due_series(t0 + 1030s, 30s), (std::vector<std::string>{"1.2"}));
 }
 
+// next_due is when due_series would first list a series: the oldest uncovered activity plus `stable`.
+TEST(JobQueue, NextDueIsTheOldestUncoveredActivityPlusStable) {
+    TempDir dir;
+    JobQueue q(dir.path(), 3);
+    EXPECT_FALSE(q.next_due(30s).has_value());
+    q.record_activity("1.1", t0 + 20s);
+    q.record_activity("1.2", t0 + 5s);
+    EXPECT_EQ(q.next_due(30s), t0 + 35s);
+    EXPECT_TRUE(q.due_series(t0 + 35s - 1ms, 30s).empty());
+    EXPECT_EQ(q.due_series(t0 + 35s, 30s), (std::vector<std::string>{"1.2"}));
+    // A queued job covers 1.2: 1.1 is next.
+    q.enqueue_or_requeue("1.2");
+    EXPECT_EQ(q.next_due(30s), t0 + 50s);
+    q.enqueue_or_requeue("1.1");
+    EXPECT_FALSE(q.next_due(30s).has_value());
+    // Both run; a new instance of 1.1 makes it wait again, from that instance.
+    q.claim_next();
+    q.claim_next();
+    EXPECT_FALSE(q.next_due(30s).has_value());
+    q.record_activity("1.1", t0 + 70s);
+    EXPECT_EQ(q.next_due(30s), t0 + 100s);
+}
+
 TEST(JobQueue, StateSurvivesReopening) {
     TempDir dir;
     std::int64_t id = 0;

@@ -3,7 +3,9 @@
 // still receiving instances waits.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
+#include <thread>
 
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/instance_intake.hpp"
@@ -101,6 +103,23 @@ TEST_F(SchedulerTest, ASeriesStillReceivingWaits) {
     EXPECT_EQ(s.run_once(WallClock::now() + std::chrono::seconds(30)), 1u);
     ASSERT_EQ(queue.list().size(), 1u);
     EXPECT_EQ(queue.list().front().plan.rule, "");  // the defaults
+}
+
+// The scheduler's thread wakes when a series becomes due, not only once a period: with a period of ten
+// minutes, a series stable after 1 s is queued long before the period is over.
+TEST_F(SchedulerTest, TheThreadWakesWhenTheNextSeriesIsDue) {
+    receive("SCANNER", std::chrono::seconds(0));
+    SchedulerOptions o;
+    o.stable = std::chrono::seconds(1);
+    o.period = std::chrono::minutes(10);
+    Scheduler s(catalog, queue, metrics, ProcessingRules(ProcessingConfig{}), o);
+    s.start();
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (queue.list().empty() && std::chrono::steady_clock::now() < deadline)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    s.stop();
+    ASSERT_EQ(queue.list().size(), 1u);
+    EXPECT_EQ(queue.list().front().state, JobState::Queued);
 }
 
 }  // namespace
