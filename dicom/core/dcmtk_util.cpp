@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <mutex>
 
 #include <dcmtk/dcmdata/dcdeftag.h>
@@ -28,6 +29,12 @@ void init_once() {
         // services report what matters themselves, in one line naming the file, so only DCMTK's fatal
         // messages remain.
         OFLog::configure(OFLogger::FATAL_LOG_LEVEL);
+        // DCMTK leaves Nagle's algorithm on unless TCP_NODELAY says otherwise, and reads that variable for
+        // every association. With it on, the last segment of each C-STORE waits for the peer's delayed ACK:
+        // about 45 ms per instance, most of the time it took to deliver a pyramid's small levels. An
+        // operator's own TCP_NODELAY is kept (overwrite = 0). glibc never frees an environment array, so a
+        // concurrent getenv still reads a valid one.
+        ::setenv("TCP_NODELAY", "1", 0);
         DJDecoderRegistration::registerCodecs();
         DJLSDecoderRegistration::registerCodecs();
         DcmRLEDecoderRegistration::registerCodecs();

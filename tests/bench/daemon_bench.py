@@ -25,6 +25,11 @@ sys.path.insert(0, os.path.join(here, "..", "integration"))
 import daemon_testlib as lib  # noqa: E402
 
 STABLE_SECONDS = 2
+# DCMTK's tools leave Nagle's algorithm on unless TCP_NODELAY=1: storescp then answers each C-STORE about
+# 45 ms late (its response waits for the sender's delayed ACK), which would measure the destination, not
+# scalestaind. scalestaind sets it for itself; the tools get it here, as a PACS administrator sets it for a
+# DCMTK-based receiver.
+os.environ["TCP_NODELAY"] = "1"
 
 
 def storescu_all(port, groups, ae):
