@@ -53,29 +53,32 @@ void ThreadPool::parallel_for(std::size_t n, const std::function<void(std::size_
         return;
     }
     std::lock_guard call_lock(call_mutex_);
+    publish(&fn, n);
+    const std::exception_ptr error = join_loop();
+    if (error) std::rethrow_exception(error);
+}
+
+void ThreadPool::publish(const std::function<void(std::size_t)>* fn, std::size_t n) {
     {
         std::lock_guard lock(mutex_);
-        fn_ = &fn;
+        fn_ = fn;
         count_ = n;
         next_ = 0;
         error_ = nullptr;
         loop_open_ = true;
         ++generation_;
     }
-    wake_.notify_all();
-    run_indices();
+    if (!workers_.empty() && n > 0) wake_.notify_all();
+}
 
-    std::exception_ptr error;
-    {
-        std::unique_lock lock(mutex_);
-        // Every index is claimed; close the loop so late-waking workers do not touch fn after we return.
-        loop_open_ = false;
-        idle_.wait(lock, [this] { return busy_ == 0; });
-        fn_ = nullptr;
-        error = error_;
-        error_ = nullptr;
-    }
-    if (error) std::rethrow_exception(error);
+std::exception_ptr ThreadPool::join_loop() {
+    run_indices();
+    std::unique_lock lock(mutex_);
+    // Every index is claimed; close the loop so late-waking workers do not touch fn after we return.
+    loop_open_ = false;
+    idle_.wait(lock, [this] { return busy_ == 0; });
+    fn_ = nullptr;
+    return std::exchange(error_, nullptr);
 }
 
 ThreadPool::Background ThreadPool::start(std::size_t n, std::function<void(std::size_t)> fn) {
@@ -83,32 +86,14 @@ ThreadPool::Background ThreadPool::start(std::size_t n, std::function<void(std::
         throw Error(ErrorCode::Internal, "a thread pool loop was started while another runs on this thread");
     background_call_ = std::unique_lock(call_mutex_);
     background_fn_ = std::move(fn);
-    {
-        std::lock_guard lock(mutex_);
-        fn_ = &background_fn_;
-        count_ = n;
-        next_ = 0;
-        error_ = nullptr;
-        loop_open_ = true;
-        ++generation_;
-    }
+    publish(&background_fn_, n);
     background_pool = this;
-    if (!workers_.empty() && n > 0) wake_.notify_all();
     return Background(this);
 }
 
 std::exception_ptr ThreadPool::finish_background() {
     background_pool = nullptr;
-    run_indices();
-    std::exception_ptr error;
-    {
-        std::unique_lock lock(mutex_);
-        loop_open_ = false;
-        idle_.wait(lock, [this] { return busy_ == 0; });
-        fn_ = nullptr;
-        error = error_;
-        error_ = nullptr;
-    }
+    const std::exception_ptr error = join_loop();
     background_fn_ = nullptr;
     background_call_.unlock();
     return error;

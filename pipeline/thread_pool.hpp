@@ -61,7 +61,12 @@ public:
     Background start(std::size_t n, std::function<void(std::size_t)> fn);
 
 private:
-    // Runs the started loop's unclaimed indices, waits for the workers, and closes it.
+    // Makes fn the current loop of n indices and wakes the workers (the caller holds call_mutex_).
+    void publish(const std::function<void(std::size_t)>* fn, std::size_t n);
+    // Runs the current loop's unclaimed indices on the caller, waits for the workers, closes the loop and
+    // returns its first exception.
+    std::exception_ptr join_loop();
+    // join_loop for the started loop, then releases call_mutex_.
     std::exception_ptr finish_background();
     void worker_loop();
     // Claims and runs indices of the current loop until none are left.
