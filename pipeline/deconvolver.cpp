@@ -54,6 +54,8 @@ Deconvolver::Deconvolver(const StainMatrix& matrix, std::size_t channel, Importa
     for (int k = 0; k < 3; ++k) {
         for (int i = 0; i < 256; ++i) table_[k][i] = std::int32_t(std::llround(std::ldexp(grey[k][i], shift_)));
     }
+    split_ = detail::split_tables(table_, shift_);
+    simd_ = split_ && detail::avx512_vbmi_available();
 }
 
 Deconvolver::Deconvolver(const StainMatrix& matrix, std::string_view channel, ImportanceRange range)
@@ -72,7 +74,12 @@ void Deconvolver::run(ConstRgbView in, GrayView out) const {
     for (int y = 0; y < in.height(); ++y) {
         const Rgb8* src = in.row(y);
         std::uint8_t* dst = out.row(y);
-        for (int x = 0; x < in.width(); ++x) dst[x] = importance(src[x]);
+        int x = 0;
+        if (simd_) {
+            x = in.width() / detail::kSimdBlock * detail::kSimdBlock;
+            detail::deconvolve_avx512(*split_, src, dst, x);
+        }
+        for (; x < in.width(); ++x) dst[x] = importance(src[x]);
     }
 }
 

@@ -32,8 +32,10 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string_view>
 
+#include "pipeline/deconvolver_simd.hpp"
 #include "pipeline/image.hpp"
 #include "pipeline/stain_matrix.hpp"
 
@@ -56,7 +58,8 @@ public:
     // The channel by name (case-insensitive); additionally throws Error(NotFound) for an unknown name.
     Deconvolver(const StainMatrix& matrix, std::string_view channel, ImportanceRange range = {});
 
-    // Writes the importance map of `in` to `out`. Throws Error(InvalidArgument) when sizes differ.
+    // Writes the importance map of `in` to `out`, the same bytes as importance() of every pixel. Throws
+    // Error(InvalidArgument) when sizes differ.
     void run(ConstRgbView in, GrayView out) const;
     // Same, into a new image of in's size.
     GrayImage run(ConstRgbView in) const;
@@ -75,6 +78,10 @@ public:
     ImportanceRange range() const noexcept { return range_; }
     // The channel's display colour (StainMatrix::display_colour), for blending.
     Rgb8 colour() const noexcept { return colour_; }
+    // How run() deconvolves whole 64-pixel blocks of a row: "avx512-vbmi" when the CPU has it and the
+    // tables split into 16-bit words (pipeline/deconvolver_simd.hpp), otherwise "scalar". Row tails are
+    // always scalar.
+    std::string_view simd_path() const noexcept { return simd_ ? "avx512-vbmi" : "scalar"; }
 
 private:
     // table_[k][I] = 2^shift_ * 255 * od(I) * q_k / (od_full - od_background), rounded, with the offset
@@ -83,6 +90,8 @@ private:
     // unless the sum could overflow 31 bits, then lower.
     std::array<std::array<std::int32_t, 256>, 3> table_{};
     int shift_ = 0;
+    std::optional<detail::SplitTables> split_;  // table_ as byte tables for the vector path
+    bool simd_ = false;                         // split_ and a CPU that runs it
     Vec3 column_{};
     ImportanceRange range_{};
     std::size_t channel_ = 0;

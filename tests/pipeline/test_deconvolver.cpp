@@ -4,8 +4,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <optional>
+#include <random>
+#include <string>
 
+#include "pipeline/deconvolver_simd.hpp"
 #include "pipeline/error.hpp"
+#include "pipeline/importance_gate.hpp"
 #include "pipeline/stain_presets.hpp"
 
 namespace scalestain {
@@ -207,6 +213,113 @@ TEST(Deconvolver, NarrowRangeKeepsTheFormula) {
     EXPECT_EQ(g.importance({0, 250, 0}), 110);  // 109.652
     EXPECT_EQ(g.importance({0, 245, 0}), 222);  // 221.520
     EXPECT_EQ(g.importance({0, 0, 0}), 255);
+}
+
+// Colour number i of the 2^24, r in the high byte.
+Rgb8 colour_number(int i) { return {std::uint8_t(i >> 16), std::uint8_t(i >> 8), std::uint8_t(i)}; }
+
+// run() over every colour once, row-major in a `width`-wide view (the last row padded with white) that starts
+// `x0` pixels into rows of a wider buffer, into a strided view of a wider map: every output byte must be
+// importance() of its pixel, and the bytes around the view must stay untouched.
+void expect_run_is_importance_of_every_colour(const Deconvolver& d, int width, int x0) {
+    SCOPED_TRACE("width " + std::to_string(width) + " at x " + std::to_string(x0) + ", path " +
+                 std::string(d.simd_path()));
+    constexpr int kColours = 1 << 24;
+    const int height = (kColours + width - 1) / width;
+    RgbImage in(x0 + width + 5, height, Rgb8{255, 255, 255});
+    for (int i = 0; i < kColours; ++i) in.at(x0 + i % width, i / width) = colour_number(i);
+    constexpr std::uint8_t kUntouched = 0xa5;
+    GrayImage out(width + 3, height, kUntouched);
+    const ConstRgbView view = in.view().sub(x0, 0, width, height);
+    d.run(view, out.view().sub(1, 0, width, height));
+    long mismatches = 0;
+    for (int y = 0; y < height; ++y) {
+        for (int x = 0; x < out.width(); ++x) {
+            const bool inside = x >= 1 && x <= width;
+            const int expected = inside ? d.importance(view.at(x - 1, y)) : kUntouched;
+            if (out.at(x, y) != expected && mismatches++ < 5) {
+                ADD_FAILURE() << "map pixel " << x << "," << y << ": " << int(out.at(x, y)) << ", expected "
+                              << expected;
+            }
+        }
+    }
+    EXPECT_EQ(mismatches, 0);
+}
+
+void expect_run_is_importance(const Deconvolver& d) {
+    expect_run_is_importance_of_every_colour(d, 4096, 0);  // contiguous, rows of whole 64-pixel blocks
+    expect_run_is_importance_of_every_colour(d, 1000, 0);  // a 40-pixel scalar tail, colours in every lane
+    expect_run_is_importance_of_every_colour(d, 4089, 7);  // strided, unaligned rows, odd tail
+}
+
+// Which path the run() equality tests below exercise on this machine (they run on either).
+void expect_vector_path_where_available(const Deconvolver& d) {
+    std::printf("[          ] Deconvolver::run path: %s\n", std::string(d.simd_path()).c_str());
+    if (detail::avx512_vbmi_available()) {
+        EXPECT_EQ(d.simd_path(), "avx512-vbmi");
+    }
+}
+
+TEST(Deconvolver, RunIsImportanceOfEveryColourHDab) {
+    for (const char* channel : {"dab", "hematoxylin"}) {
+        SCOPED_TRACE(channel);
+        const Deconvolver d(preset_stain_matrix("H-DAB"), channel);
+        expect_vector_path_where_available(d);
+        expect_run_is_importance(d);
+    }
+}
+
+TEST(Deconvolver, RunIsImportanceOfEveryColourGatedAndOtherPresets) {
+    const Deconvolver gated(preset_stain_matrix("H-DAB"), "dab", gated_range(ImportanceGate{}, ImportanceRange{}));
+    expect_vector_path_where_available(gated);
+    expect_run_is_importance(gated);
+    // Fast blue's column has negative weights, so its tables have entries of both signs.
+    for (const auto& [preset, channel] : {std::pair{"H-E", "eosin"}, std::pair{"FastRed-FastBlue-DAB", "fast-blue"}}) {
+        SCOPED_TRACE(preset);
+        const Deconvolver d(preset_stain_matrix(preset), channel, kLowCutOff);
+        expect_vector_path_where_available(d);
+        expect_run_is_importance(d);
+    }
+}
+
+TEST(Deconvolver, RunIsImportanceOfEveryColourWhenTheTablesDoNotSplit) {
+    // 0.02 OD wide: tens of thousands of grey levels, beyond the 16-bit words of the vector path.
+    const Deconvolver narrow(preset_stain_matrix("H-DAB"), "dab", {0.1, 0.12});
+    EXPECT_EQ(narrow.simd_path(), "scalar");
+    expect_run_is_importance(narrow);
+}
+
+TEST(Deconvolver, SplitTablesGiveTheScalarSumForEveryColour) {
+    // The vector path's arithmetic on split tables, emulated in scalar code, so that its proof is checked on
+    // any CPU: random tables of both signs spanning -100..700 grey levels with 16 fraction bits.
+    std::mt19937 rng(7);
+    std::uniform_int_distribution<std::int32_t> entry(-100 << 16, 700 << 16);
+    std::array<std::array<std::int32_t, 256>, 3> table{};
+    for (auto& component : table) {
+        for (auto& t : component) t = entry(rng) / 3;
+    }
+    constexpr int kShift = 16;
+    const std::optional<detail::SplitTables> split = detail::split_tables(table, kShift);
+    ASSERT_TRUE(split);
+    auto word = [](const auto& lo, const auto& hi, int k, int i) { return std::uint16_t(lo[k][i] | hi[k][i] << 8); };
+    long mismatches = 0;
+    for (int i = 0; i < (1 << 24); ++i) {
+        const int c[3] = {i >> 16, (i >> 8) & 255, i & 255};
+        std::uint16_t coarse = 0;
+        std::uint16_t fine = 0;
+        for (int k = 0; k < 3; ++k) {
+            coarse = std::uint16_t(coarse + word(split->coarse_lo, split->coarse_hi, k, c[k]));
+            fine = std::uint16_t(fine + word(split->fine_lo, split->fine_hi, k, c[k]));
+        }
+        const int vector = std::int16_t(coarse + (fine >> split->fine_bits)) >> split->coarse_fraction_bits;
+        const int scalar = (table[0][c[0]] + table[1][c[1]] + table[2][c[2]]) >> kShift;
+        if (std::clamp(vector, 0, 255) != std::clamp(scalar, 0, 255) && mismatches++ < 5)
+            ADD_FAILURE() << "colour " << c[0] << "," << c[1] << "," << c[2] << ": " << vector << " vs " << scalar;
+    }
+    EXPECT_EQ(mismatches, 0);
+    // Three tables of 2^13 grey levels: 3 * 2^15 in the coarse words' units (2 fraction bits) leave int16.
+    for (auto& component : table) component.fill(std::int32_t{1} << 29);
+    EXPECT_FALSE(detail::split_tables(table, kShift));
 }
 
 TEST(Deconvolver, ExposesChannelColour) {
