@@ -3,16 +3,16 @@
 //
 // Why split, and why it is exact: the scalar importance is clamp((T0[r] + T1[g] + T2[b]) >> s, 0, 255)
 // with int32 tables T and s = Deconvolver::shift_. Write every entry as T = C * 2^d + R with
-// C = T >> d (floor) and 0 <= R < 2^d, d = min(s, 14). Then, for the sums C = C0 + C1 + C2 and
-// R = R0 + R1 + R2 (R < 3 * 2^14 < 2^16, so it is exact in unsigned 16 bits and R >> d is 0, 1 or 2),
+// C = T >> d (floor) and 0 <= R < 2^d, d = min(s, 14). Then, for a pixel's sums T = T0 + T1 + T2,
+// C = C0 + C1 + C2 and R = R0 + R1 + R2 (R < 3 * 2^14 < 2^16: exact in unsigned 16 bits, R >> d <= 2),
 //   floor(T / 2^s) = floor(floor(T / 2^d) / 2^(s-d)) = (C + (R >> d)) >> (s - d),
 // exactly, with no rounding anywhere. C and R are 16-bit words, each looked up as a low and a high byte
 // table (four byte lookups per component). Words add modulo 2^16, so the sum is exact whenever its true
 // value C + (R >> d) lies in int16 for every colour; split_tables() checks this with the tables' actual
 // minima and maxima and gives no split (the scalar loop runs) when it does not hold. With s = 16, d = 14 the
 // sum counts quarter grey levels: H-DAB's DAB channel at the default range spans -452..871 grey levels
-// (-1810..3487 in the words, the hematoxylin channel -588..1082), so the words hold ranges down to about
-// 0.13 OD wide. The signed-to-unsigned byte pack then saturates to 0..255, which is the scalar clamp.
+// (-1810..3487 in the words, the hematoxylin channel -588..1082), so the words hold ranges down to 0.11 OD
+// (0.14 for hematoxylin) wide. The signed-to-unsigned byte pack then saturates to 0..255, which is the scalar clamp.
 #pragma once
 
 #include <array>
