@@ -40,9 +40,13 @@ std::optional<SplitTables> split_tables(const std::array<std::array<std::int32_t
 }
 
 bool avx512_vbmi_available() noexcept {
-    // libgcc's check includes the OS saving the zmm state (XCR0).
-    static const bool available =
-        __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512vbmi");
+    // libgcc's check includes the OS saving the zmm state (XCR0). The explicit init makes it valid in static
+    // initialisers that run before libgcc's own constructor (a Deconvolver at namespace scope).
+    static const bool available = [] {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+               __builtin_cpu_supports("avx512vbmi");
+    }();
     return available;
 }
 
