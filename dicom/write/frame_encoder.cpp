@@ -109,7 +109,7 @@ public:
         using dcmtk::check_internal;
         copy_rows(tile, raw_);
         DcmDataset frame;
-        put_image_pixel_8bit(frame, 1, "MONOCHROME2", tile.width(), tile.height());
+        put_image_pixel(frame, 1, "MONOCHROME2", tile.width(), tile.height());
         check_internal(frame.putAndInsertUint8Array(DCM_PixelData, raw_.data(), raw_.size()), "JPEG-LS frame pixels");
 
         const DJLSRepresentationParameter lossless(0, OFTrue);

@@ -110,7 +110,7 @@ DerivedDatasetBuilder::DerivedDatasetBuilder(const DerivedSeriesSpec& spec, cons
         put_parametric_map_image(d, spec, title);
     } else {
         // Image Pixel: 8-bit grayscale importance map.
-        put_image_pixel_8bit(d, 1, "MONOCHROME2", spec.tile_columns, spec.tile_rows);
+        put_image_pixel(d, 1, "MONOCHROME2", spec.tile_columns, spec.tile_rows);
         put(d, DCM_RescaleIntercept, "0");
         put(d, DCM_RescaleSlope, "1");
         put(d, DCM_PresentationLUTShape, "IDENTITY");

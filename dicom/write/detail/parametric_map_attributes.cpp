@@ -39,7 +39,7 @@ std::string content_label(const std::string& stain) {
 }  // namespace
 
 void put_parametric_map_image(DcmItem& d, const DerivedSeriesSpec& spec, const std::string& title) {
-    put_image_pixel_gray16(d, spec.tile_columns, spec.tile_rows);
+    put_image_pixel(d, 1, "MONOCHROME2", spec.tile_columns, spec.tile_rows, 16);
     put(d, DCM_ContentQualification, "PRODUCT");
     put(d, DCM_RecognizableVisualFeatures, "NO");
     put(d, DCM_BurnedInAnnotation, "NO");

@@ -72,7 +72,7 @@ std::string put_optical_path(DcmItem& d, const SourceSeriesSpec& spec, DcmItem* 
 }
 
 void put_pixel_description(DcmItem& d, const SourceSeriesSpec& spec) {
-    put_image_pixel_8bit(d, 3, source_photometric(spec.codec), spec.tile_columns, spec.tile_rows);
+    put_image_pixel(d, 3, source_photometric(spec.codec), spec.tile_columns, spec.tile_rows);
     put_u16(d, DCM_PlanarConfiguration, 0);
 }
 

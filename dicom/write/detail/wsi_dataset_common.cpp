@@ -192,25 +192,14 @@ void put_palette(DcmItem& path, Rgb8 colour) {
     }
 }
 
-void put_image_pixel_8bit(DcmItem& d, int samples_per_pixel, std::string_view photometric, int columns, int rows) {
+void put_image_pixel(DcmItem& d, int samples_per_pixel, std::string_view photometric, int columns, int rows, int bits) {
     put_u16(d, DCM_SamplesPerPixel, Uint16(samples_per_pixel));
     put(d, DCM_PhotometricInterpretation, photometric);
     put_u16(d, DCM_Rows, Uint16(rows));
     put_u16(d, DCM_Columns, Uint16(columns));
-    put_u16(d, DCM_BitsAllocated, 8);
-    put_u16(d, DCM_BitsStored, 8);
-    put_u16(d, DCM_HighBit, 7);
-    put_u16(d, DCM_PixelRepresentation, 0);
-}
-
-void put_image_pixel_gray16(DcmItem& d, int columns, int rows) {
-    put_u16(d, DCM_SamplesPerPixel, 1);
-    put(d, DCM_PhotometricInterpretation, "MONOCHROME2");
-    put_u16(d, DCM_Rows, Uint16(rows));
-    put_u16(d, DCM_Columns, Uint16(columns));
-    put_u16(d, DCM_BitsAllocated, 16);
-    put_u16(d, DCM_BitsStored, 16);
-    put_u16(d, DCM_HighBit, 15);
+    put_u16(d, DCM_BitsAllocated, Uint16(bits));
+    put_u16(d, DCM_BitsStored, Uint16(bits));
+    put_u16(d, DCM_HighBit, Uint16(bits - 1));
     put_u16(d, DCM_PixelRepresentation, 0);
 }
 

@@ -115,11 +115,10 @@ DcmItem& put_source_optical_path(DcmItem& dataset, DcmItem& source, const std::s
 // entries running linearly from black (pixel value 0) to `colour` (255): for MONOCHROME2 maps.
 void put_palette(DcmItem& path, Rgb8 colour);
 
-// Image Pixel of 8-bit unsigned samples: Samples per Pixel, Photometric Interpretation, Rows and Columns of
-// a frame, Bits Allocated and Stored 8, High Bit 7, Pixel Representation 0.
-void put_image_pixel_8bit(DcmItem& dataset, int samples_per_pixel, std::string_view photometric, int columns, int rows);
-// The same for MONOCHROME2 16-bit unsigned samples (Bits Allocated and Stored 16, High Bit 15).
-void put_image_pixel_gray16(DcmItem& dataset, int columns, int rows);
+// Image Pixel of unsigned samples of `bits` bits (8 or 16): Samples per Pixel, Photometric Interpretation,
+// Rows and Columns of a frame, Bits Allocated and Stored `bits`, High Bit bits - 1, Pixel Representation 0.
+void put_image_pixel(DcmItem& dataset, int samples_per_pixel, std::string_view photometric, int columns, int rows,
+                     int bits = 8);
 
 // The lossy compression history of the representative source `source`, read from the file at `path` (its
 // size estimates a missing ratio, see source_lossy_history). Never throws.
