@@ -1,7 +1,8 @@
 // What the test pages share: window.viewerState (how far the page got, for the test driver) with note and
 // failed, window.viewerGeometry (page positions of base level pixel positions through an OpenLayers map of
 // dicom-microscopy-viewer, and the viewer's controls drawn over the image), which page script runs and how.
-/* exported note, failed, viewerGeometryOf, exposeViewer, runPage, loadPageScript */
+/* global dicomMicroscopyViewer */
+/* exported note, failed, viewerGeometryOf, exposeViewer, renderVolumeViewer, runPage, loadPageScript */
 window.viewerState = { status: 'starting', errors: [], events: [], rendercomplete: 0, images: 0 }
 
 function note(message) {
@@ -53,6 +54,32 @@ function exposeViewer(viewer) {
 // Runs a page's main and reports what goes wrong. The library's web worker bundle is a UMD build that
 // assigns to `this`, undefined where it runs: its TypeError is reported here though frames are decoded;
 // it is noted, not counted as a failure.
+// A VolumeImageViewer of `images` rendered into #viewport with every optical path shown, as Slim does. Its
+// loading events are noted and its errors (events and intercepted ones) fail the page.
+function renderVolumeViewer(client, images) {
+  const container = document.getElementById('viewport')
+  for (const name of ['loading_started', 'loading_ended', 'loading_error', 'frame_loading_error']) {
+    container.addEventListener(`dicommicroscopyviewer_${name}`, (event) => {
+      note(name)
+      if (name.endsWith('error')) failed(`${name}: ${JSON.stringify(event.detail && event.detail.payload)}`)
+    })
+  }
+  const viewer = new dicomMicroscopyViewer.viewer.VolumeImageViewer({
+    client,
+    metadata: images,
+    errorInterceptor: (error) => {
+      failed(`viewer: ${error && error.message ? error.message : error}`)
+      return error
+    },
+  })
+  viewer.render({ container })
+  for (const opticalPath of viewer.getAllOpticalPaths()) {
+    viewer.showOpticalPath(opticalPath.identifier)
+    note(`showing optical path ${opticalPath.identifier}`)
+  }
+  return viewer
+}
+
 function runPage(main) {
   window.addEventListener('error', (event) => {
     if (/setting 'dicomMicroscopyViewer'/.test(event.message)) note(`library worker: ${event.message}`)

@@ -5,7 +5,7 @@
 // value 0 transparent, every other value the colour, once the viewer's map has its container (see below).
 // window.setOverlay(visible) shows or hides the mappings, so that the test driver can compare the same view
 // with and without them; window.viewerState and window.viewerGeometry as in viewer-page.js.
-/* global DICOMwebClient, dicomMicroscopyViewer, note, failed, exposeViewer, runPage */
+/* global DICOMwebClient, dicomMicroscopyViewer, note, failed, exposeViewer, renderVolumeViewer, runPage */
 window.viewerState.mappings = 0
 document.title = 'Scale Stain Parametric Map over its slide in dicom-microscopy-viewer'
 
@@ -40,22 +40,7 @@ async function main() {
     .map((m) => new dicomMicroscopyViewer.metadata.ParametricMap({ metadata: m }))
   note(`${images.length} source VOLUME instances, ${maps.length} Parametric Map instances`)
 
-  const container = document.getElementById('viewport')
-  for (const name of ['loading_error', 'frame_loading_error']) {
-    container.addEventListener(`dicommicroscopyviewer_${name}`, (event) => {
-      failed(`${name}: ${JSON.stringify(event.detail && event.detail.payload)}`)
-    })
-  }
-  const viewer = new dicomMicroscopyViewer.viewer.VolumeImageViewer({
-    client,
-    metadata: images,
-    errorInterceptor: (error) => {
-      failed(`viewer: ${error && error.message ? error.message : error}`)
-      return error
-    },
-  })
-  viewer.render({ container })
-  for (const opticalPath of viewer.getAllOpticalPaths()) viewer.showOpticalPath(opticalPath.identifier)
+  const viewer = renderVolumeViewer(client, images)
   viewer.addParameterMappings(maps)
   const mappings = viewer.getAllParameterMappings()
   window.viewerState.mappings = mappings.length

@@ -4,7 +4,7 @@
 // is shown.
 // window.viewerState tells the test driver how far it got; window.viewerGeometry() maps base-level pixel
 // positions of the slide to positions in the page, from the OpenLayers view's extent.
-/* global DICOMwebClient, dicomMicroscopyViewer, note, failed, exposeViewer, runPage */
+/* global DICOMwebClient, dicomMicroscopyViewer, note, failed, exposeViewer, renderVolumeViewer, runPage */
 
 document.title = 'Scale Stain map in dicom-microscopy-viewer'
 
@@ -24,26 +24,7 @@ async function main() {
   note(`${metadata.length} instances, ${images.length} VOLUME/THUMBNAIL`)
   if (images.length === 0) throw new Error('the series has no VOLUME or THUMBNAIL instance')
 
-  const container = document.getElementById('viewport')
-  for (const name of ['loading_started', 'loading_ended', 'loading_error', 'frame_loading_error']) {
-    container.addEventListener(`dicommicroscopyviewer_${name}`, (event) => {
-      note(name)
-      if (name.endsWith('error')) failed(`${name}: ${JSON.stringify(event.detail && event.detail.payload)}`)
-    })
-  }
-  const viewer = new dicomMicroscopyViewer.viewer.VolumeImageViewer({
-    client,
-    metadata: images,
-    errorInterceptor: (error) => {
-      failed(`viewer: ${error && error.message ? error.message : error}`)
-      return error
-    },
-  })
-  viewer.render({ container })
-  for (const opticalPath of viewer.getAllOpticalPaths()) {
-    viewer.showOpticalPath(opticalPath.identifier)
-    note(`showing optical path ${opticalPath.identifier}`)
-  }
+  const viewer = renderVolumeViewer(client, images)
   exposeViewer(viewer)
 }
 
