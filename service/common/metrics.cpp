@@ -263,6 +263,11 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
           "scalestain_http_tls_failures_total",
           "HTTPS connections refused before any request: plain_http, handshake_timeout, client_certificate "
           "or handshake_failed",
+          {"reason"})),
+      http_refused_requests(r.counter_family(
+          "scalestain_http_refused_requests_total",
+          "HTTP requests refused from their header before any route: ambiguous framing (Transfer-Encoding, "
+          "Content-Length), a missing or repeated Host, malformed HTTP",
           {"reason"})) {
     // Both states from the start, so that a scrape before the first connection shows 0, not nothing.
     dicom_associations.with({"handshake"});

@@ -173,6 +173,9 @@ struct DaemonMetrics {
     // scalestain_http_tls_failures_total{reason}: HTTPS connections refused before any request
     // (plain_http, handshake_timeout, client_certificate, handshake_failed).
     MetricFamily<Counter>& http_tls_failures;
+    // scalestain_http_refused_requests_total{reason}: HTTP requests refused from their header, before any
+    // route (request smuggling guards and malformed HTTP: HttpServerOptions::refused_requests).
+    MetricFamily<Counter>& http_refused_requests;
 };
 
 }  // namespace scalestain

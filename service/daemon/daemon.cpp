@@ -184,6 +184,15 @@ void Daemon::start_http() {
     } else {
         std::vector<AccessToken> tokens = read_token_file(config_.http.tokens_file);
         log_info("http_tokens_loaded", {{"path", config_.http.tokens_file}, {"tokens", tokens.size()}});
+        // An empty file (truncated, or no token added yet) locks every protected route: said at start-up, or
+        // the 401s would look like the clients' fault.
+        if (tokens.empty())
+            log_warn("http_tokens_empty",
+                     {{"path", config_.http.tokens_file},
+                      {"message",
+                       "the tokens file holds no token or certificate: every HTTP route that needs a credential "
+                       "(DICOMweb, /metrics, the job API) refuses every request with 401; add one with "
+                       "`scalestain token add`"}});
         access_gate_ = std::make_unique<AccessGate>(std::move(tokens), web.prefix, &metrics_.http_auth_failures,
                                                     config_.http.cors_origins);
         router.set_gate(access_gate_->as_router_gate());
@@ -197,6 +206,7 @@ void Daemon::start_http() {
                                    (std::filesystem::path(store_->root()) / kTempFolder).string()});
     options.tls = config_.http.tls;
     options.tls_failures = &metrics_.http_tls_failures;
+    options.refused_requests = &metrics_.http_refused_requests;
     http_ = std::make_unique<HttpServer>(std::move(router), options);
     http_->start();
     log_info("http_listening", {{"bind", config_.http.bind}, {"port", http_->port()}, {"scheme", http_->scheme()}});

@@ -1,5 +1,6 @@
 #include "service/http/access_policy.hpp"
 
+#include "service/common/header_text.hpp"
 #include "service/common/log.hpp"
 #include "service/http/cors.hpp"
 
@@ -13,6 +14,17 @@ bool under(std::string_view path, std::string_view prefix) {
 }
 
 constexpr std::string_view kRealm = "Bearer realm=\"scalestain\"";
+
+// The token of an Authorization value "Bearer TOKEN"; empty for another scheme. The scheme is
+// case-insensitive (RFC 9110 11.1: BEARER and bEaReR are Bearer), the token follows one or more spaces
+// (RFC 6750 2.1).
+std::string_view bearer_token(std::string_view value) {
+    const auto space = value.find(' ');
+    if (space == std::string_view::npos || ascii_lower(value.substr(0, space)) != "bearer") return {};
+    value.remove_prefix(space);
+    while (!value.empty() && value.front() == ' ') value.remove_prefix(1);
+    return value;
+}
 
 }  // namespace
 
@@ -49,13 +61,8 @@ std::optional<HttpResponse> AccessGate::check(HttpRequest& request) const {
         return std::optional<HttpResponse>(std::move(r));
     };
     const auto header = request.headers.find("authorization");
-    // RFC 6750 2.1: the scheme is case-insensitive, the token follows one space.
     std::string_view token;
-    if (header != request.headers.end()) {
-        const std::string_view value = header->second;
-        if (value.size() > 7 && (value.substr(0, 7) == "Bearer " || value.substr(0, 7) == "bearer "))
-            token = value.substr(7);
-    }
+    if (header != request.headers.end()) token = bearer_token(header->second);
     // A token sent decides (it is the request's own credential); else the connection's client certificate.
     const AccessToken* found = nullptr;
     if (!token.empty()) {

@@ -23,6 +23,7 @@
 #include "service/common/header_text.hpp"
 #include "service/common/json_text.hpp"
 #include "service/common/log.hpp"
+#include "service/http/detail/request_framing.hpp"
 #include "service/http/detail/spooled_body.hpp"
 #include "service/http/detail/tls_context.hpp"
 
@@ -270,6 +271,13 @@ private:
                  {{"reason", "plain_http"}, {"client", client_}, {"error", "plain HTTP sent to the HTTPS port"}});
         busy_ = true;
         prepare(error_response(400, "https_required", "this port speaks HTTPS only: use https://"), false, false);
+        write_in_clear_and_linger();
+    }
+
+    // Sends res_ over the TCP stream itself, then ends the connection: the send side is shut at once and what
+    // the client still sends is drained for kLingerTimeout, so that the client reads the answer instead of a
+    // reset (a close with unread bytes resets the connection).
+    void write_in_clear_and_linger() {
         lowest().expires_after(options_.timeout);
         http::async_write(lowest(), res_, [self = this->shared_from_this()](beast::error_code ec, std::size_t) {
             if (ec) return self->close();
@@ -302,18 +310,18 @@ private:
         for (const HttpBodyLimit& limit : options_.body_limits) header_limit = std::max(header_limit, limit.max_bytes);
         parser_->body_limit(header_limit);
         lowest().expires_after(options_.timeout);
-        if (options_.body_limits.empty())
-            return http::async_read(stream_, buffer_, *parser_,
-                                    beast::bind_front_handler(&Session::on_read, this->shared_from_this()));
+        // The header alone first, whatever the route: its framing is checked before a byte of the body is read.
         http::async_read_header(stream_, buffer_, *parser_,
                                 beast::bind_front_handler(&Session::on_header, this->shared_from_this()));
     }
 
-    // The header is in: the body limit of the request's route applies to the rest.
+    // The header is in: a request framed ambiguously is refused here, and the body limit of the request's
+    // route applies to the rest.
     void on_header(beast::error_code ec, std::size_t bytes) {
-        // A Content-Length above every limit fails the header read itself: the 413 then names the
-        // route's limit, from the header parsed so far.
+        // A Content-Length above every limit fails the header read itself (the header is complete then): the
+        // 413 names the route's limit, from the header parsed so far.
         if (ec && ec != http::error::body_limit) return on_read(ec, bytes);
+        if (auto refusal = framing_refusal(parser_->get().base())) return refuse(std::move(*refusal));
         const auto& req = parser_->get();
         const std::string_view target(req.target().data(), req.target().size());
         const std::string_view method(req.method_string().data(), req.method_string().size());
@@ -329,6 +337,9 @@ private:
         parser_->body_limit(body_limit_);
         if (const auto length = parser_->content_length(); length && *length > body_limit_)
             return on_read(http::error::body_limit, bytes);
+        // No body (Content-Length: 0, or neither length field): the request is complete with its header, and
+        // a read now would wait for a next request instead of answering this one.
+        if (parser_->is_done()) return on_read({}, bytes);
         lowest().expires_after(options_.timeout);
         if (route_limit && !route_limit->spool_directory.empty()) {
             try {
@@ -380,9 +391,12 @@ private:
                                "the request body does not fit in the spool folder: " + ec.message()),
                 false);
         if (ec) {
-            // Malformed HTTP gets an answer; a broken connection does not.
-            if (ec.category() == http::make_error_code(http::error::bad_target).category())
-                return reply(error_response(400, "bad_request", "malformed HTTP request: " + ec.message()), false);
+            // Malformed HTTP gets an answer (Beast's parser refuses, among others, a Content-Length after
+            // Transfer-Encoding: chunked and either one twice); a connection broken or ended mid-request does not.
+            if (ec != http::error::partial_message &&
+                ec.category() == http::make_error_code(http::error::bad_target).category())
+                return refuse(
+                    FramingRefusal{400, "bad_request", "malformed", "malformed HTTP request: " + ec.message()});
             return close();
         }
         // The header of whichever parser read the request: the in-memory one or the spooling one.
@@ -411,11 +425,27 @@ private:
         reply(std::move(response), keep_alive, head);
     }
 
+    // A request refused before routing: counted, logged, answered, and the connection ended without reading
+    // further, so that nothing after the refused header is taken for a request.
+    void refuse(FramingRefusal refusal) {
+        busy_ = true;
+        if (options_.refused_requests) options_.refused_requests->with({std::string(refusal.reason)}).inc();
+        log_warn(
+            "http_request_refused",
+            {{"reason", refusal.reason}, {"client", client_}, {"status", refusal.status}, {"error", refusal.message}});
+        auto response = error_response(refusal.status, refusal.code, refusal.message);
+        // Over TLS the answer goes through the TLS stream and the close is the usual close_notify exchange.
+        if constexpr (kTls) return reply(std::move(response), false);
+        prepare(std::move(response), false, false);
+        write_in_clear_and_linger();
+    }
+
     void prepare(HttpResponse response, bool keep_alive, bool head) {
         res_ = {};
         res_.version(11);
         res_.result(static_cast<unsigned>(response.status));
         res_.set(http::field::server, "scalestaind/" SCALESTAIN_VERSION);
+        res_.set("X-Content-Type-Options", "nosniff");  // no response is sniffed into another type (a script)
         res_.set(http::field::content_type, response.content_type);
         for (const auto& [name, value] : response.headers) res_.set(name, value);
         res_.keep_alive(keep_alive && !stopping_ && !server_stopping());

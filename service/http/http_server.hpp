@@ -111,6 +111,11 @@ struct HttpServerOptions {
     // "plain_http", "handshake_timeout", "client_certificate" or "handshake_failed". May be null; it
     // must outlive the server.
     MetricFamily<Counter>* tls_failures = nullptr;
+    // scalestain_http_refused_requests_total{reason}: requests refused from their header before any route
+    // runs (service/http/detail/request_framing.hpp lists the reasons; "malformed" for HTTP that does not
+    // parse). Each is answered (400, or 501 for an unknown transfer coding), logged, and its connection
+    // closed. May be null; it must outlive the server.
+    MetricFamily<Counter>* refused_requests = nullptr;
 };
 
 class HttpServer {

@@ -1,11 +1,12 @@
 #include "service/http/static_files.hpp"
 
+#include <fcntl.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cctype>
-#include <fstream>
-#include <iterator>
+#include <cerrno>
 
 namespace scalestain {
 namespace {
@@ -16,14 +17,29 @@ bool is_safe_name(const std::string& name) {
                        [](unsigned char c) { return std::isalnum(c) != 0 || c == '.' || c == '_' || c == '-'; });
 }
 
-HttpResponse serve_file(const HttpRequest& request, const std::string& folder, const std::string& name) {
-    if (!is_safe_name(name)) return HttpResponse::text(404, "no such file: " + name + "\n");
-    const std::string path = folder + "/" + name;
-    struct stat info {};
-    if (::stat(path.c_str(), &info) != 0 || !S_ISREG(info.st_mode)) {
-        return HttpResponse::text(404,
-                                  "no such file: " + path + " (the viewer is bundled by deploy/install-deps.sh)\n");
+// A descriptor closed when it goes out of scope.
+struct Fd {
+    int fd = -1;
+    ~Fd() {
+        if (fd >= 0) ::close(fd);
     }
+};
+
+// Responses name the file asked for, never where the folder is on the server.
+HttpResponse not_found(const std::string& name) { return HttpResponse::text(404, "no such file: " + name + "\n"); }
+
+HttpResponse serve_file(const HttpRequest& request, const std::string& folder, const std::string& name) {
+    if (!is_safe_name(name)) return not_found(name);
+    // The folder as configured (it may itself be a link, set by the operator); the file then relative to it,
+    // never through a symbolic link (O_NOFOLLOW), even one that stays inside: the bundle holds none, and a
+    // link is how a file from elsewhere would be served. O_NONBLOCK: opening a FIFO does not wait for a writer.
+    const Fd dir{::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)};
+    if (dir.fd < 0)
+        return HttpResponse::text(
+            404, "no such file: " + name + " (the viewer is not installed: deploy/install-deps.sh bundles it)\n");
+    const Fd file{::openat(dir.fd, name.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC)};
+    struct stat info {};
+    if (file.fd < 0 || ::fstat(file.fd, &info) != 0 || !S_ISREG(info.st_mode)) return not_found(name);
     const std::string etag = "\"" + std::to_string(info.st_size) + "-" + std::to_string(info.st_mtim.tv_sec) + "." +
                              std::to_string(info.st_mtim.tv_nsec) + "\"";
     HttpResponse response;
@@ -35,9 +51,16 @@ HttpResponse serve_file(const HttpRequest& request, const std::string& folder, c
         response.content_type.clear();
         return response;
     }
-    std::ifstream in(path, std::ios::binary);
-    response.body.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    if (in.bad()) return HttpResponse::text(500, "cannot read " + path + "\n");
+    response.body.resize(std::size_t(info.st_size));
+    std::size_t done = 0;
+    while (done < response.body.size()) {
+        const ssize_t n = ::read(file.fd, response.body.data() + done, response.body.size() - done);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) return HttpResponse::text(500, "cannot read " + name + "\n");
+        if (n == 0) break;  // shortened while read: what is there
+        done += std::size_t(n);
+    }
+    response.body.resize(done);
     response.content_type = content_type_of(name);
     return response;
 }

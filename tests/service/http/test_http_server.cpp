@@ -1,9 +1,13 @@
 // The HTTP server through real sockets with a Beast client: routing, statuses of throwing handlers,
-// size limits, keep-alive, concurrency, the health routes and stopping with a client connected.
+// size limits, keep-alive, concurrency, the health routes, stopping with a client connected, and requests
+// refused from their header (ambiguous framing, Host) written as raw bytes.
 #include <gtest/gtest.h>
 
 #include <sys/resource.h>
+#include <sys/socket.h>
+#include <sys/time.h>
 
+#include <array>
 #include <atomic>
 #include <csignal>
 #include <chrono>
@@ -19,6 +23,7 @@
 #include <thread>
 #include <vector>
 
+#include "log_capture.hpp"
 #include "pipeline/error.hpp"
 #include "service/http/health_routes.hpp"
 #include "service/http/http_server.hpp"
@@ -37,6 +42,7 @@ struct Reply {
     std::string body;
     std::string content_type;
     std::string allow;
+    std::string nosniff;  // X-Content-Type-Options
     bool keep_alive = false;
 };
 
@@ -62,8 +68,27 @@ public:
         beast::flat_buffer buffer;
         http::response<http::string_body> res;
         http::read(stream_, buffer, res);
-        return Reply{int(res.result_int()), res.body(), std::string(res[http::field::content_type]),
-                     std::string(res[http::field::allow]), res.keep_alive()};
+        return Reply{int(res.result_int()),
+                     res.body(),
+                     std::string(res[http::field::content_type]),
+                     std::string(res[http::field::allow]),
+                     std::string(res["X-Content-Type-Options"]),
+                     res.keep_alive()};
+    }
+
+    // Every byte the server sends until it closes the connection. A server that keeps it open is left after
+    // 10 s without a byte (and the caller's check of what came then fails), not waited for forever.
+    std::string read_until_closed() {
+        timeval limit{10, 0};
+        ::setsockopt(stream_.socket().native_handle(), SOL_SOCKET, SO_RCVTIMEO, &limit, sizeof limit);
+        std::string out;
+        std::array<char, 4096> piece;
+        while (true) {
+            beast::error_code ec;
+            const std::size_t n = stream_.socket().read_some(net::buffer(piece), ec);
+            out.append(piece.data(), n);
+            if (ec) return out;
+        }
     }
 
     void write_raw(const std::string& bytes) { net::write(stream_.socket(), net::buffer(bytes)); }
@@ -82,6 +107,24 @@ private:
 };
 
 Reply get(unsigned short port, const std::string& target) { return Client(port).send(http::verb::get, target); }
+
+// The responses in `bytes`, one after the other; a trailing part that is no whole response fails the test.
+std::vector<http::response<http::string_body>> responses_in(std::string_view bytes) {
+    std::vector<http::response<http::string_body>> out;
+    while (!bytes.empty()) {
+        http::response_parser<http::string_body> parser;
+        parser.eager(true);
+        beast::error_code ec;
+        const std::size_t used = parser.put(net::buffer(bytes.data(), bytes.size()), ec);
+        if (ec || !parser.is_done()) {
+            ADD_FAILURE() << "not a whole response: " << bytes;
+            break;
+        }
+        out.push_back(parser.release());
+        bytes.remove_prefix(used);
+    }
+    return out;
+}
 
 HttpRouter test_router() {
     HttpRouter router;
@@ -118,6 +161,7 @@ TEST(HttpServer, ServesRoutesOnAnEphemeralPort) {
     EXPECT_EQ(hello.status, 200);
     EXPECT_EQ(hello.body, "hello");
     EXPECT_EQ(hello.content_type, "text/plain; charset=utf-8");
+    EXPECT_EQ(hello.nosniff, "nosniff");  // on every response the server sends
     const Reply job = get(server.port(), "/jobs/42?verbose=1");
     EXPECT_EQ(job.status, 200);
     EXPECT_EQ(job.body, "{\"id\":\"42\",\"query\":\"verbose=1\"}");
@@ -135,6 +179,8 @@ TEST(HttpServer, UnknownPathsAre404AndWrongMethods405) {
     const Reply wrong = Client(server.port()).send(http::verb::delete_, "/hello");
     EXPECT_EQ(wrong.status, 405);
     EXPECT_EQ(wrong.allow, "GET");
+    EXPECT_EQ(missing.nosniff, "nosniff");
+    EXPECT_EQ(wrong.nosniff, "nosniff");
 }
 
 TEST(HttpServer, ThrowingHandlersGetTheMappedStatusAndAJsonBody) {
@@ -486,6 +532,218 @@ TEST(HttpServer, ASpoolFolderThatCannotTakeTheBodyIsAnAnswerNotAHang) {
     EXPECT_EQ(r.status, 500);
     EXPECT_NE(r.body.find("for a request body"), std::string::npos) << r.body;
     EXPECT_EQ(f.handled, 0);
+}
+
+// ---- requests refused from their header: framing that a proxy in front could read otherwise (request
+// smuggling), and Host. Each request is written as raw bytes, its body being a second request.
+
+// A request whose body (or what follows its header) is this: answered, it would be a smuggled request.
+constexpr std::string_view kSmuggled = "GET /hello HTTP/1.1\r\nHost: x\r\n\r\n";
+
+// Servers of both read paths: the whole request at once (no route body limit) and the header first (a route
+// with its own limit, spooled to a file).
+struct RefusalFixture {
+    test::TempDir spool;
+    MetricsRegistry metrics;
+    MetricFamily<Counter>& refused = metrics.counter_family("refused_total", "refused", {"reason"});
+    std::atomic<int> routed{0};  // requests that reached any route
+
+    HttpRouter router() {
+        HttpRouter r;
+        for (const char* path : {"/hello", "/echo", "/upload"})
+            for (const char* method : {"GET", "POST"})
+                r.add(method, path, [this](const HttpRequest& req) {
+                    ++routed;
+                    return HttpResponse::text(200, req.method + " " + req.path);
+                });
+        return r;
+    }
+    HttpServerOptions options(bool route_limits) {
+        HttpServerOptions o = small_limits();
+        // An old server keeps the connection open after answering both requests: the test ends on this
+        // timeout then, not on the client's.
+        o.timeout = std::chrono::milliseconds(2000);
+        o.refused_requests = &refused;
+        if (route_limits) o.body_limits.push_back({"POST", "/upload", 300'000, spool.path()});
+        return o;
+    }
+    double count(const std::string& reason) { return refused.with({reason}).value(); }
+};
+
+// Sends `bytes` on a new connection and returns every response until the server closes it.
+std::vector<http::response<http::string_body>> exchange(unsigned short port, const std::string& bytes) {
+    Client client(port);
+    client.write_raw(bytes);
+    return responses_in(client.read_until_closed());
+}
+
+// `request` is refused with `status`, alone: one response, then the connection closed, no route run.
+void expect_refused_alone(RefusalFixture& f, unsigned short port, const std::string& request, unsigned status,
+                          const std::string& body_part) {
+    SCOPED_TRACE(request);
+    const int routed_before = f.routed;
+    const auto got = exchange(port, request);
+    ASSERT_EQ(got.size(), 1u) << "responses: " << got.size()
+                              << (got.size() > 1 ? ", the second: " + got[1].body() : "");
+    EXPECT_EQ(got[0].result_int(), status) << got[0].body();
+    EXPECT_NE(got[0].body().find(body_part), std::string::npos) << got[0].body();
+    EXPECT_EQ(got[0]["X-Content-Type-Options"], "nosniff");
+    EXPECT_FALSE(got[0].keep_alive());
+    EXPECT_EQ(f.routed, routed_before) << "a route ran";
+}
+
+TEST(HttpServerFraming, AnUnknownTransferCodingIs501AndItsBodyIsNeverARequest) {
+    for (const bool route_limits : {false, true}) {
+        SCOPED_TRACE(route_limits ? "header read first" : "whole request read");
+        RefusalFixture f;
+        HttpServer server(f.router(), f.options(route_limits));
+        server.start();
+        for (const std::string target : {"/echo", "/upload"})
+            for (const std::string coding : {"identity", "gzip", "xchunked", "gzip, chunked", "Identity"})
+                expect_refused_alone(f, server.port(),
+                                     "POST " + target + " HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: " + coding +
+                                         "\r\n\r\n" + std::string(kSmuggled),
+                                     501, "not_implemented");
+        // Split over two fields, the codings are one list.
+        expect_refused_alone(
+            f, server.port(),
+            "POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: gzip\r\nTransfer-Encoding: chunked\r\n\r\n" +
+                std::string(kSmuggled),
+            501, "'gzip'");
+        EXPECT_EQ(f.count("unsupported_transfer_encoding"), 11);
+    }
+}
+
+TEST(HttpServerFraming, ChunkedNotFinalOrTwiceIs400) {
+    for (const bool route_limits : {false, true}) {
+        SCOPED_TRACE(route_limits ? "header read first" : "whole request read");
+        RefusalFixture f;
+        HttpServer server(f.router(), f.options(route_limits));
+        server.start();
+        for (const std::string coding : {"chunked, identity", "chunked, chunked", "chunked,gzip"})
+            expect_refused_alone(f, server.port(),
+                                 "POST /upload HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: " + coding +
+                                     "\r\n\r\n0\r\n\r\n" + std::string(kSmuggled),
+                                 400, "final");
+        expect_refused_alone(f, server.port(),
+                             "POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\nTransfer-Encoding: "
+                             "identity\r\n\r\n0\r\n\r\n" +
+                                 std::string(kSmuggled),
+                             400, "bad_request");
+        // HTTP/1.0 has no transfer codings: a proxy of that version would read the body by its end.
+        expect_refused_alone(
+            f, server.port(),
+            "POST /echo HTTP/1.0\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n0\r\n\r\n" + std::string(kSmuggled),
+            400, "HTTP/1.0");
+        EXPECT_EQ(f.count("bad_transfer_encoding"), 4);
+        EXPECT_EQ(f.count("malformed"), 1);  // Beast's parser refuses a second field after chunked
+    }
+}
+
+TEST(HttpServerFraming, TransferEncodingWithContentLengthIs400InEitherOrder) {
+    // Beast's parser refuses a Transfer-Encoding after a Content-Length and a Content-Length after chunked
+    // itself (counted as malformed); a Content-Length after another coding is the server's own check.
+    const std::string body = "0\r\n\r\n" + std::string(kSmuggled);
+    for (const bool route_limits : {false, true}) {
+        SCOPED_TRACE(route_limits ? "header read first" : "whole request read");
+        RefusalFixture f;
+        HttpServer server(f.router(), f.options(route_limits));
+        server.start();
+        for (const std::string coding : {"chunked", "identity"}) {
+            expect_refused_alone(f, server.port(),
+                                 "POST /upload HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nTransfer-Encoding: " +
+                                     coding + "\r\n\r\n" + body,
+                                 400, "bad_request");
+            expect_refused_alone(f, server.port(),
+                                 "POST /upload HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: " + coding +
+                                     "\r\nContent-Length: 5\r\n\r\n" + body,
+                                 400, "bad_request");
+        }
+        EXPECT_EQ(f.count("malformed"), 3);
+        EXPECT_EQ(f.count("transfer_encoding_and_content_length"), 1);
+    }
+}
+
+TEST(HttpServerFraming, Http11WithoutOneValidHostIs400) {
+    for (const bool route_limits : {false, true}) {
+        SCOPED_TRACE(route_limits ? "header read first" : "whole request read");
+        RefusalFixture f;
+        HttpServer server(f.router(), f.options(route_limits));
+        server.start();
+        expect_refused_alone(f, server.port(), "GET /hello HTTP/1.1\r\n\r\n" + std::string(kSmuggled), 400, "Host");
+        expect_refused_alone(f, server.port(),
+                             "GET /hello HTTP/1.1\r\nHost: a\r\nHost: b\r\n\r\n" + std::string(kSmuggled), 400, "Host");
+        expect_refused_alone(f, server.port(), "GET /hello HTTP/1.1\r\nHost: a/b@c\r\n\r\n", 400, "Host");
+        EXPECT_EQ(f.count("missing_host"), 1);
+        EXPECT_EQ(f.count("duplicate_host"), 1);
+        EXPECT_EQ(f.count("invalid_host"), 1);
+        // HTTP/1.0 needs no Host; an empty one and an IPv6 literal with a port are valid.
+        for (const std::string request :
+             {"GET /hello HTTP/1.0\r\n\r\n", "GET /hello HTTP/1.1\r\nHost:\r\nConnection: close\r\n\r\n",
+              "GET /hello HTTP/1.1\r\nHost: [::1]:8080\r\nConnection: close\r\n\r\n"}) {
+            SCOPED_TRACE(request);
+            const auto got = exchange(server.port(), request);
+            ASSERT_EQ(got.size(), 1u);
+            EXPECT_EQ(got[0].result_int(), 200u) << got[0].body();
+        }
+    }
+}
+
+TEST(HttpServerFraming, PipelinedValidRequestsAreAllAnswered) {
+    RefusalFixture f;
+    HttpServer server(f.router(), f.options(true));
+    server.start();
+    const auto got = exchange(server.port(),
+                              "POST /upload HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n"
+                              "3\r\nabc\r\n0\r\n\r\n"
+                              "POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 2\r\n\r\nhi"
+                              "GET /hello HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+    ASSERT_EQ(got.size(), 3u);
+    EXPECT_EQ(got[0].body(), "POST /upload");
+    EXPECT_EQ(got[1].body(), "POST /echo");
+    EXPECT_EQ(got[2].body(), "GET /hello");
+    EXPECT_EQ(f.routed, 3);
+}
+
+TEST(HttpServerFraming, EachRefusalIsLoggedOnceWithItsReasonAndClient) {
+    const test::LogCapture log;
+    RefusalFixture f;
+    HttpServer server(f.router(), f.options(false));
+    server.start();
+    exchange(server.port(), "POST /echo HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: identity\r\n\r\n");
+    exchange(server.port(), "GET /hello HTTP/1.1\r\n\r\n");
+    exchange(server.port(), "NOT HTTP AT ALL\r\n\r\n");
+    const auto lines = log.with("event=http_request_refused");
+    ASSERT_EQ(lines.size(), 3u);
+    EXPECT_TRUE(log.has({"event=http_request_refused", "reason=unsupported_transfer_encoding", "client=127.0.0.1",
+                         "status=501", "identity"}));
+    EXPECT_TRUE(log.has({"event=http_request_refused", "reason=missing_host", "client=127.0.0.1", "status=400"}));
+    EXPECT_TRUE(log.has({"event=http_request_refused", "reason=malformed", "client=127.0.0.1", "status=400"}));
+}
+
+// A spooling route's request without a body is complete with its header: it is answered at once (it used to
+// wait for body bytes that never came, and the client got no answer at all).
+TEST(HttpServer, ASpoolingRouteAnswersARequestWithoutBody) {
+    SpoolFixture f;
+    HttpServerOptions o = f.options();
+    o.timeout = std::chrono::milliseconds(2000);  // an old server gives up on the connection then
+    HttpServer server(f.router(), o);
+    server.start();
+    Client client(server.port());
+    client.write_raw("POST /upload HTTP/1.1\r\nHost: x\r\nContent-Length: 0\r\n\r\n");
+    const Reply empty = client.read();
+    EXPECT_EQ(empty.status, 201);
+    EXPECT_EQ(empty.body, "");
+    EXPECT_TRUE(empty.keep_alive);
+    // Chunked with no chunk: an empty file. Both on the same connection, which goes on.
+    client.write_raw("POST /upload HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n0\r\n\r\n");
+    const Reply chunked = client.read();
+    EXPECT_EQ(chunked.status, 201);
+    EXPECT_EQ(chunked.body, "");
+    client.write_raw("POST /upload HTTP/1.1\r\nHost: x\r\n\r\n");  // no length at all: no body either
+    EXPECT_EQ(client.read().status, 201);
+    EXPECT_EQ(f.handled, 3);
+    EXPECT_EQ(files_in(f.spool.path()), 0u);
 }
 
 }  // namespace
