@@ -108,6 +108,22 @@ TEST(AccessGate, OtherRoleIs403AndTheRightOnePassesWithItsName) {
     EXPECT_EQ(g.count("missing") + g.count("invalid"), 0);
 }
 
+TEST(AccessGate, TheBearerSchemeIsCaseInsensitive) {
+    GatedRouter g;
+    for (const std::string scheme : {"Bearer", "bearer", "BEARER", "BeArEr"}) {
+        const HttpResponse r = g.get("/metrics", scheme + " ops-secret");
+        EXPECT_EQ(r.status, 200) << scheme;
+        EXPECT_EQ(r.body, "principal=mon") << scheme;
+    }
+    // More than one space before the token (RFC 6750's 1*SP) is still the token.
+    EXPECT_EQ(g.get("/metrics", "BEARER   ops-secret").body, "principal=mon");
+    // Not the scheme: no token sent.
+    EXPECT_EQ(g.get("/metrics", "Bearerops-secret").status, 401);
+    EXPECT_EQ(g.get("/metrics", "Bearers ops-secret").status, 401);
+    EXPECT_EQ(g.count("missing"), 2);
+    EXPECT_EQ(g.count("invalid"), 0);
+}
+
 TEST(AccessGate, AListedClientCertificateAuthenticatesWithItsNameAndRole) {
     const test::LogCapture log;
     GatedRouter g;

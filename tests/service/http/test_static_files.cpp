@@ -1,7 +1,11 @@
 // The viewer's files served from a folder: index at PREFIX/, files by name with their Content-Type, a
-// redirect from PREFIX, revalidation by ETag, and no way to name anything outside the folder.
+// redirect from PREFIX, revalidation by ETag, no way to name anything outside the folder, no symbolic link
+// followed, and no server path in any answer.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
+#include <filesystem>
 #include <fstream>
 
 #include "service/http/http_server.hpp"
@@ -75,6 +79,50 @@ TEST_F(StaticFilesTest, NothingOutsideTheFolderNorHidden) {
     EXPECT_EQ(get(router, "/viewer/..%2Foutside.txt").status, 404);
     EXPECT_EQ(get(router, "/viewer/missing.js").status, 404);
     EXPECT_EQ(get(router, "/viewer/../outside.txt").status, 404);
+}
+
+TEST_F(StaticFilesTest, NoAnswerNamesAServerPath) {
+    for (const std::string target : {"/viewer/missing.js", "/viewer/.hidden", "/viewer/..%2Foutside.txt"}) {
+        const HttpResponse r = get(router, target);
+        EXPECT_EQ(r.status, 404);
+        EXPECT_EQ(r.body.find(dir.path()), std::string::npos) << r.body;
+    }
+    // Not bundled yet: the folder is missing, and still not named.
+    HttpRouter elsewhere;
+    add_static_routes(elsewhere, "/viewer", dir.file("not-bundled"));
+    const HttpResponse r = get(elsewhere, "/viewer/");
+    EXPECT_EQ(r.status, 404);
+    EXPECT_EQ(r.body.find(dir.path()), std::string::npos) << r.body;
+    EXPECT_NE(r.body.find("not installed"), std::string::npos) << r.body;
+}
+
+// A symbolic link in the folder is not followed, wherever it points: out of the folder (to a file or a
+// folder) or to a file inside it.
+TEST_F(StaticFilesTest, SymbolicLinksAreNotFollowed) {
+    std::filesystem::create_symlink(dir.file("outside.txt"), dir.file("dist/out.txt"));
+    std::filesystem::create_symlink("/etc/passwd", dir.file("dist/passwd.txt"));
+    std::filesystem::create_symlink("viewer.js", dir.file("dist/alias.js"));
+    std::filesystem::create_directory_symlink(dir.path(), dir.file("dist/up"));
+    for (const std::string target : {"/viewer/out.txt", "/viewer/passwd.txt", "/viewer/alias.js", "/viewer/up"}) {
+        const HttpResponse r = get(router, target);
+        EXPECT_EQ(r.status, 404) << target;
+        EXPECT_EQ(r.body.find("outside"), std::string::npos) << target << ": " << r.body;
+        EXPECT_EQ(r.body.find("root:"), std::string::npos) << target << ": " << r.body;
+    }
+    // Nor is anything but a regular file served (a FIFO would block the open for a writer).
+    ASSERT_EQ(::mkfifo(dir.file("dist/pipe.js").c_str(), 0600), 0);
+    EXPECT_EQ(get(router, "/viewer/pipe.js").status, 404);
+    EXPECT_EQ(get(router, "/viewer/viewer.js").status, 200);
+}
+
+// The folder itself may be a link (an install that points the configured path at the current bundle).
+TEST_F(StaticFilesTest, TheFolderItselfMayBeALink) {
+    std::filesystem::create_directory_symlink(dir.file("dist"), dir.file("current"));
+    HttpRouter linked;
+    add_static_routes(linked, "/viewer", dir.file("current"));
+    const HttpResponse r = get(linked, "/viewer/viewer.js");
+    EXPECT_EQ(r.status, 200);
+    EXPECT_EQ(r.body, "console.log(1)");
 }
 
 TEST(ContentTypeOf, ByExtension) {
