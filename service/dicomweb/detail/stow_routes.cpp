@@ -48,6 +48,14 @@ void parse_body(const HttpRequest& request, MultipartStreamParser& parser) {
     parser.finish();
 }
 
+// No byte of body, held or spooled (Content-Length: 0, a chunked body of no chunk, neither).
+bool body_is_empty(const HttpRequest& request) {
+    if (!request.body.empty()) return false;
+    if (request.body_file.empty()) return true;
+    std::error_code ec;
+    return std::filesystem::file_size(request.body_file, ec) == 0 && !ec;
+}
+
 // The first pass: the body's structure, so that a malformed body is refused (400) before any part of it
 // is stored, as when it was held whole.
 struct CountParts final : MultipartSink {
@@ -121,6 +129,9 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
         return error(415, "unsupported_media_type",
                      "STOW-RS takes multipart/related; type=\"application/dicom\", got '" +
                          (type_it == request.headers.end() ? std::string() : type_it->second) + "'");
+    if (body_is_empty(request))
+        throw Error(ErrorCode::InvalidArgument,
+                    "the request body is empty: STOW-RS takes a multipart/related body holding DICOM instances");
     {
         CountParts count;
         MultipartStreamParser structure(type.param("boundary"), count);

@@ -148,6 +148,24 @@ TEST_F(DicomWebTest, CorsPreflightAndStowToAnotherStudy) {
     EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[43264]}"), std::string::npos) << response.body;
 }
 
+// An empty body, held or spooled to an empty file (Content-Length: 0, chunked with no chunk), is a 400 that
+// says so, and nothing is stored.
+TEST_F(DicomWebTest, StowOfAnEmptyBodyIs400SayingSo) {
+    test::TempDir spool;
+    std::ofstream(spool.file("empty.part")).flush();
+    for (const std::string file : {std::string(), spool.file("empty.part")}) {
+        SCOPED_TRACE(file.empty() ? "held" : "spooled");
+        HttpRequest r;
+        r.method = "POST";
+        r.path = r.target = "/dicom-web/studies";
+        r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
+        r.body_file = file;
+        const HttpResponse response = router_.dispatch(r);
+        EXPECT_EQ(response.status, 400) << response.body;
+        EXPECT_NE(response.body.find("the request body is empty"), std::string::npos) << response.body;
+    }
+}
+
 // STOW-RS goes through the same intake validation as C-STORE, with the same statuses as Failure Reasons:
 // a part with Rows 0 (0xA900), one in PALETTE COLOR (0x0122), and a good one stored (202: some stored).
 TEST_F(DicomWebTest, StowRefusesWhatIntakeValidationRefuses) {
