@@ -346,8 +346,12 @@ private:
                 spool_.start(std::move(*parser_), route_limit->spool_directory, body_limit_);
                 return read_spooled_body();
             } catch (const Error& e) {
+                // The file's path is for the log, not for the client.
+                log_error("http_spool_failed", {{"client", client_}, {"error", e.what()}});
                 busy_ = true;
-                return reply(error_response(http_status(e.code()), to_string(e.code()), e.what()), false);
+                return reply(error_response(http_status(e.code()), to_string(e.code()),
+                                            "cannot create a file for a request body (the daemon's log says why)"),
+                             false);
             }
         }
         http::async_read(stream_, buffer_, *parser_,

@@ -29,7 +29,7 @@ struct HttpRequest {
     std::map<std::string, std::string> headers;  // names lower-cased
     std::string body;
     // With a spooling HttpBodyLimit: the file holding the body (body stays empty), removed once the
-    // handler has returned. Empty otherwise.
+    // handler has returned. Empty otherwise, and for a request that announces no body (Content-Length: 0).
     std::string body_file;
     std::string client;  // the peer's IP address
     // The subject of the client certificate verified at the TLS handshake, in RFC 4514 form

@@ -37,13 +37,14 @@ void parse_body(const HttpRequest& request, MultipartStreamParser& parser) {
         parser.feed(request.body);
     } else {
         std::ifstream in(request.body_file, std::ios::binary);
-        if (!in) throw Error(ErrorCode::Io, "cannot read the request body at " + request.body_file);
+        // The file's path stays out of the answer: no server path in a response.
+        if (!in) throw Error(ErrorCode::Io, "cannot read the spooled request body");
         std::vector<char> chunk(kReadChunkBytes);
         while (in && !parser.done()) {
             in.read(chunk.data(), std::streamsize(chunk.size()));
             parser.feed(std::string_view(chunk.data(), std::size_t(in.gcount())));
         }
-        if (in.bad()) throw Error(ErrorCode::Io, "cannot read the request body at " + request.body_file);
+        if (in.bad()) throw Error(ErrorCode::Io, "cannot read the spooled request body");
     }
     parser.finish();
 }

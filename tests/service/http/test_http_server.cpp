@@ -531,6 +531,7 @@ TEST(HttpServer, ASpoolFolderThatCannotTakeTheBodyIsAnAnswerNotAHang) {
     const Reply r = Client(server.port()).send(http::verb::post, "/upload", "body");
     EXPECT_EQ(r.status, 500);
     EXPECT_NE(r.body.find("for a request body"), std::string::npos) << r.body;
+    EXPECT_EQ(r.body.find(f.spool.path()), std::string::npos) << r.body;  // no server path in an answer
     EXPECT_EQ(f.handled, 0);
 }
 
