@@ -10,7 +10,8 @@ tokens file maps certificate subjects to names and roles); checked with curl aga
 - a client certificate from another CA is refused at the handshake (and counted); an unlisted one from
   the trusted CA gets 401;
 - plain http:// to the HTTPS port gets a 400 in clear, is counted in scalestain_http_tls_failures_total
-  {reason="plain_http"} and logged, and HTTPS answers afterwards; a connection that never starts its
+  {reason="plain_http"} and logged, and HTTPS answers afterwards; a request with an unknown transfer coding
+  gets one 501 over HTTPS too, its body never answered; a connection that never starts its
   handshake neither delays others nor stays open past the handshake timeout (10 s);
 - TLS 1.1 is refused; the bcp195 profile takes the AES profile's fallback suite AES128-SHA, bcp195-nd not;
 - with require_client_certificate a client without a certificate is refused at the handshake, one with
@@ -20,6 +21,7 @@ tokens file maps certificate subjects to names and roles); checked with curl aga
 import os
 import re
 import socket
+import ssl
 import subprocess
 import sys
 import time
@@ -215,6 +217,22 @@ def body(args, procs):
         lib.fail(f"plain HTTP to the HTTPS port answered {status} (curl {rc} {err}): {answer[:200]!r}")
     curl.expect("/healthz", 200)
     lib.wait_until(lambda: daemon.logged("event=http_tls_failed", "reason=plain_http"), 5, "the plain_http log line")
+
+    # A request refused from its header over HTTPS as over HTTP: one 501, its body (a second request) never
+    # answered, the connection closed.
+    answer = b""
+    context = ssl.create_default_context(cafile=ca[1])
+    with socket.create_connection(("127.0.0.1", daemon.http_port), timeout=10) as raw, \
+            context.wrap_socket(raw, server_hostname="127.0.0.1") as tls_socket:
+        tls_socket.sendall(b"POST /healthz HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: identity\r\n\r\n"
+                           b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        try:
+            while piece := tls_socket.recv(65536):
+                answer += piece
+        except socket.timeout:
+            pass
+    if re.findall(rb"HTTP/1\.1 (\d{3}) ", answer) != [b"501"]:
+        lib.fail(f"a request with Transfer-Encoding: identity over HTTPS got {answer[:400]!r}, expected one 501")
 
     # Protocol floor and profile: TLS 1.1 refused; the default bcp195 takes AES128-SHA (the fallback suite).
     if s_client(daemon.http_port, ca[1], "-tls1_1", "-cipher", "DEFAULT@SECLEVEL=0"):
