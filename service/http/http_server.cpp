@@ -438,10 +438,13 @@ private:
             "http_request_refused",
             {{"reason", refusal.reason}, {"client", client_}, {"status", refusal.status}, {"error", refusal.message}});
         auto response = error_response(refusal.status, refusal.code, refusal.message);
-        // Over TLS the answer goes through the TLS stream and the close is the usual close_notify exchange.
-        if constexpr (kTls) return reply(std::move(response), false);
-        prepare(std::move(response), false, false);
-        write_in_clear_and_linger();
+        if constexpr (kTls) {
+            // Through the TLS stream, then the usual close_notify exchange.
+            reply(std::move(response), false);
+        } else {
+            prepare(std::move(response), false, false);
+            write_in_clear_and_linger();
+        }
     }
 
     void prepare(HttpResponse response, bool keep_alive, bool head) {
