@@ -29,7 +29,7 @@ struct HttpRequest {
     std::map<std::string, std::string> headers;  // names lower-cased
     std::string body;
     // With a spooling HttpBodyLimit: the file holding the body (body stays empty), removed once the
-    // handler has returned. Empty otherwise.
+    // handler has returned. Empty otherwise, and for a request that announces no body (Content-Length: 0).
     std::string body_file;
     std::string client;  // the peer's IP address
     // The subject of the client certificate verified at the TLS handshake, in RFC 4514 form
@@ -111,6 +111,11 @@ struct HttpServerOptions {
     // "plain_http", "handshake_timeout", "client_certificate" or "handshake_failed". May be null; it
     // must outlive the server.
     MetricFamily<Counter>* tls_failures = nullptr;
+    // scalestain_http_refused_requests_total{reason}: requests refused from their header before any route
+    // runs (service/http/detail/request_framing.hpp lists the reasons; "malformed" for HTTP that does not
+    // parse). Each is answered (400, or 501 for an unknown transfer coding), logged, and its connection
+    // closed. May be null; it must outlive the server.
+    MetricFamily<Counter>* refused_requests = nullptr;
 };
 
 class HttpServer {
