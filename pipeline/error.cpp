@@ -12,6 +12,8 @@ std::string_view to_string(ErrorCode code) noexcept {
             return "unsupported";
         case ErrorCode::NotFound:
             return "not_found";
+        case ErrorCode::Conflict:
+            return "conflict";
         case ErrorCode::Io:
             return "io";
         case ErrorCode::ResourceExhausted:

@@ -14,6 +14,7 @@ enum class ErrorCode {
     CorruptData,        // input bytes that cannot be decoded (broken JPEG, truncated PNG, bad DICOM)
     Unsupported,        // well-formed input we do not handle (a grayscale slide, an unknown codec)
     NotFound,           // a named thing does not exist (stain preset, file, job)
+    Conflict,           // other content under an identity already taken (a stored SOP Instance UID)
     Io,                 // reading or writing outside the process failed
     ResourceExhausted,  // disk full, memory or queue limits reached
     Internal,           // a broken invariant: a bug

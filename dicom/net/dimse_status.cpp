@@ -17,6 +17,12 @@ struct Row {
 // - InvalidArgument: same as CorruptData: the request carries values that make no sense.
 // - Unsupported: 0x0122 "Refused: SOP Class not supported" (PS3.7 C.4.2): well-formed input this
 //   service does not handle.
+// - Conflict (other content under a stored SOP Instance UID): 0x0111 "Duplicate SOP Instance" (PS3.7
+//   C.5.8: "the SOP Instance UID ... was already allocated to another SOP Instance"), a Failure in the
+//   Status Class table of PS3.7 C, so every SCU sees a refusal; PS3.4 B.2.3 has no C-STORE status of its
+//   own for this, and A900 "Data Set does not match SOP Class" would blame the data set. STOW-RS answers
+//   the same code as the part's Failure Reason (PS3.18 I.2.2 allows further codes). A query never
+//   conflicts; the row is there for completeness.
 // - NotFound, Io, Internal: 0x0110 "Processing failure" (PS3.7 C.4.1) for C-STORE; 0xC000 "Unable to
 //   process" for queries. The peer cannot fix these; the log says what happened.
 constexpr Row kTable[] = {
@@ -32,6 +38,9 @@ constexpr Row kTable[] = {
     {ErrorCode::Unsupported,
      {dimse::kSopClassNotSupported, "Refused: SOP Class not supported"},
      {dimse::kSopClassNotSupported, "Refused: SOP Class not supported"}},
+    {ErrorCode::Conflict,
+     {dimse::kDuplicateSopInstance, "Duplicate SOP Instance"},
+     {dimse::kCannotUnderstand, "Unable to process"}},
     {ErrorCode::NotFound,
      {dimse::kProcessingFailure, "Processing failure"},
      {dimse::kCannotUnderstand, "Unable to process"}},
@@ -86,7 +95,7 @@ std::string_view dimse_status_meaning(std::uint16_t code) noexcept {
             return "Warning: requested optional attributes not supported";
         case dimse::kProcessingFailure:
             return "Processing failure";
-        case 0x0111:
+        case dimse::kDuplicateSopInstance:
             return "Duplicate SOP instance";
         case 0x0117:
             return "Invalid SOP instance";

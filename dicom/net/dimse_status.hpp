@@ -21,6 +21,7 @@ inline constexpr std::uint16_t kSuccess = 0x0000;
 inline constexpr std::uint16_t kPending = 0xFF00;                            // PS3.4 C.4.1.1.4: more matches follow
 inline constexpr std::uint16_t kCancel = 0xFE00;                             // PS3.4 C.4.1.1.4: matching terminated
 inline constexpr std::uint16_t kProcessingFailure = 0x0110;                  // PS3.7 C.4.1
+inline constexpr std::uint16_t kDuplicateSopInstance = 0x0111;               // PS3.7 C.5.8 (a Failure)
 inline constexpr std::uint16_t kSopClassNotSupported = 0x0122;               // PS3.7 C.4.2
 inline constexpr std::uint16_t kOutOfResources = 0xA700;                     // PS3.4 B.2.3 / C.4.1.1.4
 inline constexpr std::uint16_t kUnableToPerformSubOperations = 0xA702;       // PS3.4 C.4.2.1.5, C.4.3.1.4

@@ -4,6 +4,8 @@
 #include <cstring>
 #include <fcntl.h>
 #include <mutex>
+#include <string>
+#include <string_view>
 #include <unistd.h>
 
 #include "pipeline/error.hpp"
@@ -25,6 +27,15 @@ AuditState& state() {
     return s;
 }
 
+// `value` cut to kAuditValueMaxBytes, the cut moved back to the start of a UTF-8 character so that the
+// line stays valid text.
+std::string bounded(std::string_view value) {
+    if (value.size() <= kAuditValueMaxBytes) return std::string(value);
+    std::size_t cut = kAuditValueMaxBytes;
+    while (cut > 0 && (static_cast<unsigned char>(value[cut]) & 0xC0) == 0x80) --cut;
+    return std::string(value.substr(0, cut)) + "...(truncated, " + std::to_string(value.size()) + " bytes)";
+}
+
 }  // namespace
 
 void configure_audit(const std::string& path) {
@@ -43,13 +54,14 @@ void configure_audit(const std::string& path) {
 
 void audit(const AuditEvent& e) noexcept {
     try {
-        const LogFields fields = {{"who", e.who.empty() ? std::string_view("anonymous") : e.who},
-                                  {"how", e.how},
-                                  {"study", e.study},
-                                  {"series", e.series},
-                                  {"client", e.client},
-                                  {"outcome", e.outcome},
-                                  {"detail", e.detail}};
+        // Every value bounded here, whichever front end filled it in.
+        const LogFields fields = {{"who", bounded(e.who.empty() ? std::string_view("anonymous") : e.who)},
+                                  {"how", bounded(e.how)},
+                                  {"study", bounded(e.study)},
+                                  {"series", bounded(e.series)},
+                                  {"client", bounded(e.client)},
+                                  {"outcome", bounded(e.outcome)},
+                                  {"detail", bounded(e.detail)}};
         auto& s = state();
         std::unique_lock lock(s.mutex);
         if (s.fd < 0) {

@@ -2,14 +2,20 @@
 // saying who (a token name, or the calling AE title), how (WADO, QIDO, STOW, C-FIND, C-MOVE, C-GET,
 // C-STORE), what (study and series UIDs; empty when the request named none) and the outcome. Lines go to
 // the normal log, or, once configure_audit named a file, only to that file (appended, one line per event,
-// in the log's format). Thread-safe.
+// in the log's format). Every value is cut to kAuditValueMaxBytes (a peer's 100 KB C-FIND identifier must
+// not make a line of megabytes). Thread-safe.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 #include <string_view>
 
 namespace scalestain {
+
+// The longest value an audit line holds; a longer one keeps its first bytes (whole UTF-8 characters)
+// followed by "...(truncated, N bytes)", N its full length.
+inline constexpr std::size_t kAuditValueMaxBytes = 1024;
 
 struct AuditEvent {
     std::string_view who;      // token name or calling AE title; "anonymous" when HTTP has no tokens

@@ -7,6 +7,7 @@ int exit_code(ErrorCode code) noexcept {
         case ErrorCode::InvalidArgument:
             return 64;
         case ErrorCode::CorruptData:
+        case ErrorCode::Conflict:
             return 65;
         case ErrorCode::NotFound:
             return 66;
@@ -28,6 +29,8 @@ int http_status(ErrorCode code) noexcept {
             return 400;
         case ErrorCode::NotFound:
             return 404;
+        case ErrorCode::Conflict:
+            return 409;
         case ErrorCode::Unsupported:
             return 422;
         case ErrorCode::ResourceExhausted:

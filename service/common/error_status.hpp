@@ -6,12 +6,13 @@
 
 namespace scalestain {
 
-// sysexits(3)-style exit codes: 64 usage, 65 bad input data, 66 missing input, 69 unsupported,
-// 70 internal, 73/74 output and I/O trouble.
+// sysexits(3)-style exit codes: 64 usage, 65 bad input data (also a conflict with stored data), 66 missing
+// input, 69 unsupported, 70 internal, 73/74 output and I/O trouble.
 int exit_code(ErrorCode code) noexcept;
 
-// HTTP status of a request that failed with `code`: 400 InvalidArgument, 404 NotFound, 422 Unsupported
-// (well-formed but not handled), 503 ResourceExhausted (retry later), 500 for the rest.
+// HTTP status of a request that failed with `code`: 400 InvalidArgument, 404 NotFound, 409 Conflict
+// (other content under a stored identity), 422 Unsupported (well-formed but not handled), 503
+// ResourceExhausted (retry later), 500 for the rest.
 int http_status(ErrorCode code) noexcept;
 
 }  // namespace scalestain

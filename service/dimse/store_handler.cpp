@@ -28,6 +28,8 @@ std::string refusal_reason(std::uint16_t status) noexcept {
             return "sop_class_not_supported";
         case dimse::kDataSetMismatch:
             return "data_set_mismatch";
+        case dimse::kDuplicateSopInstance:
+            return "duplicate_sop_instance";
         default:
             return "processing_failure";
     }
@@ -37,9 +39,17 @@ IntakeStoreHandler::IntakeStoreHandler(InstanceIntake& intake, DaemonMetrics& me
     : intake_(intake), metrics_(metrics) {}
 
 StoreReply IntakeStoreHandler::on_store(const IncomingInstance& instance) {
-    const IntakeResult r = intake_.receive(
-        instance.temp_path, IntakeSource{instance.calling_ae, instance.peer_address, instance.association_id},
-        instance.sop_class_uid);
+    IntakeResult r;
+    try {
+        r = intake_.receive(instance.temp_path,
+                            IntakeSource{instance.calling_ae, instance.peer_address, instance.association_id},
+                            instance.sop_class_uid);
+    } catch (const InstanceConflict& conflict) {
+        // Patient data was received and kept (in conflicts/), though refused: audited like a store.
+        audit({instance.calling_ae, "C-STORE", conflict.study_instance_uid(), conflict.series_instance_uid(),
+               instance.peer_address, "conflict", instance.sop_instance_uid});
+        throw;  // the server answers its code: 0x0111 (dimse_status.cpp)
+    }
     // Who sent which instance of which study and series, from where: the UIDs as the intake read them.
     audit({instance.calling_ae, "C-STORE", r.study_instance_uid, r.series_instance_uid, instance.peer_address,
            r.outcome, instance.sop_instance_uid});

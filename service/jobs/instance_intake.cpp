@@ -34,6 +34,12 @@ InstanceMeta instance_meta(const InstanceHeader& h, const std::string& calling_a
 
 InstanceMeta read_instance_meta(const std::string& path) { return instance_meta(read_instance_header(path), {}); }
 
+InstanceConflict::InstanceConflict(const InstanceMeta& meta)
+    // The reason first: a C-STORE's Error Comment keeps 64 characters.
+    : Error(ErrorCode::Conflict, "other content is already stored under SOP Instance UID " + meta.sop_instance_uid),
+      study_(meta.study_instance_uid),
+      series_(meta.series_instance_uid) {}
+
 InstanceIntake::InstanceIntake(InstanceStore& store, JobQueue& queue, DaemonMetrics& metrics)
     : store_(store), queue_(queue), metrics_(metrics) {}
 
@@ -51,6 +57,17 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
         throw;
     }
     const StoreResult stored = store_.store(temp_path, meta, Provenance{Origin::Received, {}});
+    if (stored.outcome == StoreOutcome::Conflict) {
+        // Refused like any other instance (not counted as received); its file stays for the administrator.
+        log_warn("instance_conflict", {{"sop", meta.sop_instance_uid},
+                                       {"series", meta.series_instance_uid},
+                                       {"calling_ae", source.calling_ae},
+                                       {"association", source.association_id},
+                                       {"kept_as", stored.path},
+                                       {"sha256", stored.sha256},
+                                       {"reason", "different object under a stored SOP Instance UID: refused"}});
+        throw InstanceConflict(meta);
+    }
 
     IntakeResult result;
     result.outcome = to_string(stored.outcome);
@@ -78,13 +95,7 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
         case StoreOutcome::Duplicate:
             log_info("instance_duplicate", fields);
             break;
-        case StoreOutcome::Conflict:
-            log_warn("instance_conflict", {{"sop", meta.sop_instance_uid},
-                                           {"series", meta.series_instance_uid},
-                                           {"calling_ae", source.calling_ae},
-                                           {"association", source.association_id},
-                                           {"kept_as", stored.path},
-                                           {"reason", "different object under a stored SOP Instance UID"}});
+        case StoreOutcome::Conflict:  // thrown above
             break;
     }
     return result;

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "dicom/core/instance_header.hpp"
+#include "pipeline/error.hpp"
 #include "service/store/instance_records.hpp"
 
 namespace scalestain {
@@ -23,11 +24,25 @@ InstanceMeta instance_meta(const InstanceHeader& header, const std::string& call
 InstanceMeta read_instance_meta(const std::string& path);
 
 struct IntakeResult {
-    const char* outcome = "stored";  // "stored", "duplicate" or "conflict" (to_string of the store's outcome)
+    const char* outcome = "stored";  // "stored" or "duplicate" (to_string of the store's outcome)
     bool already_stored = false;     // duplicate: the same bytes were stored before
-    std::string path;                // the authoritative copy, or the conflict copy
+    std::string path;                // the authoritative copy
     std::uint64_t size_bytes = 0;
     std::string study_instance_uid, series_instance_uid;  // as read from the instance, for the audit line
+};
+
+// What receive() throws for an instance whose SOP Instance UID is stored with other content:
+// ErrorCode::Conflict, which every front end answers as a refusal (C-STORE status 0x0111, the same STOW-RS
+// Failure Reason; dicom/net/dimse_status.hpp). The object itself is kept in conflicts/ for the administrator.
+class InstanceConflict : public Error {
+public:
+    explicit InstanceConflict(const InstanceMeta& meta);
+    // As read from the instance, for the audit line.
+    const std::string& study_instance_uid() const noexcept { return study_; }
+    const std::string& series_instance_uid() const noexcept { return series_; }
+
+private:
+    std::string study_, series_;
 };
 
 // Where the instance came from, for logs and the index.
@@ -47,7 +62,8 @@ public:
     // instance is durable (see InstanceStore::store). A new instance counts in instances_received and
     // bytes_received, logs event=instance_stored and marks its series active; a duplicate counts as
     // received and logs event=instance_duplicate; a conflict (different bytes under a stored SOP Instance
-    // UID) is kept apart, counts as received and logs event=instance_conflict at warn level. Throws
+    // UID) is kept apart in conflicts/, logs event=instance_conflict at warn level with the kept file and
+    // the reason, and is refused: InstanceConflict. Otherwise throws
     // Error(CorruptData) for a file that is not DICOM or lacks its UIDs, Error(Unsupported) for another
     // SOP class, InvalidInstance for one that fails validate_instance_file (dicom/read/instance_validator.hpp),
     // Error(InvalidArgument) for malformed UIDs, Error(ResourceExhausted) when storage is full, Error(Io) otherwise.

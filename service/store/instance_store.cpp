@@ -6,6 +6,8 @@
 #include <atomic>
 #include <chrono>
 #include <filesystem>
+#include <optional>
+#include <utility>
 
 #include "pipeline/error.hpp"
 #include "service/common/index_db.hpp"
@@ -45,15 +47,18 @@ private:
     bool released_ = false;
 };
 
-// Moves the temp file to `absolute` durably; if `index` then throws, the file is removed again, so a
-// failed store leaves nothing that recovery would later mistake for an acknowledged instance.
-template <typename IndexFn>
-void place_and_index(const std::string& temp_path, const std::string& absolute, TempFileGuard& guard, IndexFn&& index) {
+// Moves the temp file to `absolute` durably as the last step of the open index transaction `tx`, whose
+// rows name the file: committed only once the file is in place, and if the commit fails the file is
+// removed again, so a failed store leaves nothing that recovery would later mistake for an acknowledged
+// instance. A crash between the rename and the commit leaves the file without its row, which recovery
+// indexes as received, as the sender was never told.
+void place_and_commit(const std::string& temp_path, const std::string& absolute, TempFileGuard& guard,
+                      Transaction& tx) {
     create_folders_durably(fs::path(absolute).parent_path().string());
     rename_durably(temp_path, absolute);
     guard.release();
     try {
-        index();
+        tx.commit();
     } catch (...) {
         ::unlink(absolute.c_str());
         throw;
@@ -100,33 +105,43 @@ StoreResult InstanceStore::store(const std::string& temp_path, const InstanceMet
     flush_path(temp_path);
 
     std::lock_guard lock(mutex_);
-    Statement existing = db_.prepare("SELECT sha256, path FROM instances WHERE sop_instance_uid = ?");
-    existing.bind(1, meta.sop_instance_uid);
-    if (existing.step()) {
-        if (existing.column_text(0) == digest.sha256) {
-            const std::string absolute = (fs::path(root_) / existing.column_text(1)).string();
-            // An identical re-send heals an authoritative copy lost to outside damage.
-            std::error_code ec;
-            if (!fs::is_regular_file(absolute, ec)) {
-                create_folders_durably(fs::path(absolute).parent_path().string());
-                rename_durably(temp_path, absolute);
-                guard.release();
-            }
-            return {StoreOutcome::Duplicate, absolute, digest.sha256, digest.size};
+    // The index's write lock from the check of the UID to the commit of its row, the rename into place in
+    // between: whichever store takes it first wins the UID, also against another connection to the index,
+    // and no file replaces one whose row names other bytes.
+    Transaction tx(db_);
+    std::optional<std::pair<std::string, std::string>> known;  // sha256, relative path of the stored copy
+    {
+        Statement existing = db_.prepare("SELECT sha256, path FROM instances WHERE sop_instance_uid = ?");
+        existing.bind(1, meta.sop_instance_uid);
+        if (existing.step()) known.emplace(existing.column_text(0), existing.column_text(1));
+    }
+    if (known && known->first == digest.sha256) {
+        const std::string absolute = (fs::path(root_) / known->second).string();
+        // An identical re-send heals an authoritative copy lost to outside damage.
+        std::error_code ec;
+        if (!fs::is_regular_file(absolute, ec)) {
+            create_folders_durably(fs::path(absolute).parent_path().string());
+            rename_durably(temp_path, absolute);
+            guard.release();
         }
+        return {StoreOutcome::Duplicate, absolute, digest.sha256, digest.size};
+    }
+    if (known) {
         const std::string relative = conflict_relative_path(meta.sop_instance_uid, digest.sha256);
         const std::string absolute = (fs::path(root_) / relative).string();
-        Statement known = db_.prepare("SELECT 1 FROM conflicts WHERE path = ?");
-        known.bind(1, relative);
+        Statement kept = db_.prepare("SELECT 1 FROM conflicts WHERE path = ?");
+        kept.bind(1, relative);
         // The same conflicting object sent again is kept once; the guard deletes the repeat.
-        if (!known.step()) {
-            place_and_index(temp_path, absolute, guard, [&] { insert_conflict(relative, meta, digest); });
+        if (!kept.step()) {
+            insert_conflict_rows(relative, meta, digest);
+            place_and_commit(temp_path, absolute, guard, tx);
         }
         return {StoreOutcome::Conflict, absolute, digest.sha256, digest.size};
     }
     const std::string relative = instance_relative_path(meta);
     const std::string absolute = (fs::path(root_) / relative).string();
-    place_and_index(temp_path, absolute, guard, [&] { insert_instance(relative, meta, provenance, digest); });
+    insert_instance_rows(relative, meta, provenance, digest);
+    place_and_commit(temp_path, absolute, guard, tx);
     return {StoreOutcome::Stored, absolute, digest.sha256, digest.size};
 }
 
@@ -163,6 +178,12 @@ std::size_t InstanceStore::remove(const std::vector<std::string>& sop_instance_u
 void InstanceStore::insert_instance(const std::string& relative_path, const InstanceMeta& meta,
                                     const Provenance& provenance, const FileDigest& digest) {
     Transaction tx(db_);
+    insert_instance_rows(relative_path, meta, provenance, digest);
+    tx.commit();
+}
+
+void InstanceStore::insert_instance_rows(const std::string& relative_path, const InstanceMeta& meta,
+                                         const Provenance& provenance, const FileDigest& digest) {
     db_.prepare(
            "INSERT OR IGNORE INTO studies (study_instance_uid, patient_id, patient_name, study_date, study_time,"
            " study_description, accession_number) VALUES (?, ?, ?, ?, ?, ?, ?)")
@@ -202,12 +223,17 @@ void InstanceStore::insert_instance(const std::string& relative_path, const Inst
         .bind(11, to_string(provenance.origin))
         .bind(12, provenance.derived_from_series)
         .run();
-    tx.commit();
 }
 
 void InstanceStore::insert_conflict(const std::string& relative_path, const InstanceMeta& meta,
                                     const FileDigest& digest) {
     Transaction tx(db_);
+    insert_conflict_rows(relative_path, meta, digest);
+    tx.commit();
+}
+
+void InstanceStore::insert_conflict_rows(const std::string& relative_path, const InstanceMeta& meta,
+                                         const FileDigest& digest) {
     db_.prepare(
            "INSERT INTO conflicts (sop_instance_uid, series_instance_uid, study_instance_uid, path, size_bytes,"
            " sha256, received_at, calling_ae) VALUES (?, ?, ?, ?, ?, ?, ?, ?)")
@@ -220,7 +246,6 @@ void InstanceStore::insert_conflict(const std::string& relative_path, const Inst
         .bind(7, now_ms())
         .bind(8, meta.calling_ae)
         .run();
-    tx.commit();
 }
 
 StorageUsage InstanceStore::usage() {

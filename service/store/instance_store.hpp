@@ -23,7 +23,8 @@ enum class StoreOutcome {
     Stored,     // new instance, now durable
     Duplicate,  // the same bytes were already stored under this SOP Instance UID: nothing stored twice
                 // (unless the stored copy had gone missing: the re-sent one then takes its place)
-    Conflict,   // different bytes under a stored SOP Instance UID: kept apart, the first stays authoritative
+    Conflict,   // different bytes under a stored SOP Instance UID: kept apart in conflicts/ (indexed there),
+                // the first stays authoritative; the intake refuses such an instance (instance_intake.hpp)
 };
 
 // "stored" / "duplicate" / "conflict".
@@ -67,8 +68,11 @@ public:
     // once the file, its folder and the index row are on disk. Returns the outcome (see StoreOutcome).
     // Throws Error(InvalidArgument) for a missing or malformed UID (UIDs become path components),
     // Error(ResourceExhausted) when free space is below the limit or the disk fills up (nothing already
-    // stored is touched), Error(Io) for other failures. Thread-safe: the final rename and index update are
-    // serialised, hashing and flushing of concurrent stores overlap.
+    // stored is touched), Error(Io) for other failures. Thread-safe: of concurrent stores under one SOP
+    // Instance UID exactly one wins (Stored), the others are Duplicate or Conflict, and the file in place is
+    // always the one whose hash the index holds: the check of the UID, the rename and the index rows are one
+    // index transaction (also against another connection to the index). Hashing and flushing of concurrent
+    // stores overlap.
     StoreResult store(const std::string& temp_path, const InstanceMeta& meta, const Provenance& provenance = {});
 
     // Brings the store back to a consistent state after a crash; call once at start-up before serving.
@@ -91,9 +95,14 @@ public:
     const std::string& root() const noexcept { return root_; }
 
 private:
+    // Each in a transaction of its own (recovery indexes files found in place).
     void insert_instance(const std::string& relative_path, const InstanceMeta& meta, const Provenance& provenance,
                          const FileDigest& digest);
     void insert_conflict(const std::string& relative_path, const InstanceMeta& meta, const FileDigest& digest);
+    // The same rows, in the caller's open transaction.
+    void insert_instance_rows(const std::string& relative_path, const InstanceMeta& meta, const Provenance& provenance,
+                              const FileDigest& digest);
+    void insert_conflict_rows(const std::string& relative_path, const InstanceMeta& meta, const FileDigest& digest);
 
     std::string root_;
     std::uint64_t min_free_bytes_;

@@ -68,6 +68,20 @@ inline void write_bytes(const std::string& path, const std::string& bytes) {
     if (!out) throw std::runtime_error("cannot write " + path);
 }
 
+// A JPEG-compressed DICOM file's `bytes` with one byte of its last frame's entropy-coded data changed (no
+// marker touched, nothing the intake checks): the same SOP Instance UID, other content.
+inline std::string with_jpeg_byte_changed(std::string bytes) {
+    for (std::size_t at = bytes.size() - 2000; at > 0; --at) {
+        const auto here = static_cast<unsigned char>(bytes[at]), before = static_cast<unsigned char>(bytes[at - 1]);
+        if (here < 0xFE && before != 0xFF) {
+            bytes[at] = char(here ^ 0x01);
+            return bytes;
+        }
+    }
+    ADD_FAILURE() << "no byte to change";
+    return bytes;
+}
+
 inline std::string read_bytes(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), {});

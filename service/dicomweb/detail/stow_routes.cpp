@@ -160,28 +160,33 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
                     reason = 0xA900;
                     why = "Study Instance UID " + meta.study_instance_uid + " is not the study posted to";
                 } else {
-                    const IntakeResult result = intake_.receive(
-                        temp,
-                        IntakeSource{
-                            "STOW-RS",
-                            request.headers.count("x-forwarded-for") ? request.headers.at("x-forwarded-for") : "http",
-                            0},
-                        kVlWholeSlideMicroscopySopClass);
-                    audit({request.principal, "STOW", meta.study_instance_uid, meta.series_instance_uid, request.client,
-                           result.outcome, meta.sop_instance_uid});
-                    if (std::string(result.outcome) == "conflict") {
-                        reason = 0x0111;  // duplicate SOP Instance with other content
-                        why = "another instance is stored under this SOP Instance UID";
-                    } else {
-                        study_of_response = meta.study_instance_uid;
-                        const std::string url =
-                            base.instance(meta.study_instance_uid, meta.series_instance_uid, meta.sop_instance_uid);
-                        referenced += (stored ? "," : "") + dicom_json_object({{0x0008, 0x1150, "UI", sop_class},
-                                                                               {0x0008, 0x1155, "UI", sop_instance},
-                                                                               {0x0008, 0x1190, "UR", url}});
-                        ++stored;
-                        return;
+                    const auto audit_outcome = [&](std::string_view outcome) {
+                        audit({request.principal, "STOW", meta.study_instance_uid, meta.series_instance_uid,
+                               request.client, outcome, meta.sop_instance_uid});
+                    };
+                    IntakeResult result;
+                    try {
+                        result = intake_.receive(temp,
+                                                 IntakeSource{"STOW-RS",
+                                                              request.headers.count("x-forwarded-for")
+                                                                  ? request.headers.at("x-forwarded-for")
+                                                                  : "http",
+                                                              0},
+                                                 kVlWholeSlideMicroscopySopClass);
+                    } catch (const InstanceConflict&) {
+                        // Kept in conflicts/ though refused, as by C-STORE; its Failure Reason is below.
+                        audit_outcome("conflict");
+                        throw;
                     }
+                    audit_outcome(result.outcome);
+                    study_of_response = meta.study_instance_uid;
+                    const std::string url =
+                        base.instance(meta.study_instance_uid, meta.series_instance_uid, meta.sop_instance_uid);
+                    referenced += (stored ? "," : "") + dicom_json_object({{0x0008, 0x1150, "UI", sop_class},
+                                                                           {0x0008, 0x1155, "UI", sop_instance},
+                                                                           {0x0008, 0x1190, "UR", url}});
+                    ++stored;
+                    return;
                 }
             } catch (const Error& e) {
                 reason = store_status_of(e).code;  // the C-STORE status of the same refusal

@@ -23,6 +23,11 @@ TEST(DimseStatus, IntakeFaultsHaveTheirStatus) {
     EXPECT_EQ(store_status_of(Error(ErrorCode::InvalidArgument, "x")).code, 0xC000);
     EXPECT_EQ(store_status_of(Error(ErrorCode::ResourceExhausted, "x")).code, 0xA700);
     EXPECT_EQ(store_status_of(std::runtime_error("x")).code, 0x0110);
+    // Other content under a stored SOP Instance UID: the Failure "Duplicate SOP Instance" (PS3.7 C.5.8),
+    // for C-STORE and as the STOW-RS Failure Reason alike.
+    EXPECT_EQ(store_status_of(Error(ErrorCode::Conflict, "x")).code, 0x0111);
+    EXPECT_FALSE(is_dimse_success(0x0111));
+    EXPECT_FALSE(is_dimse_warning(0x0111));
 }
 
 TEST(DimseStatus, AnInvalidInstanceIsAnErrorNamingTheAttributeFirst) {

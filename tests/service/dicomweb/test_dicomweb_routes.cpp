@@ -49,6 +49,19 @@ protected:
         return router_.dispatch(r);
     }
 
+    // STOW-RS of `files` (their bytes), one part each, to /dicom-web/studies.
+    HttpResponse stow(const std::vector<std::string>& files) {
+        std::string body;
+        for (const std::string& file : files) append_part(body, "b", "application/dicom", "", file);
+        close_multipart(body, "b");
+        HttpRequest r;
+        r.method = "POST";
+        r.path = r.target = "/dicom-web/studies";
+        r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
+        r.body = body;
+        return router_.dispatch(r);
+    }
+
     std::string instance_path(const InstanceMeta& m) {
         return "/dicom-web/studies/" + m.study_instance_uid + "/series/" + m.series_instance_uid + "/instances/" +
                m.sop_instance_uid;
@@ -157,22 +170,30 @@ TEST_F(DicomWebTest, StowRefusesWhatIntakeValidationRefuses) {
     };
     // Mutations of hd_sm_image.dcm kept in the fuzz corpus (tests/fuzz/corpus).
     const std::string corpus = std::string(SCALESTAIN_TEST_DATA) + "/../fuzz/corpus/instance_validator/";
-    std::string body;
-    append_part(body, "b", "application/dicom", "", read(corpus + "rows-0.dcm"));
-    append_part(body, "b", "application/dicom", "", read(corpus + "palette-color.dcm"));
-    append_part(body, "b", "application/dicom", "", read(test::data_file("gmi_camelyon_jpeg.dcm")));
-    close_multipart(body, "b");
-    HttpRequest r;
-    r.method = "POST";
-    r.path = r.target = "/dicom-web/studies";
-    r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
-    r.body = body;
-    const HttpResponse response = router_.dispatch(r);
+    const HttpResponse response = stow({read(corpus + "rows-0.dcm"), read(corpus + "palette-color.dcm"),
+                                        read(test::data_file("gmi_camelyon_jpeg.dcm"))});
     EXPECT_EQ(response.status, 202) << response.body;
     EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[43264]}"), std::string::npos) << response.body;
     EXPECT_NE(response.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[290]}"), std::string::npos) << response.body;
     EXPECT_EQ(count(response.body, "\"00081197\""), 2u) << response.body;
     EXPECT_EQ(count(response.body, "\"00081155\""), 3u) << response.body;  // two failed, one referenced
+}
+
+// The C-STORE policy (tests/service/dimse/test_store_handler.cpp) over STOW-RS: an identical re-send is
+// stored once (200), other content under a stored SOP Instance UID fails with Failure Reason 0x0111 (273)
+// and 409, the stored copy stays the first and the refused object is kept in conflicts/.
+TEST_F(DicomWebTest, StowRefusesOtherContentUnderAStoredUidAsCStoreDoes) {
+    std::ifstream in(test::data_file("w2d_jpeg.dicom"), std::ios::binary);
+    const std::string first((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string modified = test::with_jpeg_byte_changed(first);
+    const std::string sop = metas_[1].sop_instance_uid;
+    const std::string stored_sha = catalog_->find_instance(sop)->sha256;
+    EXPECT_EQ(stow({first}).status, 200);
+    const HttpResponse refused = stow({modified});
+    EXPECT_EQ(refused.status, 409) << refused.body;
+    EXPECT_NE(refused.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[273]}"), std::string::npos) << refused.body;
+    EXPECT_EQ(catalog_->find_instance(sop)->sha256, stored_sha);
+    EXPECT_EQ(catalog_->conflict_count(), 1);
 }
 
 TEST_F(DicomWebTest, FramesAsStoredOrDecoded) {

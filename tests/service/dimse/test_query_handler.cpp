@@ -8,7 +8,9 @@
 #include <algorithm>
 
 #include "catalog_test_support.hpp"
+#include "log_capture.hpp"
 #include "pipeline/error.hpp"
+#include "service/common/audit.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
@@ -209,6 +211,25 @@ TEST_F(QueryHandlerTest, StopsWhenTheSinkSaysSoAndRefusesPatientLevel) {
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
     }
+}
+
+// A peer's 110 KB identifier (a list of thousands of Study and Series UIDs) gives an audit line of a few
+// KiB: each value is cut to the audit writer's bound, with the marker naming its length.
+TEST_F(QueryHandlerTest, AHugeIdentifierMakesABoundedAuditLine) {
+    std::string uids = kStudyA;
+    while (uids.size() < 110000) uids += "\\1.2.826.0.1.3680043.9.7433.3." + std::to_string(uids.size());
+    test::LogCapture log;
+    try {
+        handler_->on_find(Query{QueryLevel::Series, {study_uid(uids), series_uid(uids)}, "FINDSCU", 1, "10.0.0.9"},
+                          [](const QueryMatch&) { return true; });
+    } catch (const Error&) {
+        // Matched or refused, the access is audited either way.
+    }
+    const auto lines = log.with("event=audit");
+    ASSERT_EQ(lines.size(), 1u);
+    EXPECT_NE(lines[0].find("how=C-FIND"), std::string::npos) << lines[0].substr(0, 300);
+    EXPECT_LT(lines[0].size(), 4 * kAuditValueMaxBytes);
+    EXPECT_NE(lines[0].find("...(truncated, " + std::to_string(uids.size()) + " bytes)"), std::string::npos);
 }
 
 TEST_F(QueryHandlerTest, RetrieveResolvesTheStoredFilesOfAStudySeriesOrImages) {

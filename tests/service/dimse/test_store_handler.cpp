@@ -66,6 +66,7 @@ TEST(RefusalReason, NamesEveryStoreStatusOfTheTable) {
     EXPECT_EQ(refusal_reason(store_failure_status(ErrorCode::Unsupported).code), "sop_class_not_supported");
     EXPECT_EQ(refusal_reason(store_failure_status(ErrorCode::Io).code), "processing_failure");
     EXPECT_EQ(refusal_reason(dimse::kDataSetMismatch), "data_set_mismatch");
+    EXPECT_EQ(refusal_reason(store_failure_status(ErrorCode::Conflict).code), "duplicate_sop_instance");
 }
 
 TEST(StoreHandler, StoresOnceAndAnswersSuccessForAnIdenticalResend) {
@@ -141,6 +142,48 @@ TEST(StoreHandler, RefusesAMalformedInstanceAndKeepsTheRestOfTheAssociation) {
     EXPECT_EQ(daemon.metrics().instances_received.value(), 1.0);
     EXPECT_TRUE(log.has({"event=instance_refused", "sop=" + kRawSop, "status=0xA900", "reason=data_set_mismatch"}));
     EXPECT_EQ(files_under(dir / "storage/tmp"), 0u);
+}
+
+// One policy for both front ends: other content under a stored SOP Instance UID is refused with 0x0111
+// (Duplicate SOP Instance, PS3.7 C.5.8), the stored file stays the first, and the refused object is kept
+// in conflicts/ for the administrator, logged with its file and the reason.
+TEST(StoreHandler, RefusesOtherContentUnderAStoredUidAndKeepsItApart) {
+    TempDir dir;
+    LogCapture log;
+    const std::string first = read_bytes(kJpeg);
+    const std::string modified = test::with_jpeg_byte_changed(first);
+    const std::string modified_path = dir / "modified.dcm";
+    write_bytes(modified_path, modified);
+
+    Daemon daemon(daemon_config(dir / "storage"));
+    daemon.start();
+    const auto results = send(daemon, {kJpeg, modified_path, kJpeg});
+    ASSERT_EQ(results.size(), 3u);
+    EXPECT_EQ(results[0].dimse_status, dimse::kSuccess) << results[0].message;
+    EXPECT_FALSE(results[1].ok);
+    EXPECT_EQ(results[1].dimse_status, 0x0111) << results[1].message;
+    EXPECT_NE(results[1].message.find("other content is already stored"), std::string::npos) << results[1].message;
+    EXPECT_EQ(results[2].dimse_status, dimse::kSuccess) << "an identical re-send is still a success";
+
+    const auto stored = daemon.catalog().find_instance(kJpegSop);
+    ASSERT_TRUE(stored.has_value());
+    const std::string on_disk = read_bytes(stored->path);
+    EXPECT_EQ(on_disk.substr(on_disk.size() - 3000), first.substr(first.size() - 3000)) << "the first stays";
+    EXPECT_EQ(files_under(dir / "storage/instances"), 1u);
+    EXPECT_EQ(daemon.catalog().conflict_count(), 1);
+    std::vector<std::string> kept;
+    for (const auto& entry : std::filesystem::directory_iterator(dir / "storage/conflicts"))
+        kept.push_back(entry.path().string());
+    ASSERT_EQ(kept.size(), 1u);
+    const std::string conflict = read_bytes(kept[0]);
+    EXPECT_EQ(conflict.substr(conflict.size() - 3000), modified.substr(modified.size() - 3000));
+    EXPECT_EQ(files_under(dir / "storage/tmp"), 0u);
+
+    EXPECT_EQ(daemon.metrics().instances_refused.with({"duplicate_sop_instance"}).value(), 1.0);
+    EXPECT_TRUE(log.has({"event=instance_conflict", "sop=" + kJpegSop, "kept_as=" + kept[0]}));
+    EXPECT_TRUE(
+        log.has({"event=instance_refused", "sop=" + kJpegSop, "status=0x0111", "reason=duplicate_sop_instance"}));
+    daemon.stop();
 }
 
 TEST(StoreHandler, AnswersOutOfResourcesWhenStorageIsBelowItsMinimum) {
