@@ -27,6 +27,9 @@ constexpr int kSenders = 4;  // different objects under each UID
 constexpr int kRepeats = 3;  // times each sender sends its object
 constexpr int kRounds = 12;  // UIDs raced for
 
+// Hashes, not bytes, in the comparisons: a failure prints 64 digits, not 20 KB.
+std::string sha_of_file(const std::string& path) { return to_hex(sha256(test::read_bytes(path))); }
+
 struct Attempt {
     int sender = 0;
     StoreOutcome outcome = StoreOutcome::Stored;
@@ -85,11 +88,11 @@ void race_and_check(const std::string& root, const std::vector<InstanceStore*>& 
         const std::string winning = objects[std::size_t(winner)];
         EXPECT_EQ(row->sha256, to_hex(sha256(winning)));
         // The file in place is the winner's: the index and the disk agree.
-        EXPECT_EQ(test::read_bytes(row->path), winning);
-        // Every losing object kept once, byte for byte, where its Conflict said.
+        EXPECT_EQ(sha_of_file(row->path), row->sha256);
+        // Every losing object kept once, whole, where its Conflict said.
         for (const Attempt& a : attempts) {
             if (a.outcome == StoreOutcome::Conflict) {
-                EXPECT_EQ(test::read_bytes(a.path), objects[std::size_t(a.sender)]);
+                EXPECT_EQ(sha_of_file(a.path), to_hex(sha256(objects[std::size_t(a.sender)])));
             }
         }
     }
