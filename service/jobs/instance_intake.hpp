@@ -25,7 +25,7 @@ InstanceMeta read_instance_meta(const std::string& path);
 
 struct IntakeResult {
     const char* outcome = "stored";  // "stored" or "duplicate" (to_string of the store's outcome)
-    bool already_stored = false;     // duplicate: the same bytes were stored before
+    bool already_stored = false;     // duplicate: the same data set was stored before
     std::string path;                // the authoritative copy
     std::uint64_t size_bytes = 0;
     std::string study_instance_uid, series_instance_uid;  // as read from the instance, for the audit line
@@ -61,7 +61,7 @@ public:
     // longer exists there. Only `required_sop_class` is accepted when it is not empty. Returns once the
     // instance is durable (see InstanceStore::store). A new instance counts in instances_received and
     // bytes_received, logs event=instance_stored and marks its series active; a duplicate counts as
-    // received and logs event=instance_duplicate; a conflict (different bytes under a stored SOP Instance
+    // received and logs event=instance_duplicate; a conflict (another data set under a stored SOP Instance
     // UID) is kept apart in conflicts/, logs event=instance_conflict at warn level with the kept file and
     // the reason, and is refused: InstanceConflict. Otherwise throws
     // Error(CorruptData) for a file that is not DICOM or lacks its UIDs, Error(Unsupported) for another

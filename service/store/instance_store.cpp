@@ -11,6 +11,7 @@
 
 #include "pipeline/error.hpp"
 #include "service/common/index_db.hpp"
+#include "service/store/data_set_bytes.hpp"
 #include "service/store/storage_layout.hpp"
 
 namespace scalestain {
@@ -115,10 +116,15 @@ StoreResult InstanceStore::store(const std::string& temp_path, const InstanceMet
         existing.bind(1, meta.sop_instance_uid);
         if (existing.step()) known.emplace(existing.column_text(0), existing.column_text(1));
     }
-    if (known && known->first == digest.sha256) {
-        const std::string absolute = (fs::path(root_) / known->second).string();
+    const std::string stored_absolute = known ? (fs::path(root_) / known->second).string() : std::string();
+    // The same data set under another File Meta Information header (the instance sent once by C-STORE and
+    // once by STOW-RS) is the same instance. Compared only when the hashes differ: a conflict or such a
+    // re-send, both rare; a different length or an early differing byte ends the comparison at once.
+    std::error_code ec;
+    if (known && (known->first == digest.sha256 ||
+                  (fs::is_regular_file(stored_absolute, ec) && same_data_set(temp_path, stored_absolute)))) {
+        const std::string& absolute = stored_absolute;
         // An identical re-send heals an authoritative copy lost to outside damage.
-        std::error_code ec;
         if (!fs::is_regular_file(absolute, ec)) {
             create_folders_durably(fs::path(absolute).parent_path().string());
             rename_durably(temp_path, absolute);

@@ -21,8 +21,9 @@ namespace scalestain {
 
 enum class StoreOutcome {
     Stored,     // new instance, now durable
-    Duplicate,  // the same bytes were already stored under this SOP Instance UID: nothing stored twice
-                // (unless the stored copy had gone missing: the re-sent one then takes its place)
+    Duplicate,  // the same data set (the bytes after the File Meta Information, data_set_bytes.hpp) is
+                // stored under this SOP Instance UID: nothing stored twice (unless the stored copy had gone
+                // missing: a byte-identical re-send then takes its place)
     Conflict,   // different bytes under a stored SOP Instance UID: kept apart in conflicts/ (indexed there),
                 // the first stays authoritative; the intake refuses such an instance (instance_intake.hpp)
 };

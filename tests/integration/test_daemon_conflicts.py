@@ -1,5 +1,6 @@
 """One conflict policy for C-STORE and STOW-RS, checked with tools that share no code with scalestaind: DCMTK's
-storescu as people type it (no options but the called AE title) and a STOW-RS POST with urllib, sending a copy
+storescu as people type it (-v to see the status, -R, without which storescu proposes a fixed list of SOP
+classes that lacks VL Whole Slide Microscopy, and the called AE title; nothing else) and a STOW-RS POST with urllib, sending a copy
 of tests/data/dicom/hd_sm_image.dcm that pydicom changed (an Image Comments attribute added) under the same SOP
 Instance UID. Checked:
 - the original by storescu is stored (success); the same file again is a success, stored once;
@@ -13,6 +14,7 @@ Instance UID. Checked:
 """
 import json
 import os
+import re
 import sys
 import threading
 import urllib.error
@@ -27,7 +29,7 @@ MARK = "modified copy under the same SOP Instance UID"
 
 def storescu(daemon, path):
     """storescu as typed by hand; returns its output (stdout and stderr) and exit code."""
-    r = lib.run(["storescu", "-aec", daemon.ae_title, "127.0.0.1", str(daemon.dicom_port), path], check=False)
+    r = lib.run(["storescu", "-v", "-R", "-aec", daemon.ae_title, "127.0.0.1", str(daemon.dicom_port), path], check=False)
     return r.stdout + r.stderr, r.returncode
 
 
@@ -62,9 +64,11 @@ def is_modified(path):
     return str(lib.read(path, pixels=False).get("ImageComments", "")) == MARK
 
 
-def refused_duplicate(output):
-    """Whether storescu's output reports status 0x0111 for the file (DCMTK prints the code in hex)."""
-    return "0x0111" in output.lower() or "duplicate sop instance" in output.lower()
+def refused_duplicate(result):
+    """Whether storescu failed with status 0x0111: DCMTK's table of C-STORE statuses lacks it, so it prints
+    "Received Store Response (Unknown Status: 0x111)", and it exits 1, as for any failure."""
+    output, code = result
+    return code != 0 and re.search(r"Received Store Response \(.*0x0?111\)", output) is not None
 
 
 def stored_row(daemon, sop):
@@ -102,8 +106,8 @@ def body(args, procs):
     out, code = storescu(daemon, source)
     lib.check(code == 0, f"storescu of the same file again failed ({code}): {out}")
 
-    out, code = storescu(daemon, modified)
-    lib.check(refused_duplicate(out), f"storescu of the modified copy was not refused with 0x0111 ({code}): {out}")
+    result = storescu(daemon, modified)
+    lib.check(refused_duplicate(result), f"storescu of the modified copy was not refused with 0x0111: {result}")
     status, answer = stow(daemon, modified)
     lib.check(status == 409 and failure_reasons(answer) == [0x0111],
               f"STOW-RS of the modified copy answered {status} {json.dumps(answer)[:400]}, expected 409 / 273")
@@ -134,7 +138,8 @@ def body(args, procs):
             t.start()
         for t in threads:
             t.join(timeout=lib.TOOL_TIMEOUT)
-        cstore_refused = refused_duplicate(result["cstore"][0])
+        cstore_refused = refused_duplicate(result["cstore"])
+        lib.check(cstore_refused or result["cstore"][1] == 0, f"round {i}: storescu failed: {result['cstore']}")
         stow_status, stow_answer = result["stow"]
         lib.check(stow_status in (200, 409), f"round {i}: STOW-RS answered {stow_status}")
         stow_refused = stow_status == 409

@@ -8,6 +8,7 @@
 
 #include "platform/sha256.hpp"
 #include "pipeline/error.hpp"
+#include "service/store/data_set_bytes.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/store/storage_layout.hpp"
 #include "store_test_support.hpp"
@@ -148,6 +149,42 @@ TEST(InstanceStore, DifferentObjectUnderAStoredUidIsKeptApart) {
     EXPECT_FALSE(fs::exists(repeat));
     EXPECT_EQ(catalog.conflict_count(), 1);
     EXPECT_EQ(store.usage().used_bytes, original.size() + other.size());
+}
+
+// A Part 10 file: preamble, "DICM", a File Meta Information group naming `implementation` (as the writer
+// of the file sets it) with its Group Length, then `data_set`.
+std::string part10(const std::string& implementation, const std::string& data_set, bool group_length = true) {
+    const auto u16 = [](std::uint32_t v) { return std::string{char(v & 0xff), char(v >> 8 & 0xff)}; };
+    const std::string name = implementation.size() % 2 ? implementation + " " : implementation;
+    const std::string version = std::string("\x02\x00\x13\x00SH", 6) + u16(std::uint32_t(name.size())) + name;
+    const std::string length =
+        std::string("\x02\x00\x00\x00UL\x04\x00", 8) + u16(std::uint32_t(version.size())) + u16(0);
+    return std::string(128, '\0') + "DICM" + (group_length ? length : "") + version + data_set;
+}
+
+TEST(DataSetBytes, FindsTheDataSetAfterTheFileMetaInformation) {
+    const std::string with_length = part10("SCALESTAIN_1", "DATA");
+    EXPECT_EQ(data_set_offset(with_length), with_length.size() - 4);
+    const std::string walked = part10("OTHER", "DATA", false);
+    EXPECT_EQ(data_set_offset(walked), walked.size() - 4);
+    EXPECT_EQ(data_set_offset("FAKEDICOM 1.2 1.2.1 1.2.1.1\n"), 0u);  // a bare data set
+    EXPECT_EQ(data_set_offset(with_length.substr(0, 140)), 0u);       // a head too short to tell
+}
+
+// The same instance sent by C-STORE (File Meta Information written by this node's receiver) and by
+// STOW-RS (written by the client): a duplicate, not a conflict; another data set is still a conflict.
+TEST(InstanceStore, TheSameDataSetUnderAnotherFileMetaHeaderIsADuplicate) {
+    TempDir dir;
+    InstanceStore store(dir.path());
+    const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.1");
+    const std::string data_set = test::instance_bytes(meta, 5000, 1);
+    const StoreResult first = store.store(incoming(store, part10("SCALESTAIN_1", data_set)), meta);
+    EXPECT_EQ(store.store(incoming(store, part10("PYDICOM 2.3.1", data_set)), meta).outcome, StoreOutcome::Duplicate);
+    EXPECT_EQ(store.store(incoming(store, part10("PYDICOM 2.3.1", data_set + "x")), meta).outcome,
+              StoreOutcome::Conflict);
+    EXPECT_EQ(test::read_bytes(first.path), part10("SCALESTAIN_1", data_set));
+    EXPECT_EQ(InstanceCatalog(dir.path()).conflict_count(), 1);
+    EXPECT_TRUE(fs::is_empty(dir / "tmp"));
 }
 
 TEST(InstanceStore, MalformedUidIsRejectedAndTheTempFileRemoved) {
