@@ -268,7 +268,8 @@ DicomConfig read_dicom(const Section& s) {
 }
 
 HttpConfig read_http(const Section& s) {
-    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes", "viewer_directory", "tokens_file", "tls"});
+    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes", "max_frames_per_request",
+                   "max_concurrent_per_client", "viewer_directory", "tokens_file", "tls"});
     HttpConfig c;
     c.bind = s.string("bind", c.bind);
     if (c.bind.empty()) fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IP address, got \"\"");
@@ -279,6 +280,8 @@ HttpConfig read_http(const Section& s) {
             fail(s.origin(), s.key("cors_origins"), s.node("cors_origins"), "expected origins, got \"\"");
     c.max_stow_bytes = std::uint64_t(s.integer("max_stow_bytes", static_cast<long long>(c.max_stow_bytes), 1,
                                                std::numeric_limits<long long>::max()));
+    c.max_frames_per_request = int(s.integer("max_frames_per_request", c.max_frames_per_request, 1, 100000));
+    c.max_concurrent_per_client = int(s.integer("max_concurrent_per_client", c.max_concurrent_per_client, 1, 1000));
     c.viewer_directory = s.string("viewer_directory", c.viewer_directory);
     if (c.viewer_directory.empty())
         fail(s.origin(), s.key("viewer_directory"), s.node("viewer_directory"), "expected a folder, got \"\"");
@@ -644,6 +647,8 @@ std::string to_toml(const Config& c) {
                              {"port", c.http.port},
                              {"cors_origins", string_array(c.http.cors_origins)},
                              {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)},
+                             {"max_frames_per_request", c.http.max_frames_per_request},
+                             {"max_concurrent_per_client", c.http.max_concurrent_per_client},
                              {"viewer_directory", c.http.viewer_directory},
                              {"tokens_file", c.http.tokens_file},
                              {"tls", tls_table(c.http.tls)}}},

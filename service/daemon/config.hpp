@@ -22,6 +22,8 @@ struct HttpConfig {
     int port = 8080;                            // 0: an ephemeral port, logged as event=http_listening
     std::vector<std::string> cors_origins;      // DICOMweb CORS: allowed origins, "*" any; empty: none
     std::uint64_t max_stow_bytes = 2ull << 30;  // body limit of DICOMweb STOW-RS requests (2 GiB)
+    int max_frames_per_request = 256;           // frames one WADO-RS frames request may list (413 above)
+    int max_concurrent_per_client = 8;          // frames, bulk data, rendered requests of one client at once
     // The bundled browser viewer, served under /viewer/; the default is where this build's
     // deploy/install-deps.sh bundles it (service/viewer/dist of the source tree).
     std::string viewer_directory = SCALESTAIN_VIEWER_DIRECTORY;

@@ -175,6 +175,8 @@ void Daemon::start_http() {
     add_job_routes(router, *queue_, outbox_.get());
     DicomWebOptions web;
     web.cors_origins = config_.http.cors_origins;
+    web.max_frames_per_request = std::size_t(config_.http.max_frames_per_request);
+    web.max_concurrent_per_client = std::size_t(config_.http.max_concurrent_per_client);
     add_dicomweb_routes(router, *catalog_, store_.get(), intake_.get(), web);
     add_static_routes(router, "/viewer", config_.http.viewer_directory);
     if (config_.http.tokens_file.empty()) {

@@ -12,6 +12,7 @@
 #include "service/dicomweb/detail/stow_routes.hpp"
 #include "service/dicomweb/detail/wado_routes.hpp"
 #include "service/dicomweb/detail/web_common.hpp"
+#include "service/http/client_slots.hpp"
 #include "service/http/cors.hpp"
 #include "service/http/query_string.hpp"
 
@@ -26,7 +27,8 @@ struct DicomWeb {
         : options(std::move(o)),
           qido(catalog, options.prefix),
           frames(options.max_cached_instances),
-          wado(catalog, frames, options.prefix),
+          wado(catalog, frames, options.prefix, options.max_frames_per_request),
+          slots(options.max_concurrent_per_client),
           rendered(catalog, frames, options.prefix, options.max_rendered_pixels) {
         if (store && intake) stow.emplace(*store, *intake, options.prefix);
     }
@@ -35,6 +37,7 @@ struct DicomWeb {
     QidoRoutes qido;
     FramesCache frames;
     WadoRoutes wado;
+    ClientSlots slots;  // of the costly routes: frames, bulk data, rendered
     RenderedRoutes rendered;
     std::optional<StowRoutes> stow;
 };
@@ -56,6 +59,16 @@ void audit_read(const char* how, const HttpRequest& request, int status) {
     audit({request.principal, how, study, series, request.client, std::to_string(status), instance});
 }
 
+// The answer to a client over its concurrency limit: the limit's status, and when to try again.
+HttpResponse busy(const std::string& client, std::size_t limit) {
+    HttpResponse r = error(http_status(ErrorCode::ResourceExhausted), to_string(ErrorCode::ResourceExhausted),
+                           "client " + client + " already has " + std::to_string(limit) +
+                               " frames, bulk data or rendered requests in progress "
+                               "(http.max_concurrent_per_client); retry when one is done");
+    r.headers["Retry-After"] = "1";
+    return r;
+}
+
 }  // namespace
 
 void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceStore* store, InstanceIntake* intake,
@@ -64,11 +77,19 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
     const std::string& prefix = web->options.prefix;
     // Every answer, errors included, goes through here: PS3.18 statuses and the CORS headers.
     // Reads are audited here, one line per request; STOW-RS audits each instance it stores (`how` empty).
-    const auto wrap = [web](const char* how, auto handler) {
-        return [web, how, handler](const HttpRequest& request) {
+    // `costly`: the request takes one of its client's slots, until its answer is made or, streamed, sent.
+    const auto wrap = [web](const char* how, auto handler, bool costly = false) {
+        return [web, how, handler, costly](const HttpRequest& request) {
             HttpResponse response;
             try {
-                response = handler(*web, request);
+                std::shared_ptr<void> slot;
+                if (costly && !(slot = web->slots.try_take(request.client))) {
+                    response = busy(request.client, web->slots.per_client());
+                } else {
+                    response = handler(*web, request);
+                    if (slot && response.stream)
+                        response.stream = [slot, next = std::move(response.stream)] { return next(); };
+                }
             } catch (const Error& e) {
                 response = error(http_status(e.code()), to_string(e.code()), e.what());
             } catch (const std::exception& e) {
@@ -120,7 +141,9 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
         router.add("OPTIONS", prefix + pattern, preflight("GET, HEAD, OPTIONS"));
     }
     const std::string frames = prefix + "/studies/{study}/series/{series}/instances/{instance}/frames/{frames}";
-    router.add("GET", frames, wrap("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.frames(r); }));
+    router.add("GET", frames,
+               wrap(
+                   "WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.frames(r); }, true));
     router.add("OPTIONS", frames, preflight("GET, HEAD, OPTIONS"));
     const std::string instance = prefix + "/studies/{study}/series/{series}/instances/{instance}";
     const std::pair<std::string, HttpResponse (RenderedRoutes::*)(const HttpRequest&)> pictures[] = {
@@ -130,11 +153,14 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
         {prefix + "/studies/{study}/series/{series}/thumbnail", &RenderedRoutes::thumbnail}};
     for (const auto& [pattern, method] : pictures) {
         router.add("GET", pattern,
-                   wrap("WADO", [method](DicomWeb& w, const HttpRequest& r) { return (w.rendered.*method)(r); }));
+                   wrap(
+                       "WADO", [method](DicomWeb& w, const HttpRequest& r) { return (w.rendered.*method)(r); }, true));
         router.add("OPTIONS", pattern, preflight("GET, HEAD, OPTIONS"));
     }
     const std::string bulk = prefix + "/studies/{study}/series/{series}/instances/{instance}/bulkdata/{tag}";
-    router.add("GET", bulk, wrap("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.pixel_data(r); }));
+    router.add("GET", bulk,
+               wrap(
+                   "WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.pixel_data(r); }, true));
     router.add("OPTIONS", bulk, preflight("GET, HEAD, OPTIONS"));
     if (web->stow.has_value()) {
         router.add("POST", prefix + "/studies",

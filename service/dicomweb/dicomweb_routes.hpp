@@ -6,7 +6,7 @@
 //   WADO-RS  GET .../instances/{sop}/metadata, /studies/{study}/series/{series}/metadata,
 //            /studies/{study}/metadata: the DICOM JSON of each instance's header (Pixel Data as a
 //            BulkDataURI .../instances/{sop}/bulkdata/7FE00010, every frame as the frames resource sends
-//            them, for instances up to 256 MiB); GET .../instances/{sop}/frames/{list}: multipart/related,
+//            them); GET .../instances/{sop}/frames/{list}: multipart/related,
 //            the frames as stored when asked for in their syntax (a JPEG frame as image/jpeg passes
 //            through), transfer-syntax=* as stored when a browser viewer decodes that syntax and decoded
 //            otherwise, transcoded on request to Explicit VR Little Endian (application/octet-stream),
@@ -19,7 +19,13 @@
 //            into the same intake as C-STORE (file durable before the answer), answered with the Referenced
 //            and Failed SOP Sequences; 200 all stored, 202 some, 409 none, 415 another media type.
 //   CORS     options.cors_origins ("*" for any); empty sends no CORS headers. OPTIONS answers preflights.
-// Errors: 400 bad query parameter or frame list, 404 unknown UID, 406, 413 (the server's body limit), 415.
+// Frames and bulk data answers are streamed (one frame read or transcoded at a time, chunked), a frames
+// request lists at most max_frames_per_request frames, and one client has at most
+// max_concurrent_per_client frames, bulk data and rendered requests in progress. A QIDO-RS key that is
+// not matched on (unknown to the catalog, binary) matches everything and is named in a Warning header;
+// binary attributes (Pixel Data) are never returned by QIDO-RS.
+// Errors: 400 bad query parameter or frame list, 404 unknown UID, 406, 413 (the server's body limit, too
+// many frames), 415, 503 (the client's concurrency limit, with Retry-After).
 #pragma once
 
 #include <cstdint>
@@ -41,6 +47,11 @@ struct DicomWebOptions {
     // The largest image rendered whole (instances/{i}/rendered, thumbnails), in pixels: 16 Mpixel, 48 MiB
     // of RGB while it is encoded.
     std::uint64_t max_rendered_pixels = 1ull << 24;
+    // The frames one WADO-RS frames request may list (413 above): a viewer asks for one at a time.
+    std::size_t max_frames_per_request = 256;
+    // Frames, bulk data and rendered requests of one client (by address) in progress at once, a streamed
+    // answer until its last byte is sent; more get 503 with Retry-After.
+    std::size_t max_concurrent_per_client = 8;
 };
 
 // Adds the routes. `catalog` (and `store`, `intake` when given) must outlive the server. Without a store

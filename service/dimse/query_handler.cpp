@@ -152,6 +152,30 @@ std::optional<std::vector<std::string>> uid_list(const Query& query, std::uint32
     return split_values(value);
 }
 
+// Bulk data and sequences: never in a match (DICOM JSON would have to inline them, a C-FIND response
+// cannot hold them as strings).
+bool is_binary(const std::string& vr) {
+    static const std::set<std::string> kBinary = {"OB", "OD", "OF", "OL", "OV", "OW", "UN", "SQ"};
+    return kBinary.count(vr) > 0;
+}
+
+// What the catalog holds of an entity at `level`, its values empty: the attributes find() matches on.
+Entity known_attributes(QueryLevel level) {
+    Entity e;
+    if (level == QueryLevel::Image) {
+        add_meta(e, InstanceMeta{});
+        return e;
+    }
+    add_study(e, StudyRecord{});
+    if (level == QueryLevel::Study) {
+        e[kStudyRelatedSeries] = e[kStudyRelatedInstances] = e[kModalitiesInStudy] = "";
+    } else {
+        add_series(e, SeriesRecord{});
+        e[kSeriesRelatedInstances] = "";
+    }
+    return e;
+}
+
 bool entity_matches(const Query& query, const Entity& entity) {
     for (const QueryAttribute& key : query.keys) {
         const auto it = entity.find(tag_of(key.group, key.element));
@@ -168,6 +192,17 @@ void append_found(std::vector<Record>& out, const std::vector<std::string>& uids
 }
 
 }  // namespace
+
+std::vector<QueryAttribute> unmatched_keys(const Query& query) {
+    const Entity known = known_attributes(query.level);
+    std::vector<QueryAttribute> out;
+    for (const QueryAttribute& key : query.keys) {
+        const std::string value = trim(key.value);
+        if (value.empty() || value == "*") continue;
+        if (is_binary(key.vr) || !known.count(tag_of(key.group, key.element))) out.push_back(key);
+    }
+    return out;
+}
 
 bool attribute_matches(const std::string& vr, const std::string& key, const std::string& value) {
     const std::string wanted = trim(key);
@@ -267,6 +302,7 @@ void QueryHandler::find(const Query& query, const MatchSink& sink) {
         QueryMatch match;
         bool has_retrieve_ae = false;
         for (const QueryAttribute& key : query.keys) {
+            if (is_binary(key.vr)) continue;
             const std::uint32_t tag = tag_of(key.group, key.element);
             std::string value;
             if (tag == kRetrieveAeTitle) {

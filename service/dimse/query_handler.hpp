@@ -12,7 +12,8 @@
 // take single values or ranges (A-B, -B, A-); other string VRs take '*' and '?' wildcards; Patient's Name
 // (PN) compares case-insensitively, everything else case-sensitively; a multi-valued attribute (Modalities
 // in Study) matches when one of its values does. Keys the catalog does not know are return keys: they
-// never exclude a match and come back empty.
+// never exclude a match and come back empty; keys of binary VRs (OB, OW, OF, OD, OL, OV, UN) and sequences are
+// neither matched nor returned (a match never carries bulk data).
 #pragma once
 
 #include <cstdint>
@@ -35,6 +36,11 @@ inline constexpr const char* kMatchCharacterSet = "ISO_IR 192";
 // Whether `value` (one stored attribute value, possibly multi-valued with '\\') matches the query value
 // `key` of VR `vr` under the rules above. Pure, thread-safe.
 bool attribute_matches(const std::string& vr, const std::string& key, const std::string& value);
+
+// The keys of `query` with a value (neither empty nor "*") that find() cannot match on at the query's level:
+// keys the catalog does not know there, binary ones, sequences. They match everything; QIDO-RS names them
+// in a Warning (PS3.18 8.3.4). Thread-safe.
+std::vector<QueryAttribute> unmatched_keys(const Query& query);
 
 class QueryHandler final : public FindHandler, public RetrieveHandler {
 public:

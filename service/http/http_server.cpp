@@ -24,6 +24,7 @@
 #include "service/common/json_text.hpp"
 #include "service/common/log.hpp"
 #include "service/http/detail/spooled_body.hpp"
+#include "service/http/detail/streamed_response.hpp"
 #include "service/http/detail/tls_context.hpp"
 
 namespace scalestain {
@@ -48,6 +49,15 @@ HttpResponse HttpResponse::json(int status, std::string body) {
     r.content_type = "application/json";
     r.body = std::move(body);
     return r;
+}
+
+std::string whole_body(HttpResponse& response) {
+    std::string out = std::move(response.body);
+    if (response.stream) {
+        for (std::string piece = response.stream(); !piece.empty(); piece = response.stream()) out += piece;
+        response.stream = nullptr;
+    }
+    return out;
 }
 
 std::string http_error_body(std::string_view code, std::string_view message) {
@@ -425,9 +435,24 @@ private:
     }
 
     void reply(HttpResponse response, bool keep_alive, bool head = false) {
+        std::function<std::string()> streamed = std::move(response.stream);
         prepare(std::move(response), keep_alive, head);
         lowest().expires_after(options_.timeout);
+        if (streamed) return write_streamed(std::move(streamed), head);
         http::async_write(stream_, res_, beast::bind_front_handler(&Session::on_write, this->shared_from_this()));
+    }
+
+    // A body made while it is sent: the prepared header, then the pieces as chunks (detail/
+    // streamed_response.hpp). Its length is unknown, so a HEAD gets the header without one, and nothing
+    // is produced for it.
+    void write_streamed(std::function<std::string()> producer, bool head) {
+        res_.erase(http::field::content_length);
+        if (head)
+            return http::async_write(stream_, res_,
+                                     beast::bind_front_handler(&Session::on_write, this->shared_from_this()));
+        StreamedResponse<Stream>::start(
+            stream_, lowest(), options_.timeout, res_.base(), std::move(producer),
+            [self = this->shared_from_this()](beast::error_code ec) { self->on_write(ec, 0); });
     }
 
     // Tells the client not to reuse a connection that a stop in progress is about to close.

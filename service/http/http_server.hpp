@@ -44,6 +44,13 @@ struct HttpResponse {
     std::string content_type = "text/plain; charset=utf-8";
     std::string body;
     std::map<std::string, std::string> headers;  // extra headers, e.g. {"Allow", "GET"}
+    // A body made while it is sent, for answers too large to hold (DICOMweb frames): each call returns
+    // the next piece, an empty one at the end. Set, it replaces `body`; the server sends the pieces one by
+    // one (chunked transfer coding, no Content-Length), so memory holds one piece, not the answer. Called
+    // on the connection's HTTP thread, one call at a time, never for HEAD; it is destroyed once the answer
+    // is sent or the connection ends, releasing what it captured. A piece that throws cuts the answer off
+    // (the connection is closed: the client sees a truncated body, never a wrong one).
+    std::function<std::string()> stream;
 
     static HttpResponse text(int status, std::string body);
     static HttpResponse json(int status, std::string body);
@@ -79,6 +86,9 @@ private:
     std::vector<Route> routes_;
     HttpGate gate_;
 };
+
+// `body` followed by every piece of `stream` (then spent): the whole answer, for callers that want it held.
+std::string whole_body(HttpResponse& response);
 
 // The JSON error body {"error": code, "message": message}.
 std::string http_error_body(std::string_view code, std::string_view message);

@@ -36,10 +36,14 @@ void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDatase
     out.putAndInsertString(DCM_QueryRetrieveLevel, level_name(level));
     for (const QueryAttribute& a : match.attributes) {
         const DcmVR vr(a.vr.c_str());
-        if (!vr.isStandard() || !vr.isaString()) {
+        // Strings, and numbers given as their text (US, UL, FL, AT, ...: Rows as a return key); bulk data
+        // and sequences cannot be written from a string.
+        const DcmEVR evr = vr.getEVR();
+        if (!vr.isStandard() || evr == EVR_SQ || evr == EVR_OB || evr == EVR_OW || evr == EVR_OF || evr == EVR_OD ||
+            evr == EVR_OL || evr == EVR_OV || evr == EVR_UN) {
             throw Error(ErrorCode::InvalidArgument, "match attribute (" + std::to_string(a.group) + "," +
                                                         std::to_string(a.element) + ") has VR '" + a.vr +
-                                                        "', not a string VR");
+                                                        "', not a string or number VR");
         }
         const DcmTag tag(a.group, a.element, vr);
         dcmtk::check(out.putAndInsertOFStringArray(tag, a.value.c_str()), "writing a C-FIND match",

@@ -15,7 +15,8 @@ namespace scalestain {
 Query query_from_identifier(DcmDataset& identifier);
 
 // The response identifier of `match` at `level`: its attributes plus Query/Retrieve Level. Throws
-// Error(InvalidArgument) for an attribute whose VR is not a string VR DCMTK knows. Thread-safe.
+// Error(InvalidArgument) for an attribute whose VR is neither a string nor a number VR DCMTK knows (bulk
+// data, sequences). Thread-safe.
 void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDataset& out);
 
 }  // namespace scalestain

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <charconv>
 #include <limits>
+#include <map>
 
 #include "dicom/core/dicom_json.hpp"
 #include "pipeline/error.hpp"
@@ -32,6 +33,7 @@ const std::vector<Attr> kInstanceDefaults = {kSopClassUid,           kSopInstanc
 
 struct QidoRequest {
     Query query;
+    std::map<std::uint32_t, std::string> names;  // the matching keys as the query spells them, by tag
     std::size_t limit = std::numeric_limits<std::size_t>::max();
     std::size_t offset = 0;
 };
@@ -109,10 +111,26 @@ QidoRequest qido_request(const HttpRequest& request, Level level) {
             const DictionaryTag tag = attribute_of(name);
             std::string v = value;
             if (tag.vr == "UI") std::replace(v.begin(), v.end(), ',', '\\');
+            q.names.emplace((std::uint32_t(tag.group) << 16) | tag.element, name);
             add_key(q.query, tag.group, tag.element, tag.vr, std::move(v));
         }
     }
     return q;
+}
+
+// PS3.18 8.3.4: the matching keys the search ignored (they match everything), named in a Warning so that
+// a client knows its filter was not applied; empty when every key was matched on.
+std::string ignored_keys_warning(const QidoRequest& q, const Base& base) {
+    std::string names;
+    for (const QueryAttribute& key : unmatched_keys(q.query)) {
+        const auto it = q.names.find((std::uint32_t(key.group) << 16) | key.element);
+        if (it == q.names.end()) continue;
+        names += (names.empty() ? "" : ", ") + it->second;
+    }
+    if (names.empty()) return {};
+    std::string text = "The following query keys are not supported and were not used for matching: " + names;
+    std::replace(text.begin(), text.end(), '"', '\'');
+    return "299 " + base.url + ": \"" + text + "\"";
 }
 
 std::string attr_value(const QueryMatch& match, const Attr& a) {
@@ -163,7 +181,10 @@ HttpResponse QidoRoutes::search(const HttpRequest& request, QidoLevel level) {
         return true;
     });
     body += "]";
-    return dicom_json(std::move(body));
+    HttpResponse r = dicom_json(std::move(body));
+    if (std::string warning = ignored_keys_warning(q, base); !warning.empty())
+        r.headers["Warning"] = std::move(warning);
+    return r;
 }
 
 }  // namespace scalestain::dicomweb

@@ -1,5 +1,9 @@
 #include "service/dicomweb/detail/wado_routes.hpp"
 
+#include <functional>
+#include <memory>
+#include <numeric>
+
 #include "dicom/core/dicom_json.hpp"
 #include "pipeline/codec_j2k.hpp"
 #include "pipeline/error.hpp"
@@ -14,8 +18,6 @@ namespace scalestain::dicomweb {
 
 namespace {
 
-constexpr std::uint64_t kMaxBulkDataBytes = 256ull << 20;
-
 // Frame `n` coded as chosen: the samples are re-encoded as they are (no palette, no inversion).
 std::vector<std::uint8_t> frame_bytes(InstanceFrames& source, int n, FrameCoding coding) {
     if (coding == FrameCoding::Stored) return source.stored_frame(n);
@@ -27,10 +29,34 @@ std::vector<std::uint8_t> frame_bytes(InstanceFrames& source, int n, FrameCoding
     return p.colour ? encode_j2k(p.rgb.view()) : encode_j2k(p.gray.view());
 }
 
+// The multipart body of frames `numbers`, made one part per call as the server sends it: a stored frame is
+// read from the file, a transcoded one decoded and encoded, only when its turn comes, so that the answer's
+// size never sits in memory. The closing delimiter last, then "" (the end).
+std::function<std::string()> frame_parts(std::shared_ptr<InstanceFrames> source, std::vector<int> numbers,
+                                         FrameCoding coding, std::string part_type, std::string url) {
+    auto next = std::make_shared<std::size_t>(0);
+    return [source = std::move(source), numbers = std::move(numbers), coding, part_type = std::move(part_type),
+            url = std::move(url), next] {
+        std::string out;
+        if (*next < numbers.size()) {
+            const int n = numbers[(*next)++];
+            const std::vector<std::uint8_t> bytes = frame_bytes(*source, n, coding);
+            out.reserve(bytes.size() + 512);
+            append_part(out, kBoundary, part_type, url + std::to_string(n),
+                        std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+        } else if (*next == numbers.size()) {
+            ++*next;
+            close_multipart(out, kBoundary);
+        }
+        return out;
+    };
+}
+
 }  // namespace
 
-WadoRoutes::WadoRoutes(InstanceCatalog& catalog, FramesCache& frames, std::string prefix)
-    : catalog_(catalog), frames_(frames), prefix_(std::move(prefix)) {}
+WadoRoutes::WadoRoutes(InstanceCatalog& catalog, FramesCache& frames, std::string prefix,
+                       std::size_t max_frames_per_request)
+    : catalog_(catalog), frames_(frames), prefix_(std::move(prefix)), max_frames_(max_frames_per_request) {}
 
 HttpResponse WadoRoutes::metadata(const HttpRequest& request) {
     const std::vector<StoredInstance> instances = instances_named(catalog_, request);
@@ -64,22 +90,27 @@ HttpResponse WadoRoutes::pixel_data(const HttpRequest& request) {
     if (request.params.at("tag") != "7FE00010")
         throw Error(ErrorCode::NotFound, "no bulk data " + request.params.at("tag") + " (only Pixel Data, 7FE00010)");
     const std::vector<StoredInstance> found = instances_named(catalog_, request);
-    if (found.front().size_bytes > kMaxBulkDataBytes)
-        throw Error(ErrorCode::InvalidArgument, "the instance has " + std::to_string(found.front().size_bytes) +
-                                                    " bytes: retrieve its pixel data by frames");
-    const int n = frames_.get(found.front().path)->number_of_frames();
-    std::string list;
-    for (int i = 1; i <= n; ++i) list += (i > 1 ? "," : "") + std::to_string(i);
-    HttpRequest all = request;
-    all.params["frames"] = list;
-    return frames(all);
+    const std::shared_ptr<InstanceFrames> source = frames_.get(found.front().path);
+    std::vector<int> all(std::size_t(source->number_of_frames()));
+    std::iota(all.begin(), all.end(), 1);
+    return frames_answer(request, found.front(), source, all, "all");
 }
 
 HttpResponse WadoRoutes::frames(const HttpRequest& request) {
+    const std::string& list = request.params.at("frames");
+    const std::vector<int> numbers = frame_list(list);
+    // A frame may be listed again and again: without a bound a short request asks for gigabytes.
+    if (numbers.size() > max_frames_)
+        return error(413, "too_many_frames",
+                     "the request lists " + std::to_string(numbers.size()) + " frames; at most " +
+                         std::to_string(max_frames_) + " per request (http.max_frames_per_request)");
     const std::vector<StoredInstance> found = instances_named(catalog_, request);
-    const StoredInstance& instance = found.front();
-    const std::vector<int> numbers = frame_list(request.params.at("frames"));
-    const std::shared_ptr<InstanceFrames> source = frames_.get(instance.path);
+    return frames_answer(request, found.front(), frames_.get(found.front().path), numbers, list);
+}
+
+HttpResponse WadoRoutes::frames_answer(const HttpRequest& request, const StoredInstance& instance,
+                                       const std::shared_ptr<InstanceFrames>& source, const std::vector<int>& numbers,
+                                       const std::string& etag_frames) {
     for (const int n : numbers)
         if (n > source->number_of_frames())
             throw Error(ErrorCode::NotFound, "frame " + std::to_string(n) + " of an instance of " +
@@ -96,8 +127,7 @@ HttpResponse WadoRoutes::frames(const HttpRequest& request) {
                          (source->bits_allocated() == 8
                               ? ", image/jpeg (" + std::string(kJpegBaseline) + ") or image/jp2 (" + kJ2kLossless + ")"
                               : std::string()));
-    const std::string etag =
-        "\"" + instance.sha256 + "-" + request.params.at("frames") + "-" + choice->transfer_syntax + "\"";
+    const std::string etag = "\"" + instance.sha256 + "-" + etag_frames + "-" + choice->transfer_syntax + "\"";
     const std::string part_type = choice->media_type + "; transfer-syntax=" + choice->transfer_syntax;
     HttpResponse r;
     if (not_modified(request, etag)) {
@@ -107,12 +137,7 @@ HttpResponse WadoRoutes::frames(const HttpRequest& request) {
         const InstanceMeta& m = instance.meta;
         const std::string url =
             base.instance(m.study_instance_uid, m.series_instance_uid, m.sop_instance_uid) + "/frames/";
-        for (const int n : numbers) {
-            const std::vector<std::uint8_t> bytes = frame_bytes(*source, n, choice->coding);
-            append_part(r.body, kBoundary, part_type, url + std::to_string(n),
-                        std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
-        }
-        close_multipart(r.body, kBoundary);
+        r.stream = frame_parts(source, numbers, choice->coding, part_type, url);
     }
     r.content_type = "multipart/related; type=\"" + choice->media_type +
                      "\"; transfer-syntax=" + choice->transfer_syntax + "; boundary=" + kBoundary;

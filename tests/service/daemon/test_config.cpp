@@ -392,6 +392,8 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.log.level = LogLevel::Debug;
     c.log.format = LogFormat::Json;
     c.http.tokens_file = "/etc/scalestain/tokens";
+    c.http.max_frames_per_request = 17;
+    c.http.max_concurrent_per_client = 3;
     c.audit.path = "/var/log/scalestain/audit.log";
     c.http.tls = TlsSettings{"/c.pem", "/k.pem", "/ca.pem", TlsProfile::Bcp195Extended, true};
     EXPECT_EQ(load_config(write(to_toml(c))), c) << to_toml(c);
@@ -405,6 +407,8 @@ TEST_F(ConfigTest, TheShippedExampleLoads) {
     EXPECT_EQ(c.destinations.at("pacs").ae_title, "PACS");
     ASSERT_EQ(c.processing.rules.size(), 3u);
     EXPECT_EQ(c.processing.rules[1].od_background, 0.08);
+    EXPECT_EQ(c.http.max_frames_per_request, HttpConfig{}.max_frames_per_request);
+    EXPECT_EQ(c.http.max_concurrent_per_client, HttpConfig{}.max_concurrent_per_client);
 }
 
 }  // namespace

@@ -46,7 +46,9 @@ protected:
         r.path = target.substr(0, q);
         if (q != std::string::npos) r.query = target.substr(q + 1);
         r.headers = std::move(headers);
-        return router_.dispatch(r);
+        HttpResponse response = router_.dispatch(r);
+        response.body = whole_body(response);  // a streamed answer (frames) made whole, as a client reads it
+        return response;
     }
 
     std::string instance_path(const InstanceMeta& m) {
