@@ -46,8 +46,10 @@ void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDatase
                                                         "', not a string or number VR");
         }
         const DcmTag tag(a.group, a.element, vr);
-        dcmtk::check(out.putAndInsertOFStringArray(tag, a.value.c_str()), "writing a C-FIND match",
-                     ErrorCode::InvalidArgument);
+        // Empty (a return key the catalog has no value for): DCMTK parses no number out of "".
+        dcmtk::check(
+            a.value.empty() ? out.insertEmptyElement(tag) : out.putAndInsertOFStringArray(tag, a.value.c_str()),
+            "writing a C-FIND match", ErrorCode::InvalidArgument);
     }
 }
 

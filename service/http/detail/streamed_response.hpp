@@ -51,6 +51,7 @@ private:
             piece_ = producer_();
         } catch (const std::exception& e) {
             log_warn("http_stream_failed", {{"error", e.what()}});
+            producer_ = nullptr;
             return done_(boost::system::errc::make_error_code(boost::system::errc::io_error));
         }
         auto& body = res_.body();
