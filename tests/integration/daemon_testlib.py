@@ -455,6 +455,24 @@ def dciodvfy_errors(path):
     return scalestain_testlib.dciodvfy_errors(path, "-new")
 
 
+# --- DICOMweb ---------------------------------------------------------------------------------------------
+
+def multipart_parts(content_type, body):
+    """The (header text, payload) parts of a multipart `body` whose Content-Type is `content_type`; fails
+    without a boundary or when the body is not closed by it."""
+    boundary = [p.split("=", 1)[1].strip('"') for p in content_type.split(";") if p.strip().startswith("boundary=")]
+    if not boundary:
+        fail(f"multipart answer without a boundary: {content_type}")
+    delimiter = b"--" + boundary[0].encode()
+    parts = []
+    for chunk in body.split(delimiter)[1:]:
+        if chunk.startswith(b"--"):
+            return parts
+        head, _, payload = chunk[2:].partition(b"\r\n\r\n")
+        parts.append((head.decode(), payload[:-2]))
+    fail("the multipart answer is not closed by its boundary")
+
+
 # --- DCMTK query/retrieve -------------------------------------------------------------------------------------
 
 def findscu(port, level, keys, work, called_ae=DAEMON_AE):

@@ -44,20 +44,6 @@ def get(conn, path, headers=None, method="GET"):
     return r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()
 
 
-def multipart_parts(content_type, body):
-    boundary = [p.split("=", 1)[1].strip('"') for p in content_type.split(";") if p.strip().startswith("boundary=")]
-    if not boundary:
-        lib.fail(f"multipart answer without a boundary: {content_type}")
-    delimiter = b"--" + boundary[0].encode()
-    parts = []
-    for chunk in body.split(delimiter)[1:]:
-        if chunk.startswith(b"--"):
-            return parts
-        head, _, payload = chunk[2:].partition(b"\r\n\r\n")
-        parts.append((head.decode(), payload[:-2]))
-    lib.fail("the multipart answer is not closed by its boundary")
-
-
 def body(args, procs):
     lib.require_tools("storescu", "findscu")
     import numpy as np
@@ -106,7 +92,7 @@ def body(args, procs):
           f"peak RSS {growth / 2**20:.1f} MiB above the {idle / 2**20:.0f} MiB before")
     if growth >= RSS_BOUND:
         lib.fail(f"answering {len(payload)} bytes raised the peak RSS by {growth} bytes (bound {RSS_BOUND})")
-    parts = multipart_parts(headers["content-type"], payload)
+    parts = lib.multipart_parts(headers["content-type"], payload)
     if len(parts) != MAX_FRAMES:
         lib.fail(f"{len(parts)} parts for {MAX_FRAMES} frames")
     theirs = ds.pixel_array
@@ -125,7 +111,7 @@ def body(args, procs):
     if status != 200 or payload or not headers.get("content-type", "").startswith("multipart/related"):
         lib.fail(f"HEAD of the frames answered {status} {headers} {payload[:100]!r}")
     status, headers, payload = get(conn, f"{instance}/frames/3", native)
-    if status != 200 or len(multipart_parts(headers["content-type"], payload)) != 1:
+    if status != 200 or len(lib.multipart_parts(headers["content-type"], payload)) != 1:
         lib.fail(f"the request after HEAD on the same connection answered {status}")
     conn.close()
 
@@ -146,7 +132,7 @@ def body(args, procs):
     if status != 200:
         lib.fail(f"QIDO-RS beside the held answers answered {status}")
     whole = held[0][1].read()  # read out: its slot is free again
-    if len(multipart_parts(held[0][1].getheader("Content-Type"), whole)) != MAX_FRAMES:
+    if len(lib.multipart_parts(held[0][1].getheader("Content-Type"), whole)) != MAX_FRAMES:
         lib.fail("the first held answer is not whole")
     status, _, _ = get(other, f"{instance}/frames/1/rendered")
     if status != 200:

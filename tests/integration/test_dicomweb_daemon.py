@@ -57,18 +57,7 @@ def values(results, tag):
 
 
 def multipart_parts(headers, body):
-    content_type = headers.get("Content-Type", "")
-    boundary = [p.split("=", 1)[1].strip('"') for p in content_type.split(";") if p.strip().startswith("boundary=")]
-    if not boundary:
-        lib.fail(f"multipart answer without a boundary: {content_type}")
-    delimiter = b"--" + boundary[0].encode()
-    parts = []
-    for chunk in body.split(delimiter)[1:]:
-        if chunk.startswith(b"--"):
-            break
-        head, _, payload = chunk[2:].partition(b"\r\n\r\n")
-        parts.append((head.decode(), payload[:-2]))
-    return parts
+    return lib.multipart_parts(headers.get("Content-Type", ""), body)
 
 
 def normalise(value):

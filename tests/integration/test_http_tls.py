@@ -6,7 +6,8 @@ tokens file maps certificate subjects to names and roles); checked with curl aga
 - without credentials 401 with WWW-Authenticate (and the CORS headers for an allowed origin), /healthz and
   /readyz 200; a body above the 1 MiB limit 413;
 - each role's token on /metrics, /api/v1/jobs, QIDO-RS /dicom-web/studies and STOW-RS: 200 for its role,
-  403 for the others; the same with each role's client certificate (and its name in the audit lines);
+  403 for the others; the same with each role's client certificate (and its name in the audit lines); a
+  streamed answer (WADO-RS frames, chunked) arrives whole;
 - a client certificate from another CA is refused at the handshake (and counted); an unlisted one from
   the trusted CA gets 401;
 - plain http:// to the HTTPS port gets a 400 in clear, is counted in scalestain_http_tls_failures_total
@@ -200,6 +201,19 @@ def body(args, procs):
     _, answer = curl.expect("/dicom-web/studies", 200, cert=certs["viewer"])
     if study not in answer.decode():
         lib.fail("QIDO-RS over HTTPS with the viewer's certificate does not list the stowed study")
+    # A streamed answer (WADO-RS frames, sent in chunks as they are read) arrives whole over TLS.
+    import pydicom
+    from pydicom.encaps import generate_pixel_data_frame
+    ds = pydicom.dcmread(files[0])
+    n = int(ds.get("NumberOfFrames", 1))
+    frames = f"/dicom-web/studies/{study}/series/{ds.SeriesInstanceUID}/instances/{ds.SOPInstanceUID}/frames/1,{n},1"
+    headers, answer = curl.expect(frames, 200, token=tokens["viewer"], headers=[
+        'Accept: multipart/related; type="application/octet-stream"; transfer-syntax=*'])
+    stored = list(generate_pixel_data_frame(ds.PixelData, n))
+    boundary = headers.get("content-type", "").split("boundary=")[-1].strip('"').encode()
+    parts = [p.partition(b"\r\n\r\n")[2][:-2] for p in answer.split(b"--" + boundary)[1:-1]]
+    if headers.get("transfer-encoding") != "chunked" or parts != [stored[0], stored[-1], stored[0]]:
+        lib.fail(f"frames 1,{n},1 over HTTPS: {headers}, {len(parts)} parts not equal to the stored frames")
 
     # A certificate of the trusted CA that the tokens file does not list authenticates nobody.
     headers, _ = curl.expect("/dicom-web/studies", 401, cert=unlisted)

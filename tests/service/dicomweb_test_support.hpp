@@ -16,6 +16,20 @@
 
 namespace scalestain::test {
 
+// A GET of `target` (path and query) as the HTTP server hands it to the router.
+inline HttpRequest get_request(const std::string& target, std::map<std::string, std::string> headers = {},
+                               const std::string& client = "127.0.0.1") {
+    HttpRequest r;
+    r.method = "GET";
+    r.target = target;
+    const auto q = target.find('?');
+    r.path = target.substr(0, q);
+    if (q != std::string::npos) r.query = target.substr(q + 1);
+    r.headers = std::move(headers);
+    r.client = client;
+    return r;
+}
+
 class DicomWebFiles {
     TempDir dir_;  // first: outlives what is stored in it
     std::unique_ptr<InstanceStore> store_;
@@ -33,15 +47,7 @@ public:
     // The router's answer as it is, a streamed body not read yet.
     HttpResponse dispatch(const std::string& target, std::map<std::string, std::string> headers = {},
                           const std::string& client = "127.0.0.1") {
-        HttpRequest r;
-        r.method = "GET";
-        r.target = target;
-        const auto q = target.find('?');
-        r.path = target.substr(0, q);
-        if (q != std::string::npos) r.query = target.substr(q + 1);
-        r.headers = std::move(headers);
-        r.client = client;
-        return router.dispatch(r);
+        return router.dispatch(get_request(target, std::move(headers), client));
     }
 
     // The answer with its body whole, as a client reads it.

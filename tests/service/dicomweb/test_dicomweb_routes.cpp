@@ -8,6 +8,7 @@
 #include <iterator>
 
 #include "catalog_test_support.hpp"
+#include "dicomweb_test_support.hpp"
 #include "dicom/read/instance_frames.hpp"
 #include "pipeline/codec_j2k.hpp"
 #include "pipeline/codec_jpeg.hpp"
@@ -39,14 +40,7 @@ protected:
     }
 
     HttpResponse get(const std::string& target, std::map<std::string, std::string> headers = {}) {
-        HttpRequest r;
-        r.method = "GET";
-        r.target = target;
-        const auto q = target.find('?');
-        r.path = target.substr(0, q);
-        if (q != std::string::npos) r.query = target.substr(q + 1);
-        r.headers = std::move(headers);
-        HttpResponse response = router_.dispatch(r);
+        HttpResponse response = router_.dispatch(test::get_request(target, std::move(headers)));
         response.body = whole_body(response);  // a streamed answer (frames) made whole, as a client reads it
         return response;
     }
