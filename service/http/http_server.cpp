@@ -452,6 +452,7 @@ private:
                                      beast::bind_front_handler(&Session::on_write, this->shared_from_this()));
         StreamedResponse<Stream>::start(
             stream_, lowest(), options_.timeout, res_.base(), std::move(producer),
+            [self = this->shared_from_this()] { return self->stopping_; },
             [self = this->shared_from_this()](beast::error_code ec) { self->on_write(ec, 0); });
     }
 

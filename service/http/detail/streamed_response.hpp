@@ -23,23 +23,27 @@ public:
 
     // Writes `header` (its Content-Length dropped, chunked set) and the producer's pieces over `stream`,
     // `lowest` being its TCP layer (for the timeout), then calls `done`: with no error once the last chunk
-    // is written, with one when a write fails or a piece throws (the answer is then cut off; the caller
-    // closes the connection). The producer is released as soon as it has returned its last piece.
+    // is written, with one when a write fails, a piece throws or `stopping` says so before a piece (the
+    // answer is then cut off; the caller closes the connection). The producer is released as soon as it
+    // has returned its last piece.
     static void start(Stream& stream, boost::beast::tcp_stream& lowest, std::chrono::milliseconds timeout,
-                      boost::beast::http::response_header<> header, std::function<std::string()> producer, Done done) {
-        auto self = std::shared_ptr<StreamedResponse>(
-            new StreamedResponse(stream, lowest, timeout, std::move(header), std::move(producer), std::move(done)));
+                      boost::beast::http::response_header<> header, std::function<std::string()> producer,
+                      std::function<bool()> stopping, Done done) {
+        auto self = std::shared_ptr<StreamedResponse>(new StreamedResponse(
+            stream, lowest, timeout, std::move(header), std::move(producer), std::move(stopping), std::move(done)));
         self->next();
     }
 
 private:
     StreamedResponse(Stream& stream, boost::beast::tcp_stream& lowest, std::chrono::milliseconds timeout,
-                     boost::beast::http::response_header<> header, std::function<std::string()> producer, Done done)
+                     boost::beast::http::response_header<> header, std::function<std::string()> producer,
+                     std::function<bool()> stopping, Done done)
         : stream_(stream),
           lowest_(lowest),
           timeout_(timeout),
           res_(std::move(header)),
           producer_(std::move(producer)),
+          stopping_(std::move(stopping)),
           done_(std::move(done)) {
         res_.erase(boost::beast::http::field::content_length);
         res_.chunked(true);
@@ -47,6 +51,12 @@ private:
     }
 
     void next() {
+        // A stopping server cuts a long answer off at its next piece: each piece has its own timeout, so a
+        // client reading slowly but steadily would otherwise hold the stop up without bound.
+        if (stopping_()) {
+            producer_ = nullptr;
+            return done_(boost::asio::error::operation_aborted);
+        }
         try {
             piece_ = producer_();
         } catch (const std::exception& e) {
@@ -84,6 +94,7 @@ private:
     boost::beast::http::response<boost::beast::http::buffer_body> res_;
     std::optional<boost::beast::http::response_serializer<boost::beast::http::buffer_body>> serializer_;
     std::function<std::string()> producer_;
+    std::function<bool()> stopping_;
     std::string piece_;  // the piece being written
     Done done_;
 };

@@ -12,6 +12,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <thread>
 
 #include "service/http/http_server.hpp"
 
@@ -150,6 +151,33 @@ TEST(StreamedResponse, APieceThatThrowsCutsTheAnswerOff) {
     // The server goes on serving other connections.
     Connection other(f.server->port());
     EXPECT_EQ(other.send(http::verb::get, "/plain").body(), "plain");
+}
+
+// An answer that would never end (or a client reading it slowly for ever) does not hold the stop up: the
+// stop cuts it off at its next piece.
+TEST(StreamedResponse, StopCutsAStreamedAnswerOffAtItsNextPiece) {
+    auto calls = std::make_shared<std::atomic<int>>(0);
+    HttpRouter router;
+    router.add("GET", "/endless", [calls](const HttpRequest&) {
+        HttpResponse response;
+        response.stream = [calls] {
+            ++*calls;
+            return std::string(65536, 'x');
+        };
+        return response;
+    });
+    HttpServerOptions options;
+    options.port = 0;
+    HttpServer server(std::move(router), options);
+    server.start();
+    Connection c(server.port());
+    beast::error_code ec;
+    std::thread reader([&] { c.send(http::verb::get, "/endless", ec); });  // reads until the answer ends
+    while (calls->load() < 3) std::this_thread::yield();
+    server.stop();
+    reader.join();
+    EXPECT_TRUE(ec == http::error::partial_message || ec == net::error::eof || ec == net::error::connection_reset)
+        << ec.message();
 }
 
 TEST(StreamedResponse, WholeBodyJoinsTheBodyAndThePieces) {
