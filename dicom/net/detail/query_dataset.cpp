@@ -1,5 +1,7 @@
 #include "dicom/net/detail/query_dataset.hpp"
 
+#include <memory>
+
 #include <dcmtk/dcmdata/dcdeftag.h>
 #include <dcmtk/dcmdata/dcelem.h>
 #include <dcmtk/dcmdata/dcvr.h>
@@ -46,10 +48,15 @@ void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDatase
                                                         "', not a string or number VR");
         }
         const DcmTag tag(a.group, a.element, vr);
-        // Empty (a return key the catalog has no value for): DCMTK parses no number out of "".
-        dcmtk::check(
-            a.value.empty() ? out.insertEmptyElement(tag) : out.putAndInsertOFStringArray(tag, a.value.c_str()),
-            "writing a C-FIND match", ErrorCode::InvalidArgument);
+        // The element of the tag's VR, its value parsed from the text unless empty (a return key the catalog
+        // has no value for: DCMTK parses no number out of "").
+        std::unique_ptr<DcmElement> element(DcmItem::newDicomElement(tag));
+        if (!element) throw Error(ErrorCode::InvalidArgument, "writing a C-FIND match: no element for VR " + a.vr);
+        if (!a.value.empty())
+            dcmtk::check(element->putOFStringArray(a.value.c_str()), "writing a C-FIND match",
+                         ErrorCode::InvalidArgument);
+        dcmtk::check(out.insert(element.get(), OFTrue), "writing a C-FIND match", ErrorCode::InvalidArgument);
+        element.release();  // the data set owns it now
     }
 }
 

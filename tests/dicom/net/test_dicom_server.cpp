@@ -469,6 +469,42 @@ TEST(DicomServerFind, AnswersStudyRootFindWithPendingMatches) {
         << series.output;
 }
 
+// A match carrying number VRs (a C-FIND asking for Rows, an AT return key): written as numbers, empty or
+// not, never refused for not being strings.
+class NumberMatchHandlers : public RecordingHandlers, public FindHandler {
+public:
+    using RecordingHandlers::RecordingHandlers;
+    DicomServices services() { return DicomServices{this, this, nullptr, this}; }
+    void on_find(const Query&, const MatchSink& sink) override {
+        sink({{{0x0020, 0x000D, "UI", "1.2.3.1"},
+               {0x0028, 0x0010, "US", ""},
+               {0x0028, 0x0011, "US", "512"},
+               {0x0028, 0x0009, "AT", ""},
+               {0x0018, 0x9219, "SS", ""},
+               {0x0040, 0xA132, "UL", ""},
+               {0x0018, 0x1318, "FD", ""},
+               {0x0028, 0x0030, "DS", ""}}});
+    }
+};
+
+TEST(DicomServerFind, MatchesWithNumberAttributesAreSent) {
+    slide_files::TempDir temp;
+    fs::create_directories(temp.file("in"));
+    NumberMatchHandlers handlers(temp.path());
+    DicomServerConfig config;
+    config.port = 0;
+    config.temp_directory = temp.file("in");
+    DicomServer server(config, handlers.services());
+    server.start();
+    const auto found = net_test::run(
+        "findscu -v -S -k QueryRetrieveLevel=STUDY -k StudyInstanceUID -k Rows -k Columns -aet TESTSCU -aec "
+        "SCALESTAIN 127.0.0.1 " +
+        std::to_string(server.bound_port()));
+    EXPECT_NE(found.output.find("Find Response: 1 (Pending)"), std::string::npos) << found.output;
+    EXPECT_NE(found.output.find("(0028,0011) US 512"), std::string::npos) << found.output;
+    EXPECT_NE(found.output.find("Received Final Find Response (Success)"), std::string::npos) << found.output;
+}
+
 TEST_F(DicomServerTest, StopAbortsAnAssociationThatDoesNotFinish) {
     DicomServerConfig config;
     config.dimse_timeout = std::chrono::seconds(600);
