@@ -420,7 +420,9 @@ TEST_F(DicomServerTest, FullDiskWhileReceivingIsA700AndTheAssociationGoesOn) {
     server_->stop();
 }
 
-// Answers every study query with two studies, echoing the query's Patient ID.
+// Answers every study query with two studies, echoing the query's Patient ID, an image query with one match
+// of number attributes (a C-FIND asking for Rows, an AT return key: written as numbers, empty or not, never
+// refused for not being strings), and refuses the series level.
 class FindHandlers : public RecordingHandlers, public FindHandler {
 public:
     using RecordingHandlers::RecordingHandlers;
@@ -430,7 +432,18 @@ public:
             std::lock_guard lock(mutex);
             queries.push_back(query);
         }
-        if (query.level != QueryLevel::Study) throw Error(ErrorCode::Unsupported, "only STUDY level");
+        if (query.level == QueryLevel::Image) {
+            sink({{{0x0008, 0x0018, "UI", "1.2.3.1.1"},
+                   {0x0028, 0x0010, "US", ""},
+                   {0x0028, 0x0011, "US", "512"},
+                   {0x0028, 0x0009, "AT", ""},
+                   {0x0018, 0x9219, "SS", ""},
+                   {0x0040, 0xA132, "UL", ""},
+                   {0x0018, 0x1318, "FD", ""},
+                   {0x0028, 0x0030, "DS", ""}}});
+            return;
+        }
+        if (query.level != QueryLevel::Study) throw Error(ErrorCode::Unsupported, "only STUDY and IMAGE levels");
         for (const char* uid : {"1.2.3.1", "1.2.3.2"})
             if (!sink({{{0x0020, 0x000D, "UI", uid}, {0x0010, 0x0020, "LO", "PAT-7"}}})) return;
     }
@@ -464,45 +477,13 @@ TEST(DicomServerFind, AnswersStudyRootFindWithPendingMatches) {
         const std::vector<QueryAttribute> keys = {{0x0010, 0x0020, "LO", "PAT-7"}, {0x0020, 0x000D, "UI", ""}};
         EXPECT_EQ(q.keys, keys);
     }
+    const auto image =
+        net_test::run("findscu -v -S -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID -k Rows -k Columns " + peer);
+    EXPECT_NE(image.output.find("(0028,0011) US 512"), std::string::npos) << image.output;
+    EXPECT_NE(image.output.find("Received Final Find Response (Success)"), std::string::npos) << image.output;
     const auto series = net_test::run("findscu -v -S -k QueryRetrieveLevel=SERIES -k SeriesInstanceUID " + peer);
     EXPECT_NE(series.output.find("Received Final Find Response (Refused: SOPClassNotSupported)"), std::string::npos)
         << series.output;
-}
-
-// A match carrying number VRs (a C-FIND asking for Rows, an AT return key): written as numbers, empty or
-// not, never refused for not being strings.
-class NumberMatchHandlers : public RecordingHandlers, public FindHandler {
-public:
-    using RecordingHandlers::RecordingHandlers;
-    DicomServices services() { return DicomServices{this, this, nullptr, this}; }
-    void on_find(const Query&, const MatchSink& sink) override {
-        sink({{{0x0020, 0x000D, "UI", "1.2.3.1"},
-               {0x0028, 0x0010, "US", ""},
-               {0x0028, 0x0011, "US", "512"},
-               {0x0028, 0x0009, "AT", ""},
-               {0x0018, 0x9219, "SS", ""},
-               {0x0040, 0xA132, "UL", ""},
-               {0x0018, 0x1318, "FD", ""},
-               {0x0028, 0x0030, "DS", ""}}});
-    }
-};
-
-TEST(DicomServerFind, MatchesWithNumberAttributesAreSent) {
-    slide_files::TempDir temp;
-    fs::create_directories(temp.file("in"));
-    NumberMatchHandlers handlers(temp.path());
-    DicomServerConfig config;
-    config.port = 0;
-    config.temp_directory = temp.file("in");
-    DicomServer server(config, handlers.services());
-    server.start();
-    const auto found = net_test::run(
-        "findscu -v -S -k QueryRetrieveLevel=STUDY -k StudyInstanceUID -k Rows -k Columns -aet TESTSCU -aec "
-        "SCALESTAIN 127.0.0.1 " +
-        std::to_string(server.bound_port()));
-    EXPECT_NE(found.output.find("Find Response: 1 (Pending)"), std::string::npos) << found.output;
-    EXPECT_NE(found.output.find("(0028,0011) US 512"), std::string::npos) << found.output;
-    EXPECT_NE(found.output.find("Received Final Find Response (Success)"), std::string::npos) << found.output;
 }
 
 TEST_F(DicomServerTest, StopAbortsAnAssociationThatDoesNotFinish) {
