@@ -100,6 +100,7 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
             return response;
         };
     };
+    const auto wrap_costly = [wrap](const char* how, auto handler) { return wrap(how, handler, true); };
     const auto preflight = [web](const std::string& methods) {
         return [web, methods](const HttpRequest& request) {
             HttpResponse response;
@@ -141,9 +142,7 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
         router.add("OPTIONS", prefix + pattern, preflight("GET, HEAD, OPTIONS"));
     }
     const std::string frames = prefix + "/studies/{study}/series/{series}/instances/{instance}/frames/{frames}";
-    router.add("GET", frames,
-               wrap(
-                   "WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.frames(r); }, true));
+    router.add("GET", frames, wrap_costly("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.frames(r); }));
     router.add("OPTIONS", frames, preflight("GET, HEAD, OPTIONS"));
     const std::string instance = prefix + "/studies/{study}/series/{series}/instances/{instance}";
     const std::pair<std::string, HttpResponse (RenderedRoutes::*)(const HttpRequest&)> pictures[] = {
@@ -152,15 +151,14 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
         {instance + "/thumbnail", &RenderedRoutes::thumbnail},
         {prefix + "/studies/{study}/series/{series}/thumbnail", &RenderedRoutes::thumbnail}};
     for (const auto& [pattern, method] : pictures) {
-        router.add("GET", pattern,
-                   wrap(
-                       "WADO", [method](DicomWeb& w, const HttpRequest& r) { return (w.rendered.*method)(r); }, true));
+        router.add("GET", pattern, wrap_costly("WADO", [method](DicomWeb& w, const HttpRequest& r) {
+                       return (w.rendered.*method)(r);
+                   }));
         router.add("OPTIONS", pattern, preflight("GET, HEAD, OPTIONS"));
     }
     const std::string bulk = prefix + "/studies/{study}/series/{series}/instances/{instance}/bulkdata/{tag}";
     router.add("GET", bulk,
-               wrap(
-                   "WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.pixel_data(r); }, true));
+               wrap_costly("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.pixel_data(r); }));
     router.add("OPTIONS", bulk, preflight("GET, HEAD, OPTIONS"));
     if (web->stow.has_value()) {
         router.add("POST", prefix + "/studies",
