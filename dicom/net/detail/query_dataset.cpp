@@ -1,5 +1,7 @@
 #include "dicom/net/detail/query_dataset.hpp"
 
+#include <memory>
+
 #include <dcmtk/dcmdata/dcdeftag.h>
 #include <dcmtk/dcmdata/dcelem.h>
 #include <dcmtk/dcmdata/dcvr.h>
@@ -36,14 +38,25 @@ void write_match_identifier(const QueryMatch& match, QueryLevel level, DcmDatase
     out.putAndInsertString(DCM_QueryRetrieveLevel, level_name(level));
     for (const QueryAttribute& a : match.attributes) {
         const DcmVR vr(a.vr.c_str());
-        if (!vr.isStandard() || !vr.isaString()) {
+        // Strings, and numbers given as their text (US, UL, FL, AT, ...: Rows as a return key); bulk data
+        // and sequences cannot be written from a string.
+        const DcmEVR evr = vr.getEVR();
+        if (!vr.isStandard() || evr == EVR_SQ || evr == EVR_OB || evr == EVR_OW || evr == EVR_OF || evr == EVR_OD ||
+            evr == EVR_OL || evr == EVR_OV || evr == EVR_UN) {
             throw Error(ErrorCode::InvalidArgument, "match attribute (" + std::to_string(a.group) + "," +
                                                         std::to_string(a.element) + ") has VR '" + a.vr +
-                                                        "', not a string VR");
+                                                        "', not a string or number VR");
         }
         const DcmTag tag(a.group, a.element, vr);
-        dcmtk::check(out.putAndInsertOFStringArray(tag, a.value.c_str()), "writing a C-FIND match",
-                     ErrorCode::InvalidArgument);
+        // The element of the tag's VR, its value parsed from the text unless empty (a return key the catalog
+        // has no value for: DCMTK parses no number out of "").
+        std::unique_ptr<DcmElement> element(DcmItem::newDicomElement(tag));
+        if (!element) throw Error(ErrorCode::InvalidArgument, "writing a C-FIND match: no element for VR " + a.vr);
+        if (!a.value.empty())
+            dcmtk::check(element->putOFStringArray(a.value.c_str()), "writing a C-FIND match",
+                         ErrorCode::InvalidArgument);
+        dcmtk::check(out.insert(element.get(), OFTrue), "writing a C-FIND match", ErrorCode::InvalidArgument);
+        element.release();  // the data set owns it now
     }
 }
 
