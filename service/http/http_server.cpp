@@ -434,6 +434,7 @@ private:
         request.client_certificate = client_certificate_;
         const bool head = req.method() == http::verb::head;
         const bool keep_alive = parser.keep_alive();
+        request_version_ = req.version();
         HttpResponse response = shared_.router.dispatch(std::move(request));
         spool_.discard();
         reply(std::move(response), keep_alive, head);
@@ -481,14 +482,17 @@ private:
 
     // A body made while it is sent: the prepared header, then the pieces as chunks (detail/
     // streamed_response.hpp). Its length is unknown, so a HEAD gets the header without one, and nothing
-    // is produced for it.
+    // is produced for it. HTTP/1.0 has no chunked coding: such a client gets the pieces as they are and the
+    // end of the body is the end of the connection.
     void write_streamed(std::function<std::string()> producer, bool head) {
         res_.erase(http::field::content_length);
+        const bool chunked = request_version_ >= 11;
+        if (!chunked) res_.keep_alive(false);
         if (head)
             return http::async_write(stream_, res_,
                                      beast::bind_front_handler(&Session::on_write, this->shared_from_this()));
         StreamedResponse<Stream>::start(
-            stream_, lowest(), options_.timeout, res_.base(), std::move(producer),
+            stream_, lowest(), options_.timeout, res_.base(), chunked, std::move(producer),
             [self = this->shared_from_this()] { return self->stopping_; },
             [self = this->shared_from_this()](beast::error_code ec) { self->on_write(ec, 0); });
     }
@@ -540,7 +544,8 @@ private:
     bool busy_ = false;
     bool handshaken_ = false;
     bool closing_ = false;
-    std::size_t body_limit_ = 0;  // of the request being read
+    std::size_t body_limit_ = 0;     // of the request being read
+    unsigned request_version_ = 11;  // of the request being answered: 10 for HTTP/1.0
 };
 
 }  // namespace

@@ -21,22 +21,24 @@ class StreamedResponse final : public std::enable_shared_from_this<StreamedRespo
 public:
     using Done = std::function<void(boost::beast::error_code)>;
 
-    // Writes `header` (its Content-Length dropped, chunked set) and the producer's pieces over `stream`,
+    // Writes `header` (its Content-Length dropped; chunked set when `chunked`, else the body ends with the
+    // connection, for HTTP/1.0 clients) and the producer's pieces over `stream`,
     // `lowest` being its TCP layer (for the timeout), then calls `done`: with no error once the last chunk
     // is written, with one when a write fails, a piece throws or `stopping` says so before a piece (the
     // answer is then cut off; the caller closes the connection). The producer is released as soon as it
     // has returned its last piece.
     static void start(Stream& stream, boost::beast::tcp_stream& lowest, std::chrono::milliseconds timeout,
-                      boost::beast::http::response_header<> header, std::function<std::string()> producer,
+                      boost::beast::http::response_header<> header, bool chunked, std::function<std::string()> producer,
                       std::function<bool()> stopping, Done done) {
-        auto self = std::shared_ptr<StreamedResponse>(new StreamedResponse(
-            stream, lowest, timeout, std::move(header), std::move(producer), std::move(stopping), std::move(done)));
+        auto self = std::shared_ptr<StreamedResponse>(new StreamedResponse(stream, lowest, timeout, std::move(header),
+                                                                           chunked, std::move(producer),
+                                                                           std::move(stopping), std::move(done)));
         self->next();
     }
 
 private:
     StreamedResponse(Stream& stream, boost::beast::tcp_stream& lowest, std::chrono::milliseconds timeout,
-                     boost::beast::http::response_header<> header, std::function<std::string()> producer,
+                     boost::beast::http::response_header<> header, bool chunked, std::function<std::string()> producer,
                      std::function<bool()> stopping, Done done)
         : stream_(stream),
           lowest_(lowest),
@@ -46,7 +48,7 @@ private:
           stopping_(std::move(stopping)),
           done_(std::move(done)) {
         res_.erase(boost::beast::http::field::content_length);
-        res_.chunked(true);
+        res_.chunked(chunked);
         serializer_.emplace(res_);
     }
 

@@ -79,8 +79,9 @@ public:
         stream_.connect(tcp::endpoint(net::ip::make_address("127.0.0.1"), port));
     }
 
-    http::response<http::string_body> send(http::verb method, const std::string& target, beast::error_code& ec) {
-        http::request<http::empty_body> req{method, target, 11};
+    http::response<http::string_body> send(http::verb method, const std::string& target, beast::error_code& ec,
+                                           unsigned version = 11) {
+        http::request<http::empty_body> req{method, target, version};
         req.set(http::field::host, "127.0.0.1");
         http::write(stream_, req);
         http::response_parser<http::string_body> parser;
@@ -117,6 +118,20 @@ TEST(StreamedResponse, PiecesArriveChunkedAndTheConnectionStaysOpen) {
     // Keep-alive: the same connection serves the next requests, streamed or not.
     EXPECT_EQ(c.send(http::verb::get, "/plain").body(), "plain");
     EXPECT_EQ(c.send(http::verb::get, "/stream/2/3").body(), expected(2, 3));
+}
+
+TEST(StreamedResponse, AnHttp10ClientGetsThePiecesUnchunkedUntilTheConnectionCloses) {
+    Fixture f;
+    Connection c(f.server->port());
+    beast::error_code ec;
+    const auto res = c.send(http::verb::get, "/stream/5/1000", ec, 10);  // HTTP/1.0 knows no chunked coding
+    EXPECT_FALSE(ec) << ec.message();
+    EXPECT_EQ(res.result_int(), 200u);
+    EXPECT_FALSE(res.chunked());
+    EXPECT_EQ(res.count(http::field::transfer_encoding), 0u);
+    EXPECT_EQ(res.count(http::field::content_length), 0u);
+    EXPECT_FALSE(res.keep_alive());  // the body's end is the connection's
+    EXPECT_EQ(res.body(), expected(5, 1000));
 }
 
 TEST(StreamedResponse, ALargeAnswerArrivesWhole) {
