@@ -1,5 +1,7 @@
 #include "pipeline/error.hpp"
 
+#include <cerrno>
+
 namespace scalestain {
 
 std::string_view to_string(ErrorCode code) noexcept {
@@ -16,10 +18,31 @@ std::string_view to_string(ErrorCode code) noexcept {
             return "io";
         case ErrorCode::ResourceExhausted:
             return "resource_exhausted";
+        case ErrorCode::Unavailable:
+            return "unavailable";
+        case ErrorCode::Conflict:
+            return "conflict";
         case ErrorCode::Internal:
             return "internal";
     }
     return "internal";
+}
+
+ErrorCode errno_code(int err) noexcept {
+    switch (err) {
+        case ENOSPC:
+        case EDQUOT:
+        case EFBIG:
+            return ErrorCode::ResourceExhausted;
+        case EACCES:
+        case EPERM:
+        case EROFS:
+            return ErrorCode::Unavailable;
+        case ENOENT:
+            return ErrorCode::NotFound;
+        default:
+            return ErrorCode::Io;
+    }
 }
 
 }  // namespace scalestain

@@ -16,11 +16,19 @@ enum class ErrorCode {
     NotFound,           // a named thing does not exist (stain preset, file, job)
     Io,                 // reading or writing outside the process failed
     ResourceExhausted,  // disk full, memory or queue limits reached
-    Internal,           // a broken invariant: a bug
+    Unavailable,        // the environment refuses for now (storage read-only or not permitted, database busy or
+                        // failing): not the request's fault, the same request may succeed later
+    Conflict,  // a valid request the target's current state does not allow (retrying a job that has not failed)
+    Internal,  // a broken invariant: a bug
 };
 
 // Short stable name of a code, for logs and JSON ("invalid_argument", "corrupt_data", ...).
 std::string_view to_string(ErrorCode code) noexcept;
+
+// The code of a failed system call's errno, so that every file write classifies it alike: ResourceExhausted
+// for a full disk or quota, or a file beyond the file size limit (ENOSPC, EDQUOT, EFBIG); Unavailable for a
+// storage that refuses writes (EACCES, EPERM, EROFS); NotFound for ENOENT; Io otherwise.
+ErrorCode errno_code(int err) noexcept;
 
 class Error : public std::runtime_error {
 public:

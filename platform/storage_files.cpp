@@ -19,10 +19,7 @@
 namespace scalestain {
 
 void throw_errno(const std::string& what, const std::string& path, int err) {
-    const ErrorCode code = (err == ENOSPC || err == EDQUOT) ? ErrorCode::ResourceExhausted
-                           : err == ENOENT                  ? ErrorCode::NotFound
-                                                            : ErrorCode::Io;
-    throw Error(code, what + " " + path + ": " + std::strerror(err));
+    throw Error(errno_code(err), what + " " + path + ": " + std::strerror(err));
 }
 
 namespace {

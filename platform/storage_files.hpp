@@ -1,6 +1,7 @@
 // File-system steps of the durable store: flushing, durable folder creation and renames, free space, and
 // content digests. Every function is thread-safe (no shared state) and throws scalestain::Error naming
-// the path: ResourceExhausted for ENOSPC/EDQUOT, NotFound for ENOENT, Io otherwise.
+// the path, with errno_code's code (pipeline/error.hpp): ResourceExhausted for a full disk, Unavailable for a
+// storage that refuses writes, NotFound for ENOENT, Io otherwise.
 #pragma once
 
 #include <cstdint>

@@ -12,15 +12,20 @@ struct Row {
 // One row per ErrorCode. Why each choice:
 // - ResourceExhausted (disk full, queue limit): 0xA700 "Refused: Out of Resources" in both services; the
 //   peer is expected to retry later, which is right for a transient shortage.
+// - Unavailable (storage read-only or not permitted, index busy or failing): 0xA700 too, for the same
+//   reason: the request is fine and may succeed later.
 // - CorruptData: for C-STORE 0xC000 "Error: Cannot understand" (the data set cannot be parsed); for a
 //   query, 0xA900 "Identifier does not match SOP Class" (the identifier is unusable).
 // - InvalidArgument: same as CorruptData: the request carries values that make no sense.
 // - Unsupported: 0x0122 "Refused: SOP Class not supported" (PS3.7 C.4.2): well-formed input this
 //   service does not handle.
-// - NotFound, Io, Internal: 0x0110 "Processing failure" (PS3.7 C.4.1) for C-STORE; 0xC000 "Unable to
+// - NotFound, Io, Conflict, Internal: 0x0110 "Processing failure" (PS3.7 C.4.1) for C-STORE; 0xC000 "Unable to
 //   process" for queries. The peer cannot fix these; the log says what happened.
 constexpr Row kTable[] = {
     {ErrorCode::ResourceExhausted,
+     {dimse::kOutOfResources, "Refused: Out of Resources"},
+     {dimse::kOutOfResources, "Refused: Out of Resources"}},
+    {ErrorCode::Unavailable,
      {dimse::kOutOfResources, "Refused: Out of Resources"},
      {dimse::kOutOfResources, "Refused: Out of Resources"}},
     {ErrorCode::CorruptData,
@@ -36,6 +41,9 @@ constexpr Row kTable[] = {
      {dimse::kProcessingFailure, "Processing failure"},
      {dimse::kCannotUnderstand, "Unable to process"}},
     {ErrorCode::Io, {dimse::kProcessingFailure, "Processing failure"}, {dimse::kCannotUnderstand, "Unable to process"}},
+    {ErrorCode::Conflict,
+     {dimse::kProcessingFailure, "Processing failure"},
+     {dimse::kCannotUnderstand, "Unable to process"}},
     {ErrorCode::Internal,
      {dimse::kProcessingFailure, "Processing failure"},
      {dimse::kCannotUnderstand, "Unable to process"}},

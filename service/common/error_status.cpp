@@ -5,6 +5,7 @@ namespace scalestain {
 int exit_code(ErrorCode code) noexcept {
     switch (code) {
         case ErrorCode::InvalidArgument:
+        case ErrorCode::Conflict:
             return 64;
         case ErrorCode::CorruptData:
             return 65;
@@ -18,6 +19,8 @@ int exit_code(ErrorCode code) noexcept {
             return 73;
         case ErrorCode::Io:
             return 74;
+        case ErrorCode::Unavailable:
+            return 75;
     }
     return 70;
 }
@@ -30,7 +33,10 @@ int http_status(ErrorCode code) noexcept {
             return 404;
         case ErrorCode::Unsupported:
             return 422;
+        case ErrorCode::Conflict:
+            return 409;
         case ErrorCode::ResourceExhausted:
+        case ErrorCode::Unavailable:
             return 503;
         case ErrorCode::CorruptData:
         case ErrorCode::Io:

@@ -7,11 +7,11 @@
 namespace scalestain {
 
 // sysexits(3)-style exit codes: 64 usage, 65 bad input data, 66 missing input, 69 unsupported,
-// 70 internal, 73/74 output and I/O trouble.
+// 70 internal, 73/74 output and I/O trouble, 75 temporary failure (Unavailable: try again later).
 int exit_code(ErrorCode code) noexcept;
 
-// HTTP status of a request that failed with `code`: 400 InvalidArgument, 404 NotFound, 422 Unsupported
-// (well-formed but not handled), 503 ResourceExhausted (retry later), 500 for the rest.
+// HTTP status of a request that failed with `code`: 400 InvalidArgument, 404 NotFound, 409 Conflict, 422
+// Unsupported (well-formed but not handled), 503 ResourceExhausted and Unavailable (retry later), 500 for the rest.
 int http_status(ErrorCode code) noexcept;
 
 }  // namespace scalestain

@@ -252,6 +252,11 @@ DaemonMetrics::DaemonMetrics(MetricsRegistry& r)
                                job_duration_buckets())),
       megapixels_processed(
           r.counter("scalestain_megapixels_processed_total", "Base-level megapixels of converted series")),
+      storage_fault(r.gauge("scalestain_storage_fault",
+                            "1 while a storage fault (read-only, not permitted, disk full, index failing) holds "
+                            "conversion jobs back, else 0")),
+      job_fault_retries(r.counter("scalestain_job_fault_retries_total",
+                                  "Conversion jobs put back in the queue by a storage fault, no attempt spent")),
       outbox_depth(r.gauge("scalestain_outbox_depth", "Sends waiting in the outbox")),
       send_failures(r.counter("scalestain_send_failures_total", "Failed C-STORE attempts to destinations")),
       outbox_failed(r.counter_family("scalestain_outbox_failed_total",

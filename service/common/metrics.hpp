@@ -166,6 +166,8 @@ struct DaemonMetrics {
     MetricFamily<Gauge>& jobs;                  // scalestain_jobs{state}
     Histogram& job_duration;                    // scalestain_job_duration_seconds
     Counter& megapixels_processed;              // scalestain_megapixels_processed_total
+    Gauge& storage_fault;                       // scalestain_storage_fault: 1 while one holds jobs back
+    Counter& job_fault_retries;                 // scalestain_job_fault_retries_total
     Gauge& outbox_depth;                        // scalestain_outbox_depth
     Counter& send_failures;                     // scalestain_send_failures_total
     MetricFamily<Counter>& outbox_failed;       // scalestain_outbox_failed_total{reason}

@@ -19,6 +19,14 @@ ErrorCode code_for(int rc) noexcept {
         case SQLITE_CORRUPT:
         case SQLITE_NOTADB:
             return ErrorCode::CorruptData;
+        // Not the statement's fault: the same one may succeed once the storage takes writes again.
+        case SQLITE_BUSY:
+        case SQLITE_LOCKED:
+        case SQLITE_READONLY:
+        case SQLITE_IOERR:
+        case SQLITE_CANTOPEN:
+        case SQLITE_PERM:
+            return ErrorCode::Unavailable;
         default:
             return ErrorCode::Io;
     }

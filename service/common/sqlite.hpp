@@ -1,6 +1,7 @@
 // A thin RAII layer over SQLite for the daemon's index. Every failure becomes a scalestain::Error naming the
 // SQL and SQLite's message: SQLITE_FULL -> ResourceExhausted, SQLITE_CORRUPT/SQLITE_NOTADB -> CorruptData,
-// anything else -> Io.
+// the storage failing under the database (SQLITE_BUSY, _LOCKED, _READONLY, _IOERR, _CANTOPEN, _PERM) ->
+// Unavailable, anything else (SQL errors, constraints) -> Io.
 //
 // Thread model: a Database is one connection. A Database and the Statements prepared from it must be used
 // by one thread at a time (the classes built on it guard their connection with a mutex). Separate objects

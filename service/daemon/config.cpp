@@ -310,7 +310,8 @@ StorageConfig read_storage(const Section& s) {
 
 JobsConfig read_jobs(const Section& s) {
     s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts", "max_interruptions",
-                   "incomplete_grace_seconds", "strip_delay_ms"});
+                   "incomplete_grace_seconds", "strip_delay_ms", "fault_retry_initial_seconds",
+                   "fault_retry_max_seconds"});
     JobsConfig c;
     c.stable_seconds = int(s.integer("stable_seconds", c.stable_seconds, 0, kMaxSeconds));
     c.workers = int(s.integer("workers", c.workers, 1, 1024));
@@ -319,6 +320,12 @@ JobsConfig read_jobs(const Section& s) {
     c.max_interruptions = int(s.integer("max_interruptions", c.max_interruptions, 1, 1000));
     c.incomplete_grace_seconds = int(s.integer("incomplete_grace_seconds", c.incomplete_grace_seconds, 0, kMaxSeconds));
     c.strip_delay_ms = int(s.integer("strip_delay_ms", c.strip_delay_ms, 0, 60000));
+    c.fault_retry_initial_seconds =
+        int(s.integer("fault_retry_initial_seconds", c.fault_retry_initial_seconds, 1, kMaxSeconds));
+    c.fault_retry_max_seconds = int(s.integer("fault_retry_max_seconds", c.fault_retry_max_seconds, 1, kMaxSeconds));
+    if (c.fault_retry_max_seconds < c.fault_retry_initial_seconds)
+        fail(s.origin(), s.key("fault_retry_max_seconds"), s.node("fault_retry_max_seconds"),
+             "must be at least fault_retry_initial_seconds (" + std::to_string(c.fault_retry_initial_seconds) + ")");
     return c;
 }
 
@@ -655,7 +662,9 @@ std::string to_toml(const Config& c) {
                              {"max_attempts", c.jobs.max_attempts},
                              {"max_interruptions", c.jobs.max_interruptions},
                              {"incomplete_grace_seconds", c.jobs.incomplete_grace_seconds},
-                             {"strip_delay_ms", c.jobs.strip_delay_ms}}},
+                             {"strip_delay_ms", c.jobs.strip_delay_ms},
+                             {"fault_retry_initial_seconds", c.jobs.fault_retry_initial_seconds},
+                             {"fault_retry_max_seconds", c.jobs.fault_retry_max_seconds}}},
         {"processing",
          toml::table{{"default_stain", p.stain},
                      {"default_channel", p.channel},

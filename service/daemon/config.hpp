@@ -54,6 +54,11 @@ struct JobsConfig {
     // A pause after every strip of a conversion (0..60000 ms; 0: none): a throttle on a machine shared
     // with other work, and a way for fault tests to have a job certainly running when they strike.
     int strip_delay_ms = 0;
+    // A job that meets a storage fault (read-only or full storage, failing index) spends no attempt: it is
+    // retried after fault_retry_initial_seconds, twice as long after each further fault, at most
+    // fault_retry_max_seconds apart (service/jobs/storage_faults.hpp).
+    int fault_retry_initial_seconds = 5;
+    int fault_retry_max_seconds = 300;
 
     bool operator==(const JobsConfig&) const = default;
 };

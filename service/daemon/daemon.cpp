@@ -28,6 +28,7 @@
 #include "service/jobs/processing_rules.hpp"
 #include "service/jobs/scheduler.hpp"
 #include "service/store/storage_layout.hpp"
+#include "service/store/store_lock.hpp"
 
 namespace scalestain {
 
@@ -78,6 +79,9 @@ void Daemon::start() {
 
 void Daemon::open_storage() {
     const std::string& root = config_.storage.path;
+    // Before recovery: recovery deletes temp files and requeues running jobs, which only the store's one
+    // daemon may do.
+    store_lock_ = std::make_unique<StoreLock>(root);
     store_ = std::make_unique<InstanceStore>(root, config_.storage.min_free_bytes);
     const RecoveryReport recovered = store_->recover(read_instance_meta);
     for (const std::string& path : recovered.unindexable) log_warn("store_unindexable", {{"path", path}});
@@ -137,9 +141,13 @@ void Daemon::start_processing() {
     // An incomplete series is looked at again as often as a series is found stable, within 1..30 s.
     w.incomplete_recheck = std::chrono::seconds(std::clamp(config_.jobs.stable_seconds, 1, 30));
     for (const auto& [name, destination] : config_.destinations) w.destinations.push_back(name);
+    w.fault_backoff = {std::chrono::seconds(config_.jobs.fault_retry_initial_seconds),
+                       std::chrono::seconds(config_.jobs.fault_retry_max_seconds)};
     w.on_outbox_enqueued = [forwarder = forwarder_.get()] { forwarder->wake(); };
     workers_ = std::make_unique<JobWorkers>(*store_, *catalog_, *queue_, *outbox_, metrics_, std::move(w));
     workers_->start();
+    readiness_.add("jobs", [workers = workers_.get()] { return workers->storage_faults().unready_reason(); });
+    metrics_.storage_fault.set(0);
 
     SchedulerOptions s;
     s.stable = std::chrono::seconds(config_.jobs.stable_seconds);
@@ -226,6 +234,9 @@ void Daemon::stop() {
     if (!started_ || stopped_) return;
     stopped_ = true;
     log_info("stopping");
+    // While DICOM associations finish, no job is claimed and running conversions are checkpointed: the
+    // drain must not start (or run to its end) a conversion that SIGTERM was meant to stop.
+    if (workers_) workers_->begin_stop();
     if (dicom_) dicom_->stop();
     if (scheduler_) scheduler_->stop();
     if (workers_) workers_->stop();

@@ -2,12 +2,13 @@
 // index (catalog, job queue, outbox), the forwarder, the job workers and scheduler, the DICOM port (C-STORE
 // into the store, Q/R over it) and the HTTP endpoint, and waits for SIGTERM/SIGINT.
 //
-// start() brings them up in dependency order: the index is opened and recovered first (so nothing is
-// served from a half-written state), then the outbox forwarder, the workers and the scheduler, then the
-// DICOM port (instances arriving from here on have somewhere to go), then HTTP. stop() takes them down in
-// the reverse order of what depends on what: DICOM first (no new instances; running associations
-// finish), the scheduler, the workers (running conversions are checkpointed back to queued), the
-// forwarder, then HTTP.
+// start() brings them up in dependency order: the store is locked (store_lock.hpp: a second daemon on the
+// same storage.path stops here) and its index opened and recovered first (so nothing is served from a
+// half-written state), then the outbox forwarder, the workers and the scheduler, then the
+// DICOM port (instances arriving from here on have somewhere to go), then HTTP. stop() first tells the
+// workers to claim no job and checkpoint running conversions back to queued (at their next strip), then
+// takes the parts down in the reverse order of what depends on what: DICOM (no new instances; running
+// associations finish), the scheduler, the workers (joined), the forwarder, then HTTP.
 #pragma once
 
 #include <atomic>
@@ -31,6 +32,7 @@ class Scheduler;
 class DicomServer;
 class DimseServices;
 class Forwarder;
+class StoreLock;
 
 class Daemon {
 public:
@@ -40,10 +42,11 @@ public:
     Daemon(const Daemon&) = delete;
     Daemon& operator=(const Daemon&) = delete;
 
-    // Logs event=starting, installs the SIGTERM/SIGINT handling, opens and recovers the store (event=
+    // Logs event=starting, installs the SIGTERM/SIGINT handling, locks, opens and recovers the store (event=
     // store_recovered), starts the workers and the scheduler, the DICOM port (event=dicom_listening) and
     // HTTP (event=http_listening). Throws Error(Io) when a port cannot be bound or the storage cannot be
-    // opened, Error(InvalidArgument) for a bad http.bind, and what opening the index throws. Call once; a
+    // opened, Error(Unavailable) naming the holder's PID and the lock file when another process has the
+    // store, Error(InvalidArgument) for a bad http.bind, and what opening the index throws. Call once; a
     // throw leaves a daemon that stop() takes down.
     void start();
     // Blocks until SIGTERM or SIGINT arrives or request_stop() is called; returns the signal number, or 0
@@ -82,6 +85,7 @@ private:
     DaemonMetrics metrics_;
     ReadinessChecks readiness_;
     std::unique_ptr<Signals> signals_;
+    std::unique_ptr<StoreLock> store_lock_;  // released last, after everything that uses the store
     std::unique_ptr<InstanceStore> store_;
     std::unique_ptr<InstanceCatalog> catalog_;
     std::unique_ptr<JobQueue> queue_;

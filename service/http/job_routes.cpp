@@ -3,7 +3,10 @@
 #include <charconv>
 
 #include "pipeline/error.hpp"
+#include "service/common/audit.hpp"
+#include "service/common/error_status.hpp"
 #include "service/common/json_text.hpp"
+#include "service/common/log.hpp"
 #include "service/http/query_string.hpp"
 
 namespace scalestain {
@@ -118,6 +121,21 @@ void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
     router.add("GET", "/api/v1/jobs/{id}", [&queue, json_of](const HttpRequest& request) {
         const std::int64_t id = positive_number(request.params.at("id"), "job id");
         return HttpResponse::json(200, json_of(queue.get(id)));
+    });
+    // Changes a job: audited, refusals too, with who asked (the ops role, access_policy.cpp).
+    router.add("POST", "/api/v1/jobs/{id}/retry", [&queue, json_of](const HttpRequest& request) {
+        const std::string detail = "retry job " + request.params.at("id");
+        try {
+            const Job job = queue.retry(positive_number(request.params.at("id"), "job id"));
+            audit({request.principal, "JOB-RETRY", job.study_instance_uid, job.series_instance_uid, request.client,
+                   "200", detail});
+            log_info("job_retried", {{"job", job.id}, {"series", job.series_instance_uid}, {"by", request.principal}});
+            return HttpResponse::json(200, json_of(job));
+        } catch (const Error& e) {
+            audit({request.principal, "JOB-RETRY", "", "", request.client, std::to_string(http_status(e.code())),
+                   detail + ": " + e.what()});
+            throw;
+        }
     });
 }
 

@@ -10,7 +10,10 @@
 // job that derived series, else null). With an outbox, each JOB also has
 //   "deliveries":[{"destination":"pacs","pending":0,"sent":12,"failed":0,"last_error":""}]
 // what became of the sends of its derived series, by destination (last_error: the most recent failure's
-// reason, e.g. the peer accepted no presentation context; an entry that ended failed is not retried). An unknown state,
+// reason, e.g. the peer accepted no presentation context; an entry that ended failed is not retried).
+// POST /api/v1/jobs/{id}/retry puts a failed job back in the queue (JobQueue::retry: attempts and
+// interruptions start again) and answers its JOB; a job that is not failed is 409 conflict. Each retry,
+// refused ones too, is an audit line (how=JOB-RETRY). An unknown state,
 // a limit out of range or an id that is not a positive number is 400 invalid_argument; an unknown id is 404 not_found.
 #pragma once
 
@@ -29,7 +32,7 @@ std::string job_viewer_url(const Job& job);
 // The JSON object of one job (the JOB above), with "deliveries" when `deliveries` is given. Pure.
 std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries = nullptr);
 
-// Adds both routes. `queue` (and `outbox`, when not null) must outlive the server; handlers only read them
+// Adds the three routes. `queue` (and `outbox`, when not null) must outlive the server; handlers only read them
 // (thread-safe).
 void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox = nullptr);
 

@@ -77,6 +77,10 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
             break;
         case StoreOutcome::Duplicate:
             log_info("instance_duplicate", fields);
+            // Sending a series again is how a sender asks for it again: a failed conversion gets a new job.
+            if (queue_.record_resend(meta.series_instance_uid, WallClock::now()))
+                log_info("series_resent", {{"series", meta.series_instance_uid},
+                                           {"reason", "its newest job failed: the series is converted again"}});
             break;
         case StoreOutcome::Conflict:
             log_warn("instance_conflict", {{"sop", meta.sop_instance_uid},

@@ -46,7 +46,8 @@ public:
     // longer exists there. Only `required_sop_class` is accepted when it is not empty. Returns once the
     // instance is durable (see InstanceStore::store). A new instance counts in instances_received and
     // bytes_received, logs event=instance_stored and marks its series active; a duplicate counts as
-    // received and logs event=instance_duplicate; a conflict (different bytes under a stored SOP Instance
+    // received and logs event=instance_duplicate (and, when the series' newest job failed, makes the
+    // series due again: JobQueue::record_resend); a conflict (different bytes under a stored SOP Instance
     // UID) is kept apart, counts as received and logs event=instance_conflict at warn level. Throws
     // Error(CorruptData) for a file that is not DICOM or lacks its UIDs, Error(Unsupported) for another
     // SOP class, InvalidInstance for one that fails validate_instance_file (dicom/read/instance_validator.hpp),

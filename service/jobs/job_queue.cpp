@@ -331,8 +331,41 @@ std::map<JobState, std::int64_t> JobQueue::counts() {
     return out;
 }
 
+Job JobQueue::retry(std::int64_t id) {
+    std::lock_guard lock(mutex_);
+    Transaction tx(db_);
+    const Job job = load(id);
+    if (job.state != JobState::Failed)
+        throw Error(ErrorCode::Conflict, "cannot retry job " + std::to_string(id) + ": it is " + to_string(job.state) +
+                                             ", only a failed job is retried");
+    if (auto other = queued_job_of(job.series_instance_uid))
+        throw Error(ErrorCode::Conflict, "cannot retry job " + std::to_string(id) + ": its series has queued job " +
+                                             std::to_string(*other) + ", which does the work");
+    db_.prepare(
+           "UPDATE jobs SET state = 'queued', attempts = 0, interruptions = 0, progress = 0, error = '',"
+           " finished_at = NULL, not_before = NULL WHERE id = ?")
+        .bind(1, id)
+        .run();
+    Job retried = load(id);
+    tx.commit();
+    return retried;
+}
+
+bool JobQueue::record_resend(const std::string& series_instance_uid, WallTime when) {
+    std::lock_guard lock(mutex_);
+    Statement newest = db_.prepare("SELECT state FROM jobs WHERE series_instance_uid = ? ORDER BY id DESC LIMIT 1");
+    newest.bind(1, series_instance_uid);
+    if (!newest.step() || job_state_from(newest.column_text(0)) != JobState::Failed) return false;
+    record_activity_locked(series_instance_uid, when);
+    return true;
+}
+
 void JobQueue::record_activity(const std::string& series_instance_uid, WallTime when) {
     std::lock_guard lock(mutex_);
+    record_activity_locked(series_instance_uid, when);
+}
+
+void JobQueue::record_activity_locked(const std::string& series_instance_uid, WallTime when) {
     db_.prepare(
            "INSERT INTO series_activity (series_instance_uid, last_instance_at, generation) VALUES (?1, ?2, 1)"
            " ON CONFLICT (series_instance_uid) DO UPDATE SET"

@@ -3,6 +3,7 @@
 //                          running --fail--> queued (attempts left) | failed (max_attempts reached)
 //   queued|running --skip--> skipped          running --recover_at_startup--> queued | failed
 //   running --release|defer--> queued (defer: not claimed before a given time)
+//   failed --retry--> queued (an operator's request: its attempts and interruptions start again)
 // Attempts and interruptions are counted apart. `attempts` is the run under way plus the runs that failed:
 // claim_next counts one, and only a failure of the job itself (fail) keeps it spent. A run cut short by
 // the daemon's end (a SIGTERM checkpoint through release, or kill -9, a crash, power loss found by
@@ -109,13 +110,25 @@ public:
     JobState release(std::int64_t id, const std::string& reason);
 
     // running -> queued without spending the attempt, not to be claimed before `until`: the job found its
-    // series incomplete and waits for the rest. `reason` is kept in error. -> failed (superseded) when the
-    // series already has another queued job. Returns the new state. Throws Error(InvalidArgument) unless
-    // running.
+    // series incomplete and waits for the rest, or met a storage fault. `reason` is kept in error. -> failed
+    // (superseded) when the series already has another queued job. Returns the new state. Throws Error(InvalidArgument)
+    // unless running.
     JobState defer(std::int64_t id, WallTime until, const std::string& reason);
 
     // When the latest instance of the series arrived (record_activity); nothing when none was recorded.
     std::optional<WallTime> last_activity(const std::string& series_instance_uid);
+
+    // failed -> queued, with its attempts and interruptions at 0 and its error cleared: an operator retries a
+    // job after fixing what failed it. Returns the job as it is now. Throws Error(Conflict) unless the job
+    // is failed or when its series already has a queued job (which does the work), Error(NotFound) for an
+    // unknown id.
+    Job retry(std::int64_t id);
+
+    // A series sent again (an instance stored before arrived once more) whose newest job failed is made
+    // active again at `when`, as record_activity does, so that the scheduler gives it a new job once it is
+    // stable; a series whose newest job did not fail is left alone (a re-send of a converted series changes
+    // nothing). Returns whether the series was made active.
+    bool record_resend(const std::string& series_instance_uid, WallTime when);
 
     // queued|running -> skipped, recording the rule that decided it. Throws Error(InvalidArgument) for a
     // job in another state.
@@ -153,6 +166,7 @@ private:
     std::optional<std::int64_t> queued_job_of(const std::string& series_instance_uid);
     // -> queued, unless `spent` (the job used up a bound) or another queued job supersedes it: -> failed.
     JobState requeue_or_fail(std::int64_t id, const std::string& series, bool spent, const std::string& reason);
+    void record_activity_locked(const std::string& series_instance_uid, WallTime when);
 
     int max_attempts_;
     int max_interruptions_;

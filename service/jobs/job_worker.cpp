@@ -1,5 +1,7 @@
 #include "service/jobs/job_worker.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <ctime>
 #include <filesystem>
@@ -38,7 +40,8 @@ public:
         std::error_code ec;
         fs::remove_all(path_, ec);  // leftovers of an attempt that crashed
         fs::create_directories(path_, ec);
-        if (ec) throw Error(ErrorCode::Io, "cannot create staging folder " + path_.string() + ": " + ec.message());
+        if (ec)
+            throw Error(errno_code(ec.value()), "cannot create staging folder " + path_.string() + ": " + ec.message());
     }
     ~StagingFolder() {
         std::error_code ec;
@@ -98,7 +101,8 @@ JobWorkers::JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue&
       queue_(queue),
       outbox_(outbox),
       metrics_(metrics),
-      options_(std::move(options)) {
+      options_(std::move(options)),
+      faults_(options_.fault_backoff) {
     if (options_.workers < 1)
         throw Error(ErrorCode::InvalidArgument,
                     "jobs.workers must be at least 1, got " + std::to_string(options_.workers));
@@ -119,9 +123,16 @@ void JobWorkers::wake() {
     wake_.notify_all();
 }
 
-void JobWorkers::stop() {
-    stopping_ = true;
+void JobWorkers::begin_stop() {
+    {
+        std::lock_guard lock(mutex_);
+        stopping_ = true;
+    }
     wake_.notify_all();
+}
+
+void JobWorkers::stop() {
+    begin_stop();
     for (std::thread& t : threads_)
         if (t.joinable()) t.join();
     threads_.clear();
@@ -151,9 +162,39 @@ std::optional<Job> JobWorkers::run_one() {
 }
 
 void JobWorkers::pause_after_strip() {
-    if (options_.strip_delay.count() <= 0) return;
+    if (options_.strip_delay.count() > 0) wait_unless_stopping(options_.strip_delay);
+}
+
+bool JobWorkers::wait_unless_stopping(std::chrono::milliseconds delay) {
     std::unique_lock lock(mutex_);
-    wake_.wait_for(lock, options_.strip_delay, [this] { return stopping_.load(); });
+    return !wake_.wait_for(lock, delay, [this] { return stopping_.load(); });
+}
+
+void JobWorkers::postpone_for_fault(const Job& job, const std::exception& fault,
+                                    std::chrono::steady_clock::time_point t0) {
+    const WallTime now = WallClock::now();
+    const std::chrono::seconds delay = faults_.record(fault.what(), now);
+    metrics_.storage_fault.set(1);
+    metrics_.job_fault_retries.inc();
+    const std::string reason = "storage fault, retried in " + std::to_string(delay.count()) + " s: " + fault.what();
+    // The index may be what fails: then the job stays running in it until the index takes the change
+    // (or, if the workers stop first, until the next start's recovery requeues it).
+    for (std::chrono::milliseconds pause{100};; pause = std::min<std::chrono::milliseconds>(pause * 2, delay)) {
+        try {
+            const JobState state = queue_.defer(job.id, now + delay, reason);
+            log_warn("job_postponed", {{"job", job.id},
+                                       {"series", job.series_instance_uid},
+                                       {"reason", fault.what()},
+                                       {"retry_in_s", delay.count()},
+                                       {"state", to_string(state)},
+                                       {"attempts", job.attempts - 1},
+                                       {"duration_s", seconds_since(t0)}});
+            return;
+        } catch (const std::exception& e) {
+            log_error("job_postpone_failed", {{"job", job.id}, {"message", e.what()}});
+        }
+        if (!wait_unless_stopping(pause)) return;
+    }
 }
 
 bool JobWorkers::deferred_for_gaps(const Job& job, const WsiSeries& series) {
@@ -249,7 +290,9 @@ void JobWorkers::run(const Job& job) {
         }
         const WsiSeries series = read_single_series(paths);
         if (deferred_for_gaps(job, series)) return;
-        const StagingFolder staging(fs::path(store_.root()) / kTempFolder / ("job-" + std::to_string(job.id)));
+        // Named by this process (store_lock.hpp): recovery leaves the folders of a live writer alone.
+        const StagingFolder staging(fs::path(store_.root()) / kTempFolder /
+                                    ("job-" + std::to_string(::getpid()) + "-" + std::to_string(job.id)));
 
         ConversionOptions o;
         o.threads = options_.threads_per_job;
@@ -304,6 +347,10 @@ void JobWorkers::run(const Job& job) {
         if (!options_.destinations.empty() && (stored_count || withdrawn) && options_.on_outbox_enqueued)
             options_.on_outbox_enqueued();
         queue_.complete(job.id, derived);
+        if (faults_.clear()) {
+            metrics_.storage_fault.set(0);
+            log_info("storage_fault_cleared", {{"job", job.id}, {"series", job.series_instance_uid}});
+        }
         const double seconds = seconds_since(t0);
         metrics_.job_duration.observe(seconds);
         metrics_.megapixels_processed.inc(double(result.pixels_deconvolved) / 1e6);
@@ -322,6 +369,7 @@ void JobWorkers::run(const Job& job) {
                                       {"state", to_string(state)},
                                       {"duration_s", seconds_since(t0)}});
     } catch (const std::exception& e) {
+        if (is_storage_fault(e)) return postpone_for_fault(job, e, t0);
         const Error* error = dynamic_cast<const Error*>(&e);
         const ErrorCode code = error ? error->code() : ErrorCode::Internal;
         const JobState state = queue_.fail(job.id, e.what());

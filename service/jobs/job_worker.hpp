@@ -1,8 +1,10 @@
 // The daemon's conversion workers: each thread claims the next queued job, converts the series' stored
 // instances (convert_series) into a staging folder under the store's tmp folder, stores every derived
 // file (origin derived) and queues it in the outbox for every destination, then completes the job with
-// the derived series. A failure fails the job with its reason (requeued while attempts are left); a stop
-// cancels running conversions at the next strip and puts their jobs back in the queue.
+// the derived series. A failure fails the job with its reason (requeued while attempts are left), unless
+// it is a storage fault (storage_faults.hpp): then the job goes back to the queue after a backoff, no
+// attempt spent. A stop cancels running conversions at the next strip and puts their jobs back in the
+// queue; a stopping worker claims no new job.
 // A rerun (more instances of a converted series arrived) replaces what the earlier runs derived: derived
 // series of the same source that this run did not write again leave the store, the index and the outbox,
 // and every destination that received them gets an IOCM rejection note for them (rejection_note.hpp).
@@ -21,6 +23,7 @@
 
 #include "convert/conversion_params.hpp"
 #include "service/jobs/job_queue.hpp"
+#include "service/jobs/storage_faults.hpp"
 
 namespace scalestain {
 
@@ -44,6 +47,8 @@ struct JobWorkerOptions {
     // again every `incomplete_recheck`, and converted as soon as the gap closes.
     std::chrono::seconds incomplete_grace{0};
     std::chrono::seconds incomplete_recheck{5};
+    // How long a job that met a storage fault waits before it is retried (jobs.fault_retry_*_seconds).
+    FaultBackoff fault_backoff;
     // Called (from a worker thread) after derived instances were queued in the outbox, so a sender can
     // start at once. Must be thread-safe.
     std::function<void()> on_outbox_enqueued;
@@ -71,12 +76,18 @@ public:
     void start();
     // Makes idle workers look for a job now (the scheduler queued one). Thread-safe.
     void wake();
-    // Cancels running conversions at their next strip (their jobs go back to queued through
-    // JobQueue::release with reason "interrupted: daemon stopping", which gives the attempt back: a
-    // shutdown is not the job's failure) and joins the threads. Idempotent; thread-safe.
+    // The start of a stop, without waiting: no job is claimed from now on, and running conversions are
+    // cancelled at their next strip (their jobs go back to queued through JobQueue::release with reason
+    // "interrupted: daemon stopping", which gives the attempt back: a shutdown is not the job's failure).
+    // A job past its conversion (storing its results) finishes. Idempotent; thread-safe.
+    void begin_stop();
+    // begin_stop(), then joins the threads. Idempotent; thread-safe.
     void stop();
 
-    // Claims one job and runs it on the calling thread, as a worker thread does (after stop(), the
+    // The storage fault the workers met, if any (for /readyz and /metrics).
+    const StorageFaults& storage_faults() const noexcept { return faults_; }
+
+    // Claims one job and runs it on the calling thread, as a worker thread does (after begin_stop(), the
     // conversion is checkpointed at its first strip). Returns the job as it is afterwards (done, queued
     // again or failed), nothing when no job was ready. Never throws for a failing conversion (the job
     // records it); throws Error(Io) when the index fails.
@@ -86,6 +97,11 @@ private:
     void loop();
     void run(const Job& job);
     void pause_after_strip();
+    // Puts a job that met a storage fault back in the queue, to be claimed after the backoff; an index
+    // that cannot take even that is tried again until it can or the workers stop.
+    void postpone_for_fault(const Job& job, const std::exception& fault, std::chrono::steady_clock::time_point t0);
+    // Waits `delay` or until stop; false when stopping.
+    bool wait_unless_stopping(std::chrono::milliseconds delay);
     // Defers the job when its series has gaps and the grace after its last instance has not passed; true
     // when it did. After the grace the gaps are noted and the job converts what is there.
     bool deferred_for_gaps(const Job& job, const WsiSeries& series);
@@ -101,6 +117,7 @@ private:
     Outbox& outbox_;
     DaemonMetrics& metrics_;
     JobWorkerOptions options_;
+    StorageFaults faults_;
     std::atomic<bool> stopping_{false};
     std::mutex mutex_;
     std::condition_variable wake_;

@@ -2,14 +2,22 @@
 // store(): a temp file not yet renamed (never acknowledged: deleted), a renamed file whose index row was
 // not committed (not acknowledged either, but complete and flushed: indexed, as if the store had finished)
 // and, only through outside damage, an index row whose file is gone (reported, never silently dropped).
+// Temp files carry their writer's PID in their name (store_lock.hpp): one whose writer still runs is left
+// alone, so that even a second process on the store (which the store lock keeps from starting) could not
+// delete a file being received. This process writes none before recovery, so its own PID there is a
+// previous process's that had the same PID (a container restarted).
+#include <unistd.h>
+
 #include <filesystem>
 #include <optional>
 #include <set>
 #include <system_error>
 
 #include "pipeline/error.hpp"
+#include "service/common/log.hpp"
 #include "service/store/instance_store.hpp"
 #include "service/store/storage_layout.hpp"
+#include "service/store/store_lock.hpp"
 
 namespace scalestain {
 namespace {
@@ -45,6 +53,14 @@ std::optional<InstanceMeta> try_read(const HeaderReader& read_header, const std:
     }
 }
 
+// Whether the temp file at `relative` (tmp/NAME or tmp/FOLDER/...) belongs to another process that still runs.
+bool owned_by_live_process(const fs::path& relative) {
+    auto part = relative.begin();
+    if (part == relative.end() || ++part == relative.end()) return false;
+    const long owner = owner_pid_of_temp_name(part->string());
+    return owner != 0 && owner != long(::getpid()) && process_alive(owner);
+}
+
 bool is_indexed(Database& db, const std::string& sop_instance_uid) {
     Statement known = db.prepare("SELECT 1 FROM instances WHERE sop_instance_uid = ?");
     known.bind(1, sop_instance_uid);
@@ -59,6 +75,10 @@ RecoveryReport InstanceStore::recover(const HeaderReader& read_header) {
     const fs::path root(root_);
 
     for (const std::string& relative : files_under(root, kTempFolder)) {
+        if (owned_by_live_process(relative)) {
+            log_warn("temp_file_kept", {{"path", relative}, {"reason", "its writer process still runs"}});
+            continue;
+        }
         std::error_code ec;
         if (fs::remove(root / relative, ec)) ++report.temp_files_removed;
     }

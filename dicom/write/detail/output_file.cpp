@@ -9,15 +9,14 @@ namespace scalestain {
 
 File open_file(const std::string& path, const char* mode) {
     File file(std::fopen(path.c_str(), mode));
-    if (!file) throw Error(ErrorCode::Io, "cannot open " + path + ": " + std::strerror(errno));
+    if (!file) throw Error(errno_code(errno), "cannot open " + path + ": " + std::strerror(errno));
     return file;
 }
 
 void write_bytes(std::FILE* file, const void* data, std::size_t size, const std::string& path) {
     if (size != 0 && std::fwrite(data, 1, size, file) != size) {
         const int err = errno;
-        throw Error(err == ENOSPC || err == EDQUOT ? ErrorCode::ResourceExhausted : ErrorCode::Io,
-                    "cannot write " + path + ": " + std::strerror(err));
+        throw Error(errno_code(err), "cannot write " + path + ": " + std::strerror(err));
     }
 }
 
@@ -35,7 +34,7 @@ long long seek_to_end(std::FILE* file, const std::string& path) {
 void close_file(File& file, const std::string& path) {
     if (!file) return;
     if (std::fclose(file.release()) != 0)
-        throw Error(ErrorCode::Io, "cannot close " + path + ": " + std::strerror(errno));
+        throw Error(errno_code(errno), "cannot close " + path + ": " + std::strerror(errno));
 }
 
 }  // namespace scalestain

@@ -1,5 +1,6 @@
 // Internal to dicom/: the stdio files the instance writers append raw bytes to, closed by RAII, with write
-// errors turned into scalestain::Error (a full disk is Error(ResourceExhausted), anything else Error(Io)).
+// errors turned into scalestain::Error by errno_code (a full disk is Error(ResourceExhausted), a storage that
+// refuses writes Error(Unavailable), anything else Error(Io)).
 // As thread-safe as the FILE it is given.
 #pragma once
 

@@ -126,9 +126,11 @@ TEST(Sqlite, NotADatabaseIsCorruptData) {
     EXPECT_EQ(code_of([&] { Database db(dir / "junk.sqlite"); }), ErrorCode::CorruptData);
 }
 
-TEST(Sqlite, MissingFolderIsIo) {
+// Storage failing under the database is not the statement's fault: Unavailable, retried later by callers
+// that can wait (the job workers).
+TEST(Sqlite, DatabaseThatCannotBeOpenedIsUnavailable) {
     TempDir dir;
-    EXPECT_EQ(code_of([&] { Database db(dir / "no/such/folder/a.sqlite"); }), ErrorCode::Io);
+    EXPECT_EQ(code_of([&] { Database db(dir / "no/such/folder/a.sqlite"); }), ErrorCode::Unavailable);
 }
 
 TEST(Sqlite, ImmediateTransactionHoldsTheWriteLockAgainstAnotherConnection) {
@@ -137,7 +139,7 @@ TEST(Sqlite, ImmediateTransactionHoldsTheWriteLockAgainstAnotherConnection) {
     first.exec("CREATE TABLE t (v INTEGER)");
     Database second(dir / "a.sqlite", /*busy_timeout_ms=*/50);
     Transaction tx(first);
-    EXPECT_EQ(code_of([&] { Transaction blocked(second); }), ErrorCode::Io);
+    EXPECT_EQ(code_of([&] { Transaction blocked(second); }), ErrorCode::Unavailable);
     // Readers are not blocked by the writer (WAL).
     EXPECT_EQ(scalar(second, "SELECT count(*) FROM t"), 0);
     tx.commit();

@@ -66,6 +66,8 @@ TEST_F(ConfigTest, NoFileGivesTheDocumentedDefaults) {
     EXPECT_EQ(c.jobs.max_interruptions, 5);
     EXPECT_EQ(c.jobs.incomplete_grace_seconds, 300);
     EXPECT_EQ(c.jobs.strip_delay_ms, 0);
+    EXPECT_EQ(c.jobs.fault_retry_initial_seconds, 5);
+    EXPECT_EQ(c.jobs.fault_retry_max_seconds, 300);
     EXPECT_EQ(c.processing.defaults.stain, "H-DAB");
     EXPECT_EQ(c.processing.defaults.channel, "dab");
     EXPECT_TRUE(c.processing.skip_he);
@@ -231,6 +233,9 @@ TEST_F(ConfigTest, ErrorsNameTheKeyAndWhereItCameFrom) {
     EXPECT_EQ(
         error_of("", {"outbox.retry_initial_seconds=100", "outbox.retry_max_seconds=50"}),
         "--set outbox.retry_max_seconds=50: outbox.retry_max_seconds: must be at least retry_initial_seconds (100)");
+    EXPECT_EQ(error_of("", {"jobs.fault_retry_initial_seconds=100", "jobs.fault_retry_max_seconds=50"}),
+              "--set jobs.fault_retry_max_seconds=50: jobs.fault_retry_max_seconds: must be at least "
+              "fault_retry_initial_seconds (100)");
     EXPECT_EQ(error_of("", {"log.level=loud"}),
               "--set log.level=loud: log.level: unknown log level 'loud' (expected debug, info, warn or error)");
     EXPECT_EQ(error_of("", {"dicom=3"}), "--set dicom=3: dicom: expected a table, got 3");
@@ -372,6 +377,8 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.storage.min_free_bytes = 12345;
     c.jobs.threads_per_job = 4;
     c.jobs.strip_delay_ms = 250;
+    c.jobs.fault_retry_initial_seconds = 2;
+    c.jobs.fault_retry_max_seconds = 60;
     c.jobs.max_interruptions = 7;
     c.jobs.incomplete_grace_seconds = 12;
     c.processing.defaults.codec = FrameCodec::JpegBaseline;
