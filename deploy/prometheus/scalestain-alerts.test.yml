@@ -153,3 +153,25 @@ tests:
             exp_annotations:
               summary: "Failed DICOM TLS handshakes on a:8080"
               description: "30 connection(s) failed their TLS handshake in the last 15 minutes; the daemon's event=handshake_failed tls=true lines name the peers and the reason."
+
+  - name: a storage fault that lasts 5 minutes
+    interval: 1m
+    input_series:
+      - series: 'scalestain_storage_fault{job="scalestain", instance="a:8080"}'
+        values: "0 0 1 1 1 1 1 1 1 0"
+      - series: 'scalestain_storage_fault{job="scalestain", instance="b:8080"}'
+        values: "0 1 1 0 0 0 0 0 0 0"
+    alert_rule_test:
+      - eval_time: 5m
+        alertname: ScalestainStorageFault
+        exp_alerts: []
+      - eval_time: 7m
+        alertname: ScalestainStorageFault
+        exp_alerts:
+          - exp_labels: {severity: critical, job: scalestain, instance: "a:8080"}
+            exp_annotations:
+              summary: "Scale Stain storage on a:8080 cannot take the conversions' writes"
+              description: "Conversion jobs have been held back by a storage fault for 5 minutes; GET /readyz gives the reason (read-only, permission denied, disk full, index failing). They resume on their own once it is fixed."
+      - eval_time: 9m
+        alertname: ScalestainStorageFault
+        exp_alerts: []

@@ -81,3 +81,15 @@ groups:
         annotations:
           summary: "Scale Stain storage on {{ $labels.instance }} is nearly full"
           description: "{{ $value | humanize1024 }}B free; incoming slides will be refused with 'out of resources' once free space is below storage.min_free_bytes."
+
+      - alert: ScalestainStorageFault
+        # A conversion met a storage fault (storage read-only or not permitted, disk or quota full, index
+        # failing): its job went back to the queue with no attempt spent and is retried with backoff
+        # (jobs.fault_retry_*_seconds); the gauge drops to 0 when a job succeeds again. /readyz says which fault.
+        expr: scalestain_storage_fault == 1
+        for: 5m
+        labels:
+          severity: critical
+        annotations:
+          summary: "Scale Stain storage on {{ $labels.instance }} cannot take the conversions' writes"
+          description: "Conversion jobs have been held back by a storage fault for 5 minutes; GET /readyz gives the reason (read-only, permission denied, disk full, index failing). They resume on their own once it is fixed."

@@ -166,12 +166,12 @@ class Processes:
 class LoggedProcess:
     """A process whose stderr and stdout lines are collected by a reader thread (so its pipe never fills)."""
 
-    def __init__(self, procs, cmd, on_line=None, cwd=None):
+    def __init__(self, procs, cmd, on_line=None, cwd=None, preexec_fn=None):
         self.cmd = cmd
         self.lines = []
         self._on_line = on_line
         self.proc = procs.add(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                               cwd=cwd, errors="replace"))
+                                               cwd=cwd, errors="replace", preexec_fn=preexec_fn))
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -206,25 +206,32 @@ class LoggedProcess:
 
 # --- the daemon ----------------------------------------------------------------------------------------------
 
+def daemon_command(args, storage, dicom_port, settings=(), ae_title=DAEMON_AE):
+    """The scalestaind command line of Daemon: a DICOM port, an ephemeral HTTP port, `storage`, `settings`."""
+    cmd = [args.daemon,
+           "--set", f"dicom.port={dicom_port}", "--set", f"dicom.ae_title={ae_title}",
+           "--set", "http.port=0", "--set", f"storage.path={storage}", "--set", "storage.min_free_bytes=0"]
+    for s in settings:
+        cmd += ["--set", s]
+    return cmd
+
+
 class Daemon(LoggedProcess):
     """scalestaind on a free DICOM port and an ephemeral HTTP port (read back from event=http_listening),
     storing under `storage`. `settings` are extra --set KEY=VALUE overrides. Returns once HTTP is up and,
-    with wait_dicom, a C-ECHO succeeds (with echoscu's `echo_options`: +tls ... for a TLS port)."""
+    with wait_dicom, a C-ECHO succeeds (with echoscu's `echo_options`: +tls ... for a TLS port). `preexec_fn`
+    runs in the child before the daemon starts (signal dispositions, limits)."""
 
     def __init__(self, args, procs, storage, settings=(), dicom_port=None, ae_title=DAEMON_AE, wait_dicom=True,
-                 echo_options=()):
+                 echo_options=(), preexec_fn=None):
         self.storage = storage
         self.ae_title = ae_title
         self.echo_options = list(echo_options)
         self.dicom_port = dicom_port or free_port()
         self.http_port = None
         self._listening = threading.Event()
-        cmd = [args.daemon,
-               "--set", f"dicom.port={self.dicom_port}", "--set", f"dicom.ae_title={ae_title}",
-               "--set", "http.port=0", "--set", f"storage.path={storage}", "--set", "storage.min_free_bytes=0"]
-        for s in settings:
-            cmd += ["--set", s]
-        super().__init__(procs, cmd, on_line=self._watch)
+        cmd = daemon_command(args, storage, self.dicom_port, settings, ae_title)
+        super().__init__(procs, cmd, on_line=self._watch, preexec_fn=preexec_fn)
         if not self._listening.wait(START_TIMEOUT) or self.http_port is None:
             fail("scalestaind logged no event=http_listening; log:\n" + self.log())
         if wait_dicom:

@@ -11,15 +11,17 @@
 namespace scalestain {
 namespace {
 
-HttpResponse get(const HttpRouter& router, const std::string& target) {
+HttpResponse request(const HttpRouter& router, const std::string& method, const std::string& target) {
     HttpRequest r;
-    r.method = "GET";
+    r.method = method;
     r.target = target;
     const std::size_t q = target.find('?');
     r.path = target.substr(0, q);
     if (q != std::string::npos) r.query = target.substr(q + 1);
     return router.dispatch(r);
 }
+
+HttpResponse get(const HttpRouter& router, const std::string& target) { return request(router, "GET", target); }
 
 // The rows the catalog writes for a received series: its study and the series in it.
 void index_series(const std::string& storage, const std::string& study, const std::string& series) {
@@ -165,6 +167,35 @@ TEST_F(JobRoutesTest, BadParametersAre400AndUnknownIds404) {
     const HttpResponse missing = get(router, "/api/v1/jobs/42");
     EXPECT_EQ(missing.status, 404);
     EXPECT_NE(missing.body.find("\"not_found\""), std::string::npos) << missing.body;
+}
+
+// A failed job is put back in the queue by an operator, its attempts starting again; any other state is a
+// 409, an unknown job a 404.
+TEST_F(JobRoutesTest, RetryRequeuesAFailedJobAndRefusesAnyOtherWith409) {
+    const std::int64_t id = queue.enqueue_or_requeue("1.2.3");
+    for (int i = 0; i < 3; ++i) {
+        ASSERT_TRUE(queue.claim_next());
+        queue.fail(id, "broken");
+    }
+    ASSERT_EQ(queue.get(id).state, JobState::Failed);
+    const std::string target = "/api/v1/jobs/" + std::to_string(id) + "/retry";
+
+    const HttpResponse retried = request(router, "POST", target);
+    EXPECT_EQ(retried.status, 200) << retried.body;
+    EXPECT_NE(retried.body.find("\"state\":\"queued\""), std::string::npos) << retried.body;
+    EXPECT_NE(retried.body.find("\"attempts\":0"), std::string::npos) << retried.body;
+    const Job job = queue.get(id);
+    EXPECT_EQ(job.state, JobState::Queued);
+    EXPECT_EQ(job.attempts, 0);
+    EXPECT_EQ(job.error, "");
+    EXPECT_EQ(queue.claim_next()->id, id);  // claimable at once
+
+    const HttpResponse running = request(router, "POST", target);
+    EXPECT_EQ(running.status, 409) << running.body;
+    EXPECT_NE(running.body.find("\"conflict\""), std::string::npos) << running.body;
+    EXPECT_NE(running.body.find("it is running"), std::string::npos) << running.body;
+    EXPECT_EQ(request(router, "POST", "/api/v1/jobs/999/retry").status, 404);
+    EXPECT_EQ(request(router, "POST", "/api/v1/jobs/x/retry").status, 400);
 }
 
 }  // namespace

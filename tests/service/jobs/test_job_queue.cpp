@@ -362,5 +362,58 @@ TEST(JobQueue, StateSurvivesReopening) {
     EXPECT_EQ(job.plan.channel, "dab");
 }
 
+TEST(JobQueue, RetryPutsOnlyAFailedJobBackWithItsBoundsReset) {
+    TempDir dir;
+    JobQueue q(dir.path(), 1, 1);
+    const std::int64_t id = q.enqueue_or_requeue("1.2");
+    EXPECT_EQ(code_of([&] { q.retry(id); }), ErrorCode::Conflict);  // queued
+    ASSERT_TRUE(q.claim_next());
+    EXPECT_EQ(code_of([&] { q.retry(id); }), ErrorCode::Conflict);  // running
+    ASSERT_EQ(q.fail(id, "disk on fire"), JobState::Failed);
+
+    const Job retried = q.retry(id);
+    EXPECT_EQ(retried.state, JobState::Queued);
+    EXPECT_EQ(retried.attempts, 0);
+    EXPECT_EQ(retried.interruptions, 0);
+    EXPECT_EQ(retried.error, "");
+    EXPECT_FALSE(retried.finished_at);
+    EXPECT_EQ(q.claim_next()->id, id);
+    q.complete(id, {});
+    EXPECT_EQ(code_of([&] { q.retry(id); }), ErrorCode::Conflict);  // done
+    EXPECT_EQ(code_of([&] { q.retry(999); }), ErrorCode::NotFound);
+
+    // A failed job whose series has a queued job already: that one does the work.
+    const std::int64_t other = q.enqueue_or_requeue("1.3");
+    ASSERT_TRUE(q.claim_next());
+    ASSERT_EQ(q.fail(other, "x"), JobState::Failed);
+    q.enqueue_or_requeue("1.3");
+    EXPECT_EQ(code_of([&] { q.retry(other); }), ErrorCode::Conflict);
+}
+
+// A series sent again after its job failed becomes due again, so the scheduler gives it a new job; one whose
+// newest job did not fail (done, or never converted) is left as it is.
+TEST(JobQueue, AResendOfASeriesWhoseJobFailedMakesItDueAgain) {
+    TempDir dir;
+    JobQueue q(dir.path(), 1);
+    q.record_activity("1.2", t0);
+    q.record_activity("1.3", t0);
+    for (const char* series : {"1.2", "1.3"}) {
+        const std::int64_t id = q.enqueue_or_requeue(series);
+        ASSERT_TRUE(q.claim_next());
+        if (std::string(series) == "1.2") q.fail(id, "broken");
+        else q.complete(id, {});
+    }
+    EXPECT_TRUE(q.due_series(t0 + 1h, 30s).empty());
+
+    EXPECT_TRUE(q.record_resend("1.2", t0 + 1min));
+    EXPECT_FALSE(q.record_resend("1.3", t0 + 1min));    // done: a re-send changes nothing
+    EXPECT_FALSE(q.record_resend("1.9", t0 + 1min));    // no job at all
+    EXPECT_EQ(q.due_series(t0 + 1h, 30s), std::vector<std::string>{"1.2"});
+    const std::int64_t fresh = q.enqueue_or_requeue("1.2");
+    EXPECT_EQ(q.get(fresh).state, JobState::Queued);
+    EXPECT_EQ(q.get(fresh).attempts, 0);
+    EXPECT_FALSE(q.record_resend("1.2", t0 + 2min));  // its newest job is queued now
+}
+
 }  // namespace
 }  // namespace scalestain

@@ -225,6 +225,103 @@ TEST_F(JobWorkerTest, StopCheckpointsARunningConversionBackToTheQueue) {
     EXPECT_EQ(resumed->state, JobState::Done) << resumed->error;
 }
 
+// A storage fault (here thrown where the job has stored its results, as a full disk or a failing index
+// would throw) is not the job's failure: the job goes back to the queue with no attempt spent, waits out
+// the backoff, the workers report the fault (readiness reason, scalestain_storage_fault), and the retry that
+// succeeds clears it. Other errors still spend attempts.
+TEST_F(JobWorkerTest, AStorageFaultPostponesTheJobWithoutSpendingAnAttempt) {
+    receive("w2d_raw.dicom");
+    const std::int64_t id = queue.enqueue_or_requeue(kSeries);
+    JobWorkerOptions o = options();
+    o.fault_backoff = {std::chrono::seconds(1), std::chrono::seconds(1)};
+    int faults_left = 3;  // more than jobs.max_attempts (2 here): each would have spent one
+    std::vector<ErrorCode> codes = {ErrorCode::ResourceExhausted, ErrorCode::Unavailable, ErrorCode::Unavailable};
+    o.on_outbox_enqueued = [&] {
+        if (faults_left > 0) {
+            --faults_left;
+            throw Error(codes[std::size_t(faults_left)], "sqlite: database or disk is full");
+        }
+    };
+    JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+
+    std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    EXPECT_EQ(job->state, JobState::Queued);
+    EXPECT_EQ(job->attempts, 0);
+    EXPECT_NE(job->error.find("storage fault"), std::string::npos) << job->error;
+    EXPECT_NE(workers.storage_faults().unready_reason().find("storage fault: sqlite: database or disk is full since"),
+              std::string::npos)
+        << workers.storage_faults().unready_reason();
+    EXPECT_EQ(metrics.storage_fault.value(), 1.0);
+    EXPECT_EQ(metrics.job_fault_retries.value(), 1.0);
+
+    // Bounded waits for the backoff to pass (not a speed check), until the job is done.
+    for (int i = 0; i < 400 && (!job || job->state != JobState::Done); ++i) {
+        job = workers.run_one();
+        if (!job) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    ASSERT_TRUE(job.has_value());
+    EXPECT_EQ(job->id, id);
+    EXPECT_EQ(job->state, JobState::Done) << job->error;
+    EXPECT_EQ(job->attempts, 1);  // the run that succeeded, none of the three faults
+    EXPECT_EQ(metrics.job_fault_retries.value(), 3.0);
+    EXPECT_EQ(workers.storage_faults().unready_reason(), "");
+    EXPECT_EQ(metrics.storage_fault.value(), 0.0);
+    EXPECT_EQ(staging_folders(), 0u);
+
+    // An error of the job itself (Io, CorruptData, ...) still spends its attempt.
+    queue.enqueue_or_requeue(kSeries);
+    faults_left = 1;
+    codes = {ErrorCode::Io};
+    const std::optional<Job> failing = workers.run_one();
+    ASSERT_TRUE(failing.has_value());
+    EXPECT_EQ(failing->attempts, 1);
+    EXPECT_EQ(failing->state, JobState::Queued);
+    EXPECT_EQ(workers.storage_faults().unready_reason(), "");
+}
+
+// Re-sending a series whose job failed (the same instances: duplicates) makes the series due again, so that
+// the scheduler gives it a new job, instead of leaving it failed for good.
+TEST_F(JobWorkerTest, ResendingASeriesWhoseJobFailedMakesItDueAgain) {
+    InstanceIntake intake(store, queue, metrics);
+    const auto send = [&] {
+        const std::string temp = store.new_temp_path();
+        std::filesystem::copy_file(kData + "w2d_raw.dicom", temp);
+        return intake.receive(temp, IntakeSource{"SCANNER", "127.0.0.1", 1});
+    };
+    send();
+    const std::int64_t id = queue.enqueue_or_requeue(kSeries);
+    JobWorkerOptions o = options();
+    o.on_outbox_enqueued = [] { throw Error(ErrorCode::Io, "the job's own failure"); };
+    JobWorkers workers(store, catalog, queue, outbox, metrics, o);
+    workers.run_one();
+    ASSERT_EQ(workers.run_one()->state, JobState::Failed);  // 2 of 2 attempts
+    const WallTime later = WallClock::now() + std::chrono::hours(1);
+    EXPECT_TRUE(queue.due_series(later, std::chrono::seconds(0)).empty());
+
+    EXPECT_TRUE(send().already_stored);
+    EXPECT_EQ(queue.due_series(later, std::chrono::seconds(0)), std::vector<std::string>{kSeries});
+    const std::int64_t fresh = queue.enqueue_or_requeue(kSeries);
+    EXPECT_NE(fresh, id);
+    EXPECT_EQ(queue.get(fresh).state, JobState::Queued);
+    EXPECT_EQ(queue.get(id).state, JobState::Failed);  // the old one stays as it ended
+}
+
+// A stopping worker claims nothing: begin_stop (what the daemon calls before it drains DICOM) leaves a
+// queued job queued, with no attempt spent.
+TEST_F(JobWorkerTest, AStoppingWorkerClaimsNoNewJob) {
+    receive("w2d_raw.dicom");
+    const std::int64_t id = queue.enqueue_or_requeue(kSeries);
+    JobWorkers workers(store, catalog, queue, outbox, metrics, options());
+    workers.begin_stop();
+    workers.start();
+    workers.wake();
+    workers.stop();
+    EXPECT_EQ(queue.get(id).state, JobState::Queued);
+    EXPECT_EQ(queue.get(id).attempts, 0);
+    EXPECT_FALSE(queue.get(id).started_at);
+}
+
 TEST(DerivedContentDatetime, IsTheFirstReceptionInLocalTime) {
     const char* old = std::getenv("TZ");
     const std::string saved = old ? old : "";
