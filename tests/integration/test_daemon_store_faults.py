@@ -7,7 +7,7 @@
     after the second one exited).
 (b) a full disk during a conversion: while a job converts a slide, the daemon's file size limit is lowered
     to 1 MiB (RLIMIT_FSIZE, SIGXFSZ ignored: writes past it fail with EFBIG, as on a full disk), so the
-    derived files (and the index, past that size) cannot be written. With jobs.max_attempts = 1 the job
+    derived files (uncompressed, several MiB) and the index's pages past that size cannot be written. With jobs.max_attempts = 1 the job
     would fail at its first such error; instead it goes back to the queue with no attempt spent (counted by
     scalestain_job_fault_retries_total), /readyz is not ready with "storage fault: ...", and
     scalestain_storage_fault is 1. Once the limit is lifted the job finishes done with 1 attempt, /readyz is
@@ -41,7 +41,7 @@ def part_a_two_daemons(args, procs, work):
     files = lib.uid_copies(os.path.join(args.data, "dicom", "w2d_raw.dicom"), os.path.join(work, "a-burst"), 12,
                            series_uid=generate_uid(prefix="1.2.826.0.1.3680043.8.498."))
     first = lib.Daemon(args, procs, storage, settings=[NO_JOBS])
-    sender = lib.LoggedProcess(procs, ["storescu", "-aet", "E2ELOCK", "-aec", first.ae_title, "127.0.0.1",
+    sender = lib.LoggedProcess(procs, ["storescu", "-R", "-aet", "E2ELOCK", "-aec", first.ae_title, "127.0.0.1",
                                        str(first.dicom_port), *files])
     second = lib.LoggedProcess(procs, lib.daemon_command(args, storage, lib.free_port(), [NO_JOBS]))
     try:
@@ -99,11 +99,16 @@ def part_b_full_disk(args, procs, work):
     storage = lib.fresh_dir(os.path.join(work, "b-storage"))
     daemon = lib.Daemon(args, procs, storage, preexec_fn=ignore_sigxfsz,
                         settings=["jobs.stable_seconds=1", "jobs.threads_per_job=1", "jobs.max_attempts=1",
+                                  # Derived files far above the limit, whatever the slide compresses to.
+                                  "processing.codec=uncompressed",
                                   "jobs.fault_retry_initial_seconds=1", "jobs.fault_retry_max_seconds=2"])
     lib.storescu(daemon.dicom_port, slide)
     set_file_size_limit(daemon.proc.pid, FSIZE_LIMIT)
 
     def faulted():
+        failed = [j for j in daemon.jobs() if j["series"] == series and j["state"] == "failed"]
+        if failed:
+            lib.fail(f"the storage fault failed the job: {failed[0]['error']}")
         m = daemon.metrics()
         return m.get("scalestain_job_fault_retries_total", 0) >= 2 and m.get("scalestain_storage_fault") == 1
     lib.wait_until(faulted, JOB_TIMEOUT, "two storage faults of the job", log=daemon)

@@ -406,8 +406,8 @@ TEST(JobQueue, AResendOfASeriesWhoseJobFailedMakesItDueAgain) {
     EXPECT_TRUE(q.due_series(t0 + 1h, 30s).empty());
 
     EXPECT_TRUE(q.record_resend("1.2", t0 + 1min));
-    EXPECT_FALSE(q.record_resend("1.3", t0 + 1min));    // done: a re-send changes nothing
-    EXPECT_FALSE(q.record_resend("1.9", t0 + 1min));    // no job at all
+    EXPECT_FALSE(q.record_resend("1.3", t0 + 1min));  // done: a re-send changes nothing
+    EXPECT_FALSE(q.record_resend("1.9", t0 + 1min));  // no job at all
     EXPECT_EQ(q.due_series(t0 + 1h, 30s), std::vector<std::string>{"1.2"});
     const std::int64_t fresh = q.enqueue_or_requeue("1.2");
     EXPECT_EQ(q.get(fresh).state, JobState::Queued);
