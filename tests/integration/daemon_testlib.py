@@ -103,6 +103,27 @@ def run_test(body, args):
     sys.exit(code)
 
 
+def run_parts(args, parts, work):
+    """Runs each part(args, procs, work) of a test with its own Processes (killed after it), all of them even
+    when one fails, then fails naming the parts that failed. SCALESTAIN_FAULT_PARTS=a,c runs only the parts
+    whose name is part_a_..., part_c_... (while working on them)."""
+    only = os.environ.get("SCALESTAIN_FAULT_PARTS")
+    failures = []
+    for part in parts:
+        if only and part.__name__[5] not in only.split(","):
+            continue
+        part_procs = Processes()
+        try:
+            part(args, part_procs, work)
+        except TestFailed as e:
+            print(f"FAIL: {part.__name__}: {e}")
+            failures.append(part.__name__)
+        finally:
+            part_procs.kill_all()
+    if failures:
+        fail(f"{len(failures)} part(s) failed: {', '.join(failures)}")
+
+
 def free_port():
     """A TCP port nobody listens on now (the kernel's choice for an ephemeral bind on loopback)."""
     with socket.socket() as s:

@@ -293,21 +293,7 @@ def body(args, procs):
         unmount(point)
     work = lib.fresh_dir(args.work)
     parts = [part_a_store_burst, part_b_job_crash, part_c_destination_down, part_d_full_disk]
-    only = os.environ.get("SCALESTAIN_FAULT_PARTS")  # e.g. "a,c": run some parts while working on them
-    failures = []
-    for part in parts:
-        if only and part.__name__[5] not in only.split(","):
-            continue
-        part_procs = lib.Processes()
-        try:
-            part(args, part_procs, work)
-        except lib.TestFailed as e:
-            print(f"FAIL: {part.__name__}: {e}")
-            failures.append(part.__name__)
-        finally:
-            part_procs.kill_all()
-    if failures:
-        lib.fail(f"{len(failures)} part(s) failed: {', '.join(failures)}")
+    lib.run_parts(args, parts, work)
 
 
 if __name__ == "__main__":
