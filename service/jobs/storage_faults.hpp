@@ -17,7 +17,8 @@
 
 namespace scalestain {
 
-// Whether `e` is one of the faults above (by its ErrorCode: Unavailable or ResourceExhausted).
+// Whether `e` is one of the faults above (by its ErrorCode: Unavailable or ResourceExhausted; the latter
+// also covers a codec or thread that could not be allocated, likewise the machine's state, not the slide's).
 bool is_storage_fault(const std::exception& e) noexcept;
 
 struct FaultBackoff {

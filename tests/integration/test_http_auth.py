@@ -111,6 +111,9 @@ def body(args, procs):
             "WWW-Authenticate" not in headers.get("Access-Control-Expose-Headers", ""):
         lib.fail(f"the 401 to an allowed origin lacks CORS headers: {headers}")
     expect(daemon, "GET", "/api/v1/jobs", 200, token=ops)
+    # Retrying a job changes it: the ops role only, and audited (here a job that does not exist).
+    expect(daemon, "POST", "/api/v1/jobs/999/retry", 403, token=viewer)
+    expect(daemon, "POST", "/api/v1/jobs/999/retry", 404, token=ops)
 
     # Roles on DICOMweb.
     _, answer = expect(daemon, "GET", "/dicom-web/studies", 200, token=viewer)
@@ -161,8 +164,8 @@ def body(args, procs):
         if t in log:
             lib.fail("the daemon's log holds a token")
     refused = [logfmt(line) for line in log.splitlines() if "event=http_auth_failed" in line]
-    if len(refused) != 8 or not all(r.get("client") == "127.0.0.1" and r.get("path") for r in refused):
-        lib.fail(f"expected 8 event=http_auth_failed lines with client and path, got {refused}")
+    if len(refused) != 9 or not all(r.get("client") == "127.0.0.1" and r.get("path") for r in refused):
+        lib.fail(f"expected 9 event=http_auth_failed lines with client and path, got {refused}")
     if "event=audit" in log:
         lib.fail("audit lines went to the normal log although audit.path is set")
     audit = [logfmt(line) for line in open(audit_path).read().splitlines()]
@@ -174,6 +177,7 @@ def body(args, procs):
 
     audited(event="audit", who="alice", how="WADO", study=study, series=series, outcome="200", client="127.0.0.1")
     audited(event="audit", who="alice", how="QIDO", outcome="200")
+    audited(event="audit", who="prometheus", how="JOB-RETRY", outcome="404", client="127.0.0.1")
     audited(event="audit", who="scanner-1", how="STOW", series=stow_series, outcome="stored")
     audited(event="audit", who="E2EFIND", how="C-FIND", study=study, outcome="success", client="127.0.0.1")
     # Every C-STORE line names the study and series of its instance, and where it came from.
