@@ -135,10 +135,11 @@ def body(args, procs):
     if "authorization" not in headers.get("Access-Control-Allow-Headers", "").lower():
         lib.fail(f"the preflight does not allow Authorization: {headers}")
 
-    # Refusals so far: missing 2 (/metrics, QIDO), invalid 1, forbidden 5 (/metrics, jobs, 2 QIDO, STOW).
+    # Refusals so far: missing 2 (/metrics, QIDO), invalid 1, forbidden 6 (/metrics, jobs, job retry, 2 QIDO,
+    # STOW).
     _, text = expect(daemon, "GET", "/metrics", 200, token=ops)
     metrics = lib.parse_metrics(text.decode())
-    for reason, want in (("missing", 2), ("invalid", 1), ("forbidden", 5)):
+    for reason, want in (("missing", 2), ("invalid", 1), ("forbidden", 6)):
         got = metrics.get(f'scalestain_http_auth_failures_total{{reason="{reason}"}}')
         if got != want:
             lib.fail(f"scalestain_http_auth_failures_total{{reason={reason}}} is {got}, expected {want}")
