@@ -13,8 +13,9 @@
     scalestain_storage_fault is 1. Once the limit is lifted the job finishes done with 1 attempt, /readyz is
     ready and the fault gauge is 0.
 (c) SIGTERM while draining: two series are queued, one worker converts the first one slowly
-    (jobs.strip_delay_ms) and an idle DICOM association keeps the DICOM port draining (dicom stop grace)
-    after SIGTERM. The running job is checkpointed back to queued and the second job is never started: no
+    (jobs.strip_delay_ms: a few seconds a job, well within the 10 s a DICOM stop lets associations finish)
+    and an idle DICOM association keeps the DICOM port draining after SIGTERM, long enough for a daemon
+    whose workers went on to finish the first job and start the second. The running job is checkpointed back to queued and the second job is never started: no
     job_started or job_finished line after the signal, both jobs queued in the index, the second with no
     attempt and no start time.
 """
@@ -155,7 +156,7 @@ def part_c_drain(args, procs, work):
     series = [str(lib.read(s[0], pixels=False).SeriesInstanceUID) for s in slides]
     storage = lib.fresh_dir(os.path.join(work, "c-storage"))
     daemon = lib.Daemon(args, procs, storage, settings=["jobs.stable_seconds=1", "jobs.threads_per_job=1",
-                                                        "jobs.workers=1", "jobs.strip_delay_ms=100"])
+                                                        "jobs.workers=1", "jobs.strip_delay_ms=300"])
     for s in slides:
         lib.storescu(daemon.dicom_port, s)
 
