@@ -22,6 +22,10 @@ TEST(DimseStatus, IntakeFaultsHaveTheirStatus) {
     // InvalidArgument alone (not a typed intake fault) keeps its 0xC000.
     EXPECT_EQ(store_status_of(Error(ErrorCode::InvalidArgument, "x")).code, 0xC000);
     EXPECT_EQ(store_status_of(Error(ErrorCode::ResourceExhausted, "x")).code, 0xA700);
+    // A storage that refuses writes for now (read-only, index busy): the sender may retry later.
+    EXPECT_EQ(store_status_of(Error(ErrorCode::Unavailable, "x")).code, 0xA700);
+    EXPECT_EQ(query_failure_status(ErrorCode::Unavailable).code, 0xA700);
+    EXPECT_EQ(store_status_of(Error(ErrorCode::Conflict, "x")).code, 0x0110);
     EXPECT_EQ(store_status_of(std::runtime_error("x")).code, 0x0110);
 }
 
