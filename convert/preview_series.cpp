@@ -127,7 +127,7 @@ PreviewSeries::PreviewSeries(const DerivedSeriesSpec& pyramid, const PreviewOpti
         throw Error(ErrorCode::InvalidArgument, "preview: the pyramid spec has no levels or no source instances");
     std::error_code ec;
     std::filesystem::create_directories(output_directory, ec);
-    if (ec) throw Error(ErrorCode::Io, "cannot create " + output_directory + ": " + ec.message());
+    if (ec) throw Error(errno_code(ec.value()), "cannot create " + output_directory + ": " + ec.message());
 
     const std::string stain =
         stain_display_name(pyramid.stain.channel_names[std::size_t(pyramid.stain.target_channel)]);

@@ -367,7 +367,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
             std::filesystem::path(options.output_directory) / ("sensitivity-" + folder_safe(out.sensitivity_label));
         std::error_code ec;
         std::filesystem::create_directories(folder, ec);
-        if (ec) throw Error(ErrorCode::Io, "cannot create " + folder.string() + ": " + ec.message());
+        if (ec) throw Error(errno_code(ec.value()), "cannot create " + folder.string() + ": " + ec.message());
 
         DerivedSeriesSpec spec;
         spec.representative_source_path = series.representative_path;
@@ -447,7 +447,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
             const std::filesystem::path map_folder =
                 folder.parent_path() / ("parametric-map-" + folder_safe(out.sensitivity_label));
             std::filesystem::create_directories(map_folder, ec);
-            if (ec) throw Error(ErrorCode::Io, "cannot create " + map_folder.string() + ": " + ec.message());
+            if (ec) throw Error(errno_code(ec.value()), "cannot create " + map_folder.string() + ": " + ec.message());
             map.output_directory = map_folder.string();
             map_writer.emplace(map);
             map_sink.emplace(*map_writer, map, first_level, pool.size());

@@ -7,17 +7,23 @@
     after the second one exited).
 (b) a full disk during a conversion: while a job converts a slide, the daemon's file size limit is lowered
     to 1 MiB (RLIMIT_FSIZE, SIGXFSZ ignored: writes past it fail with EFBIG, as on a full disk), so the
-    derived files (uncompressed, several MiB) and the index's pages past that size cannot be written. With jobs.max_attempts = 1 the job
-    would fail at its first such error; instead it goes back to the queue with no attempt spent (counted by
-    scalestain_job_fault_retries_total), /readyz is not ready with "storage fault: ...", and
-    scalestain_storage_fault is 1. Once the limit is lifted the job finishes done with 1 attempt, /readyz is
+    derived files (uncompressed, several MiB) and the index's pages past that size cannot be written. With
+    jobs.max_attempts = 1 the job would fail at its first such error; instead it goes back to the queue with
+    no attempt spent (counted by scalestain_job_fault_retries_total), /readyz is not ready with
+    "storage fault: ...", and scalestain_storage_fault is 1. Once the limit is lifted the job finishes done with 1 attempt, /readyz is
     ready and the fault gauge is 0.
 (c) SIGTERM while draining: two series are queued, one worker converts the first one slowly
     (jobs.strip_delay_ms: a few seconds a job, well within the 10 s a DICOM stop lets associations finish)
     and an idle DICOM association keeps the DICOM port draining after SIGTERM, long enough for a daemon
-    whose workers went on to finish the first job and start the second. The running job is checkpointed back to queued and the second job is never started: no
-    job_started or job_finished line after the signal, both jobs queued in the index, the second with no
-    attempt and no start time.
+    whose workers went on to finish the first job and start the second. The running job is checkpointed
+    back to queued and the second job is never started: no job_started or job_finished line after the
+    signal, both jobs queued in the index, the second with no attempt and no start time.
+(d) a storage that refuses writes during a conversion: the daemon runs as user nobody (root ignores
+    permission bits) on a store it owns; while a job converts, the folders its derived files are written to
+    (its staging folder in tmp/ and the folders in it) are made read-only (chmod 0555), so creating or
+    renaming them fails with "Permission denied", at every retry until they are writable again. As in (b) the
+    job is postponed, never failed (jobs.max_attempts = 1), /readyz names the fault, and once the folder is
+    writable again the job finishes done with 1 attempt.
 """
 import json
 import os
@@ -105,14 +111,24 @@ def part_b_full_disk(args, procs, work):
                                   "jobs.fault_retry_initial_seconds=1", "jobs.fault_retry_max_seconds=2"])
     lib.storescu(daemon.dicom_port, slide)
     set_file_size_limit(daemon.proc.pid, FSIZE_LIMIT)
+    job, reason = wait_storage_fault(daemon, series, 2)
+    print(f"(b) during the fault: job {job['state']} with {job['raw']['attempts']} attempt(s); /readyz: {reason}")
+    set_file_size_limit(daemon.proc.pid, resource.RLIM_INFINITY)
+    retries = wait_fault_cleared(daemon, series)
+    if daemon.stop() != 0:
+        lib.fail("scalestaind did not exit 0 after SIGTERM")
+    print(f"(b) after the fault: job done with 1 attempt after {retries:.0f} postponed run(s), /readyz ready")
 
+
+def wait_storage_fault(daemon, series, faults):
+    """Waits until `faults` runs of the series' job met a storage fault, failing at once if the job failed."""
     def faulted():
         failed = [j for j in daemon.jobs() if j["series"] == series and j["state"] == "failed"]
         if failed:
             lib.fail(f"the storage fault failed the job: {failed[0]['error']}")
         m = daemon.metrics()
-        return m.get("scalestain_job_fault_retries_total", 0) >= 2 and m.get("scalestain_storage_fault") == 1
-    lib.wait_until(faulted, JOB_TIMEOUT, "two storage faults of the job", log=daemon)
+        return m.get("scalestain_job_fault_retries_total", 0) >= faults and m.get("scalestain_storage_fault") == 1
+    lib.wait_until(faulted, JOB_TIMEOUT, f"{faults} storage faults of the job", log=daemon)
     status, ready = readyz(daemon)
     reasons = [f["reason"] for f in ready.get("failing", [])]
     if status != 503 or not any(r.startswith("storage fault: ") and " since " in r for r in reasons):
@@ -120,10 +136,11 @@ def part_b_full_disk(args, procs, work):
     jobs = [j for j in daemon.jobs() if j["series"] == series]
     if len(jobs) != 1 or jobs[0]["state"] == "failed" or jobs[0]["raw"]["attempts"] > 1:
         lib.fail(f"the storage fault spent the job's attempts: {jobs}")
-    print(f"(b) during the fault: job {jobs[0]['state']} with {jobs[0]['raw']['attempts']} attempt(s); "
-          f"/readyz: {reasons[0]}")
+    return jobs[0], next(r for r in reasons if r.startswith("storage fault: "))
 
-    set_file_size_limit(daemon.proc.pid, resource.RLIM_INFINITY)
+
+def wait_fault_cleared(daemon, series):
+    """Waits until the series' job is done with 1 attempt and the fault has cleared."""
     job = daemon.wait_jobs_finished({series}, JOB_TIMEOUT)[series]
     if job["raw"]["attempts"] != 1 or job["raw"]["interruptions"] != 0:
         lib.fail(f"the job finished with attempts {job['raw']['attempts']}, interruptions "
@@ -133,10 +150,46 @@ def part_b_full_disk(args, procs, work):
         lib.fail("scalestain_storage_fault is not 0 after a job succeeded")
     if not daemon.logged("event=storage_fault_cleared"):
         lib.fail("no event=storage_fault_cleared logged")
-    retries = daemon.metrics().get("scalestain_job_fault_retries_total", 0)
+    return daemon.metrics().get("scalestain_job_fault_retries_total", 0)
+
+
+def part_d_read_only_folder(args, procs, work):
+    import glob
+    import pwd
+    nobody = pwd.getpwnam("nobody")
+    slide = lib.synth(args.cli, os.path.join(work, "d-slide"), 4096, 4096, "--seed", "6", "--tile", "512")
+    series = str(lib.read(slide[0], pixels=False).SeriesInstanceUID)
+    storage = lib.fresh_dir(os.path.join(work, "d-storage"))
+    os.chown(storage, nobody.pw_uid, nobody.pw_gid)
+
+    def as_nobody():
+        os.setgroups([])
+        os.setgid(nobody.pw_gid)
+        os.setuid(nobody.pw_uid)
+    daemon = lib.Daemon(args, procs, storage, preexec_fn=as_nobody,
+                        settings=["jobs.stable_seconds=1", "jobs.threads_per_job=1", "jobs.max_attempts=1",
+                                  "jobs.strip_delay_ms=200", "jobs.fault_retry_initial_seconds=1",
+                                  "jobs.fault_retry_max_seconds=2"])
+    lib.storescu(daemon.dicom_port, slide)
+    staging = os.path.join(storage, "tmp", "job-*")
+
+    def output_folders():
+        """The job's staging folder and the folders in it (a folder per pyramid), once there are some."""
+        inner = [d for d in glob.glob(os.path.join(staging, "*")) if os.path.isdir(d)]
+        return glob.glob(staging) + inner if inner else None
+    # Read-only, the staging folder included: a retry can neither clear it nor write in it.
+    for folder in lib.wait_until(output_folders, JOB_TIMEOUT, "the job's derived-output folders", log=daemon):
+        os.chmod(folder, 0o555)
+    job, reason = wait_storage_fault(daemon, series, 2)
+    if "Permission denied" not in reason:
+        lib.fail(f"the storage fault's reason does not say 'Permission denied': {reason}")
+    print(f"(d) during the fault: job {job['state']} with {job['raw']['attempts']} attempt(s); /readyz: {reason}")
+    for folder in output_folders():
+        os.chmod(folder, 0o755)
+    retries = wait_fault_cleared(daemon, series)
     if daemon.stop() != 0:
         lib.fail("scalestaind did not exit 0 after SIGTERM")
-    print(f"(b) after the fault: job done with 1 attempt after {retries:.0f} postponed run(s), /readyz ready")
+    print(f"(d) after the fault: job done with 1 attempt after {retries:.0f} postponed run(s), /readyz ready")
 
 
 def open_idle_association(port, called_ae):
@@ -195,7 +248,7 @@ def part_c_drain(args, procs, work):
 def body(args, procs):
     lib.require_tools("storescu", "echoscu")
     work = lib.fresh_dir(args.work)
-    parts = [part_a_two_daemons, part_b_full_disk, part_c_drain]
+    parts = [part_a_two_daemons, part_b_full_disk, part_c_drain, part_d_read_only_folder]
     lib.run_parts(args, parts, work)
 
 

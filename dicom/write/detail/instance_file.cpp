@@ -1,6 +1,7 @@
 #include "dicom/write/detail/instance_file.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <filesystem>
 
 #include <dcmtk/dcmdata/dcfilefo.h>
@@ -16,8 +17,11 @@ namespace scalestain {
 std::size_t write_instance_header(std::unique_ptr<DcmDataset> dataset, const std::string& path, FrameCodec codec) {
     DcmFileFormat file(dataset.release(), OFFalse);
     const E_TransferSyntax xfer = DcmXfer(std::string(transfer_syntax_uid(codec)).c_str()).getXfer();
+    errno = 0;
     const OFCondition cond = file.saveFile(path.c_str(), xfer, EET_ExplicitLength, EGL_withoutGL);
-    if (cond.bad()) throw Error(ErrorCode::Io, "cannot write " + path + ": " + cond.text());
+    // DCMTK's condition carries no errno, but its failed open or write leaves errno set: a storage that
+    // refuses the file or is full is classified as every other write (errno_code), anything else is Io.
+    if (cond.bad()) throw Error(errno ? errno_code(errno) : ErrorCode::Io, "cannot write " + path + ": " + cond.text());
     return std::filesystem::file_size(path);
 }
 
@@ -55,7 +59,7 @@ void publish_instance(const std::string& part_path, const std::string& final_pat
         patch_compression_ratio(part_path, header_bytes, raw_bytes / double(std::max<std::uint64_t>(stored_bytes, 1)));
     std::error_code ec;
     std::filesystem::rename(part_path, final_path, ec);
-    if (ec) throw Error(ErrorCode::Io, "cannot rename " + part_path + ": " + ec.message());
+    if (ec) throw Error(errno_code(ec.value()), "cannot rename " + part_path + ": " + ec.message());
 }
 
 }  // namespace scalestain
