@@ -174,7 +174,8 @@ void JobWorkers::postpone_for_fault(const Job& job, const std::exception& fault,
                                     std::chrono::steady_clock::time_point t0) {
     const WallTime now = WallClock::now();
     const std::chrono::seconds delay = faults_.record(fault.what(), now);
-    metrics_.storage_fault.set(1);
+    // From the shared state, not 1: another worker may have cleared it since.
+    metrics_.storage_fault.set(faults_.active() ? 1 : 0);
     metrics_.job_fault_retries.inc();
     const std::string reason = "storage fault, retried in " + std::to_string(delay.count()) + " s: " + fault.what();
     // The index may be what fails: then the job stays running in it until the index takes the change
@@ -348,7 +349,7 @@ void JobWorkers::run(const Job& job) {
             options_.on_outbox_enqueued();
         queue_.complete(job.id, derived);
         if (faults_.clear()) {
-            metrics_.storage_fault.set(0);
+            metrics_.storage_fault.set(faults_.active() ? 1 : 0);
             log_info("storage_fault_cleared", {{"job", job.id}, {"series", job.series_instance_uid}});
         }
         const double seconds = seconds_since(t0);
