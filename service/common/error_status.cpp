@@ -19,6 +19,8 @@ int exit_code(ErrorCode code) noexcept {
             return 73;
         case ErrorCode::Io:
             return 74;
+        case ErrorCode::Unavailable:
+            return 75;
     }
     return 70;
 }
@@ -34,6 +36,7 @@ int http_status(ErrorCode code) noexcept {
         case ErrorCode::Unsupported:
             return 422;
         case ErrorCode::ResourceExhausted:
+        case ErrorCode::Unavailable:
             return 503;
         case ErrorCode::CorruptData:
         case ErrorCode::Io:

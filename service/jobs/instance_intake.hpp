@@ -61,7 +61,8 @@ public:
     // longer exists there. Only `required_sop_class` is accepted when it is not empty. Returns once the
     // instance is durable (see InstanceStore::store). A new instance counts in instances_received and
     // bytes_received, logs event=instance_stored and marks its series active; a duplicate counts as
-    // received and logs event=instance_duplicate; a conflict (another data set under a stored SOP Instance
+    // received and logs event=instance_duplicate (and, when the series' newest job failed, makes the
+    // series due again: JobQueue::record_resend); a conflict (another data set under a stored SOP Instance
     // UID) is kept apart in conflicts/, logs event=instance_conflict at warn level with the kept file and
     // the reason, and is refused: InstanceConflict. Otherwise throws
     // Error(CorruptData) for a file that is not DICOM or lacks its UIDs, Error(Unsupported) for another

@@ -103,6 +103,27 @@ def run_test(body, args):
     sys.exit(code)
 
 
+def run_parts(args, parts, work):
+    """Runs each part(args, procs, work) of a test with its own Processes (killed after it), all of them even
+    when one fails, then fails naming the parts that failed. SCALESTAIN_FAULT_PARTS=a,c runs only the parts
+    whose name is part_a_..., part_c_... (while working on them)."""
+    only = os.environ.get("SCALESTAIN_FAULT_PARTS")
+    failures = []
+    for part in parts:
+        if only and part.__name__[5] not in only.split(","):
+            continue
+        part_procs = Processes()
+        try:
+            part(args, part_procs, work)
+        except TestFailed as e:
+            print(f"FAIL: {part.__name__}: {e}")
+            failures.append(part.__name__)
+        finally:
+            part_procs.kill_all()
+    if failures:
+        fail(f"{len(failures)} part(s) failed: {', '.join(failures)}")
+
+
 def free_port():
     """A TCP port nobody listens on now (the kernel's choice for an ephemeral bind on loopback)."""
     with socket.socket() as s:
@@ -166,12 +187,12 @@ class Processes:
 class LoggedProcess:
     """A process whose stderr and stdout lines are collected by a reader thread (so its pipe never fills)."""
 
-    def __init__(self, procs, cmd, on_line=None, cwd=None):
+    def __init__(self, procs, cmd, on_line=None, cwd=None, preexec_fn=None):
         self.cmd = cmd
         self.lines = []
         self._on_line = on_line
         self.proc = procs.add(subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                               cwd=cwd, errors="replace"))
+                                               cwd=cwd, errors="replace", preexec_fn=preexec_fn))
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -206,25 +227,32 @@ class LoggedProcess:
 
 # --- the daemon ----------------------------------------------------------------------------------------------
 
+def daemon_command(args, storage, dicom_port, settings=(), ae_title=DAEMON_AE):
+    """The scalestaind command line of Daemon: a DICOM port, an ephemeral HTTP port, `storage`, `settings`."""
+    cmd = [args.daemon,
+           "--set", f"dicom.port={dicom_port}", "--set", f"dicom.ae_title={ae_title}",
+           "--set", "http.port=0", "--set", f"storage.path={storage}", "--set", "storage.min_free_bytes=0"]
+    for s in settings:
+        cmd += ["--set", s]
+    return cmd
+
+
 class Daemon(LoggedProcess):
     """scalestaind on a free DICOM port and an ephemeral HTTP port (read back from event=http_listening),
     storing under `storage`. `settings` are extra --set KEY=VALUE overrides. Returns once HTTP is up and,
-    with wait_dicom, a C-ECHO succeeds (with echoscu's `echo_options`: +tls ... for a TLS port)."""
+    with wait_dicom, a C-ECHO succeeds (with echoscu's `echo_options`: +tls ... for a TLS port). `preexec_fn`
+    runs in the child before the daemon starts (signal dispositions, limits)."""
 
     def __init__(self, args, procs, storage, settings=(), dicom_port=None, ae_title=DAEMON_AE, wait_dicom=True,
-                 echo_options=()):
+                 echo_options=(), preexec_fn=None):
         self.storage = storage
         self.ae_title = ae_title
         self.echo_options = list(echo_options)
         self.dicom_port = dicom_port or free_port()
         self.http_port = None
         self._listening = threading.Event()
-        cmd = [args.daemon,
-               "--set", f"dicom.port={self.dicom_port}", "--set", f"dicom.ae_title={ae_title}",
-               "--set", "http.port=0", "--set", f"storage.path={storage}", "--set", "storage.min_free_bytes=0"]
-        for s in settings:
-            cmd += ["--set", s]
-        super().__init__(procs, cmd, on_line=self._watch)
+        cmd = daemon_command(args, storage, self.dicom_port, settings, ae_title)
+        super().__init__(procs, cmd, on_line=self._watch, preexec_fn=preexec_fn)
         if not self._listening.wait(START_TIMEOUT) or self.http_port is None:
             fail("scalestaind logged no event=http_listening; log:\n" + self.log())
         if wait_dicom:
