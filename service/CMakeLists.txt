@@ -38,7 +38,7 @@ target_compile_definitions(scalestain_service_daemon PUBLIC
 
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/cli/*.cpp)
 add_executable(scalestain ${CLI_SOURCES})
-target_link_libraries(scalestain PRIVATE scalestain_convert scalestain_service_common)
+target_link_libraries(scalestain PRIVATE scalestain_convert scalestain_service_common scalestain_service_http)
 
 add_executable(scalestaind ${PROJECT_SOURCE_DIR}/service/daemon/main.cpp)
 target_link_libraries(scalestaind PRIVATE scalestain_service_daemon)

@@ -16,5 +16,6 @@ int run_info(const Args& args);
 int run_convert(const Args& args);
 int run_synth(const Args& args);
 int run_token(const Args& args);
+int run_job(const Args& args);
 
 }  // namespace scalestain::cli

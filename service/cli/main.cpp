@@ -29,6 +29,7 @@ constexpr Command kCommands[] = {
      scalestain::cli::run_synth},
     {"token", "add a bearer token for scalestaind's HTTP (token add --file F --name N --role R)",
      scalestain::cli::run_token},
+    {"job", "list or retry the jobs of a running scalestaind (job retry ID --url URL)", scalestain::cli::run_job},
 };
 
 void usage(std::FILE* out) {

@@ -46,4 +46,24 @@ int http_status(ErrorCode code) noexcept {
     return 500;
 }
 
+ErrorCode error_code_of_http_status(int status) noexcept {
+    switch (status) {
+        case 400:
+        case 401:
+        case 403:
+        case 413:
+            return ErrorCode::InvalidArgument;
+        case 404:
+            return ErrorCode::NotFound;
+        case 409:
+            return ErrorCode::Conflict;
+        case 422:
+            return ErrorCode::Unsupported;
+        case 503:
+            return ErrorCode::Unavailable;
+        default:
+            return status >= 500 ? ErrorCode::Internal : ErrorCode::InvalidArgument;
+    }
+}
+
 }  // namespace scalestain

@@ -14,4 +14,9 @@ int exit_code(ErrorCode code) noexcept;
 // Unsupported (well-formed but not handled), 503 ResourceExhausted and Unavailable (retry later), 500 for the rest.
 int http_status(ErrorCode code) noexcept;
 
+// The other way, for a client of the daemon's HTTP (the CLI's job commands): the code whose exit status
+// tells what a failed answer meant. 401 and 403 are InvalidArgument (the credential given is wrong), 503
+// Unavailable (try again later), any other 5xx Internal.
+ErrorCode error_code_of_http_status(int status) noexcept;
+
 }  // namespace scalestain

@@ -29,7 +29,7 @@ declare -A allowed=(
   [service/http]="pipeline platform dicom/core service/common service/store service/forward service/jobs service/http"
   [service/dicomweb]="pipeline platform dicom/core dicom/read dicom/net service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb"
   [service/daemon]="pipeline dicom/core dicom/net dicom/write platform convert service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb service/daemon"
-  [service/cli]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/cli"
+  [service/cli]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/http service/cli"
 )
 
 module_of() {  # the module a path belongs to: the first two folders under dicom/ and service/, else the first
