@@ -16,6 +16,7 @@
 
 #include "dicom/core/dcmtk_util.hpp"
 #include "pipeline/error.hpp"
+#include "platform/json_quote.hpp"
 
 namespace scalestain {
 namespace {
@@ -37,24 +38,6 @@ std::string hex8(std::uint16_t group, std::uint16_t element) {
     const std::uint32_t tag = (std::uint32_t(group) << 16) | element;
     for (int i = 0; i < 8; ++i) out[std::size_t(i)] = digits[(tag >> (28 - 4 * i)) & 0xF];
     return out;
-}
-
-std::string json_string(std::string_view s) {
-    std::string out = "\"";
-    for (const char c : s) {
-        if (c == '"' || c == '\\') {
-            out += '\\';
-            out += c;
-        } else if (static_cast<unsigned char>(c) < 0x20) {
-            static const char* digits = "0123456789abcdef";
-            out += "\\u00";
-            out += digits[(c >> 4) & 0xF];
-            out += digits[c & 0xF];
-        } else {
-            out += c;
-        }
-    }
-    return out + "\"";
 }
 
 }  // namespace
@@ -117,8 +100,8 @@ std::string dicom_json_of_file(const std::string& path, const std::string& pixel
         if (!element) continue;
         std::string vr = key == DCM_FloatPixelData ? "OF" : key == DCM_DoubleFloatPixelData ? "OD" : "OB";
         if (key == DCM_PixelData && element->getVR() == EVR_OW) vr = "OW";
-        pixel_json += "," + json_string(hex8(key.getGroup(), key.getElement())) + ":{\"vr\":" + json_string(vr) +
-                      ",\"BulkDataURI\":" + json_string(pixel_data_uri) + "}";
+        pixel_json += "," + json_quote(hex8(key.getGroup(), key.getElement())) + ":{\"vr\":" + json_quote(vr) +
+                      ",\"BulkDataURI\":" + json_quote(pixel_data_uri) + "}";
         delete element;
     }
     std::string body = write_json(ds);

@@ -12,6 +12,7 @@
 #include "dicom/net/transfer_syntax_plan.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/stain_presets.hpp"
+#include "service/http/forwarded.hpp"
 
 namespace scalestain {
 
@@ -268,8 +269,8 @@ DicomConfig read_dicom(const Section& s) {
 }
 
 HttpConfig read_http(const Section& s) {
-    s.expect_only({"bind", "port", "cors_origins", "max_stow_bytes", "max_frames_per_request",
-                   "max_concurrent_per_client", "viewer_directory", "tokens_file", "tls"});
+    s.expect_only({"bind", "port", "cors_origins", "trusted_proxies", "public_url", "max_stow_bytes",
+                   "max_frames_per_request", "max_concurrent_per_client", "viewer_directory", "tokens_file", "tls"});
     HttpConfig c;
     c.bind = s.string("bind", c.bind);
     if (c.bind.empty()) fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IP address, got \"\"");
@@ -278,6 +279,15 @@ HttpConfig read_http(const Section& s) {
     for (const auto& origin : c.cors_origins)
         if (origin.empty())
             fail(s.origin(), s.key("cors_origins"), s.node("cors_origins"), "expected origins, got \"\"");
+    c.trusted_proxies = s.strings("trusted_proxies");
+    for (const auto& proxy : c.trusted_proxies)
+        if (!parse_address_range(proxy))
+            fail(s.origin(), s.key("trusted_proxies"), s.node("trusted_proxies"),
+                 "expected IP addresses or CIDR ranges (192.0.2.7, 10.0.0.0/8, ::1), got \"" + proxy + "\"");
+    c.public_url = s.string("public_url", c.public_url);
+    if (!c.public_url.empty() && !valid_public_url(c.public_url))
+        fail(s.origin(), s.key("public_url"), s.node("public_url"),
+             "expected an http:// or https:// URL of a host[:port] and a path, no query, got \"" + c.public_url + "\"");
     c.max_stow_bytes = std::uint64_t(s.integer("max_stow_bytes", static_cast<long long>(c.max_stow_bytes), 1,
                                                std::numeric_limits<long long>::max()));
     c.max_frames_per_request = int(s.integer("max_frames_per_request", c.max_frames_per_request, 1, 100000));
@@ -653,6 +663,8 @@ std::string to_toml(const Config& c) {
         {"http", toml::table{{"bind", c.http.bind},
                              {"port", c.http.port},
                              {"cors_origins", string_array(c.http.cors_origins)},
+                             {"trusted_proxies", string_array(c.http.trusted_proxies)},
+                             {"public_url", c.http.public_url},
                              {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)},
                              {"max_frames_per_request", c.http.max_frames_per_request},
                              {"max_concurrent_per_client", c.http.max_concurrent_per_client},

@@ -19,8 +19,13 @@ namespace scalestain {
 
 struct HttpConfig {
     std::string bind = "127.0.0.1";
-    int port = 8080;                            // 0: an ephemeral port, logged as event=http_listening
-    std::vector<std::string> cors_origins;      // DICOMweb CORS: allowed origins, "*" any; empty: none
+    int port = 8080;                        // 0: an ephemeral port, logged as event=http_listening
+    std::vector<std::string> cors_origins;  // DICOMweb CORS: allowed origins, "*" any; empty: none
+    // Peers whose X-Forwarded-For/-Proto/-Host are believed (addresses or CIDR ranges); empty: none is.
+    std::vector<std::string> trusted_proxies;
+    // The URL clients reach the daemon's root at ("https://pacs.example.org/scalestain"), the base of the
+    // URLs in DICOMweb answers and of the job API's viewer_url; empty: from the request (forwarded.hpp).
+    std::string public_url;
     std::uint64_t max_stow_bytes = 2ull << 30;  // body limit of DICOMweb STOW-RS requests (2 GiB)
     int max_frames_per_request = 256;           // frames one WADO-RS frames request may list (413 above)
     int max_concurrent_per_client = 8;          // frames, bulk data, rendered requests of one client at once

@@ -18,6 +18,7 @@
 #include "service/jobs/instance_intake.hpp"
 #include "service/store/instance_store.hpp"
 #include "service/jobs/job_queue.hpp"
+#include "service/http/forwarded.hpp"
 #include "service/http/job_routes.hpp"
 #include "service/dicomweb/dicomweb_routes.hpp"
 #include "service/http/static_files.hpp"
@@ -187,6 +188,8 @@ void Daemon::start_http() {
     web.max_concurrent_per_client = std::size_t(config_.http.max_concurrent_per_client);
     add_dicomweb_routes(router, *catalog_, store_.get(), intake_.get(), web);
     add_static_routes(router, "/viewer", config_.http.viewer_directory);
+    router.set_forwarding(
+        std::make_shared<const ForwardedPolicy>(config_.http.trusted_proxies, config_.http.public_url));
     if (config_.http.tokens_file.empty()) {
         log_warn("http_unauthenticated", {{"message",
                                            "http.tokens_file is not set: every HTTP endpoint, patient "

@@ -27,6 +27,7 @@
 #include "service/http/detail/spooled_body.hpp"
 #include "service/http/detail/streamed_response.hpp"
 #include "service/http/detail/tls_context.hpp"
+#include "service/http/forwarded.hpp"
 
 namespace scalestain {
 
@@ -114,7 +115,11 @@ void HttpRouter::add(std::string method, std::string pattern, HttpHandler handle
 
 void HttpRouter::set_gate(HttpGate gate) { gate_ = std::move(gate); }
 
+void HttpRouter::set_forwarding(std::shared_ptr<const ForwardedPolicy> policy) { forwarding_ = std::move(policy); }
+
 HttpResponse HttpRouter::dispatch(HttpRequest request) const {
+    static const ForwardedPolicy kNoProxy;
+    (forwarding_ ? *forwarding_ : kNoProxy).apply(request);
     if (gate_) {
         try {
             if (auto refused = gate_(request)) return std::move(*refused);
@@ -431,6 +436,7 @@ private:
         if (spool_.active()) request.body_file = spool_.finish();
         else request.body = std::move(parser_->get().body());
         request.client = client_;
+        request.scheme = kTls ? "https" : "http";
         request.client_certificate = client_certificate_;
         const bool head = req.method() == http::verb::head;
         const bool keep_alive = parser.keep_alive();

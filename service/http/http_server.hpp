@@ -31,7 +31,18 @@ struct HttpRequest {
     // With a spooling HttpBodyLimit: the file holding the body (body stays empty), removed once the
     // handler has returned. Empty otherwise, and for a request that announces no body (Content-Length: 0).
     std::string body_file;
-    std::string client;  // the peer's IP address
+    // The client's IP address. The server sets the connection's peer; the router's forwarding step
+    // (service/http/forwarded.hpp) keeps that in `peer` and replaces it with the forwarded client when the
+    // peer is a trusted proxy. Routes read this one.
+    std::string client;
+    std::string peer;
+    std::string scheme = "http";  // what the connection speaks: "http" or "https"
+    // The URL of the daemon's root as the client reached it, no trailing slash, for absolute links
+    // ("https://pacs.example.org/scalestain", "http://127.0.0.1:8080"); empty when unknown (links stay
+    // relative). base_path is its path ("/scalestain", usually ""), for links relative to the origin.
+    // Both set by the router's forwarding step.
+    std::string base_url;
+    std::string base_path;
     // The subject of the client certificate verified at the TLS handshake, in RFC 4514 form
     // ("CN=alice,O=Example Hospital"); empty over plain HTTP or when the client sent none.
     std::string client_certificate;
@@ -61,6 +72,8 @@ using HttpHandler = std::function<HttpResponse(const HttpRequest&)>;
 // response refuses it (service/http/access_policy is the daemon's).
 using HttpGate = std::function<std::optional<HttpResponse>(HttpRequest&)>;
 
+class ForwardedPolicy;  // service/http/forwarded.hpp
+
 // (method, path pattern) -> handler. A pattern is a path whose segments are literal or "{name}" (one
 // whole segment, captured into HttpRequest::params). Add routes before the server starts; dispatch is
 // then thread-safe (read-only).
@@ -70,6 +83,9 @@ public:
     void add(std::string method, std::string pattern, HttpHandler handler);
     // The gate every request passes before routing, unknown paths included. None: every request routed.
     void set_gate(HttpGate gate);
+    // Who the client is and the base URL (HttpRequest::client, base_url), decided before the gate for every
+    // request. None: ForwardedPolicy{} (no trusted proxy, no public URL).
+    void set_forwarding(std::shared_ptr<const ForwardedPolicy> policy);
 
     // The response of the first route matching the request: 404 when no pattern matches the path, 405
     // with an Allow header when patterns match but not the method. HEAD is served by GET routes. A handler
@@ -85,6 +101,7 @@ private:
     };
     std::vector<Route> routes_;
     HttpGate gate_;
+    std::shared_ptr<const ForwardedPolicy> forwarding_;
 };
 
 // `body` followed by every piece of `stream` (then spent): the whole answer, for callers that want it held.

@@ -50,13 +50,13 @@ std::pair<JobFilter, std::size_t> list_parameters(std::string_view query) {
 
 }  // namespace
 
-std::string job_viewer_url(const Job& job) {
+std::string job_viewer_url(const Job& job, std::string_view base_path) {
     if (job.state != JobState::Done || job.derived_series.empty() || job.study_instance_uid.empty()) return {};
     // UIDs are digits and dots (PS3.5 9.1): nothing in them needs percent-encoding.
-    return "/viewer/?study=" + job.study_instance_uid + "&series=" + job.series_instance_uid;
+    return std::string(base_path) + "/viewer/?study=" + job.study_instance_uid + "&series=" + job.series_instance_uid;
 }
 
-std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries) {
+std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries, std::string_view base_path) {
     std::string out = "{\"id\":" + std::to_string(job.id);
     out += ",\"state\":" + json_quote(to_string(job.state));
     out += ",\"series\":" + json_quote(job.series_instance_uid);
@@ -84,7 +84,7 @@ std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliver
     out += ",\"created_at_ms\":" + time_json(job.created_at);
     out += ",\"started_at_ms\":" + time_json(job.started_at);
     out += ",\"finished_at_ms\":" + time_json(job.finished_at);
-    const std::string viewer = job_viewer_url(job);
+    const std::string viewer = job_viewer_url(job, base_path);
     out += ",\"viewer_url\":" + (viewer.empty() ? std::string("null") : json_quote(viewer));
     if (deliveries) {
         out += ",\"deliveries\":[";
@@ -101,10 +101,10 @@ std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliver
 }
 
 void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
-    auto json_of = [outbox](const Job& job) {
-        if (!outbox) return job_json(job);
+    auto json_of = [outbox](const Job& job, const HttpRequest& request) {
+        if (!outbox) return job_json(job, nullptr, request.base_path);
         const std::vector<DeliverySummary> deliveries = outbox->deliveries(job.derived_series);
-        return job_json(job, &deliveries);
+        return job_json(job, &deliveries, request.base_path);
     };
     router.add("GET", "/api/v1/jobs", [&queue, json_of](const HttpRequest& request) {
         const auto [filter, limit] = list_parameters(request.query);
@@ -113,14 +113,14 @@ void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
         for (const Job& job : queue.list(filter, limit)) {
             if (!first) body += ',';
             first = false;
-            body += json_of(job);
+            body += json_of(job, request);
         }
         body += "]}";
         return HttpResponse::json(200, std::move(body));
     });
     router.add("GET", "/api/v1/jobs/{id}", [&queue, json_of](const HttpRequest& request) {
         const std::int64_t id = positive_number(request.params.at("id"), "job id");
-        return HttpResponse::json(200, json_of(queue.get(id)));
+        return HttpResponse::json(200, json_of(queue.get(id), request));
     });
     // Changes a job: audited, refusals too, with who asked (the ops role, access_policy.cpp).
     router.add("POST", "/api/v1/jobs/{id}/retry", [&queue, json_of](const HttpRequest& request) {
@@ -130,7 +130,7 @@ void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
             audit({request.principal, "JOB-RETRY", job.study_instance_uid, job.series_instance_uid, request.client,
                    "200", detail});
             log_info("job_retried", {{"job", job.id}, {"series", job.series_instance_uid}, {"by", request.principal}});
-            return HttpResponse::json(200, json_of(job));
+            return HttpResponse::json(200, json_of(job, request));
         } catch (const Error& e) {
             audit({request.principal, "JOB-RETRY", "", "", request.client, std::to_string(http_status(e.code())),
                    detail + ": " + e.what()});

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <string>
+#include <string_view>
 
 #include "service/forward/outbox.hpp"
 #include "service/http/http_server.hpp"
@@ -26,11 +27,14 @@
 namespace scalestain {
 
 // The viewer's URL (same origin, the URL state service/viewer/src/main.js reads) of a done job's slide, or ""
-// when the job is not done, derived nothing or its study is unknown. Pure.
-std::string job_viewer_url(const Job& job);
+// when the job is not done, derived nothing or its study is unknown. `base_path` (HttpRequest::base_path,
+// the path of http.public_url) goes first, so that the link holds behind a proxy that serves the daemon
+// under a path. Pure.
+std::string job_viewer_url(const Job& job, std::string_view base_path = {});
 
 // The JSON object of one job (the JOB above), with "deliveries" when `deliveries` is given. Pure.
-std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries = nullptr);
+std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries = nullptr,
+                     std::string_view base_path = {});
 
 // Adds the three routes. `queue` (and `outbox`, when not null) must outlive the server; handlers only read them
 // (thread-safe).

@@ -83,6 +83,7 @@ IntakeResult InstanceIntake::receive(const std::string& temp_path, const IntakeS
                               {"series", meta.series_instance_uid},
                               {"study", meta.study_instance_uid},
                               {"calling_ae", source.calling_ae},
+                              {"peer", source.peer_address},  // the DIMSE peer, or the HTTP client
                               {"association", source.association_id},
                               {"bytes", stored.size_bytes},
                               {"transfer_syntax", meta.transfer_syntax_uid}};

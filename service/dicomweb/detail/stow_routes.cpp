@@ -12,6 +12,7 @@
 #include "dicom/core/wsi_level.hpp"
 #include "dicom/net/dimse_status.hpp"
 #include "pipeline/error.hpp"
+#include "platform/json_quote.hpp"
 #include "service/common/audit.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/log.hpp"
@@ -178,12 +179,8 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
                     };
                     IntakeResult result;
                     try {
-                        result = intake_.receive(temp,
-                                                 IntakeSource{"STOW-RS",
-                                                              request.headers.count("x-forwarded-for")
-                                                                  ? request.headers.at("x-forwarded-for")
-                                                                  : "http",
-                                                              0},
+                        // The client the router's forwarding step decided on, never a header as sent.
+                        result = intake_.receive(temp, IntakeSource{"STOW-RS", request.client, 0},
                                                  kVlWholeSlideMicroscopySopClass);
                     } catch (const InstanceConflict&) {
                         // Kept in conflicts/ though refused, as by C-STORE; its Failure Reason is below.
@@ -218,7 +215,7 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
     }
     std::string body = "{";
     if (!study_of_response.empty())
-        body += "\"00081190\":{\"vr\":\"UR\",\"Value\":[" + json_string(base.study(study_of_response)) + "]}";
+        body += "\"00081190\":{\"vr\":\"UR\",\"Value\":[" + json_quote(base.study(study_of_response)) + "]}";
     if (refused)
         body += std::string(body.size() > 1 ? "," : "") + "\"00081198\":{\"vr\":\"SQ\",\"Value\":[" + failed + "]}";
     if (stored)

@@ -5,10 +5,8 @@
 namespace scalestain::dicomweb {
 
 Base base_of(const HttpRequest& request, const std::string& prefix) {
-    const auto host = request.headers.find("host");
-    if (host == request.headers.end() || host->second.empty()) return Base{prefix};
-    const auto proto = request.headers.find("x-forwarded-proto");
-    return Base{(proto != request.headers.end() ? proto->second : std::string("http")) + "://" + host->second + prefix};
+    // base_url is decided once per request (service/http/forwarded.hpp): empty leaves the URLs relative.
+    return Base{request.base_url + prefix};
 }
 
 HttpResponse error(int status, std::string_view code, const std::string& message) {
@@ -26,15 +24,6 @@ bool not_modified(const HttpRequest& request, const std::string& etag) {
     const auto it = request.headers.find("if-none-match");
     return it != request.headers.end() &&
            (it->second == etag || it->second == "*" || it->second.find(etag) != std::string::npos);
-}
-
-std::string json_string(const std::string& s) {
-    std::string out = "\"";
-    for (const char c : s) {
-        if (c == '"' || c == '\\') out += '\\';
-        out += c;
-    }
-    return out + "\"";
 }
 
 std::string header(const HttpRequest& request, const char* name) {

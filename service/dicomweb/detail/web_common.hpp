@@ -37,6 +37,8 @@ struct Base {
     }
 };
 
+// The request's HttpRequest::base_url followed by `prefix`: "https://pacs.example.org/scalestain/dicom-web",
+// or "/dicom-web" alone when the base is unknown. No header is read here.
 Base base_of(const HttpRequest& request, const std::string& prefix);
 
 // The JSON error body of the HTTP server with `status`.
@@ -44,7 +46,6 @@ HttpResponse error(int status, std::string_view code, const std::string& message
 HttpResponse dicom_json(std::string body);
 // True when the request's If-None-Match names `etag`.
 bool not_modified(const HttpRequest& request, const std::string& etag);
-std::string json_string(const std::string& s);
 // The value of a request header (names lower-cased), empty when absent.
 std::string header(const HttpRequest& request, const char* name);
 

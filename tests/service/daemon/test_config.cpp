@@ -238,6 +238,14 @@ TEST_F(ConfigTest, ErrorsNameTheKeyAndWhereItCameFrom) {
               "fault_retry_initial_seconds (100)");
     EXPECT_EQ(error_of("", {"log.level=loud"}),
               "--set log.level=loud: log.level: unknown log level 'loud' (expected debug, info, warn or error)");
+    EXPECT_EQ(error_of("", {"http.trusted_proxies=[\"10.0.0.0/33\"]"}),
+              "--set http.trusted_proxies=[\"10.0.0.0/33\"]: http.trusted_proxies: expected IP addresses or CIDR "
+              "ranges (192.0.2.7, 10.0.0.0/8, ::1), got \"10.0.0.0/33\"");
+    EXPECT_EQ(error_of("", {"http.public_url=\"https://pacs.example.org/x?y=1\""}),
+              "--set http.public_url=\"https://pacs.example.org/x?y=1\": http.public_url: expected an http:// or "
+              "https:// URL of a host[:port] and a path, no query, got \"https://pacs.example.org/x?y=1\"");
+    EXPECT_NE(error_of("", {"http.public_url=\"ftp://pacs\""}).find("http.public_url: expected an http://"),
+              std::string::npos);
     EXPECT_EQ(error_of("", {"dicom=3"}), "--set dicom=3: dicom: expected a table, got 3");
     EXPECT_EQ(error_of("", {"dicom=3", "dicom.port=1"}), "--set dicom.port=1: dicom is not a table");
     EXPECT_EQ(error_of((dir_ / "missing.toml").string()),
@@ -401,6 +409,8 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.http.tokens_file = "/etc/scalestain/tokens";
     c.http.max_frames_per_request = 17;
     c.http.max_concurrent_per_client = 3;
+    c.http.trusted_proxies = {"10.0.0.0/8", "::1", "192.0.2.7"};
+    c.http.public_url = "https://pacs.example.org/scalestain";
     c.audit.path = "/var/log/scalestain/audit.log";
     c.http.tls = TlsSettings{"/c.pem", "/k.pem", "/ca.pem", TlsProfile::Bcp195Extended, true};
     EXPECT_EQ(load_config(write(to_toml(c))), c) << to_toml(c);

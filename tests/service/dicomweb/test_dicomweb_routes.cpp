@@ -9,12 +9,15 @@
 
 #include "catalog_test_support.hpp"
 #include "dicomweb_test_support.hpp"
+#include "json_test_support.hpp"
+#include "log_capture.hpp"
 #include "dicom/read/instance_frames.hpp"
 #include "pipeline/codec_j2k.hpp"
 #include "pipeline/codec_jpeg.hpp"
 #include "pipeline/codec_png.hpp"
 #include "service/common/metrics.hpp"
 #include "service/dicomweb/multipart.hpp"
+#include "service/http/forwarded.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "store_test_support.hpp"
@@ -45,16 +48,19 @@ protected:
         return response;
     }
 
-    // STOW-RS of `files` (their bytes), one part each, to /dicom-web/studies.
-    HttpResponse stow(const std::vector<std::string>& files) {
+    // STOW-RS of `files` (their bytes), one part each, to /dicom-web/studies, from `client` (the peer).
+    HttpResponse stow(const std::vector<std::string>& files, std::map<std::string, std::string> headers = {},
+                      const std::string& client = "127.0.0.1") {
         std::string body;
         for (const std::string& file : files) append_part(body, "b", "application/dicom", "", file);
         close_multipart(body, "b");
         HttpRequest r;
         r.method = "POST";
         r.path = r.target = "/dicom-web/studies";
+        r.headers = std::move(headers);
         r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
         r.body = body;
+        r.client = client;
         return router_.dispatch(r);
     }
 
@@ -208,6 +214,55 @@ TEST_F(DicomWebTest, StowRefusesOtherContentUnderAStoredUidAsCStoreDoes) {
     EXPECT_NE(refused.body.find("\"00081197\":{\"vr\":\"US\",\"Value\":[273]}"), std::string::npos) << refused.body;
     EXPECT_EQ(catalog_->find_instance(sop)->sha256, stored_sha);
     EXPECT_EQ(catalog_->conflict_count(), 1);
+}
+
+std::string file_bytes(const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The instance's source in the intake log and the audit is the peer the request came from, not an
+// X-Forwarded-For anyone may send; the Retrieve URL uses the connection's scheme, not X-Forwarded-Proto.
+TEST_F(DicomWebTest, StowFromAnUntrustedPeerIgnoresForwardedHeaders) {
+    test::LogCapture log;
+    const HttpResponse r = stow({file_bytes(test::data_file("gmi_camelyon_jpeg.dcm"))},
+                                {{"host", "daemon:8080"},
+                                 {"x-forwarded-for", "203.0.113.66"},
+                                 {"x-forwarded-proto", "https"},
+                                 {"x-forwarded-host", "evil.example"}},
+                                "192.0.2.10");
+    ASSERT_EQ(r.status, 200) << r.body;
+    EXPECT_NE(r.body.find("\"00081190\":{\"vr\":\"UR\",\"Value\":[\"http://daemon:8080/dicom-web/studies/"),
+              std::string::npos)
+        << r.body;
+    EXPECT_TRUE(log.has({"event=instance_stored", "peer=192.0.2.10"}));
+    EXPECT_TRUE(log.has({"event=audit", "how=STOW", "client=192.0.2.10"}));
+    EXPECT_TRUE(log.with("203.0.113.66").empty());
+}
+
+// Whatever bytes a client puts in Host, or a trusted proxy in X-Forwarded-Host/-Proto, every DICOM JSON
+// answer stays valid JSON: an invalid host makes no URL (the URLs stay relative), and every string is
+// escaped by the one escaper.
+TEST_F(DicomWebTest, NoHeaderValueMakesInvalidJson) {
+    router_.set_forwarding(std::make_shared<const ForwardedPolicy>(std::vector<std::string>{"127.0.0.1"}, ""));
+    const std::string slide = file_bytes(test::data_file("gmi_camelyon_jpeg.dcm"));
+    for (int c = 0; c < 256; ++c) {
+        const std::string value = std::string("h") + char(c) + "\"x\\";
+        for (const char* header : {"host", "x-forwarded-host", "x-forwarded-proto"}) {
+            SCOPED_TRACE(std::string(header) + " with byte " + std::to_string(c));
+            const std::map<std::string, std::string> headers{{"host", "daemon"}, {header, value}};
+            const HttpResponse qido = get("/dicom-web/instances", headers);
+            EXPECT_EQ(qido.status, 200);
+            EXPECT_TRUE(test::valid_json(qido.body)) << qido.body;
+            const HttpResponse metadata = get(instance_path(metas_[0]) + "/metadata", headers);
+            EXPECT_TRUE(test::valid_json(metadata.body)) << metadata.body;
+            if (c < 0x20 || c == '"' || c == '\\') {  // STOW (a whole slide each) for the bytes JSON escapes
+                const HttpResponse stored = stow({slide}, headers);
+                EXPECT_EQ(stored.status, 200) << stored.body;
+                EXPECT_TRUE(test::valid_json(stored.body)) << stored.body;
+            }
+        }
+    }
 }
 
 TEST_F(DicomWebTest, FramesAsStoredOrDecoded) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include "service/common/index_db.hpp"
+#include "service/http/forwarded.hpp"
 #include "service/http/http_server.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/http/job_routes.hpp"
@@ -76,6 +77,13 @@ TEST_F(JobRoutesTest, OnlyADoneJobThatDerivedSeriesLinksToTheViewer) {
     EXPECT_EQ(job_viewer_url(queue.get(id)), "");  // running
     queue.complete(id, {"1.2.9"});
     EXPECT_EQ(job_viewer_url(queue.get(id)), "/viewer/?study=1.2&series=1.2.3");
+    // Behind a proxy serving the daemon under a path (http.public_url), the link keeps that path.
+    EXPECT_EQ(job_viewer_url(queue.get(id), "/scalestain"), "/scalestain/viewer/?study=1.2&series=1.2.3");
+    router.set_forwarding(
+        std::make_shared<const ForwardedPolicy>(std::vector<std::string>{}, "https://pacs.example.org/scalestain"));
+    EXPECT_NE(get(router, "/api/v1/jobs/" + std::to_string(id))
+                  .body.find(",\"viewer_url\":\"/scalestain/viewer/?study=1.2&series=1.2.3\""),
+              std::string::npos);
 
     // Done without a derived series (nothing to blend): no link.
     const std::int64_t empty = queue.enqueue_or_requeue("1.2.4");
