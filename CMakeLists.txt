@@ -67,6 +67,10 @@ add_subdirectory(dicom)
 add_subdirectory(convert)
 add_subdirectory(service)
 
+# Installing (cmake --install) and the Debian package (cmake --build build --target package).
+include(cmake/install.cmake)
+include(cmake/packaging.cmake)
+
 if(SCALESTAIN_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
