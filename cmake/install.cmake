@@ -6,10 +6,8 @@
 # are rendered from deploy/ at install time with the prefix the install uses (cmake/render_deploy_files.cmake).
 include(GNUInstallDirs)
 
-install(TARGETS scalestain scalestaind RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-
 # The viewer bundle is built by deploy/install-deps.sh (viewer_npm: npm ci and npm run build in
-# service/viewer), not by CMake. A tree without it still builds and tests; only installing it fails.
+# service/viewer), not by CMake. A tree without it still builds and tests; installing it fails first thing.
 set(SCALESTAIN_VIEWER_DIST ${PROJECT_SOURCE_DIR}/service/viewer/dist)
 if(NOT EXISTS ${SCALESTAIN_VIEWER_DIST}/index.html)
   message(WARNING "${SCALESTAIN_VIEWER_DIST}/index.html is missing: `cmake --install` and the package will "
@@ -20,6 +18,8 @@ install(CODE "
     message(FATAL_ERROR \"the viewer bundle ${SCALESTAIN_VIEWER_DIST} is missing: run deploy/install-deps.sh \"
       \"(its viewer_npm step: npm ci and npm run build in service/viewer), then install again\")
   endif()")
+install(TARGETS scalestain scalestaind RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
 install(DIRECTORY ${SCALESTAIN_VIEWER_DIST}/ DESTINATION ${CMAKE_INSTALL_DATADIR}/scalestain/viewer)
 
 install(FILES ${PROJECT_SOURCE_DIR}/deploy/prometheus/scalestain-scrape.yml
