@@ -16,9 +16,12 @@ file(READ "${SCALESTAIN_DEPLOY_DIR}/scalestaind.toml" config)
 string(REPLACE "\"/usr/share/scalestain/viewer\"" "\"${prefix}/${SCALESTAIN_DATADIR}/scalestain/viewer\""
   config "${config}")
 
-file(MAKE_DIRECTORY "${SCALESTAIN_RENDER_DIR}")
-file(WRITE "${SCALESTAIN_RENDER_DIR}/scalestaind.service" "${unit}")
-file(WRITE "${SCALESTAIN_RENDER_DIR}/scalestaind.toml" "${config}")
+# One folder per prefix, so that installs to different prefixes (a DESTDIR test, CPack) never share a file.
+string(MAKE_C_IDENTIFIER "${prefix}" prefix_id)
+set(rendered "${SCALESTAIN_RENDER_DIR}/${prefix_id}")
+file(MAKE_DIRECTORY "${rendered}")
+file(WRITE "${rendered}/scalestaind.service" "${unit}")
+file(WRITE "${rendered}/scalestaind.toml" "${config}")
 
 # Debian 12 keeps packaged units in /lib/systemd/system (not yet /usr/lib: the /usr-merge moratorium);
 # any other prefix gets PREFIX/lib/systemd/system, which systemd also reads for /usr/local.
@@ -28,6 +31,6 @@ else()
   set(unit_dir "${prefix}/lib/systemd/system")
 endif()
 file(INSTALL DESTINATION "${unit_dir}" TYPE FILE PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ
-  FILES "${SCALESTAIN_RENDER_DIR}/scalestaind.service")
+  FILES "${rendered}/scalestaind.service")
 file(INSTALL DESTINATION "/etc/scalestain" TYPE FILE PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ
-  FILES "${SCALESTAIN_RENDER_DIR}/scalestaind.toml")
+  FILES "${rendered}/scalestaind.toml")
