@@ -1,10 +1,11 @@
-"""The systemd unit's exposure score must not rise above the one README.md documents.
+"""The systemd unit's exposure score must not rise above MAX_EXPOSURE.
 
 `systemd-analyze security --offline=yes deploy/scalestaind.service` (systemd 252, Debian 12) rates the
-unit's sandboxing from 0 (locked down) to 10 (fully exposed). README.md states the score ("rates the unit's
-exposure **N**"); this test fails when the unit scores higher, i.e. when a change loosened its hardening
-(or when README claims a better score than the unit has). So that the measurement itself is known to react,
-a copy of the unit without its ProtectSystem/ProtectHome/PrivateUsers lines must score higher.
+unit's sandboxing from 0 (locked down) to 10 (fully exposed). This test fails when the unit scores higher
+than MAX_EXPOSURE, i.e. when a change loosened its hardening. The bound lives here, not in README.md's prose
+(README and the unit's comment quote the same score for readers; lower all three together when the
+hardening improves). So that the measurement itself is known to react, a copy of the unit without its
+ProtectSystem/ProtectHome/PrivateUsers lines must score higher.
 """
 import os
 import re
@@ -18,6 +19,8 @@ import scalestain_testlib as lib  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
 UNIT = os.path.join(ROOT, "deploy", "scalestaind.service")
+# The unit's score today (README.md's daemon section and the unit's closing comment quote it).
+MAX_EXPOSURE = 1.2
 
 
 def exposure(unit):
@@ -33,16 +36,11 @@ def main():
     args = lib.parse_args()
     if shutil.which("systemd-analyze") is None:
         lib.fail("systemd-analyze not installed (apt-get install systemd)")
-    readme = open(os.path.join(ROOT, "README.md")).read()
-    m = re.search(r"rates the unit's exposure \*\*([0-9.]+)\*\*", readme)
-    if not m:
-        lib.fail("README.md does not state the unit's exposure (\"rates the unit's exposure **N**\")")
-    documented = float(m.group(1))
     score = exposure(UNIT)
-    print(f"deploy/scalestaind.service: exposure {score} (README: {documented})")
-    if score > documented:
-        lib.fail(f"the unit's exposure rose to {score}, above the {documented} README.md documents: "
-                 "restore its hardening (or justify and document the new score)")
+    print(f"deploy/scalestaind.service: exposure {score} (bound: {MAX_EXPOSURE})")
+    if score > MAX_EXPOSURE:
+        lib.fail(f"the unit's exposure rose to {score}, above {MAX_EXPOSURE}: restore its hardening "
+                 "(or justify the new score and update MAX_EXPOSURE, README.md and the unit's comment)")
 
     os.makedirs(args.work, exist_ok=True)
     loosened = os.path.join(args.work, "scalestaind.service")
