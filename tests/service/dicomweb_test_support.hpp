@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "catalog_test_support.hpp"
+#include "http_request_support.hpp"
 #include "service/dicomweb/dicomweb_routes.hpp"
 #include "service/http/http_server.hpp"
 #include "service/store/instance_catalog.hpp"
@@ -19,15 +20,7 @@ namespace scalestain::test {
 // A GET of `target` (path and query) as the HTTP server hands it to the router.
 inline HttpRequest get_request(const std::string& target, std::map<std::string, std::string> headers = {},
                                const std::string& client = "127.0.0.1") {
-    HttpRequest r;
-    r.method = "GET";
-    r.target = target;
-    const auto q = target.find('?');
-    r.path = target.substr(0, q);
-    if (q != std::string::npos) r.query = target.substr(q + 1);
-    r.headers = std::move(headers);
-    r.client = client;
-    return r;
+    return make_request("GET", target, std::move(headers), client);
 }
 
 class DicomWebFiles {

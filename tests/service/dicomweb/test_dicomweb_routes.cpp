@@ -9,6 +9,7 @@
 
 #include "catalog_test_support.hpp"
 #include "dicomweb_test_support.hpp"
+#include "http_request_support.hpp"
 #include "json_test_support.hpp"
 #include "log_capture.hpp"
 #include "dicom/read/instance_frames.hpp"
@@ -54,13 +55,9 @@ protected:
         std::string body;
         for (const std::string& file : files) append_part(body, "b", "application/dicom", "", file);
         close_multipart(body, "b");
-        HttpRequest r;
-        r.method = "POST";
-        r.path = r.target = "/dicom-web/studies";
-        r.headers = std::move(headers);
+        HttpRequest r = test::make_request("POST", "/dicom-web/studies", std::move(headers), client);
         r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
         r.body = body;
-        r.client = client;
         return router_.dispatch(r);
     }
 
@@ -139,10 +136,9 @@ TEST_F(DicomWebTest, MetadataIsTheWholeHeaderWithPixelDataAsBulkData) {
 }
 
 TEST_F(DicomWebTest, CorsPreflightAndStowToAnotherStudy) {
-    HttpRequest preflight;
-    preflight.method = "OPTIONS";
-    preflight.path = preflight.target = "/dicom-web/studies";
-    preflight.headers = {{"origin", "http://viewer.example"}, {"access-control-request-method", "POST"}};
+    const HttpRequest preflight =
+        test::make_request("OPTIONS", "/dicom-web/studies",
+                           {{"origin", "http://viewer.example"}, {"access-control-request-method", "POST"}});
     const HttpResponse p = router_.dispatch(preflight);
     EXPECT_EQ(p.status, 204);
     EXPECT_EQ(p.headers.at("Access-Control-Allow-Origin"), "http://viewer.example");
@@ -153,9 +149,7 @@ TEST_F(DicomWebTest, CorsPreflightAndStowToAnotherStudy) {
     std::string body;
     append_part(body, "b", "application/dicom", "", file);
     close_multipart(body, "b");
-    HttpRequest r;
-    r.method = "POST";
-    r.path = r.target = "/dicom-web/studies/" + kStudyRaw;
+    HttpRequest r = test::make_request("POST", "/dicom-web/studies/" + kStudyRaw);
     r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
     r.body = body;
     const HttpResponse response = router_.dispatch(r);
@@ -170,9 +164,7 @@ TEST_F(DicomWebTest, StowOfAnEmptyBodyIs400SayingSo) {
     std::ofstream(spool.file("empty.part")).flush();
     for (const std::string file : {std::string(), spool.file("empty.part")}) {
         SCOPED_TRACE(file.empty() ? "held" : "spooled");
-        HttpRequest r;
-        r.method = "POST";
-        r.path = r.target = "/dicom-web/studies";
+        HttpRequest r = test::make_request("POST", "/dicom-web/studies");
         r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=b";
         r.body_file = file;
         const HttpResponse response = router_.dispatch(r);
@@ -395,9 +387,7 @@ TEST_F(DicomWebTest, StowStoresIntoTheIntake) {
     append_part(body, "xyz", "application/dicom", "", file);
     append_part(body, "xyz", "application/dicom", "", "not dicom at all");
     close_multipart(body, "xyz");
-    HttpRequest r;
-    r.method = "POST";
-    r.path = r.target = "/dicom-web/studies";
+    HttpRequest r = test::make_request("POST", "/dicom-web/studies");
     r.headers["content-type"] = "multipart/related; type=\"application/dicom\"; boundary=xyz";
     r.body = body;
     const HttpResponse response = router_.dispatch(r);

@@ -3,6 +3,7 @@
 // token, the refusal counted by reason and logged without the token, the principal passed to the route.
 #include <gtest/gtest.h>
 
+#include "http_request_support.hpp"
 #include "log_capture.hpp"
 #include "platform/sha256.hpp"
 #include "service/common/metrics.hpp"
@@ -52,10 +53,7 @@ struct GatedRouter {
 
     HttpResponse get(const std::string& path, const std::string& authorization = "", const std::string& method = "GET",
                      const std::string& certificate = "") {
-        HttpRequest r;
-        r.method = method;
-        r.path = r.target = path;
-        r.client = "192.0.2.7";
+        HttpRequest r = test::make_request(method, path, {}, "192.0.2.7");
         r.client_certificate = certificate;
         if (!authorization.empty()) r.headers["authorization"] = authorization;
         return router.dispatch(r);

@@ -5,18 +5,14 @@
 
 #include <gtest/gtest.h>
 
+#include "http_request_support.hpp"
 #include "pipeline/error.hpp"
 
 namespace scalestain {
 namespace {
 
 HttpRequest request_from(const std::string& peer, std::map<std::string, std::string> headers) {
-    HttpRequest r;
-    r.method = "GET";
-    r.path = r.target = "/";
-    r.client = peer;  // as the server sets it
-    r.headers = std::move(headers);
-    return r;
+    return test::make_request("GET", "/", std::move(headers), peer);  // the peer as the server sets it
 }
 
 HttpRequest applied(const ForwardedPolicy& policy, HttpRequest r) {

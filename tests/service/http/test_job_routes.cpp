@@ -7,19 +7,14 @@
 #include "service/http/http_server.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/http/job_routes.hpp"
+#include "http_request_support.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
 namespace {
 
 HttpResponse request(const HttpRouter& router, const std::string& method, const std::string& target) {
-    HttpRequest r;
-    r.method = method;
-    r.target = target;
-    const std::size_t q = target.find('?');
-    r.path = target.substr(0, q);
-    if (q != std::string::npos) r.query = target.substr(q + 1);
-    return router.dispatch(r);
+    return router.dispatch(test::make_request(method, target));
 }
 
 HttpResponse get(const HttpRouter& router, const std::string& target) { return request(router, "GET", target); }

@@ -10,18 +10,14 @@
 
 #include "service/http/http_server.hpp"
 #include "service/http/static_files.hpp"
+#include "http_request_support.hpp"
 #include "temp_dir.hpp"
 
 namespace scalestain {
 namespace {
 
 HttpResponse get(const HttpRouter& router, const std::string& target, const std::string& etag = "") {
-    HttpRequest r;
-    r.method = "GET";
-    r.target = target;
-    const std::size_t q = target.find('?');
-    r.path = target.substr(0, q);
-    if (q != std::string::npos) r.query = target.substr(q + 1);
+    HttpRequest r = test::make_request("GET", target);
     if (!etag.empty()) r.headers["if-none-match"] = etag;
     return router.dispatch(r);
 }
