@@ -11,6 +11,7 @@
 #include "pipeline/error.hpp"
 #include "convert/slide_converter.hpp"
 #include "temp_dir.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -103,12 +104,10 @@ TEST(ConvertSeries, RefusesAnUnknownChannelBeforeWritingAnything) {
     TempDir dir;
     ConversionParams p = uncompressed();
     p.channel = "eosin";  // H-DAB has hematoxylin, dab and residual
-    try {
-        convert_series(series, p, options_into(dir.path()));
-        FAIL() << "an unknown channel was accepted";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-        EXPECT_NE(std::string(e.what()).find("eosin"), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { convert_series(series, p, options_into(dir.path())); });
+        EXPECT_EQ(e.code, ErrorCode::NotFound);
+        EXPECT_NE(e.message.find("eosin"), std::string::npos) << e.message;
     }
     EXPECT_TRUE(std::filesystem::is_empty(dir.path()));
 }
@@ -117,12 +116,8 @@ TEST(ConvertSeries, RefusesASeriesWithoutLevels) {
     WsiSeries series = read_single_series({kSlide});
     series.levels.clear();
     TempDir dir;
-    try {
-        convert_series(series, uncompressed(), options_into(dir.path()));
-        FAIL() << "a series without levels was accepted";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Unsupported);
-    }
+    EXPECT_EQ(test::code_of([&] { convert_series(series, uncompressed(), options_into(dir.path())); }),
+              ErrorCode::Unsupported);
 }
 
 TEST(ConvertSeries, GivesASourceWithoutFrameOfReferenceAStableOne) {

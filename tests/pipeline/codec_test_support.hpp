@@ -16,6 +16,7 @@
 #include <utility>
 #include <vector>
 
+#include "error_code.hpp"
 #include "pipeline/error.hpp"
 
 namespace scalestain::codec_test {
@@ -56,13 +57,9 @@ template <typename F>
 void expect_error(ErrorCode code, const std::string& prefix, F&& f,
                   std::source_location where = std::source_location::current()) {
     SCOPED_TRACE(::testing::Message() << "called from line " << where.line());
-    try {
-        f();
-        FAIL() << "no exception thrown";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), code) << e.what();
-        EXPECT_EQ(std::string(e.what()).rfind(prefix, 0), 0u) << e.what();
-    }
+    const test::ThrownError e = test::error_of(std::forward<F>(f));
+    EXPECT_EQ(e.code, code) << e.message;
+    EXPECT_EQ(e.message.rfind(prefix, 0), 0u) << e.message;
 }
 
 // expect_error with the message prefix of one codec, for the test file of that codec:

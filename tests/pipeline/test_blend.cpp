@@ -7,6 +7,7 @@
 #include <random>
 
 #include "pipeline/error.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -90,19 +91,10 @@ TEST(Blend, RejectsBadArguments) {
     GrayImage importance(2, 3);
     RgbImage out(2, 2);
     for (double f : {-0.01, 1.01, double(NAN)}) {
-        try {
-            blend_pixel(kOriginal, 0, kDab, f);
-            FAIL() << f;
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        }
+        EXPECT_EQ(test::code_of([&] { blend_pixel(kOriginal, 0, kDab, f); }), ErrorCode::InvalidArgument);
     }
-    try {
-        blend(original.view(), importance.view(), kDab, 0.5, out.view());
-        FAIL();
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { blend(original.view(), importance.view(), kDab, 0.5, out.view()); }),
+              ErrorCode::InvalidArgument);
 }
 
 TEST(ZoomFade, ZeroAtStartAndBelowOneAtOverview) {
@@ -124,12 +116,7 @@ TEST(ZoomFade, ZeroAtStartAndBelowOneAtOverview) {
 
 TEST(ZoomFade, RejectsBadFactors) {
     for (auto [l, s, o] : {std::array{0.5, 1.0, 32.0}, std::array{1.0, 0.0, 32.0}, std::array{1.0, 1.0, double(NAN)}}) {
-        try {
-            zoom_fade(l, s, o);
-            FAIL();
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        }
+        EXPECT_EQ(test::code_of([&] { zoom_fade(l, s, o); }), ErrorCode::InvalidArgument);
     }
 }
 

@@ -13,6 +13,7 @@
 #include "pipeline/error.hpp"
 #include "pipeline/importance_gate.hpp"
 #include "pipeline/stain_presets.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -172,34 +173,14 @@ TEST(Deconvolver, RejectsBadArguments) {
     GrayImage small(2, 2);
     RgbImage in(3, 2);
     const Deconvolver dab(h_dab(), "dab");
-    try {
-        dab.run(in.view(), small.view());
-        FAIL();
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
-    try {
-        Deconvolver(h_dab(), "eosin");
-        FAIL();
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-    }
+    EXPECT_EQ(test::code_of([&] { dab.run(in.view(), small.view()); }), ErrorCode::InvalidArgument);
+    EXPECT_EQ(test::code_of([&] { Deconvolver(h_dab(), "eosin"); }), ErrorCode::NotFound);
     for (ImportanceRange bad : {ImportanceRange{1.0, 1.0}, ImportanceRange{1.0, 0.5}, ImportanceRange{0.0, NAN}}) {
-        try {
-            Deconvolver(h_dab(), 1, bad);
-            FAIL();
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        }
+        EXPECT_EQ(test::code_of([&] { Deconvolver(h_dab(), 1, bad); }), ErrorCode::InvalidArgument);
     }
     EXPECT_THROW(Deconvolver(h_dab(), std::size_t{3}), Error);
     // A range so narrow that importance values would pass 2^30 grey levels.
-    try {
-        Deconvolver(h_dab(), 1, {0.0, 1e-9});
-        FAIL();
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { Deconvolver(h_dab(), 1, {0.0, 1e-9}); }), ErrorCode::InvalidArgument);
 }
 
 TEST(Deconvolver, NarrowRangeKeepsTheFormula) {

@@ -28,14 +28,9 @@ RgbImage pattern(int w, int h) {
 }
 
 std::string error_message(const Bytes& bytes, ErrorCode expected) {
-    try {
-        decode_rgb(bytes);
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), expected) << e.what();
-        return e.what();
-    }
-    ADD_FAILURE() << "no exception thrown";
-    return {};
+    const test::ThrownError e = test::error_of([&] { decode_rgb(bytes); });
+    EXPECT_EQ(e.code, expected) << e.message;
+    return e.message;
 }
 
 TEST(ImageCodec, SniffsEachSupportedFormat) {

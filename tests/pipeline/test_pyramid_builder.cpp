@@ -12,6 +12,7 @@
 #include "naive_pyramid.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/pyramid_builder.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -27,12 +28,7 @@ struct CountingSink : TileSink {
 };
 
 void expect_invalid_argument(const std::function<void()>& fn) {
-    try {
-        fn();
-        FAIL() << "expected an error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { fn(); }), ErrorCode::InvalidArgument);
 }
 
 TEST(PyramidBuilder, MatchesWholeImageSubsamplingForAnyTilingAndThreadCount) {

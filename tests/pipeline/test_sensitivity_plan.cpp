@@ -7,6 +7,7 @@
 
 #include "pipeline/error.hpp"
 #include "pipeline/sensitivity_plan.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -26,12 +27,7 @@ void expect_level(const PlannedLevel& l, int w, int h, int across, int down, std
 }
 
 void expect_invalid(std::vector<SourceLevel> levels, int tw, int th) {
-    try {
-        plan_sensitivities(levels, tw, th);
-        FAIL() << "expected an error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { plan_sensitivities(levels, tw, th); }), ErrorCode::InvalidArgument);
 }
 
 TEST(SensitivityPlan, DyadicFortyXSlide) {

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 
+#include "error_code.hpp"
 #include "pipeline/error.hpp"
 
 namespace scalestain {
@@ -12,25 +13,8 @@ namespace {
 
 constexpr double kTol = 1e-9;
 
-ErrorCode code_of(const auto& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.code();
-    }
-    ADD_FAILURE() << "no scalestain::Error thrown";
-    return ErrorCode::Internal;
-}
-
-std::string message_of(const auto& f) {
-    try {
-        f();
-    } catch (const Error& e) {
-        return e.what();
-    }
-    ADD_FAILURE() << "no scalestain::Error thrown";
-    return {};
-}
+using test::code_of;
+using test::message_of;
 
 void expect_vec(const Vec3& actual, const Vec3& expected, double tol = kTol) {
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(actual[k], expected[k], tol) << "component " << k;

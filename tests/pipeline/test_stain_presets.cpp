@@ -6,6 +6,7 @@
 #include <string>
 
 #include "pipeline/error.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -38,12 +39,10 @@ TEST(StainPresets, LookupIgnoresCase) {
 }
 
 TEST(StainPresets, UnknownPresetIsNotFoundListingKnownOnes) {
-    try {
-        find_stain_preset("H-DABX");
-        FAIL() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-        const std::string message = e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { find_stain_preset("H-DABX"); });
+        EXPECT_EQ(e.code, ErrorCode::NotFound);
+        const std::string message = e.message;
         EXPECT_NE(message.find("H-DABX"), std::string::npos);
         for (const StainPreset& p : stain_presets())
             EXPECT_NE(message.find(std::string(p.name)), std::string::npos) << p.name;

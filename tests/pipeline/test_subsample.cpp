@@ -8,6 +8,7 @@
 #include "naive_pyramid.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/subsample.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -96,12 +97,7 @@ TEST(MaxSubsample, MatchesDefinitionOnRandomImagesOfEverySmallWidth) {
 
 TEST(MaxSubsample, RejectsWrongDestinationSize) {
     GrayImage src(5, 4), dst(2, 2);
-    try {
-        max_subsample_2x2(src.view(), dst.view());
-        FAIL() << "expected an error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { max_subsample_2x2(src.view(), dst.view()); }), ErrorCode::InvalidArgument);
 }
 
 TEST(MeanSubsample, ThreeByThreeRoundsHalfUpPerChannel) {
@@ -139,12 +135,7 @@ TEST(MeanSubsample, FiveByFour) {
 
 TEST(MeanSubsample, RejectsWrongDestinationSize) {
     RgbImage src(3, 3), dst(1, 2);
-    try {
-        mean_subsample_2x2(src.view(), dst.view());
-        FAIL() << "expected an error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { mean_subsample_2x2(src.view(), dst.view()); }), ErrorCode::InvalidArgument);
 }
 
 }  // namespace

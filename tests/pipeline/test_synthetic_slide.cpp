@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "pipeline/error.hpp"
+#include "error_code.hpp"
 
 // Counts heap bytes requested by this program, to show that render() memory follows the tile, not the
 // slide.
@@ -450,12 +451,10 @@ TEST(SyntheticSlide, HugeSlideRendersItsFarCornerWithTileSizedMemory) {
 
 TEST(SyntheticSlide, RejectsParametersOutOfRange) {
     const auto expect_invalid = [](SyntheticSlideParams p, const std::string& name) {
-        try {
-            SyntheticSlide slide(p);
-            ADD_FAILURE() << "accepted bad " << name;
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-            EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+        {
+            const test::ThrownError e = test::error_of([&] { SyntheticSlide slide(p); });
+            EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+            EXPECT_NE(e.message.find(name), std::string::npos) << e.message;
         }
     };
     SyntheticSlideParams p;

@@ -1,5 +1,5 @@
-// Helpers for the store tests: the code of a thrown Error, a temporary folder (temp_dir.hpp), instance files with a
-// tiny text header that a fake header reader parses, and byte comparison.
+// Helpers for the store tests: the code of a thrown Error (error_code.hpp), a temporary folder (temp_dir.hpp), instance
+// files with a tiny text header that a fake header reader parses, and byte comparison.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -15,21 +15,10 @@
 
 #include "pipeline/error.hpp"
 #include "service/store/instance_records.hpp"
+#include "error_code.hpp"
 #include "temp_dir.hpp"
 
 namespace scalestain::test {
-
-// The code of the scalestain::Error that fn() throws; fails the test when it throws none.
-template <typename Fn>
-ErrorCode code_of(Fn&& fn) {
-    try {
-        fn();
-    } catch (const Error& e) {
-        return e.code();
-    }
-    ADD_FAILURE() << "no Error thrown";
-    return ErrorCode::Internal;
-}
 
 inline InstanceMeta make_meta(const std::string& study, const std::string& series, const std::string& sop) {
     InstanceMeta m;

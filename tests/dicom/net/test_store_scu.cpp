@@ -18,6 +18,7 @@
 #include "net_test_support.hpp"
 #include "pipeline/error.hpp"
 #include "slide_files.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -214,13 +215,10 @@ TEST(StoreScu, UnreachablePeerThrowsIoNamingIt) {
     c.called_ae = "NOBODY";
     c.host = "127.0.0.1";
     c.port = std::uint16_t(net_test::free_port());
-    try {
-        send_files(c, {data_file("hd_sm_image.dcm")});
-        FAIL() << "no exception";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Io);
-        EXPECT_NE(std::string(e.what()).find("NOBODY@127.0.0.1:" + std::to_string(c.port)), std::string::npos)
-            << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { send_files(c, {data_file("hd_sm_image.dcm")}); });
+        EXPECT_EQ(e.code, ErrorCode::Io);
+        EXPECT_NE(e.message.find("NOBODY@127.0.0.1:" + std::to_string(c.port)), std::string::npos) << e.message;
     }
 }
 

@@ -6,6 +6,7 @@
 #include <set>
 
 #include "pipeline/error.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -28,12 +29,10 @@ TEST(TransferSyntaxPlan, NamesBecomeUidsInOrderWithoutDuplicates) {
 }
 
 TEST(TransferSyntaxPlan, UnknownNameIsRefusedNamingIt) {
-    try {
-        transfer_syntaxes_from_names({"uncompressed", "webp"});
-        FAIL() << "no exception";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        EXPECT_NE(std::string(e.what()).find("'webp'"), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { transfer_syntaxes_from_names({"uncompressed", "webp"}); });
+        EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+        EXPECT_NE(e.message.find("'webp'"), std::string::npos) << e.message;
     }
 }
 

@@ -19,6 +19,7 @@
 #include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
 #include "slide_files.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -200,12 +201,10 @@ TEST(FragmentReader, AFileChangedUnderneathIsCorruptNotMisread) {
     std::vector<std::uint8_t> bytes;
     reader->read(indexed.index.frames[0], bytes);
     EXPECT_EQ(bytes, frame0);
-    try {
-        reader->read(indexed.index.frames[1], bytes);
-        FAIL() << "a damaged item header was read as a fragment";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::CorruptData);
-        EXPECT_NE(std::string(e.what()).find("copy.dcm"), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { reader->read(indexed.index.frames[1], bytes); });
+        EXPECT_EQ(e.code, ErrorCode::CorruptData);
+        EXPECT_NE(e.message.find("copy.dcm"), std::string::npos) << e.message;
     }
     // A range beyond the items is refused too.
     EXPECT_THROW(reader->read(FragmentRange{Uint32(indexed.index.items.size()), 1}, bytes), Error);

@@ -14,6 +14,7 @@
 #include <gtest/gtest.h>
 
 #include "dicom/read/wsi_series_reader.hpp"
+#include "error_code.hpp"
 #include "slide_files.hpp"
 
 namespace scalestain {
@@ -357,14 +358,7 @@ TEST(FrameSource, RefusesWrongArguments) {
     const WsiLevel level = base_level({data_file("w2d_raw.dicom")});
     FrameSource source;
     RgbImage tile(256, 256), small(10, 10);
-    auto code_of = [](auto&& f) {
-        try {
-            f();
-        } catch (const Error& e) {
-            return e.code();
-        }
-        return ErrorCode::Internal;
-    };
+    using test::code_of;
     EXPECT_EQ(code_of([&] { source.read_tile(level, 4, 0, tile.view()); }), ErrorCode::InvalidArgument);
     EXPECT_EQ(code_of([&] { source.read_tile(level, 0, -1, tile.view()); }), ErrorCode::InvalidArgument);
     EXPECT_EQ(code_of([&] { source.read_tile(level, 0, 0, small.view()); }), ErrorCode::InvalidArgument);

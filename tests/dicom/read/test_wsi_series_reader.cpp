@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "slide_files.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -86,12 +87,8 @@ TEST(WsiSeriesReader, RefusesGrayscaleSlide) {
     EXPECT_EQ(p.code, ErrorCode::Unsupported);
     EXPECT_NE(p.message.find("hd_sm_image_grayscale.dcm is MONOCHROME2 16-bit"), std::string::npos) << p.message;
     EXPECT_NE(p.message.find("only RGB slides"), std::string::npos) << p.message;
-    try {
-        read_single_series({data_file("hd_sm_image_grayscale.dcm")});
-        ADD_FAILURE() << "no exception";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Unsupported);
-    }
+    EXPECT_EQ(test::code_of([&] { read_single_series({data_file("hd_sm_image_grayscale.dcm")}); }),
+              ErrorCode::Unsupported);
 }
 
 TEST(WsiSeriesReader, RefusesOtherSopClassesNamingThem) {
@@ -117,12 +114,10 @@ TEST(WsiSeriesReader, RefusesNonDicomAsCorrupt) {
 }
 
 TEST(WsiSeriesReader, MissingPathIsNotFound) {
-    try {
-        scan_paths({data_file("no_such_file.dcm")});
-        ADD_FAILURE() << "no exception";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-        EXPECT_NE(std::string(e.what()).find("no_such_file.dcm"), std::string::npos);
+    {
+        const test::ThrownError e = test::error_of([&] { scan_paths({data_file("no_such_file.dcm")}); });
+        EXPECT_EQ(e.code, ErrorCode::NotFound);
+        EXPECT_NE(e.message.find("no_such_file.dcm"), std::string::npos);
     }
 }
 

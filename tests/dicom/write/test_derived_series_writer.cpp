@@ -21,6 +21,7 @@
 #include "dicom/core/stain_metadata.hpp"
 #include "pipeline/error.hpp"
 #include "dciodvfy_support.hpp"
+#include "error_code.hpp"
 #include "slide_files.hpp"
 
 namespace scalestain {
@@ -362,25 +363,10 @@ TEST_F(DerivedSeriesWriterTest, StainMetadataReadsBackFromTheFile) {
 }
 
 TEST_F(DerivedSeriesWriterTest, ReadingStainMetadataFailsWithoutTheBlock) {
-    try {
-        read_stain_metadata(kData + "w2d_raw.dicom");
-        FAIL() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-    }
-    try {
-        read_stain_metadata((dir_ / "missing.dcm").string());
-        FAIL() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-    }
+    EXPECT_EQ(test::code_of([&] { read_stain_metadata(kData + "w2d_raw.dicom"); }), ErrorCode::NotFound);
+    EXPECT_EQ(test::code_of([&] { read_stain_metadata((dir_ / "missing.dcm").string()); }), ErrorCode::NotFound);
     write_bytes(dir_ / "not.dcm", {1, 2, 3});
-    try {
-        read_stain_metadata((dir_ / "not.dcm").string());
-        FAIL() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::CorruptData);
-    }
+    EXPECT_EQ(test::code_of([&] { read_stain_metadata((dir_ / "not.dcm").string()); }), ErrorCode::CorruptData);
 }
 
 TEST_F(DerivedSeriesWriterTest, JpegLsFramesAreLossless) {
@@ -590,12 +576,7 @@ TEST_F(DerivedSeriesWriterTest, RejectsWrongTilesAndIncompleteLevels) {
         EXPECT_THROW(writer.add_tile(2, GrayImage(256, 256).view()), Error);
         writer.add_tile(0, GrayImage(256, 256).view());
         EXPECT_EQ(writer.remaining_tiles(0), 5);
-        try {
-            writer.finish();
-            FAIL() << "no error";
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        }
+        EXPECT_EQ(test::code_of([&] { writer.finish(); }), ErrorCode::InvalidArgument);
         // The unfinished instance is a .part file until the writer goes away.
         int part_files = 0;
         for (const auto& entry : fs::directory_iterator(dir_)) part_files += entry.path().extension() == ".part";
@@ -607,12 +588,7 @@ TEST_F(DerivedSeriesWriterTest, RejectsWrongTilesAndIncompleteLevels) {
 TEST_F(DerivedSeriesWriterTest, RejectsInvalidSpecs) {
     const DerivedSeriesSpec good = camelyon_spec(dir_, FrameCodec::Uncompressed);
     const auto code_of = [](const DerivedSeriesSpec& spec) {
-        try {
-            DerivedSeriesWriter writer(spec);
-        } catch (const Error& e) {
-            return e.code();
-        }
-        return ErrorCode::Internal;
+        return test::code_of([&] { DerivedSeriesWriter writer(spec); });
     };
     DerivedSeriesSpec s = good;
     s.levels[1].columns = 299;  // not ceil(600 / 2)

@@ -14,6 +14,7 @@
 #include "dciodvfy_support.hpp"
 #include "pipeline/error.hpp"
 #include "temp_dir.hpp"
+#include "error_code.hpp"
 
 namespace scalestain {
 namespace {
@@ -101,12 +102,7 @@ TEST(RejectionNote, RefusesAnEmptyOrMixedList) {
     EXPECT_THROW(write_rejection_note(spec), Error);
     spec = spec_in(dir);
     spec.rejected[1].study_instance_uid = "1.2.4";
-    try {
-        write_rejection_note(spec);
-        FAIL() << "a note across two studies was written";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { write_rejection_note(spec); }), ErrorCode::InvalidArgument);
 }
 
 }  // namespace

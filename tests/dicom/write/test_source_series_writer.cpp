@@ -20,6 +20,7 @@
 #include "dicom/write/srgb_profile.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/error.hpp"
+#include "error_code.hpp"
 #include "temp_dir.hpp"
 
 namespace scalestain {
@@ -184,14 +185,7 @@ TEST(SourceSeriesWriter, SameSpecSameUids) {
 
 TEST(SourceSeriesWriter, RejectsBadSpecsAndMisuse) {
     TempDir dir;
-    const auto code_of = [](const std::function<void()>& fn) {
-        try {
-            fn();
-        } catch (const Error& e) {
-            return e.code();
-        }
-        return ErrorCode::Internal;
-    };
+    using test::code_of;
     SourceSeriesSpec spec = small_spec(dir.path(), FrameCodec::Uncompressed, false);
     spec.levels[1].columns = 151;
     EXPECT_EQ(code_of([&] { SourceSeriesWriter w(spec); }), ErrorCode::InvalidArgument);

@@ -10,6 +10,7 @@
 #include "platform/sha256.hpp"
 #include "service/common/access_tokens.hpp"
 #include "temp_dir.hpp"
+#include "error_code.hpp"
 
 using namespace scalestain;
 
@@ -20,12 +21,10 @@ std::string line_for(const std::string& name, const std::string& role, const std
 }
 
 void expect_invalid(const std::string& text, const std::string& needle) {
-    try {
-        parse_token_file(text, "tokens");
-        FAIL() << "accepted: " << text;
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { parse_token_file(text, "tokens"); });
+        EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+        EXPECT_NE(e.message.find(needle), std::string::npos) << e.message;
     }
 }
 

@@ -51,12 +51,10 @@ TEST(IndexDb, RefusesAFileFromANewerSchema) {
         Database db = open_index(dir / "i.sqlite");
         db.exec("UPDATE schema_version SET version = " + std::to_string(kIndexSchemaVersion + 1));
     }
-    try {
-        open_index(dir / "i.sqlite");
-        FAIL() << "a newer schema was accepted";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Unsupported);
-        EXPECT_NE(std::string(e.what()).find("newer"), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { open_index(dir / "i.sqlite"); });
+        EXPECT_EQ(e.code, ErrorCode::Unsupported);
+        EXPECT_NE(e.message.find("newer"), std::string::npos) << e.message;
     }
 }
 

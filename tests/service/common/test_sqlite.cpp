@@ -94,13 +94,11 @@ TEST(Sqlite, TransactionRollsBackUnlessCommitted) {
 TEST(Sqlite, ErrorsCarryTheSqlAndAFittingCode) {
     TempDir dir;
     Database db(dir / "a.sqlite");
-    try {
-        db.prepare("SELEKT 1");
-        FAIL() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Io);
-        EXPECT_NE(std::string(e.what()).find("SELEKT 1"), std::string::npos) << e.what();
-        EXPECT_NE(std::string(e.what()).find("syntax error"), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { db.prepare("SELEKT 1"); });
+        EXPECT_EQ(e.code, ErrorCode::Io);
+        EXPECT_NE(e.message.find("SELEKT 1"), std::string::npos) << e.message;
+        EXPECT_NE(e.message.find("syntax error"), std::string::npos) << e.message;
     }
     db.exec("CREATE TABLE t (v INTEGER UNIQUE)");
     db.exec("INSERT INTO t VALUES (1)");

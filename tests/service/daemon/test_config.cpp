@@ -7,6 +7,7 @@
 #include <string>
 #include <unistd.h>
 
+#include "error_code.hpp"
 #include "pipeline/error.hpp"
 #include "service/daemon/config.hpp"
 
@@ -32,16 +33,10 @@ protected:
 
     // The message of the Error(InvalidArgument) that loading throws; fails the test when it does not.
     std::string error_of(const std::string& path, const std::vector<std::string>& overrides = {}) {
-        try {
-            load_config(path, overrides);
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument) << e.what();
-            const std::string message = e.what();
-            EXPECT_EQ(message.find('\n'), std::string::npos) << "one line expected: " << message;
-            return message;
-        }
-        ADD_FAILURE() << "no error";
-        return {};
+        const test::ThrownError e = test::error_of([&] { load_config(path, overrides); });
+        EXPECT_EQ(e.code, ErrorCode::InvalidArgument) << e.message;
+        EXPECT_EQ(e.message.find('\n'), std::string::npos) << "one line expected: " << e.message;
+        return e.message;
     }
 
     std::filesystem::path dir_;

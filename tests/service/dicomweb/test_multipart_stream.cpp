@@ -10,6 +10,7 @@
 #include "service/common/error_status.hpp"
 #include "service/dicomweb/multipart.hpp"
 #include "service/dicomweb/multipart_stream.hpp"
+#include "error_code.hpp"
 
 using namespace scalestain;
 
@@ -121,13 +122,11 @@ TEST(MultipartStream, DataIsHandedOnAsItArrivesNotHeldUntilThePartEnds) {
 
 void expect_malformed(const std::string& body, const std::string& boundary, const std::string& reason) {
     for (const std::size_t cut : {std::size_t(0), body.size() / 2}) {
-        try {
-            parse_in_pieces(body, boundary, {cut});
-            ADD_FAILURE() << "accepted: " << body.substr(0, 80);
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-            EXPECT_EQ(http_status(e.code()), 400);
-            EXPECT_NE(std::string(e.what()).find(reason), std::string::npos) << e.what();
+        {
+            const test::ThrownError e = test::error_of([&] { parse_in_pieces(body, boundary, {cut}); });
+            EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+            EXPECT_EQ(http_status(e.code), 400);
+            EXPECT_NE(e.message.find(reason), std::string::npos) << e.message;
         }
     }
 }

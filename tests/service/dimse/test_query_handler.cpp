@@ -205,12 +205,11 @@ TEST_F(QueryHandlerTest, StopsWhenTheSinkSaysSoAndRefusesPatientLevel) {
     int calls = 0;
     handler_->find(Query{QueryLevel::Study, {study_uid()}, "", 0}, [&](const QueryMatch&) { return ++calls < 2; });
     EXPECT_EQ(calls, 2);
-    try {
-        handler_->find(Query{QueryLevel::Patient, {patient_id()}, "", 0}, [](const QueryMatch&) { return true; });
-        FAIL() << "answered a PATIENT level query in Study Root";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(
+        test::code_of([&] {
+            handler_->find(Query{QueryLevel::Patient, {patient_id()}, "", 0}, [](const QueryMatch&) { return true; });
+        }),
+        ErrorCode::InvalidArgument);
 }
 
 // A peer's 110 KB identifier (a list of thousands of Study and Series UIDs) gives an audit line of a few
@@ -248,12 +247,7 @@ TEST_F(QueryHandlerTest, RetrieveResolvesTheStoredFilesOfAStudySeriesOrImages) {
     EXPECT_TRUE(handler_->retrieve_files(Query{QueryLevel::Series, {series_uid("1.2.3")}, "", 0}).empty());
     for (const Query& bad :
          {Query{QueryLevel::Series, {study_uid(kStudyA)}, "", 0}, Query{QueryLevel::Study, {study_uid("")}, "", 0}}) {
-        try {
-            handler_->retrieve_files(bad);
-            FAIL() << "retrieved without the level's unique key";
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        }
+        EXPECT_EQ(test::code_of([&] { handler_->retrieve_files(bad); }), ErrorCode::InvalidArgument);
     }
 }
 

@@ -60,12 +60,7 @@ TEST_F(OutboxTest, EnqueueIsIdempotentPerPendingPairAndNeedsAStoredInstance) {
     const std::int64_t b = outbox.enqueue("1.1", "ARCHIVE", t0);
     EXPECT_NE(a, b);
     EXPECT_EQ(outbox.depth(), 2);
-    try {
-        outbox.enqueue("7.7", "PACS", t0);
-        FAIL() << "queued an instance that is not stored";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-    }
+    EXPECT_EQ(test::code_of([&] { outbox.enqueue("7.7", "PACS", t0); }), ErrorCode::NotFound);
     const OutboxEntry entry = outbox.get(a);
     EXPECT_EQ(entry.state, OutboxState::Pending);
     EXPECT_EQ(entry.path, dir_ / "instances/9/9.1/1.1.dcm");
@@ -173,12 +168,7 @@ TEST_F(OutboxTest, DeliveriesCountTheEntriesOfSeriesByDestinationAndState) {
 
 TEST_F(OutboxTest, UnknownIdIsNotFound) {
     Outbox outbox(dir_.path(), policy());
-    try {
-        outbox.mark_sent(42, t0);
-        FAIL();
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::NotFound);
-    }
+    EXPECT_EQ(test::code_of([&] { outbox.mark_sent(42, t0); }), ErrorCode::NotFound);
 }
 
 TEST_F(OutboxTest, NothingIsDroppedAcrossARestart) {

@@ -6,6 +6,7 @@
 #include <memory>
 #include <mutex>
 
+#include "error_code.hpp"
 #include "pipeline/error.hpp"
 #include "service/http/http_client.hpp"
 #include "service/http/http_server.hpp"
@@ -38,13 +39,8 @@ std::unique_ptr<HttpServer> start_server(Seen& seen) {
 }
 
 ErrorCode code_of(const HttpClientRequest& request) {
-    try {
-        http_fetch(request);
-    } catch (const Error& e) {
-        return e.code();
-    }
-    ADD_FAILURE() << "no error for " << request.url;
-    return ErrorCode::Internal;
+    SCOPED_TRACE(request.url);
+    return test::code_of([&] { http_fetch(request); });
 }
 
 }  // namespace

@@ -28,6 +28,7 @@
 #include "service/http/health_routes.hpp"
 #include "service/http/http_server.hpp"
 #include "temp_dir.hpp"
+#include "error_code.hpp"
 
 using namespace scalestain;
 namespace beast = boost::beast;
@@ -316,13 +317,10 @@ TEST(HttpServer, BindFailuresNameTheAddress) {
     HttpServerOptions same = small_limits();
     same.port = first.port();
     HttpServer second(test_router(), same);
-    try {
-        second.start();
-        FAIL() << "a second server bound the same port";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Io);
-        EXPECT_NE(std::string(e.what()).find("127.0.0.1:" + std::to_string(first.port())), std::string::npos)
-            << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { second.start(); });
+        EXPECT_EQ(e.code, ErrorCode::Io);
+        EXPECT_NE(e.message.find("127.0.0.1:" + std::to_string(first.port())), std::string::npos) << e.message;
     }
     HttpServerOptions bad = small_limits();
     bad.bind = "not-an-address";

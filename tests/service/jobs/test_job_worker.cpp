@@ -345,12 +345,8 @@ TEST(JobWorkers, NeedAtLeastOneWorker) {
     DaemonMetrics metrics(registry);
     JobWorkerOptions o;
     o.workers = 0;
-    try {
-        JobWorkers workers(store, catalog, queue, outbox, metrics, o);
-        FAIL() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-    }
+    EXPECT_EQ(test::code_of([&] { JobWorkers workers(store, catalog, queue, outbox, metrics, o); }),
+              ErrorCode::InvalidArgument);
 }
 
 }  // namespace

@@ -192,12 +192,10 @@ TEST(InstanceStore, MalformedUidIsRejectedAndTheTempFileRemoved) {
     InstanceStore store(dir.path());
     InstanceMeta meta = test::make_meta("1.2", "../../etc", "1.2.1.1");
     const std::string temp = incoming(store, "x");
-    try {
-        store.store(temp, meta);
-        FAIL() << "a path-like UID was accepted";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::InvalidArgument);
-        EXPECT_NE(std::string(e.what()).find("Series Instance UID"), std::string::npos) << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { store.store(temp, meta); });
+        EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+        EXPECT_NE(e.message.find("Series Instance UID"), std::string::npos) << e.message;
     }
     EXPECT_FALSE(fs::exists(temp));
     EXPECT_TRUE(fs::is_empty(dir / "instances"));
@@ -214,12 +212,7 @@ TEST(InstanceStore, BelowMinimumFreeSpaceRefusesWithoutTouchingWhatIsStored) {
     InstanceStore full(dir.path(), /*min_free_bytes=*/std::uint64_t(1) << 62);
     const InstanceMeta refused = test::make_meta("1.2", "1.2.1", "1.2.1.2");
     const std::string temp = incoming(full, test::instance_bytes(refused, 1000, 2));
-    try {
-        full.store(temp, refused);
-        FAIL() << "stored below the free-space minimum";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::ResourceExhausted);
-    }
+    EXPECT_EQ(test::code_of([&] { full.store(temp, refused); }), ErrorCode::ResourceExhausted);
     EXPECT_FALSE(fs::exists(temp));
     InstanceCatalog catalog(dir.path());
     EXPECT_FALSE(catalog.find_instance("1.2.1.2"));

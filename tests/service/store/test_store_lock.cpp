@@ -33,13 +33,11 @@ TEST(StoreLock, IsExclusiveNamesItsHolderAndIsReleasedAtTheEnd) {
     EXPECT_EQ(read_text(first->path()), std::to_string(::getpid()) + "\n");
 
     // flock is per open file: a second lock on the same root conflicts even within one process.
-    try {
-        StoreLock second(root);
-        FAIL() << "a second lock was granted";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ErrorCode::Unavailable);
-        EXPECT_EQ(std::string(e.what()), "storage " + root + " is in use by process " + std::to_string(::getpid()) +
-                                             " (lock file " + root + "/scalestaind.lock)");
+    {
+        const test::ThrownError e = test::error_of([&] { StoreLock second(root); });
+        EXPECT_EQ(e.code, ErrorCode::Unavailable);
+        EXPECT_EQ(e.message, "storage " + root + " is in use by process " + std::to_string(::getpid()) +
+                                 " (lock file " + root + "/scalestaind.lock)");
     }
     first.reset();
     StoreLock again(root);  // the file left behind does not block
@@ -60,12 +58,9 @@ TEST(StoreLock, AProcessThatEndsReleasesItWhateverItsEnd) {
     }
     char c;
     ASSERT_EQ(::read(ready[0], &c, 1), 1);
-    try {
-        StoreLock blocked(root);
-        FAIL() << "the child's lock was not seen";
-    } catch (const Error& e) {
-        EXPECT_NE(std::string(e.what()).find("in use by process " + std::to_string(child)), std::string::npos)
-            << e.what();
+    {
+        const test::ThrownError e = test::error_of([&] { StoreLock blocked(root); });
+        EXPECT_NE(e.message.find("in use by process " + std::to_string(child)), std::string::npos) << e.message;
     }
     ::kill(child, SIGKILL);
     ::waitpid(child, nullptr, 0);
