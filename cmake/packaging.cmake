@@ -8,7 +8,7 @@
 #
 # lintian (Debian 12) on the package reports no error; the warnings that stay, and why:
 # - no-manual-page (usr/bin/scalestain, usr/bin/scalestaind): both print their usage with --help, and the
-#   README in /usr/share/doc/scalestain is their manual; there are no man pages to install.
+#   README and docs/ in /usr/share/doc/scalestain are their manual; there are no man pages to install.
 # - initial-upload-closes-no-bugs (changelog.Debian.gz): the package is built from the project's tree for
 #   the sites that run it, not uploaded to Debian's archive, so there is no ITP bug to close.
 # Its informational tags (lintian -I): hardening-no-bindnow and hardening-no-fortify-functions (the build

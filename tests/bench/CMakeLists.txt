@@ -1,4 +1,4 @@
-# Google Benchmark programs, one per file: built with the tests, run by hand (see README.md, "Performance").
+# Google Benchmark programs, one per file: built with the tests, run by hand (see docs/performance.md).
 find_package(benchmark REQUIRED)
 file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
 foreach(src ${benches})

@@ -13,7 +13,7 @@ the UID's value is replaced in place by one of the same length, so every other b
    SOP Class on the presentation context of VL WSI:                     0x0122 SOP Class not supported
 then real files mutated with pydicom (each with a fresh SOP Instance UID), refused at intake before the
 success status by dicom/read/instance_validator.cpp with the status of its fault and an Error Comment that
-starts with the attribute (the README's refusal table):
+starts with the attribute (the refusal table of docs/operator.md, "What intake refuses"):
    Rows 0 / 65535, Number of Frames 0 / 2^31-1 / off by 5, Total Pixel Matrix Columns 0 / 10^9, Samples
    per Pixel 0, Bits Allocated 7, PALETTE COLOR, no Pixel Data, TILED_SPARSE without plane positions,
    UIDs "1.2 3", "1.2\n3", "1.02.3" (refused, never rewritten into another UID), and the encapsulated

@@ -2,8 +2,8 @@
 
 `systemd-analyze security --offline=yes deploy/scalestaind.service` (systemd 252, Debian 12) rates the
 unit's sandboxing from 0 (locked down) to 10 (fully exposed). This test fails when the unit scores higher
-than MAX_EXPOSURE, i.e. when a change loosened its hardening. The bound lives here, not in README.md's prose
-(README and the unit's comment quote the same score for readers; lower all three together when the
+than MAX_EXPOSURE, i.e. when a change loosened its hardening. The bound lives here, not in the docs' prose
+(docs/operator.md and the unit's comment quote the same score for readers; lower all three together when the
 hardening improves). So that the measurement itself is known to react, a copy of the unit without its
 ProtectSystem/ProtectHome/PrivateUsers lines must score higher.
 """
@@ -19,7 +19,7 @@ import scalestain_testlib as lib  # noqa: E402
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
 UNIT = os.path.join(ROOT, "deploy", "scalestaind.service")
-# The unit's score today (README.md's daemon section and the unit's closing comment quote it).
+# The unit's score today (docs/operator.md and the unit's closing comment quote it).
 MAX_EXPOSURE = 1.2
 
 
@@ -40,7 +40,7 @@ def main():
     print(f"deploy/scalestaind.service: exposure {score} (bound: {MAX_EXPOSURE})")
     if score > MAX_EXPOSURE:
         lib.fail(f"the unit's exposure rose to {score}, above {MAX_EXPOSURE}: restore its hardening "
-                 "(or justify the new score and update MAX_EXPOSURE, README.md and the unit's comment)")
+                 "(or justify the new score and update MAX_EXPOSURE, docs/operator.md and the unit's comment)")
 
     os.makedirs(args.work, exist_ok=True)
     loosened = os.path.join(args.work, "scalestaind.service")
