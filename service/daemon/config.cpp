@@ -321,6 +321,18 @@ StorageConfig read_storage(const Section& s) {
     return c;
 }
 
+// A retry backoff's bounds, PREFIXinitial_seconds and PREFIXmax_seconds of `s` (each 1 s to a year; `initial`
+// and `max` hold the defaults): the max may not be below the initial delay.
+void read_backoff(const Section& s, const std::string& prefix, int& initial, int& max) {
+    const std::string initial_key = prefix + "initial_seconds";
+    const std::string max_key = prefix + "max_seconds";
+    initial = int(s.integer(initial_key, initial, 1, kMaxSeconds));
+    max = int(s.integer(max_key, max, 1, kMaxSeconds));
+    if (max < initial)
+        fail(s.origin(), s.key(max_key), s.node(max_key),
+             "must be at least " + initial_key + " (" + std::to_string(initial) + ")");
+}
+
 JobsConfig read_jobs(const Section& s) {
     s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts", "max_interruptions",
                    "incomplete_grace_seconds", "strip_delay_ms", "fault_retry_initial_seconds",
@@ -333,12 +345,7 @@ JobsConfig read_jobs(const Section& s) {
     c.max_interruptions = int(s.integer("max_interruptions", c.max_interruptions, 1, 1000));
     c.incomplete_grace_seconds = int(s.integer("incomplete_grace_seconds", c.incomplete_grace_seconds, 0, kMaxSeconds));
     c.strip_delay_ms = int(s.integer("strip_delay_ms", c.strip_delay_ms, 0, 60000));
-    c.fault_retry_initial_seconds =
-        int(s.integer("fault_retry_initial_seconds", c.fault_retry_initial_seconds, 1, kMaxSeconds));
-    c.fault_retry_max_seconds = int(s.integer("fault_retry_max_seconds", c.fault_retry_max_seconds, 1, kMaxSeconds));
-    if (c.fault_retry_max_seconds < c.fault_retry_initial_seconds)
-        fail(s.origin(), s.key("fault_retry_max_seconds"), s.node("fault_retry_max_seconds"),
-             "must be at least fault_retry_initial_seconds (" + std::to_string(c.fault_retry_initial_seconds) + ")");
+    read_backoff(s, "fault_retry_", c.fault_retry_initial_seconds, c.fault_retry_max_seconds);
     return c;
 }
 
@@ -504,11 +511,7 @@ OutboxConfig read_outbox(const Section& s) {
     s.expect_only({"retry_initial_seconds", "retry_max_seconds", "max_attempts"});
     OutboxConfig c;
     c.max_attempts = int(s.integer("max_attempts", c.max_attempts, 0, kMaxCount));
-    c.retry_initial_seconds = int(s.integer("retry_initial_seconds", c.retry_initial_seconds, 1, kMaxSeconds));
-    c.retry_max_seconds = int(s.integer("retry_max_seconds", c.retry_max_seconds, 1, kMaxSeconds));
-    if (c.retry_max_seconds < c.retry_initial_seconds)
-        fail(s.origin(), s.key("retry_max_seconds"), s.node("retry_max_seconds"),
-             "must be at least retry_initial_seconds (" + std::to_string(c.retry_initial_seconds) + ")");
+    read_backoff(s, "retry_", c.retry_initial_seconds, c.retry_max_seconds);
     return c;
 }
 
