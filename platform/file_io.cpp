@@ -10,23 +10,13 @@
 #include <filesystem>
 
 #include "pipeline/error.hpp"
+#include "platform/scoped_fd.hpp"
 #include "platform/storage_files.hpp"
 
 namespace scalestain {
-namespace {
-
-// Closes a descriptor on scope exit; errors on close after a successful fsync carry no new information.
-struct Fd {
-    int fd = -1;
-    ~Fd() {
-        if (fd >= 0) ::close(fd);
-    }
-};
-
-}  // namespace
 
 std::vector<std::uint8_t> read_file(const std::string& path) {
-    Fd f{::open(path.c_str(), O_RDONLY | O_CLOEXEC)};
+    ScopedFd f{::open(path.c_str(), O_RDONLY | O_CLOEXEC)};
     if (f.fd < 0) throw_errno("cannot open", path, errno);
     std::vector<std::uint8_t> bytes;
     std::uint8_t chunk[1 << 16];
@@ -52,7 +42,7 @@ void write_file_atomic(const std::string& path, std::span<const std::uint8_t> by
     std::vector<char> templ(dir_name.size() + file_name.size() + 16);
     std::snprintf(templ.data(), templ.size(), "%s/.%s.XXXXXX", dir_name.c_str(), file_name.c_str());
     std::string tmp(templ.data());
-    Fd f{::mkostemp(tmp.data(), O_CLOEXEC)};
+    ScopedFd f{::mkostemp(tmp.data(), O_CLOEXEC)};
     if (f.fd < 0) throw_errno("cannot create a temporary file in", dir.string(), errno);
     auto fail = [&](const char* what) {
         const int err = errno;
@@ -72,7 +62,7 @@ void write_file_atomic(const std::string& path, std::span<const std::uint8_t> by
     if (::fsync(f.fd) != 0) fail("cannot flush");
     if (::rename(tmp.c_str(), path.c_str()) != 0) fail("cannot rename into");
     // The rename is durable only once the folder itself is flushed.
-    Fd d{::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)};
+    ScopedFd d{::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)};
     if (d.fd >= 0) ::fsync(d.fd);
 }
 

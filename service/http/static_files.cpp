@@ -8,6 +8,8 @@
 #include <cctype>
 #include <cerrno>
 
+#include "platform/scoped_fd.hpp"
+
 namespace scalestain {
 namespace {
 
@@ -17,14 +19,6 @@ bool is_safe_name(const std::string& name) {
                        [](unsigned char c) { return std::isalnum(c) != 0 || c == '.' || c == '_' || c == '-'; });
 }
 
-// A descriptor closed when it goes out of scope.
-struct Fd {
-    int fd = -1;
-    ~Fd() {
-        if (fd >= 0) ::close(fd);
-    }
-};
-
 // Responses name the file asked for, never where the folder is on the server.
 HttpResponse not_found(const std::string& name) { return HttpResponse::text(404, "no such file: " + name + "\n"); }
 
@@ -33,11 +27,11 @@ HttpResponse serve_file(const HttpRequest& request, const std::string& folder, c
     // The folder as configured (it may itself be a link, set by the operator); the file then relative to it,
     // never through a symbolic link (O_NOFOLLOW), even one that stays inside: the bundle holds none, and a
     // link is how a file from elsewhere would be served. O_NONBLOCK: opening a FIFO does not wait for a writer.
-    const Fd dir{::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)};
+    const ScopedFd dir{::open(folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC)};
     if (dir.fd < 0)
         return HttpResponse::text(
             404, "no such file: " + name + " (the viewer is not installed: deploy/install-deps.sh bundles it)\n");
-    const Fd file{::openat(dir.fd, name.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC)};
+    const ScopedFd file{::openat(dir.fd, name.c_str(), O_RDONLY | O_NOFOLLOW | O_NONBLOCK | O_CLOEXEC)};
     struct stat info {};
     if (file.fd < 0 || ::fstat(file.fd, &info) != 0 || !S_ISREG(info.st_mode)) return not_found(name);
     const std::string etag = "\"" + std::to_string(info.st_size) + "-" + std::to_string(info.st_mtim.tv_sec) + "." +
