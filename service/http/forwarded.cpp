@@ -32,6 +32,10 @@ std::vector<std::string_view> list_elements(std::string_view value) {
     }
 }
 
+bool in_any(const std::vector<AddressRange>& ranges, const AddressRange& address) {
+    return std::any_of(ranges.begin(), ranges.end(), [&](const AddressRange& r) { return contains(r, address); });
+}
+
 const std::string* header_of(const HttpRequest& request, const char* name) {
     const auto it = request.headers.find(name);
     return it == request.headers.end() ? nullptr : &it->second;
@@ -177,10 +181,7 @@ ForwardedPolicy::ForwardedPolicy(const std::vector<std::string>& trusted_proxies
 
 bool ForwardedPolicy::trusted(std::string_view address) const {
     const auto a = parse_address(address);
-    if (!a) return false;
-    for (const AddressRange& r : trusted_)
-        if (contains(r, *a)) return true;
-    return false;
+    return a && in_any(trusted_, *a);
 }
 
 void ForwardedPolicy::apply(HttpRequest& request) const {
@@ -196,9 +197,7 @@ void ForwardedPolicy::apply(HttpRequest& request) const {
                 const auto address = forwarded_address(*hop);
                 if (!address) break;  // garbage: the client stays the last hop known
                 request.client = address_text(*address);
-                bool proxy = false;
-                for (const AddressRange& r : trusted_) proxy = proxy || contains(r, *address);
-                if (!proxy) break;
+                if (!in_any(trusted_, *address)) break;
             }
         }
         // The leftmost element: the scheme the client used with the first proxy.
