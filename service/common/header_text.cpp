@@ -15,4 +15,14 @@ std::string_view trim_header_space(std::string_view s) {
     return s;
 }
 
+std::vector<std::string_view> header_list_elements(std::string_view value) {
+    std::vector<std::string_view> out;
+    while (true) {
+        const auto comma = value.find(',');
+        out.push_back(trim_header_space(value.substr(0, comma)));
+        if (comma == std::string_view::npos) return out;
+        value.remove_prefix(comma + 1);
+    }
+}
+
 }  // namespace scalestain

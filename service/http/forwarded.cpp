@@ -21,17 +21,6 @@ bool digits_only(std::string_view s) {
     return true;
 }
 
-// The header's comma-separated elements, trimmed (several fields of one name arrive joined by ", ").
-std::vector<std::string_view> list_elements(std::string_view value) {
-    std::vector<std::string_view> out;
-    while (true) {
-        const auto comma = value.find(',');
-        out.push_back(trim_header_space(value.substr(0, comma)));
-        if (comma == std::string_view::npos) return out;
-        value.remove_prefix(comma + 1);
-    }
-}
-
 bool in_any(const std::vector<AddressRange>& ranges, const AddressRange& address) {
     return std::any_of(ranges.begin(), ranges.end(), [&](const AddressRange& r) { return contains(r, address); });
 }
@@ -192,7 +181,7 @@ void ForwardedPolicy::apply(HttpRequest& request) const {
     std::string host = host_field ? *host_field : std::string();
     if (from_proxy) {
         if (const std::string* chain = header_of(request, "x-forwarded-for")) {
-            const std::vector<std::string_view> hops = list_elements(*chain);
+            const std::vector<std::string_view> hops = header_list_elements(*chain);
             for (auto hop = hops.rbegin(); hop != hops.rend(); ++hop) {
                 const auto address = forwarded_address(*hop);
                 if (!address) break;  // garbage: the client stays the last hop known
@@ -202,11 +191,11 @@ void ForwardedPolicy::apply(HttpRequest& request) const {
         }
         // The leftmost element: the scheme the client used with the first proxy.
         if (const std::string* proto = header_of(request, "x-forwarded-proto")) {
-            const std::string first = ascii_lower(list_elements(*proto).front());
+            const std::string first = ascii_lower(header_list_elements(*proto).front());
             if (first == "http" || first == "https") scheme = first;
         }
         if (const std::string* forwarded_host = header_of(request, "x-forwarded-host")) {
-            const std::string_view first = list_elements(*forwarded_host).front();
+            const std::string_view first = header_list_elements(*forwarded_host).front();
             if (valid_host_and_port(first)) host = std::string(first);
         }
     }

@@ -21,14 +21,9 @@ std::vector<std::string> transfer_codings(const http::request_header<>& header) 
     std::vector<std::string> codings;
     for (const auto& field : header) {
         if (field.name() != http::field::transfer_encoding) continue;
-        std::string_view list(field.value().data(), field.value().size());
-        while (true) {
-            const auto comma = list.find(',');
-            const std::string_view element = trim_header_space(list.substr(0, comma));
+        for (const std::string_view element :
+             header_list_elements(std::string_view(field.value().data(), field.value().size())))
             if (!element.empty()) codings.push_back(ascii_lower(element));
-            if (comma == std::string_view::npos) break;
-            list.remove_prefix(comma + 1);
-        }
     }
     return codings;
 }
