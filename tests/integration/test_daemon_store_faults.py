@@ -154,42 +154,59 @@ def wait_fault_cleared(daemon, series):
 
 
 def part_d_read_only_folder(args, procs, work):
+    import copy
     import glob
     import pwd
+    import shutil
+    import tempfile
     nobody = pwd.getpwnam("nobody")
     slide = lib.synth(args.cli, os.path.join(work, "d-slide"), 4096, 4096, "--seed", "6", "--tile", "512")
     series = str(lib.read(slide[0], pixels=False).SeriesInstanceUID)
-    storage = lib.fresh_dir(os.path.join(work, "d-storage"))
-    os.chown(storage, nobody.pw_uid, nobody.pw_gid)
+    # The checkout may lie in a folder only root can enter (a mktemp -d clone): nobody's daemon runs from a
+    # copy of the binary, with its storage, in a folder of its own that nobody can reach.
+    home = tempfile.mkdtemp(prefix="scalestain-nobody-")
+    os.chmod(home, 0o711)
+    try:
+        as_nobody_args = copy.copy(args)
+        as_nobody_args.daemon = os.path.join(home, "scalestaind")
+        shutil.copy2(args.daemon, as_nobody_args.daemon)
+        os.chmod(as_nobody_args.daemon, 0o755)
+        storage = os.path.join(home, "d-storage")
+        os.mkdir(storage)
+        os.chown(storage, nobody.pw_uid, nobody.pw_gid)
 
-    def as_nobody():
-        os.setgroups([])
-        os.setgid(nobody.pw_gid)
-        os.setuid(nobody.pw_uid)
-    daemon = lib.Daemon(args, procs, storage, preexec_fn=as_nobody,
-                        settings=["jobs.stable_seconds=1", "jobs.threads_per_job=1", "jobs.max_attempts=1",
-                                  "jobs.strip_delay_ms=200", "jobs.fault_retry_initial_seconds=1",
-                                  "jobs.fault_retry_max_seconds=2"])
-    lib.storescu(daemon.dicom_port, slide)
-    staging = os.path.join(storage, "tmp", "job-*")
+        def as_nobody():
+            os.setgroups([])
+            os.setgid(nobody.pw_gid)
+            os.setuid(nobody.pw_uid)
+            os.chdir(home)
+        daemon = lib.Daemon(as_nobody_args, procs, storage, preexec_fn=as_nobody,
+                            settings=["jobs.stable_seconds=1", "jobs.threads_per_job=1", "jobs.max_attempts=1",
+                                      "jobs.strip_delay_ms=200", "jobs.fault_retry_initial_seconds=1",
+                                      "jobs.fault_retry_max_seconds=2"])
+        lib.storescu(daemon.dicom_port, slide)
+        staging = os.path.join(storage, "tmp", "job-*")
 
-    def output_folders():
-        """The job's staging folder and the folders in it (a folder per pyramid), once there are some."""
-        inner = [d for d in glob.glob(os.path.join(staging, "*")) if os.path.isdir(d)]
-        return glob.glob(staging) + inner if inner else None
-    # Read-only, the staging folder included: a retry can neither clear it nor write in it.
-    for folder in lib.wait_until(output_folders, JOB_TIMEOUT, "the job's derived-output folders", log=daemon):
-        os.chmod(folder, 0o555)
-    job, reason = wait_storage_fault(daemon, series, 2)
-    if "Permission denied" not in reason:
-        lib.fail(f"the storage fault's reason does not say 'Permission denied': {reason}")
-    print(f"(d) during the fault: job {job['state']} with {job['raw']['attempts']} attempt(s); /readyz: {reason}")
-    for folder in output_folders():
-        os.chmod(folder, 0o755)
-    retries = wait_fault_cleared(daemon, series)
-    if daemon.stop() != 0:
-        lib.fail("scalestaind did not exit 0 after SIGTERM")
-    print(f"(d) after the fault: job done with 1 attempt after {retries:.0f} postponed run(s), /readyz ready")
+        def output_folders():
+            """The job's staging folder and the folders in it (a folder per pyramid), once there are some."""
+            inner = [d for d in glob.glob(os.path.join(staging, "*")) if os.path.isdir(d)]
+            return glob.glob(staging) + inner if inner else None
+        # Read-only, the staging folder included: a retry can neither clear it nor write in it.
+        for folder in lib.wait_until(output_folders, JOB_TIMEOUT, "the job's derived-output folders", log=daemon):
+            os.chmod(folder, 0o555)
+        job, reason = wait_storage_fault(daemon, series, 2)
+        if "Permission denied" not in reason:
+            lib.fail(f"the storage fault's reason does not say 'Permission denied': {reason}")
+        print(f"(d) during the fault: job {job['state']} with {job['raw']['attempts']} attempt(s); /readyz: {reason}")
+        for folder in output_folders():
+            os.chmod(folder, 0o755)
+        retries = wait_fault_cleared(daemon, series)
+        if daemon.stop() != 0:
+            lib.fail("scalestaind did not exit 0 after SIGTERM")
+        print(f"(d) after the fault: job done with 1 attempt after {retries:.0f} postponed run(s), /readyz ready")
+    finally:
+        procs.kill_all()  # nobody's daemon, before its folder goes
+        shutil.rmtree(home, ignore_errors=True)
 
 
 def open_idle_association(port, called_ae):
