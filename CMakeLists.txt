@@ -59,12 +59,10 @@ function(scalestain_module name folder)
   target_link_libraries(${name} PUBLIC ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE})
 endfunction()
 
-# Dependencies point one way: service -> convert -> dicom -> platform -> pipeline (platform: files and
-# digests; pipeline: pixels and the error type every layer throws).
+# Dependencies point one way: service -> dicom -> pipeline, and inside pipeline codecs -> pixels -> base (the
+# error type every layer throws, the thread pool, files and digests).
 add_subdirectory(pipeline)
-add_subdirectory(platform)
 add_subdirectory(dicom)
-add_subdirectory(convert)
 add_subdirectory(service)
 
 # Installing (cmake --install) and the Debian package (cmake --build build --target package).

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

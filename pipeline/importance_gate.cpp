@@ -5,7 +5,7 @@
 #include <cstring>
 #include <vector>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -24,7 +24,7 @@
 #include "pipeline/deconvolver.hpp"
 #include "pipeline/image.hpp"
 #include "pipeline/pyramid_builder.hpp"
-#include "pipeline/thread_pool.hpp"
+#include "pipeline/base/thread_pool.hpp"
 
 namespace scalestain {
 

@@ -16,7 +16,7 @@
 
 #include "pipeline/image.hpp"
 #include "pipeline/sensitivity_plan.hpp"
-#include "pipeline/thread_pool.hpp"
+#include "pipeline/base/thread_pool.hpp"
 
 namespace scalestain {
 

@@ -5,7 +5,7 @@
 #include <numeric>
 #include <string>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/subsample.hpp"
 
 namespace scalestain {

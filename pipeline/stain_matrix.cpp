@@ -4,7 +4,7 @@
 #include <cmath>
 #include <utility>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -4,7 +4,7 @@
 #include <cstdint>
 #include <string>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 #ifdef __SSE2__
 #include <emmintrin.h>

@@ -1,4 +1,8 @@
 # Daemon and CLI wiring, one library per stage of the daemon's flow:
+#   convert/  slide conversion, used by the CLI and the daemon alike: a WSI series in, its Scale Stain derived
+#             series (and the blended preview) out
+#   synth/    synthetic IHC slides with their ground truth, written as a scanner would (`scalestain synth`,
+#             tests and benchmarks; the daemon does not link it)
 #   common/   errors to statuses, logging, metrics, JSON text, SQLite and the index database
 #   store/    the durable instance store, its layout on disk, recovery and the catalog of what it holds
 #   jobs/     intake (store, then schedule), the job queue, the scheduler, processing rules, the workers
@@ -14,10 +18,12 @@ find_package(Boost 1.74 REQUIRED)
 find_package(OpenSSL REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 
+scalestain_module(scalestain_convert service/convert PUBLIC scalestain_dicom)
+scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert)
 scalestain_module(scalestain_service_common service/common
-  PUBLIC scalestain_pipeline scalestain_platform Threads::Threads PRIVATE SQLite::SQLite3)
+  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3)
 scalestain_module(scalestain_service_store service/store
-  PUBLIC scalestain_service_common scalestain_platform scalestain_dicom_core)
+  PUBLIC scalestain_service_common scalestain_dicom_core)
 scalestain_module(scalestain_service_forward service/forward
   PUBLIC scalestain_service_common scalestain_dicom_net)
 scalestain_module(scalestain_service_jobs service/jobs
@@ -38,7 +44,7 @@ target_compile_definitions(scalestain_service_daemon PUBLIC
 
 file(GLOB CLI_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/service/cli/*.cpp)
 add_executable(scalestain ${CLI_SOURCES})
-target_link_libraries(scalestain PRIVATE scalestain_convert scalestain_service_common scalestain_service_http)
+target_link_libraries(scalestain PRIVATE scalestain_synth scalestain_service_common scalestain_service_http)
 
 add_executable(scalestaind ${PROJECT_SOURCE_DIR}/service/daemon/main.cpp)
 target_link_libraries(scalestaind PRIVATE scalestain_service_daemon)

@@ -14,7 +14,7 @@
 #include <dcmtk/dcmdata/dctagkey.h>
 #include <dcmtk/ofstd/ofcond.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain::dcmtk {
 

@@ -15,8 +15,8 @@
 #include <dcmtk/dcmdata/dctag.h>
 
 #include "dicom/core/dcmtk_util.hpp"
-#include "pipeline/error.hpp"
-#include "platform/json_quote.hpp"
+#include "pipeline/base/error.hpp"
+#include "pipeline/base/json_quote.hpp"
 
 namespace scalestain {
 namespace {

@@ -9,7 +9,7 @@
 #include <dcmtk/dcmdata/dcxfer.h>
 
 #include "dicom/core/dcmtk_util.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -12,7 +12,7 @@
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/core/file_header.hpp"
 #include "dicom/core/stain_metadata_item.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 
-#include "platform/sha256.hpp"
+#include "pipeline/base/sha256.hpp"
 
 namespace scalestain {
 

@@ -2,7 +2,7 @@
 // Series, SOP Instance, Pyramid and Concatenation UIDs, so that a re-run replaces instances instead of
 // duplicating them. A UID here is "2.25." followed by the decimal value of a 128-bit UUID (ISO/IEC 9834-8,
 // PS3.5 B.2) whose bits come from SHA-256 of the inputs, marked as a version 8 (custom) RFC 9562 UUID.
-// Every function is pure and thread-safe. The hash is platform/sha256.hpp's.
+// Every function is pure and thread-safe. The hash is pipeline/base/sha256.hpp's.
 #pragma once
 
 #include <initializer_list>

@@ -29,7 +29,7 @@
 #include "dicom/net/detail/association_scp.hpp"
 #include "dicom/net/detail/tls_layer.hpp"
 #include "dicom/core/dcmtk_util.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -37,7 +37,7 @@
 #include <vector>
 
 #include "dicom/net/query_types.hpp"
-#include "platform/tls_settings.hpp"
+#include "pipeline/base/tls_settings.hpp"
 
 namespace scalestain {
 

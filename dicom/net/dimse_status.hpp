@@ -7,7 +7,7 @@
 #include <string_view>
 
 #include "dicom/core/invalid_instance.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -5,7 +5,7 @@
 #include <map>
 
 #include "dicom/core/transfer_syntax.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -6,7 +6,7 @@
 
 #include <dcmtk/dcmdata/dcdeftag.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -20,8 +20,8 @@
 #include "dicom/read/detail/frame_decode.hpp"
 #include "dicom/read/jpeg_colour_rule.hpp"
 #include "dicom/core/transfer_syntax.hpp"
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -19,9 +19,9 @@
 #include "dicom/read/fragment_index.hpp"
 #include "dicom/read/fragment_reader.hpp"
 #include "dicom/read/jpeg_colour_rule.hpp"
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

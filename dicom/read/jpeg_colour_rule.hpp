@@ -7,7 +7,7 @@
 #include <span>
 #include <string_view>
 
-#include "pipeline/codec_jpeg.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
 
 namespace scalestain {
 

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "dicom/core/wsi_level.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

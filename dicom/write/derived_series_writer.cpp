@@ -11,8 +11,8 @@
 #include "dicom/write/detail/pixel_data_stream.hpp"
 #include "dicom/write/detail/series_spec_checks.hpp"
 #include "dicom/core/uid_generator.hpp"
-#include "pipeline/codec_rle.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_rle.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -16,10 +16,10 @@
 
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/write/detail/wsi_dataset_common.hpp"
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/codec_rle.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/codecs/codec_rle.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

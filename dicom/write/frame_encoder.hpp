@@ -35,7 +35,7 @@ enum class FrameCodec {
     Jpeg2000Lossless,  // JPEG 2000 Image Compression (Lossless Only)
     JpegLsLossless,    // JPEG-LS Lossless Image Compression
     JpegBaseline,      // JPEG Baseline (Process 1): lossy, at a chosen quality
-    RleLossless,       // RLE Lossless (PS3.5 Annex G): PackBits, pipeline/codec_rle.hpp
+    RleLossless,       // RLE Lossless (PS3.5 Annex G): PackBits, pipeline/codecs/codec_rle.hpp
 };
 
 // The codec of derived frames when none is chosen (see above).

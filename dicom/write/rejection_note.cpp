@@ -11,7 +11,7 @@
 #include "dicom/core/uid_generator.hpp"
 #include "dicom/write/detail/series_spec_checks.hpp"
 #include "dicom/write/detail/source_copy.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

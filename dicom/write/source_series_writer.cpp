@@ -13,9 +13,9 @@
 #include "dicom/write/detail/series_spec_checks.hpp"
 #include "dicom/write/detail/source_dataset.hpp"
 #include "dicom/core/uid_generator.hpp"
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -7,10 +7,10 @@
 
 #include "dicom/write/frame_encoder.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/cli/commands.hpp"
 #include "service/cli/stain_options.hpp"
-#include "convert/slide_converter.hpp"
+#include "service/convert/slide_converter.hpp"
 
 namespace scalestain::cli {
 namespace {

@@ -1,11 +1,11 @@
 // `scalestain deconvolve`: one image in, its 8-bit importance map out as PNG.
 #include <cstdio>
 
-#include "pipeline/codec_png.hpp"
-#include "pipeline/image_codec.hpp"
+#include "pipeline/codecs/codec_png.hpp"
+#include "pipeline/codecs/image_codec.hpp"
 #include "service/cli/commands.hpp"
 #include "service/cli/stain_options.hpp"
-#include "platform/file_io.hpp"
+#include "pipeline/base/file_io.hpp"
 
 namespace scalestain::cli {
 

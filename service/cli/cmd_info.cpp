@@ -9,7 +9,7 @@
 
 #include "dicom/core/stain_metadata.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/cli/command_line.hpp"
 #include "service/cli/commands.hpp"
 

@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <fstream>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/cli/command_line.hpp"
 #include "service/cli/commands.hpp"
 #include "service/common/error_status.hpp"

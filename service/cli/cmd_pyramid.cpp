@@ -4,13 +4,13 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "pipeline/codec_png.hpp"
-#include "pipeline/error.hpp"
-#include "pipeline/image_codec.hpp"
+#include "pipeline/codecs/codec_png.hpp"
+#include "pipeline/base/error.hpp"
+#include "pipeline/codecs/image_codec.hpp"
 #include "pipeline/subsample.hpp"
 #include "service/cli/commands.hpp"
 #include "service/cli/stain_options.hpp"
-#include "platform/file_io.hpp"
+#include "pipeline/base/file_io.hpp"
 
 namespace scalestain::cli {
 

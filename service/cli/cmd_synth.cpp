@@ -9,10 +9,10 @@
 #include <vector>
 
 #include "dicom/write/frame_encoder.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/cli/command_line.hpp"
 #include "service/cli/commands.hpp"
-#include "convert/synthetic_series.hpp"
+#include "service/synth/synthetic_series.hpp"
 
 namespace scalestain::cli {
 namespace {

@@ -3,7 +3,7 @@
 // file cannot use it. With --subject the line names a client certificate instead, and nothing is printed.
 #include <cstdio>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/cli/command_line.hpp"
 #include "service/cli/commands.hpp"
 #include "service/common/access_tokens.hpp"

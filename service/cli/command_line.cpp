@@ -3,7 +3,7 @@
 #include <charconv>
 #include <cmath>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain::cli {
 namespace {

@@ -4,7 +4,7 @@
 #include <exception>
 #include <string_view>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/cli/commands.hpp"
 #include "service/common/error_status.hpp"
 

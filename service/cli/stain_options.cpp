@@ -2,7 +2,7 @@
 
 #include <cstdio>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/stain_presets.hpp"
 
 namespace scalestain::cli {

@@ -8,9 +8,9 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "pipeline/error.hpp"
-#include "platform/file_io.hpp"
-#include "platform/random_bytes.hpp"
+#include "pipeline/base/error.hpp"
+#include "pipeline/base/file_io.hpp"
+#include "pipeline/base/random_bytes.hpp"
 
 namespace scalestain {
 

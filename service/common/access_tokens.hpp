@@ -13,7 +13,7 @@
 #include <string_view>
 #include <vector>
 
-#include "platform/sha256.hpp"
+#include "pipeline/base/sha256.hpp"
 
 namespace scalestain {
 

@@ -8,7 +8,7 @@
 #include <string_view>
 #include <unistd.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/log.hpp"
 
 namespace scalestain {

@@ -2,7 +2,7 @@
 // HTTP statuses as the daemon grows. Boundaries call these; nothing else invents statuses.
 #pragma once
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

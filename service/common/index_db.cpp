@@ -4,7 +4,7 @@
 #include <filesystem>
 #include <string_view>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -5,7 +5,7 @@
 #include <string>
 #include <string_view>
 
-#include "platform/json_quote.hpp"  // json_quote: the one JSON string spelling
+#include "pipeline/base/json_quote.hpp"  // json_quote: the one JSON string spelling
 
 namespace scalestain {
 

@@ -7,7 +7,7 @@
 #include <ctime>
 #include <mutex>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/json_text.hpp"
 
 namespace scalestain {

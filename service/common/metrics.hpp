@@ -14,7 +14,7 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -7,7 +7,7 @@
 #include <thread>
 #include <utility>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

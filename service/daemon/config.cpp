@@ -10,7 +10,7 @@
 #include <toml++/toml.h>
 
 #include "dicom/net/transfer_syntax_plan.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/stain_presets.hpp"
 #include "service/http/forwarded.hpp"
 
@@ -205,7 +205,7 @@ void check_stain(const Section& s, std::string_view stain_key, const std::string
     }
 }
 
-// The TLS keys of `s` (platform/tls_settings.hpp) over `fallback`: of a listener's [*.tls] table (`server`,
+// The TLS keys of `s` (pipeline/base/tls_settings.hpp) over `fallback`: of a listener's [*.tls] table (`server`,
 // with require_client_certificate), or of a destination with tls = true. A certificate needs its private
 // key and a key its certificate; a client always verifies its peer, so it needs trusted certificates. The
 // files themselves are read when the daemon starts, which names the file that fails.

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "platform/tls_settings.hpp"
+#include "pipeline/base/tls_settings.hpp"
 #include "service/common/log.hpp"
 #include "service/dimse/dicom_config.hpp"
 #include "service/forward/destination.hpp"

@@ -9,7 +9,7 @@
 #include <filesystem>
 #include <unistd.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "dicom/net/dicom_server.hpp"
 #include "dicom/net/store_scu.hpp"
 #include "service/dimse/dimse_services.hpp"

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/daemon/config.hpp"
 #include "service/daemon/daemon.hpp"
 #include "service/common/error_status.hpp"

@@ -3,7 +3,7 @@
 #include <memory>
 #include <optional>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/audit.hpp"
 #include "service/common/error_status.hpp"
 #include "service/dicomweb/detail/frame_cache.hpp"

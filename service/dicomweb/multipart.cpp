@@ -4,7 +4,7 @@
 #include <cctype>
 #include <cstdlib>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/header_text.hpp"
 #include "service/dicomweb/multipart_stream.hpp"
 

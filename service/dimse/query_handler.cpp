@@ -6,7 +6,7 @@
 #include <unordered_map>
 #include <utility>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/audit.hpp"
 #include "service/common/glob_match.hpp"
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "platform/tls_settings.hpp"
+#include "pipeline/base/tls_settings.hpp"
 
 namespace scalestain {
 

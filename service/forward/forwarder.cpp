@@ -1,6 +1,6 @@
 #include "service/forward/forwarder.hpp"
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/log.hpp"
 #include "service/common/metrics.hpp"
 

@@ -4,7 +4,7 @@
 #include <map>
 #include <set>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/index_db.hpp"
 
 namespace scalestain {

@@ -7,7 +7,7 @@
 #include <charconv>
 #include <cstring>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/header_text.hpp"
 
 namespace scalestain {

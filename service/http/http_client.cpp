@@ -9,7 +9,7 @@
 #include <boost/beast/version.hpp>
 #include <openssl/ssl.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -18,7 +18,7 @@
 #include <type_traits>
 #include <unordered_map>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/header_text.hpp"
 #include "service/common/json_text.hpp"

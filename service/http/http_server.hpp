@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "platform/tls_settings.hpp"
+#include "pipeline/base/tls_settings.hpp"
 #include "service/common/metrics.hpp"
 
 namespace scalestain {

@@ -2,7 +2,7 @@
 
 #include <charconv>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/audit.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/json_text.hpp"

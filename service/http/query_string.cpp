@@ -1,6 +1,6 @@
 #include "service/http/query_string.hpp"
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

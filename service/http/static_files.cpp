@@ -8,7 +8,7 @@
 #include <cctype>
 #include <cerrno>
 
-#include "platform/scoped_fd.hpp"
+#include "pipeline/base/scoped_fd.hpp"
 
 namespace scalestain {
 namespace {

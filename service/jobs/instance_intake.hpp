@@ -7,7 +7,7 @@
 #include <string>
 
 #include "dicom/core/instance_header.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/instance_records.hpp"
 
 namespace scalestain {

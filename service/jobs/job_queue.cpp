@@ -2,7 +2,7 @@
 
 #include <array>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/index_db.hpp"
 
 namespace scalestain {

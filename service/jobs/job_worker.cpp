@@ -9,14 +9,14 @@
 
 #include "dicom/read/wsi_series_reader.hpp"
 #include "dicom/write/rejection_note.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/instance_intake.hpp"
 #include "service/store/instance_store.hpp"
 #include "service/common/log.hpp"
 #include "service/common/metrics.hpp"
 #include "service/forward/outbox.hpp"
-#include "convert/slide_converter.hpp"
+#include "service/convert/slide_converter.hpp"
 #include "service/store/storage_layout.hpp"
 
 namespace scalestain {

@@ -21,7 +21,7 @@
 #include <thread>
 #include <vector>
 
-#include "convert/conversion_params.hpp"
+#include "service/convert/conversion_params.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/jobs/storage_faults.hpp"
 

@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "convert/conversion_params.hpp"
+#include "service/convert/conversion_params.hpp"
 
 namespace scalestain {
 

@@ -4,7 +4,7 @@
 #include <optional>
 
 #include "dicom/core/instance_header.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/jobs/job_worker.hpp"

@@ -5,7 +5,7 @@
 #include <fstream>
 #include <vector>
 
-#include "platform/storage_files.hpp"
+#include "pipeline/base/storage_files.hpp"
 
 namespace scalestain {
 namespace {

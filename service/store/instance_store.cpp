@@ -9,7 +9,7 @@
 #include <optional>
 #include <utility>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/index_db.hpp"
 #include "service/store/data_set_bytes.hpp"
 #include "service/store/storage_layout.hpp"

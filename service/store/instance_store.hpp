@@ -15,7 +15,7 @@
 
 #include "service/store/instance_records.hpp"
 #include "service/common/sqlite.hpp"
-#include "platform/storage_files.hpp"
+#include "pipeline/base/storage_files.hpp"
 
 namespace scalestain {
 

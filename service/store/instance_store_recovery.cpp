@@ -13,7 +13,7 @@
 #include <set>
 #include <system_error>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/log.hpp"
 #include "service/store/instance_store.hpp"
 #include "service/store/storage_layout.hpp"

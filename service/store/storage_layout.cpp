@@ -1,6 +1,6 @@
 #include "service/store/storage_layout.hpp"
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

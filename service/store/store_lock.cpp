@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <system_error>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -13,9 +13,9 @@
 #include <stdexcept>
 #include <vector>
 
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/codec_png.hpp"
-#include "pipeline/codec_rle.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/codecs/codec_png.hpp"
+#include "pipeline/codecs/codec_rle.hpp"
 #include "pipeline/deconvolver.hpp"
 #include "pipeline/stain_presets.hpp"
 

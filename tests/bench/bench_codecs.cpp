@@ -13,9 +13,9 @@
 #include <iterator>
 #include <vector>
 
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/codec_png.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/codecs/codec_png.hpp"
 #include "pipeline/deconvolver.hpp"
 #include "pipeline/stain_presets.hpp"
 

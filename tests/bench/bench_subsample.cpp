@@ -6,7 +6,7 @@
 
 #include "pipeline/pyramid_builder.hpp"
 #include "pipeline/subsample.hpp"
-#include "pipeline/thread_pool.hpp"
+#include "pipeline/base/thread_pool.hpp"
 
 namespace scalestain {
 namespace {

@@ -4,7 +4,7 @@
 
 #include <cstdint>
 
-#include "pipeline/synthetic_slide.hpp"
+#include "service/synth/synthetic_slide.hpp"
 
 namespace {
 

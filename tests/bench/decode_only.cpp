@@ -16,13 +16,13 @@
 #include <vector>
 
 #include "dicom/read/frame_source.hpp"
-#include "convert/slide_converter.hpp"
+#include "service/convert/slide_converter.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
 #include "pipeline/deconvolver.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/importance_gate.hpp"
 #include "pipeline/stain_presets.hpp"
-#include "pipeline/thread_pool.hpp"
+#include "pipeline/base/thread_pool.hpp"
 
 using namespace scalestain;
 

@@ -5,9 +5,9 @@
 
 #include "dicom/read/detail/frame_decode.hpp"
 #include "fuzz_target.hpp"
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/codec_rle.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/codecs/codec_rle.hpp"
+#include "pipeline/base/error.hpp"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
     using namespace scalestain;

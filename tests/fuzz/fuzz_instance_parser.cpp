@@ -9,7 +9,7 @@
 #include "dicom/core/instance_header.hpp"
 #include "dicom/read/detail/instance_description.hpp"
 #include "fuzz_target.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace {
 

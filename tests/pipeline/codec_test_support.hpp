@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "error_code.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain::codec_test {
 

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "error_code.hpp"
 
 namespace scalestain {

@@ -10,7 +10,7 @@
 #include <string>
 
 #include "pipeline/deconvolver_simd.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/importance_gate.hpp"
 #include "pipeline/stain_presets.hpp"
 #include "error_code.hpp"

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "naive_pyramid.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

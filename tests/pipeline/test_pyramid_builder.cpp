@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "naive_pyramid.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/pyramid_builder.hpp"
 #include "error_code.hpp"
 

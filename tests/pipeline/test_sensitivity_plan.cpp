@@ -5,7 +5,7 @@
 
 #include <vector>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/sensitivity_plan.hpp"
 #include "error_code.hpp"
 

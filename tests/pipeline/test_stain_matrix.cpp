@@ -6,7 +6,7 @@
 #include <string>
 
 #include "error_code.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

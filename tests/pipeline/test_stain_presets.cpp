@@ -5,7 +5,7 @@
 #include <cmath>
 #include <string>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "error_code.hpp"
 
 namespace scalestain {

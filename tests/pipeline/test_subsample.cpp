@@ -6,7 +6,7 @@
 #include <vector>
 
 #include "naive_pyramid.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "pipeline/subsample.hpp"
 #include "error_code.hpp"
 

@@ -1,11 +1,13 @@
 #!/usr/bin/env bash
 # Fails when a file includes a header its module may not depend on. The layers point one way:
-#   service -> convert -> dicom -> platform -> pipeline (platform: files, durability, digests).
+#   service -> dicom -> pipeline; inside pipeline/, codecs -> pixels (pipeline/ itself) -> base (the error type,
+#   the thread pool, files, durability, digests); inside service/, convert/ is what jobs/, daemon/ and cli/ share
+#   and synth/ (the synthetic slides) is for cli/ and the tests only: the daemon never links it.
 # Inside a layer, each folder is a module, and the table below lists the modules each one may include.
 # Beyond the table:
 #   - headers in a folder named detail/ are private to the module that holds that folder, and headers that
 #     include DCMTK are private to dicom/;
-#   - only dicom/ includes DCMTK; only pipeline/ includes the codec libraries; only service/common/ includes
+#   - only dicom/ includes DCMTK; only pipeline/codecs/ includes the codec libraries; only service/common/ includes
 #     SQLite; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
 #     dicom/net/ and service/.
 # Usage: check_module_boundaries.sh REPOSITORY_ROOT
@@ -14,27 +16,31 @@ root=${1:?usage: check_module_boundaries.sh REPOSITORY_ROOT}
 cd "$root" || exit 2
 
 declare -A allowed=(
-  [pipeline]="pipeline"
-  [dicom/core]="pipeline platform dicom/core"
-  [dicom/read]="pipeline platform dicom/core dicom/read"
-  [dicom/write]="pipeline platform dicom/core dicom/write"
-  [dicom/net]="pipeline platform dicom/core dicom/net"
-  [platform]="pipeline platform"
-  [convert]="pipeline dicom/core dicom/read dicom/write platform convert"
-  [service/common]="pipeline platform service/common"
-  [service/store]="pipeline dicom/core platform service/common service/store"
-  [service/forward]="pipeline platform dicom/core dicom/net service/common service/forward"
-  [service/jobs]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/store service/forward service/jobs"
-  [service/dimse]="pipeline platform dicom/core dicom/net service/common service/store service/forward service/jobs service/dimse"
-  [service/http]="pipeline platform dicom/core service/common service/store service/forward service/jobs service/http"
-  [service/dicomweb]="pipeline platform dicom/core dicom/read dicom/net service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb"
-  [service/daemon]="pipeline dicom/core dicom/net dicom/write platform convert service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb service/daemon"
-  [service/cli]="pipeline dicom/core dicom/read dicom/write platform convert service/common service/http service/cli"
+  [pipeline/base]="pipeline/base"
+  [pipeline]="pipeline/base pipeline"
+  [pipeline/codecs]="pipeline/base pipeline pipeline/codecs"
+  [dicom/core]="pipeline/base pipeline pipeline/codecs dicom/core"
+  [dicom/read]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read"
+  [dicom/write]="pipeline/base pipeline pipeline/codecs dicom/core dicom/write"
+  [dicom/net]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net"
+  [service/convert]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert"
+  [service/synth]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert service/synth"
+  [service/common]="pipeline/base pipeline pipeline/codecs service/common"
+  [service/store]="pipeline/base pipeline pipeline/codecs dicom/core service/common service/store"
+  [service/forward]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net service/common service/forward"
+  [service/jobs]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert service/common service/store service/forward service/jobs"
+  [service/dimse]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net service/common service/store service/forward service/jobs service/dimse"
+  [service/http]="pipeline/base pipeline pipeline/codecs dicom/core service/common service/store service/forward service/jobs service/http"
+  [service/dicomweb]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/net service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb"
+  [service/daemon]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net dicom/write service/convert service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb service/daemon"
+  [service/cli]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert service/synth service/common service/http service/cli"
 )
 
-module_of() {  # the module a path belongs to: the first two folders under dicom/ and service/, else the first
+module_of() {  # the module a path belongs to: the first two folders under dicom/, service/ and pipeline/ (but
+  # pipeline/detail/ is pipeline's own), else the first
   case $1 in
-    dicom/*/* | service/*/*) echo "${1%%/*}/$(cut -d/ -f2 <<<"$1")" ;;
+    pipeline/detail/*) echo pipeline ;;
+    dicom/*/* | service/*/* | pipeline/*/*) echo "${1%%/*}/$(cut -d/ -f2 <<<"$1")" ;;
     *) echo "${1%%/*}" ;;
   esac
 }
@@ -55,7 +61,7 @@ while IFS= read -r file; do
     case $header in
       dcmtk/*) [[ $mod == dicom/* ]] || fail "$file:$lineno: DCMTK ($header) belongs in dicom/" ;;
       turbojpeg.h | jpeglib.h | openjpeg.h | png.h)
-        [[ $mod == pipeline ]] || fail "$file:$lineno: codec library ($header) belongs in pipeline/" ;;
+        [[ $mod == pipeline/codecs ]] || fail "$file:$lineno: codec library ($header) belongs in pipeline/codecs/" ;;
       sqlite3.h) [[ $mod == service/common ]] || fail "$file:$lineno: SQLite belongs in service/common/" ;;
       boost/beast* | boost/asio*)
         [[ $mod == service/http || $mod == service/daemon ]] ||
@@ -73,7 +79,7 @@ while IFS= read -r file; do
       fail "$file:$lineno: $mod may not include $header (module $target)"
     fi
   done < <(grep -nE '^[[:space:]]*#include' "$file")
-done < <(find pipeline dicom platform convert service -name '*.[ch]pp' -not -path '*/node_modules/*' | sort)
+done < <(find pipeline dicom service -name '*.[ch]pp' -not -path '*/node_modules/*' | sort)
 
 if ((failures > 0)); then
   echo "$failures include(s) cross a module boundary"

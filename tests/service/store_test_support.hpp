@@ -13,7 +13,7 @@
 #include <sstream>
 #include <string>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/instance_records.hpp"
 #include "error_code.hpp"
 #include "temp_dir.hpp"

@@ -7,7 +7,7 @@
 
 #include <string>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain::test {
 

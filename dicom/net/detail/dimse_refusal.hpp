@@ -12,7 +12,7 @@
 #include <dcmtk/dcmdata/dcdatset.h>
 
 #include "dicom/net/dimse_status.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -7,7 +7,7 @@
 #include <dcmtk/dcmdata/dcvr.h>
 
 #include "dicom/core/dcmtk_util.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

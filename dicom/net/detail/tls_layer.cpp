@@ -11,7 +11,7 @@
 #include <dcmtk/dcmdata/dcerror.h>
 #include <dcmtk/dcmtls/tlsciphr.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

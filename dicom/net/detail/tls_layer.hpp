@@ -9,7 +9,7 @@
 #include <dcmtk/dcmtls/tlslayer.h>
 #include <dcmtk/ofstd/ofcond.h>
 
-#include "platform/tls_settings.hpp"
+#include "pipeline/base/tls_settings.hpp"
 
 namespace scalestain {
 

@@ -12,8 +12,8 @@
 
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/core/transfer_syntax.hpp"
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

@@ -13,7 +13,7 @@ namespace scalestain {
 
 // The file at `path` with its data set in uncompressed `target` (Explicit or Implicit VR Little Endian),
 // ready to be written or sent in that syntax. RLE, JPEG and JPEG-LS are decoded by DCMTK's registered
-// decoders; JPEG 2000, which Debian's DCMTK cannot decode, frame by frame by pipeline/codec_j2k (8-bit gray
+// decoders; JPEG 2000, which Debian's DCMTK cannot decode, frame by frame by pipeline/codecs/codec_j2k (8-bit gray
 // or RGB frames only). The whole data set is held in memory. Throws Error(Unsupported) for pixel data that
 // neither can decode (naming the transfer syntax), Error(CorruptData) for a file that cannot be read or
 // whose frames do not decode. Thread-safe.

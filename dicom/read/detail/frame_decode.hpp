@@ -28,7 +28,7 @@ Rgb8 ycbcr_to_rgb(std::uint8_t y, std::uint8_t cb, std::uint8_t cr) noexcept;
 // Decodes a JPEG 2000 codestream (J2K or JP2) to RGB. The codestream's multiple-component transform is
 // undone by the decoder (YBR_ICT/YBR_RCT); a 3-component stream without one that the header labels
 // YBR_FULL is converted from YCbCr. A stream smaller than `out` fills its top-left corner, the rest is
-// left as is; a larger one is cropped. Throws what decode_j2k_rgb (pipeline/codec_j2k.hpp) throws:
+// left as is; a larger one is cropped. Throws what decode_j2k_rgb (pipeline/codecs/codec_j2k.hpp) throws:
 // Error(CorruptData) for an undecodable stream, Error(Unsupported) for one with no usable component.
 void decode_j2k_frame(std::span<const std::uint8_t> codestream, std::string_view photometric, RgbView out);
 

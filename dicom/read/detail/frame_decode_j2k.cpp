@@ -1,7 +1,7 @@
 #include <optional>
 
 #include "dicom/read/detail/frame_decode.hpp"
-#include "pipeline/codec_j2k.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
 
 namespace scalestain {
 namespace {

@@ -10,7 +10,7 @@
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/write/detail/output_file.hpp"
 #include "dicom/write/detail/wsi_dataset_common.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -3,7 +3,7 @@
 #include <cerrno>
 #include <cstring>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

@@ -1,7 +1,7 @@
 #include "dicom/write/detail/pixel_data_stream.hpp"
 
 #include "dicom/core/explicit_vr_bytes.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

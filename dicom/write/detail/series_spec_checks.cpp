@@ -3,7 +3,7 @@
 #include <cmath>
 #include <ctime>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

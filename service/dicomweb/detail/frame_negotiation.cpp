@@ -4,7 +4,7 @@
 #include <charconv>
 #include <cctype>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/dicomweb/detail/web_common.hpp"
 #include "service/dicomweb/multipart.hpp"
 

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "pipeline/codec_jpeg.hpp"
-#include "pipeline/codec_png.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_jpeg.hpp"
+#include "pipeline/codecs/codec_png.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/dicomweb/multipart.hpp"
 
 namespace scalestain::dicomweb {

@@ -6,7 +6,7 @@
 #include <map>
 
 #include "dicom/core/dicom_json.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/dicomweb/detail/web_common.hpp"
 #include "service/http/query_string.hpp"
 #include "service/store/instance_catalog.hpp"

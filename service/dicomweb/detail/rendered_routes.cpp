@@ -4,7 +4,7 @@
 #include <optional>
 
 #include "dicom/read/image_layout.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/dicomweb/detail/frame_cache.hpp"
 #include "service/dicomweb/detail/frame_negotiation.hpp"
 #include "service/dicomweb/detail/picture.hpp"

@@ -5,8 +5,8 @@
 #include <numeric>
 
 #include "dicom/core/dicom_json.hpp"
-#include "pipeline/codec_j2k.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/codecs/codec_j2k.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/dicomweb/detail/picture.hpp"
 #include "service/dicomweb/detail/frame_cache.hpp"
 #include "service/dicomweb/detail/frame_negotiation.hpp"

@@ -1,6 +1,6 @@
 #include "service/dicomweb/detail/web_common.hpp"
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain::dicomweb {
 

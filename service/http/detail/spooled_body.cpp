@@ -7,7 +7,7 @@
 #include <random>
 #include <system_error>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 

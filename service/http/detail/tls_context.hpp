@@ -18,7 +18,7 @@
 #include <string>
 #include <string_view>
 
-#include "platform/tls_settings.hpp"
+#include "pipeline/base/tls_settings.hpp"
 
 namespace scalestain {
 

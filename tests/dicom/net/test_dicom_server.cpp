@@ -19,7 +19,7 @@
 #include "dicom/core/instance_header.hpp"
 #include "dicom/net/store_scu.hpp"
 #include "net_test_support.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "slide_files.hpp"
 
 #include <dcmtk/dcmdata/dcmetinf.h>

@@ -13,7 +13,7 @@
 #include "dicom/net/dicom_server.hpp"
 #include "dicom/core/instance_header.hpp"
 #include "net_test_support.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "slide_files.hpp"
 #include "storescp_process.hpp"
 

@@ -16,7 +16,7 @@
 #include "dicom/core/instance_header.hpp"
 #include "dicom/net/transfer_syntax_plan.hpp"
 #include "net_test_support.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "slide_files.hpp"
 #include "error_code.hpp"
 

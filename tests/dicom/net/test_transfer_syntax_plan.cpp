@@ -5,7 +5,7 @@
 
 #include <set>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "error_code.hpp"
 
 namespace scalestain {

@@ -17,7 +17,7 @@
 #include "dicom/read/fragment_index.hpp"
 #include "dicom/read/frame_source.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "slide_files.hpp"
 #include "error_code.hpp"
 

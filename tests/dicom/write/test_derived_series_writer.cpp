@@ -19,7 +19,7 @@
 
 #include "dicom/write/derived_series_writer.hpp"
 #include "dicom/core/stain_metadata.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "dciodvfy_support.hpp"
 #include "error_code.hpp"
 #include "slide_files.hpp"

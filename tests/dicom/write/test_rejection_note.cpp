@@ -12,7 +12,7 @@
 #include <string>
 
 #include "dciodvfy_support.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "temp_dir.hpp"
 #include "error_code.hpp"
 

@@ -19,7 +19,7 @@
 #include "dicom/write/source_series_writer.hpp"
 #include "dicom/write/srgb_profile.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "error_code.hpp"
 #include "temp_dir.hpp"
 

@@ -6,8 +6,8 @@
 #include <fstream>
 #include <sys/stat.h>
 
-#include "pipeline/error.hpp"
-#include "platform/sha256.hpp"
+#include "pipeline/base/error.hpp"
+#include "pipeline/base/sha256.hpp"
 #include "service/common/access_tokens.hpp"
 #include "temp_dir.hpp"
 #include "error_code.hpp"

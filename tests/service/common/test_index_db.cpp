@@ -5,7 +5,7 @@
 #include <set>
 #include <thread>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {

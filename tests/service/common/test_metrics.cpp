@@ -5,7 +5,7 @@
 #include <thread>
 #include <vector>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/metrics.hpp"
 
 using namespace scalestain;

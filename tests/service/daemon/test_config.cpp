@@ -8,7 +8,7 @@
 #include <unistd.h>
 
 #include "error_code.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/daemon/config.hpp"
 
 using namespace scalestain;

@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/error_status.hpp"
 #include "service/dicomweb/multipart.hpp"
 #include "service/dicomweb/multipart_stream.hpp"

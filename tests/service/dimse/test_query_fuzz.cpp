@@ -9,7 +9,7 @@
 
 #include "catalog_test_support.hpp"
 #include "dicom/net/dimse_status.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/dimse/query_handler.hpp"
 #include "store_test_support.hpp"
 

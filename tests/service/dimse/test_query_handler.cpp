@@ -9,7 +9,7 @@
 
 #include "catalog_test_support.hpp"
 #include "log_capture.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/common/audit.hpp"
 #include "store_test_support.hpp"
 

@@ -5,7 +5,7 @@
 
 #include "http_request_support.hpp"
 #include "log_capture.hpp"
-#include "platform/sha256.hpp"
+#include "pipeline/base/sha256.hpp"
 #include "service/common/metrics.hpp"
 #include "service/http/access_policy.hpp"
 

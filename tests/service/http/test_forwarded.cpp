@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "http_request_support.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 
 namespace scalestain {
 namespace {

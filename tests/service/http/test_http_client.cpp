@@ -7,7 +7,7 @@
 #include <mutex>
 
 #include "error_code.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/http/http_client.hpp"
 #include "service/http/http_server.hpp"
 

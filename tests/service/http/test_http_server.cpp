@@ -24,7 +24,7 @@
 #include <vector>
 
 #include "log_capture.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/http/health_routes.hpp"
 #include "service/http/http_server.hpp"
 #include "temp_dir.hpp"

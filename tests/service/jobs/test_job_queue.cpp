@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {

@@ -12,7 +12,7 @@
 
 #include "dicom/core/instance_header.hpp"
 #include "dicom/core/stain_metadata.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/instance_intake.hpp"
 #include "service/store/instance_store.hpp"

@@ -6,8 +6,8 @@
 #include <cstring>
 #include <filesystem>
 
-#include "platform/sha256.hpp"
-#include "pipeline/error.hpp"
+#include "pipeline/base/sha256.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/data_set_bytes.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/store/storage_layout.hpp"

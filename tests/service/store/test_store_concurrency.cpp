@@ -12,7 +12,7 @@
 #include <thread>
 #include <vector>
 
-#include "platform/sha256.hpp"
+#include "pipeline/base/sha256.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/store/instance_store.hpp"
 #include "store_test_support.hpp"

@@ -10,7 +10,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "pipeline/error.hpp"
+#include "pipeline/base/error.hpp"
 #include "service/store/instance_store.hpp"
 #include "store_test_support.hpp"
 

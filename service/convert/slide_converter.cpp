@@ -1,0 +1,539 @@
+#include "service/convert/slide_converter.hpp"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <tuple>
+#include <utility>
+
+#include "service/convert/detail/writer_sink.hpp"
+#include "dicom/read/frame_source.hpp"
+#include "dicom/core/uid_generator.hpp"
+#include "pipeline/base/error.hpp"
+#include "pipeline/importance_gate.hpp"
+#include "pipeline/pyramid_builder.hpp"
+#include "pipeline/sensitivity_plan.hpp"
+#include "pipeline/stain_presets.hpp"
+#include "pipeline/base/thread_pool.hpp"
+#include "pipeline/base/file_io.hpp"
+
+namespace scalestain {
+namespace {
+
+// Derived tiles take the start level's tile size when it is even (so each source tile row is one builder
+// strip and every source tile is decoded exactly once); the builder needs an even tile height.
+constexpr int kFallbackTile = 256;
+int derived_tile(int source_tile) { return source_tile > 0 && source_tile % 2 == 0 ? source_tile : kFallbackTile; }
+
+std::vector<SourceLevel> source_levels(const WsiSeries& series) {
+    std::vector<SourceLevel> out;
+    for (const WsiLevel& level : series.levels) {
+        SourceLevel s{level.grid.total_columns, level.grid.total_rows, std::nullopt};
+        if (level.pixel_spacing_column_mm && *level.pixel_spacing_column_mm > 0)
+            s.spacing_um = *level.pixel_spacing_column_mm * 1000.0;
+        out.push_back(s);
+    }
+    return out;
+}
+
+// The instances of the start level: their pixels are the ones deconvolved (Source Image Sequence), while the
+// other levels of the source play no part in this pyramid.
+std::vector<SourceInstanceRef> source_refs(const WsiSeries& series, const WsiLevel& start) {
+    std::vector<SourceInstanceRef> refs;
+    for (const WsiInstance& inst : start.instances)
+        refs.push_back(
+            {inst.sop_class_uid, inst.sop_instance_uid, series.series_instance_uid, series.study_instance_uid});
+    return refs;
+}
+
+std::string preset_name(const std::string& spec) {
+    if (spec.find(':') != std::string::npos) return "custom";
+    return std::string(find_stain_preset(spec).name);
+}
+
+// Serialises notes from worker threads into the caller's handler.
+class NoteSink {
+public:
+    explicit NoteSink(std::function<void(const std::string&)> fn) : fn_(std::move(fn)) {}
+    void operator()(const std::string& message) {
+        if (!fn_) return;
+        const std::lock_guard lock(mutex_);
+        fn_(message);
+    }
+
+private:
+    std::function<void(const std::string&)> fn_;
+    std::mutex mutex_;
+};
+
+// One FrameSource per pool thread, lent to whichever thread runs a column chunk: a source caches open files
+// and decoders, so two chunks must not share one at a time, but any thread may use any idle one. Each comes
+// with a scratch image for the chunk's RGB when no preview needs the strip's: a tile that stays in cache
+// between decoding and deconvolution, instead of a strip of the slide's width.
+class FrameSourcePool {
+    struct Entry {
+        explicit Entry(NoteSink& note) : source([&note](const std::string& m) { note(m); }) {}
+        FrameSource source;
+        RgbImage scratch;
+    };
+
+public:
+    FrameSourcePool(std::size_t count, NoteSink& note) {
+        entries_.reserve(count);
+        for (std::size_t i = 0; i < count; ++i) entries_.emplace_back(note);
+        for (Entry& e : entries_) idle_.push_back(&e);
+    }
+
+    class Lease {
+    public:
+        explicit Lease(FrameSourcePool& pool) : pool_(pool), entry_(pool.take()) {}
+        ~Lease() { pool_.give_back(entry_); }
+        Lease(const Lease&) = delete;
+        Lease& operator=(const Lease&) = delete;
+        FrameSource& operator*() const { return entry_->source; }
+        FrameSource* operator->() const { return &entry_->source; }
+        // width x height pixels of this lease's scratch image, grown when needed.
+        RgbView scratch(int width, int height) const {
+            RgbImage& image = entry_->scratch;
+            if (image.width() < width || image.height() < height) image = RgbImage(width, height);
+            return image.view().sub(0, 0, width, height);
+        }
+
+    private:
+        FrameSourcePool& pool_;
+        Entry* entry_;
+    };
+
+    // Closes the files of every source; call between levels, while no lease is out.
+    void close_all() {
+        for (Entry& e : entries_) e.source.close_all();
+    }
+
+private:
+    // The pool's threads never hold more leases than there are sources, so one is always idle.
+    Entry* take() {
+        const std::lock_guard lock(mutex_);
+        if (idle_.empty()) throw Error(ErrorCode::Internal, "more concurrent column chunks than frame sources");
+        Entry* e = idle_.back();
+        idle_.pop_back();
+        return e;
+    }
+    void give_back(Entry* e) {
+        const std::lock_guard lock(mutex_);
+        idle_.push_back(e);
+    }
+
+    std::vector<Entry> entries_;  // never resized after construction: idle_ points into it
+    std::vector<Entry*> idle_;
+    std::mutex mutex_;
+};
+
+// Spacing of a start level in mm (row, column): the file's, else the plan's inferred value, else 0.25 um
+// (40x), which keeps the derived instance valid; the note says so.
+std::pair<double, double> start_spacing_mm(const WsiLevel& level, const StartLevelPlan& plan, NoteSink& note) {
+    if (level.pixel_spacing_row_mm && level.pixel_spacing_column_mm && *level.pixel_spacing_row_mm > 0 &&
+        *level.pixel_spacing_column_mm > 0)
+        return {*level.pixel_spacing_row_mm, *level.pixel_spacing_column_mm};
+    if (plan.levels.front().spacing_um) {
+        const double mm = *plan.levels.front().spacing_um / 1000.0;
+        return {mm, mm};
+    }
+    note("level " + std::to_string(plan.source_level) +
+         " states no pixel spacing: 0.00025 mm (40x) is written in the derived series");
+    return {0.00025, 0.00025};
+}
+
+// The Frame of Reference the derived series share with the source: the start level's (the pixels mapped are
+// its own), else the base level's, else the first level's that has one. A source without any (converters
+// that omit this Type 1 attribute) cannot be overlaid by Frame of Reference: the derived series then get one
+// derived from the source's Series Instance UID, the same on every run and for every pyramid and preview of
+// the slide, so that they at least line up among themselves; the note says so.
+std::string frame_of_reference_uid(const WsiSeries& series, const WsiLevel& start) {
+    if (!start.frame_of_reference_uid.empty()) return start.frame_of_reference_uid;
+    if (!series.levels.front().frame_of_reference_uid.empty()) return series.levels.front().frame_of_reference_uid;
+    for (const std::string& uid : series.frame_of_reference_uids)
+        if (!uid.empty()) return uid;
+    return derive_uid({"frame-of-reference", series.series_instance_uid});
+}
+
+bool has_frame_of_reference(const WsiSeries& series) {
+    for (const WsiLevel& level : series.levels)
+        if (!level.frame_of_reference_uid.empty()) return true;
+    return false;
+}
+
+// The slide area the start level covers: its Imaged Volume Width/Height as stated, else its pixels times
+// its spacing. Every derived level covers the same area.
+std::pair<double, double> start_extent_mm(const WsiLevel& level, double spacing_row, double spacing_col) {
+    return {level.imaged_volume_width_mm.value_or(level.grid.total_columns * spacing_col),
+            level.imaged_volume_height_mm.value_or(level.grid.total_rows * spacing_row)};
+}
+
+// The geometry of a source level, for a derived level of its size: its spacing, origin and imaged volume
+// exactly as the source states them (the origin and extent of `start` where it states none). Absent when
+// the level states no spacing.
+std::optional<LevelGeometry> source_geometry(const WsiLevel& level, const LevelGeometry& start_geometry) {
+    if (!level.pixel_spacing_row_mm || !level.pixel_spacing_column_mm || !(*level.pixel_spacing_row_mm > 0) ||
+        !(*level.pixel_spacing_column_mm > 0))
+        return std::nullopt;
+    LevelGeometry g;
+    g.spacing_row_mm = *level.pixel_spacing_row_mm;
+    g.spacing_column_mm = *level.pixel_spacing_column_mm;
+    g.origin_x_mm = level.origin_x_mm.value_or(start_geometry.origin_x_mm);
+    g.origin_y_mm = level.origin_y_mm.value_or(start_geometry.origin_y_mm);
+    g.imaged_volume_width_mm = level.imaged_volume_width_mm.value_or(level.grid.total_columns * g.spacing_column_mm);
+    g.imaged_volume_height_mm = level.imaged_volume_height_mm.value_or(level.grid.total_rows * g.spacing_row_mm);
+    return g;
+}
+
+std::string pyramid_label(const StartLevelPlan& start) {
+    return start.nominal_magnification ? sensitivity_label(*start.nominal_magnification)
+                                       : "level " + std::to_string(start.source_level);
+}
+
+// The Series Number of a pyramid, fixed by its sensitivity rather than by the index of its start level:
+// a level that arrives late shifts the indices of the levels below it, and a rerun would then give a 5x
+// pyramid the number the 10x one had. Magnifications are 40x * 2^k: 40x is 9010, 20x 9011, 10x 9012,
+// 5x 9013 ... (80x 9009); a start level of unknown magnification ("level N") takes 9100 + N. Each stays
+// below the previews' offset of 500.
+int derived_series_number(const StartLevelPlan& start) {
+    if (!start.nominal_magnification || !(*start.nominal_magnification > 0)) return 9100 + start.source_level;
+    const long steps = std::lround(std::log2(40.0 / *start.nominal_magnification));
+    return 9010 + int(std::clamp(steps, -10L, 89L));
+}
+
+// The sensitivity plan of a series, as convert_series makes it.
+struct SeriesPlan {
+    int tile_w = 0, tile_h = 0;
+    SensitivityPlan plan;
+};
+
+SeriesPlan plan_of(const WsiSeries& series) {
+    if (series.levels.empty())
+        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid + " has no VOLUME level");
+    const WsiLevel& base = series.levels.front();
+    SeriesPlan p;
+    p.tile_w = derived_tile(base.grid.tile_columns);
+    p.tile_h = derived_tile(base.grid.tile_rows);
+    const std::vector<SourceLevel> levels = source_levels(series);
+    p.plan = plan_sensitivities(levels, p.tile_w, p.tile_h);
+    if (p.plan.start_levels.empty())
+        throw Error(ErrorCode::Unsupported, "series " + series.series_instance_uid +
+                                                " has no level larger than one tile: nothing to subsample");
+    return p;
+}
+
+// The preview options with the label the pyramid it names is written under ("level 0" names the pyramid of
+// source level 0 whatever its magnification label). Throws Error(InvalidArgument) listing the labels when
+// no pyramid has the label, or when blend or quality are out of range.
+PreviewOptions resolve_preview(const WsiSeries& series, const SensitivityPlan& plan, PreviewOptions preview) {
+    std::vector<std::string> labels;
+    for (const StartLevelPlan& p : plan.start_levels) {
+        labels.push_back(pyramid_label(p));
+        if (preview.sensitivity_label == "level " + std::to_string(p.source_level))
+            preview.sensitivity_label = labels.back();
+    }
+    try {
+        check_preview_options(preview, labels);
+    } catch (const Error& e) {
+        std::string levels;
+        for (const StartLevelPlan& p : plan.start_levels)
+            levels += (levels.empty() ? "" : ", ") + std::string("level ") + std::to_string(p.source_level);
+        // The labels stay last, after "available:", for scripts that read them.
+        throw Error(ErrorCode::InvalidArgument,
+                    "series " + series.series_instance_uid +
+                        (e.code() == ErrorCode::InvalidArgument ? "" : " (start levels: " + levels + ")") + ": " +
+                        e.what());
+    }
+    return preview;
+}
+
+std::string folder_safe(std::string s) {
+    for (char& c : s)
+        if (c == ' ' || c == '/') c = '-';
+    return s;
+}
+
+}  // namespace
+
+std::string sensitivity_label(double nominal_magnification) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%gx", nominal_magnification);
+    return buf;
+}
+
+std::vector<std::string> sensitivity_labels(const WsiSeries& series) {
+    std::vector<std::string> labels;
+    for (const StartLevelPlan& p : plan_of(series).plan.start_levels) labels.push_back(pyramid_label(p));
+    return labels;
+}
+
+std::vector<int> start_source_levels(const WsiSeries& series) {
+    std::vector<int> levels;
+    for (const StartLevelPlan& p : plan_of(series).plan.start_levels) levels.push_back(p.source_level);
+    return levels;
+}
+
+std::vector<std::string> pyramid_gaps(const WsiSeries& series) {
+    // A step more than 1.5 times the smallest is at least one level missing in between (a missing level
+    // doubles the step); odd sizes round, which this margin leaves room for.
+    constexpr double kGapFactor = 1.5;
+    std::vector<const WsiLevel*> levels;
+    for (const WsiLevel& level : series.levels)
+        if (level.grid.total_columns > 0 && level.grid.total_rows > 0) levels.push_back(&level);
+    std::sort(levels.begin(), levels.end(), [](const WsiLevel* a, const WsiLevel* b) {
+        return std::int64_t(a->grid.total_columns) * a->grid.total_rows >
+               std::int64_t(b->grid.total_columns) * b->grid.total_rows;
+    });
+    std::vector<double> steps;
+    for (std::size_t i = 0; i + 1 < levels.size(); ++i)
+        steps.push_back(std::max(double(levels[i]->grid.total_columns) / levels[i + 1]->grid.total_columns,
+                                 double(levels[i]->grid.total_rows) / levels[i + 1]->grid.total_rows));
+    std::vector<std::string> gaps;
+    if (steps.empty()) return gaps;
+    const double smallest = *std::min_element(steps.begin(), steps.end());
+    for (std::size_t i = 0; i < steps.size(); ++i)
+        if (steps[i] > kGapFactor * smallest)
+            gaps.push_back(std::to_string(levels[i]->grid.total_columns) + "x" +
+                           std::to_string(levels[i]->grid.total_rows) + " -> " +
+                           std::to_string(levels[i + 1]->grid.total_columns) + "x" +
+                           std::to_string(levels[i + 1]->grid.total_rows));
+    return gaps;
+}
+
+void check_preview(const WsiSeries& series, const PreviewOptions& preview) {
+    resolve_preview(series, plan_of(series).plan, preview);
+}
+
+ConversionResult convert_series(const WsiSeries& series, const ConversionParams& params,
+                                const ConversionOptions& options) {
+    const auto t0 = std::chrono::steady_clock::now();
+
+    const StainMatrix matrix = stain_matrix_from_spec(params.stain);
+    const GateLevels gate = gate_levels(params.gate, params.range);
+    const Deconvolver deconvolver(matrix, params.channel, gated_range(params.gate, params.range));
+    const std::string preset = preset_name(params.stain);
+
+    NoteSink note(options.on_note);
+    for (const std::string& n : series.notes) note(n);
+    for (const WsiLevel& level : series.levels)
+        for (const std::string& n : level.notes) note(n);
+
+    const SeriesPlan planned = plan_of(series);
+    const WsiLevel& base = series.levels.front();
+    const int tile_w = planned.tile_w;
+    const int tile_h = planned.tile_h;
+    const SensitivityPlan& plan = planned.plan;
+
+    std::optional<PreviewOptions> preview_options;
+    if (options.preview) preview_options = resolve_preview(series, plan, *options.preview);
+
+    ConversionResult result;
+    result.source_bytes = series.total_source_bytes;
+    result.base_pixels = std::uint64_t(base.grid.total_columns) * std::uint64_t(base.grid.total_rows);
+
+    ThreadPool pool(options.threads);
+    FrameSourcePool sources(pool.size(), note);
+
+    ConversionProgress progress;
+    progress.pyramids = int(plan.start_levels.size());
+    for (const StartLevelPlan& p : plan.start_levels)
+        progress.strips_total += std::uint64_t(p.levels.front().tiles_down);
+
+    if (!has_frame_of_reference(series))
+        note("series " + series.series_instance_uid +
+             " states no Frame of Reference UID: its derived series cannot be overlaid on it by Frame of Reference; "
+             "they share one derived from the series UID");
+
+    for (std::size_t pi = 0; pi < plan.start_levels.size(); ++pi) {
+        const StartLevelPlan& start = plan.start_levels[pi];
+        const WsiLevel& level = series.levels[std::size_t(start.source_level)];
+        progress.pyramid = int(pi);
+        const auto [spacing_row, spacing_col] = start_spacing_mm(level, start, note);
+
+        ConvertedPyramid out;
+        out.start_level = start.source_level;
+        out.sensitivity_label = pyramid_label(start);
+
+        // One folder per pyramid keeps the series apart for people browsing the output.
+        const std::filesystem::path folder =
+            std::filesystem::path(options.output_directory) / ("sensitivity-" + folder_safe(out.sensitivity_label));
+        std::error_code ec;
+        std::filesystem::create_directories(folder, ec);
+        if (ec) throw Error(errno_code(ec.value()), "cannot create " + folder.string() + ": " + ec.message());
+
+        DerivedSeriesSpec spec;
+        spec.representative_source_path = series.representative_path;
+        spec.source_instances = source_refs(series, level);
+        spec.study_instance_uid = series.study_instance_uid;
+        spec.frame_of_reference_uid = frame_of_reference_uid(series, level);
+        spec.pixel_spacing_row_mm = spacing_row;
+        spec.pixel_spacing_column_mm = spacing_col;
+        spec.origin_x_mm = level.origin_x_mm.value_or(base.origin_x_mm.value_or(0.0));
+        spec.origin_y_mm = level.origin_y_mm.value_or(base.origin_y_mm.value_or(0.0));
+        std::tie(spec.imaged_volume_width_mm, spec.imaged_volume_height_mm) =
+            start_extent_mm(level, spacing_row, spacing_col);
+        // Each derived level covers the start level's extent; one of the size of a source level takes that
+        // level's geometry exactly, so that viewers match the two.
+        const LevelGeometry start_geometry{spacing_row,
+                                           spacing_col,
+                                           spec.origin_x_mm,
+                                           spec.origin_y_mm,
+                                           spec.imaged_volume_width_mm,
+                                           spec.imaged_volume_height_mm};
+        for (const PlannedLevel& pl : start.levels) {
+            DerivedLevel derived{pl.width, pl.height, int(pl.downsample)};
+            for (const WsiLevel& source : series.levels)
+                if (source.grid.total_columns == pl.width && source.grid.total_rows == pl.height) {
+                    derived.geometry = source_geometry(source, start_geometry);
+                    break;
+                }
+            if (pl.downsample == 1 && !derived.geometry) derived.geometry = start_geometry;
+            spec.levels.push_back(derived);
+        }
+        spec.display_colour = deconvolver.colour();
+        spec.palette = params.palette;
+        spec.source_optical_path = level.chosen_optical_path;
+        spec.tile_columns = tile_w;
+        spec.tile_rows = tile_h;
+        spec.stain.preset = preset;
+        spec.stain.channel_names = matrix.channel_names();
+        spec.stain.od_vectors = matrix.rows();
+        spec.stain.target_channel = int(deconvolver.channel());
+        spec.stain.od_background = deconvolver.range().od_background;
+        spec.stain.od_full = params.range.od_full;
+        spec.stain.gate_kind = params.gate.kind;
+        if (params.gate.kind != GateKind::None) {
+            spec.stain.gate_size = params.gate.size;
+            spec.stain.od_strong = params.range.od_background;
+        }
+        spec.stain.start_level = start.source_level;
+        spec.stain.start_pixel_spacing_row_mm = spacing_row;
+        spec.stain.start_pixel_spacing_column_mm = spacing_col;
+        spec.stain.nominal_magnification = start.nominal_magnification;
+        spec.stain.software_version = SCALESTAIN_VERSION;
+        spec.stain.sensitivity_label = out.sensitivity_label;
+        spec.series_number = derived_series_number(start);
+        spec.codec = params.codec;
+        spec.jpeg_quality = params.jpeg_quality;
+        spec.max_instance_bytes = params.max_instance_bytes;
+        spec.output_directory = folder.string();
+        spec.content_datetime = options.content_datetime;
+
+        // The preview blends every level, the start level included, so it takes the whole spec.
+        const int first_level = params.omit_start_level ? 1 : 0;
+        DerivedSeriesSpec written = spec;
+        written.levels.erase(written.levels.begin(), written.levels.begin() + first_level);
+        DerivedSeriesWriter writer(written);
+        out.series_instance_uid = writer.uids().series_instance_uid;
+        WriterSink sink(writer, written, first_level, pool.size());
+        // The Parametric Map carries the same levels, geometry and sources; only its folder, Series Number
+        // (300 above the pyramid's) and frames differ. JPEG 2000 unless the maps are written uncompressed.
+        std::optional<DerivedSeriesWriter> map_writer;
+        std::optional<WriterSink> map_sink;
+        if (params.parametric_map) {
+            DerivedSeriesSpec map = written;
+            map.carrier = DerivedCarrier::ParametricMap;
+            map.codec =
+                params.codec == FrameCodec::Uncompressed ? FrameCodec::Uncompressed : FrameCodec::Jpeg2000Lossless;
+            map.series_number = spec.series_number + 300;
+            const std::filesystem::path map_folder =
+                folder.parent_path() / ("parametric-map-" + folder_safe(out.sensitivity_label));
+            std::filesystem::create_directories(map_folder, ec);
+            if (ec) throw Error(errno_code(ec.value()), "cannot create " + map_folder.string() + ": " + ec.message());
+            map.output_directory = map_folder.string();
+            map_writer.emplace(map);
+            map_sink.emplace(*map_writer, map, first_level, pool.size());
+        }
+        FanOutSink both(map_sink ? std::vector<TileSink*>{&sink, &*map_sink} : std::vector<TileSink*>{&sink});
+        std::optional<PreviewSeries> preview;
+        if (preview_options && preview_options->sensitivity_label == out.sensitivity_label)
+            preview.emplace(spec, *preview_options, deconvolver.colour(),
+                            (folder.parent_path() / ("preview-" + folder_safe(out.sensitivity_label))).string(), pool);
+
+        PyramidBuilderOptions bo;
+        bo.width = level.grid.total_columns;
+        bo.height = level.grid.total_rows;
+        bo.tile_width = tile_w;
+        bo.tile_height = tile_h;
+        bo.level_count = int(start.levels.size());
+        PyramidBuilder builder(bo, preview ? preview->tee(both) : both, pool);
+
+        // Each strip is decoded and deconvolved in column chunks, each by one thread while its pixels are in
+        // cache; the chunks start on the source level's tile boundaries (the derived tiles take the base
+        // level's width, or 256 when it is odd), so no source tile is decoded by two chunks. The gate of a
+        // strip needs the top rows of the next one, so the feeder reads ahead, the strip after that in the
+        // background (declared after everything `produce` refers to: its destructor waits for that strip).
+        // Only the preview needs a strip's RGB after its map is made: strip k's is then in
+        // rgb[k % rgb.size()] when strip k is fed, since strips start on multiples of tile_h.
+        std::vector<RgbImage> rgb;
+        std::atomic<int> broken{0};
+        const auto produce = [&](int x, int y, GrayView map) {
+            const FrameSourcePool::Lease source(sources);
+            const RgbView part =
+                rgb.empty() ? source.scratch(map.width(), map.height())
+                            : rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(x, 0, map.width(), map.height());
+            broken += source->read_region(level, x, y, part);
+            deconvolver.run(part, map);
+        };
+        GatedMapFeeder feeder(builder, pool, gate, level.grid.total_columns, level.grid.total_rows,
+                              level.grid.tile_columns);
+        if (preview) rgb.assign(std::size_t(feeder.strips_ahead() + 1), RgbImage(level.grid.total_columns, tile_h));
+        while (!builder.complete()) {
+            if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
+            const int h = builder.next_strip_height();
+            const int y = feeder.feed_next(produce);
+            if (preview)
+                preview->feed(rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(0, 0, level.grid.total_columns, h));
+            result.pixels_deconvolved += std::uint64_t(level.grid.total_columns) * std::uint64_t(h);
+            ++progress.strips_done;
+            if (options.on_progress) options.on_progress(progress);
+        }
+        result.broken_frames += broken.load();
+        // A map of nothing but background is no result: a level whose every frame is broken (a truncated
+        // file, pixel data that is not what its header says) fails the conversion with that reason.
+        const auto present =
+            std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& tile) { return tile.present(); });
+        if (present == 0 || broken.load() >= present) {
+            throw Error(ErrorCode::CorruptData,
+                        "level " + std::to_string(start.source_level) + " (" +
+                            std::to_string(level.grid.total_columns) + " x " + std::to_string(level.grid.total_rows) +
+                            "): " +
+                            (present == 0 ? std::string("no frames")
+                                          : "all " + std::to_string(present) + " frames are broken") +
+                            ", nothing to convert");
+        }
+        sink.drain();
+        out.instances = writer.finish();
+        if (map_writer) {
+            map_sink->drain();
+            out.parametric_map = ConvertedCarrier{map_writer->uids().series_instance_uid, map_writer->finish()};
+            for (const WrittenInstance& inst : out.parametric_map->instances) {
+                sync_file_and_folder(inst.path);
+                result.bytes_written += std::filesystem::file_size(inst.path);
+            }
+        }
+        if (preview) {
+            out.preview = preview->finish();
+            result.bytes_written += out.preview->bytes;
+        }
+        for (const WrittenInstance& inst : out.instances) {
+            sync_file_and_folder(inst.path);
+            result.bytes_written += std::filesystem::file_size(inst.path);
+        }
+        result.tiles_written += sink.tiles;
+        result.pyramids.push_back(std::move(out));
+        sources.close_all();
+    }
+    result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return result;
+}
+
+}  // namespace scalestain
