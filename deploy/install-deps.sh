@@ -8,10 +8,12 @@ packages=(
   build-essential cmake pkg-config git clang-format ccache
   # fuzzing (tests/fuzz/run_long.sh): clang with libFuzzer and the sanitizers
   clang libclang-rt-14-dev
-  # pipeline codecs
-  libturbojpeg0-dev libjpeg62-turbo-dev libopenjp2-7-dev libpng-dev
+  # pipeline codecs (OpenJPH: HTJ2K; its ojph_expand is the tests' independent decoder)
+  libturbojpeg0-dev libjpeg62-turbo-dev libopenjp2-7-dev libpng-dev libopenjph-dev openjph-tools
   # DICOM, network, storage
   libdcmtk-dev dcmtk libssl-dev libboost-dev libboost-system-dev libsqlite3-dev sqlite3 libtomlplusplus-dev
+  # the JSON the daemon writes (job API, DICOMweb)
+  nlohmann-json3-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # independent checks: scikit-image for colour deconvolution, pydicom for DICOM, dciodvfy for validation
