@@ -237,15 +237,23 @@ struct DicomServer::Impl {
                                                     retrieve ? ASC_SC_ROLE_SCUSCP : ASC_SC_ROLE_DEFAULT),
                          "configuring storage SOP class " + sop_class, ErrorCode::InvalidArgument);
         }
-        if (services.find) {
-            dcmtk::check(cfg.addPresentationContext(kStudyRootFindSopClass, uid_list(kUncompressed)),
-                         "configuring Study Root C-FIND", ErrorCode::InvalidArgument);
-        }
-        if (retrieve) {
-            dcmtk::check(cfg.addPresentationContext(kStudyRootMoveSopClass, uid_list(kUncompressed)),
-                         "configuring Study Root C-MOVE", ErrorCode::InvalidArgument);
-            dcmtk::check(cfg.addPresentationContext(kStudyRootGetSopClass, uid_list(kUncompressed)),
-                         "configuring Study Root C-GET", ErrorCode::InvalidArgument);
+        // Both query/retrieve information models: Patient Root is what DCMTK's findscu -P, getscu and
+        // movescu propose by default.
+        struct Model {
+            const char* sop_class;
+            const char* what;
+            bool find;
+        };
+        const Model models[] = {{kStudyRootFindSopClass, "Study Root C-FIND", true},
+                                {kPatientRootFindSopClass, "Patient Root C-FIND", true},
+                                {kStudyRootMoveSopClass, "Study Root C-MOVE", false},
+                                {kPatientRootMoveSopClass, "Patient Root C-MOVE", false},
+                                {kStudyRootGetSopClass, "Study Root C-GET", false},
+                                {kPatientRootGetSopClass, "Patient Root C-GET", false}};
+        for (const auto& [sop_class, what, find] : models) {
+            if (find ? services.find == nullptr : !retrieve) continue;
+            dcmtk::check(cfg.addPresentationContext(sop_class, uid_list(kUncompressed)),
+                         std::string("configuring ") + what, ErrorCode::InvalidArgument);
         }
     }
 

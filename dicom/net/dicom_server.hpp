@@ -1,20 +1,23 @@
 // The DICOM SCP of the daemon: accepts associations from PACS and scanners, answers C-ECHO, receives
 // C-STORE straight to files (bit-preserving: the data set is written exactly as received, in the transfer
 // syntax it was sent in, never held whole in memory) and hands each file to StoreHandler::on_store,
-// answers C-FIND (Study Root) through FindHandler::on_find, and serves Study Root C-MOVE and C-GET through
-// RetrieveHandler::on_retrieve / resolve_move_destination, each only when DicomServices has that handler:
-// C-MOVE sends the files over a new association to the destination (store_scu.hpp), C-GET on the
-// requesting association, in the storage contexts the peer proposed for itself as SCP (role selection),
-// each accepted in the syntax the peer lists first among ours. C-MOVE proposes each file's own syntax and
-// the uncompressed ones and decodes a file the destination does not take as stored (store_scu.hpp); C-GET
-// sends each file bit-preserving in its own transfer syntax (an uncompressed one also in Explicit or
-// Implicit VR Little Endian), a file in a lossless syntax without a matching context decoded into an
-// accepted uncompressed one when possible; any other file the peer has no context for is a failed
-// sub-operation. Without a StoreHandler but with a RetrieveHandler, the storage contexts are still
-// negotiated (C-GET needs them) and an incoming C-STORE is answered 0x0122 (SOP class not supported). Pending
-// responses carry remaining/completed/failed/warning counts; the final status is success, 0xB000 (some
-// failed), 0xA702 (all failed), 0xFE00 (C-GET cancelled), 0xA801 (unknown move destination) or the
-// query_failure_status() of the handler's Error, with the Failed SOP Instance UID List when any failed.
+// answers C-FIND through FindHandler::on_find, and serves C-MOVE and C-GET through
+// RetrieveHandler::on_retrieve / resolve_move_destination / on_retrieve_finished, each only when
+// DicomServices has that handler, in both query/retrieve information models, Study Root and Patient Root
+// (Query::model tells the handler which). C-MOVE sends the files over a new association to the destination
+// (store_scu.hpp), C-GET on the requesting association, in the storage contexts the peer proposed for
+// itself as SCP (role selection), each accepted in the syntax the peer lists first among ours. Either way a
+// file goes out as stored when the receiver accepted its syntax (an uncompressed one also in Explicit or
+// Implicit VR Little Endian), else transcoded frame by frame to an uncompressed syntax it accepted, in a
+// temporary file in temp_directory (dicom/read/instance_transcoder.hpp: every syntax the slide reader
+// decodes, lossy history kept); a file that can go out in no accepted context is a failed sub-operation
+// whose Error Comment names its SOP class and transfer syntax. Without a StoreHandler but with a
+// RetrieveHandler, the storage contexts are still negotiated (C-GET needs them) and an incoming C-STORE is
+// answered 0x0122 (SOP class not supported). Pending responses carry remaining/completed/failed/warning
+// counts; the final status is success, 0xB000 (some failed), 0xA702 (all failed), 0xFE00 (C-GET
+// cancelled), 0xA801 (unknown move destination) or the query_failure_status() of the handler's Error, with
+// the Failed SOP Instance UID List when any failed (but to a DCMTK C-GET peer, whose DcmSCU never reads a
+// C-GET response's data set: an unread one would make its association release fail).
 //
 // A C-STORE whose file cannot be written (disk full, quota: 0xA700; other errors: 0x0110) is refused after
 // the rest of its data set has been read, so the association goes on with the next instance.
@@ -29,6 +32,7 @@
 #pragma once
 
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -45,6 +49,9 @@ inline constexpr const char* kVerificationSopClass = "1.2.840.10008.1.1";
 inline constexpr const char* kStudyRootFindSopClass = "1.2.840.10008.5.1.4.1.2.2.1";
 inline constexpr const char* kStudyRootMoveSopClass = "1.2.840.10008.5.1.4.1.2.2.2";
 inline constexpr const char* kStudyRootGetSopClass = "1.2.840.10008.5.1.4.1.2.2.3";
+inline constexpr const char* kPatientRootFindSopClass = "1.2.840.10008.5.1.4.1.2.1.1";
+inline constexpr const char* kPatientRootMoveSopClass = "1.2.840.10008.5.1.4.1.2.1.2";
+inline constexpr const char* kPatientRootGetSopClass = "1.2.840.10008.5.1.4.1.2.1.3";
 
 // Every transfer syntax the slide reader decodes: Explicit VR LE, Implicit VR LE, Deflated Explicit VR LE,
 // JPEG baseline and extended, JPEG 2000 lossless and lossy, JPEG-LS lossless and near-lossless, RLE.
@@ -111,7 +118,7 @@ public:
     virtual void on_store_aborted(const IncomingInstance&, const std::string& /*why*/) {}
 };
 
-// Study Root C-FIND.
+// C-FIND, Study Root and Patient Root (Query::model).
 class FindHandler {
 public:
     virtual ~FindHandler() = default;
@@ -120,7 +127,21 @@ public:
     virtual void on_find(const Query& query, const MatchSink& sink) = 0;
 };
 
-// Study Root C-MOVE and C-GET.
+// How the C-STORE sub-operations of one C-MOVE or C-GET went, for the logs and the audit.
+struct RetrieveOutcome {
+    std::string move_destination;  // the C-MOVE destination AE title; empty for a C-GET
+    std::size_t instances = 0;     // the files on_retrieve named
+    std::size_t completed = 0, warning = 0, failed = 0;
+    bool cancelled = false;  // the peer cancelled the C-GET: the rest was not sent
+    struct Failure {
+        std::string sop_instance_uid, path;
+        std::string reason;  // why it was not sent or what the receiver answered
+    };
+    std::vector<Failure> failures;  // one per failed sub-operation
+    std::string broken;             // why the retrieve ended early (destination unreachable, association broke)
+};
+
+// C-MOVE and C-GET, Study Root and Patient Root (Query::model).
 class RetrieveHandler {
 public:
     virtual ~RetrieveHandler() = default;
@@ -129,6 +150,9 @@ public:
     virtual std::vector<std::string> on_retrieve(const Query& query) = 0;
     // Where C-MOVE destination `ae_title` listens; nullopt answers 0xA801 "Move destination unknown".
     virtual std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) = 0;
+    // Once per retrieve whose files on_retrieve returned, after its last sub-operation (also when it ended
+    // early); on the association's thread. Exceptions are ignored.
+    virtual void on_retrieve_finished(const Query& /*query*/, const RetrieveOutcome& /*outcome*/) {}
 };
 
 // How the wait for a connection's A-ASSOCIATE-RQ ended.

@@ -1,6 +1,6 @@
-// The plain types of Study Root query/retrieve as the DICOM server hands them to its handlers: a query
-// identifier, its matches, and where a C-MOVE destination listens. No DCMTK here, so that the matching
-// code (service/dimse/query_handler.hpp) depends on these alone.
+// The plain types of query/retrieve (Study Root and Patient Root) as the DICOM server hands them to its handlers: a
+// query identifier, its matches, and where a C-MOVE destination listens. No DCMTK here, so that the matching code
+// (service/dimse/query_handler.hpp) depends on these alone.
 #pragma once
 
 #include <cstdint>
@@ -14,6 +14,11 @@
 namespace scalestain {
 
 enum class QueryLevel { Patient, Study, Series, Image };
+
+// The query/retrieve information model of the SOP class a request came in (PS3.4 C.3): Study Root has no
+// PATIENT level; under Patient Root every level below PATIENT sits under a patient, Patient ID its unique
+// key.
+enum class QueryModel { StudyRoot, PatientRoot };
 
 // The Query/Retrieve Level's value: "PATIENT", "STUDY", "SERIES", "IMAGE".
 constexpr const char* level_name(QueryLevel level) noexcept {
@@ -46,6 +51,7 @@ struct Query {
     std::string calling_ae;
     std::uint64_t association_id = 0;
     std::string peer_address;  // the peer's IP address, for the audit
+    QueryModel model = QueryModel::StudyRoot;
 };
 
 // A matching entity: the attributes to return (normally the requested keys with values filled in).

@@ -158,23 +158,21 @@ private:
             return;
         }
         const T_ASC_PresentationContextID id = accepted_context(assoc, file.header.sop_class_uid, {choice->syntax});
-        std::unique_ptr<DcmFileFormat> decoded;
-        if (choice->transcode) {
-            try {
-                decoded = load_uncompressed(result.path, choice->syntax);
-            } catch (const Error& e) {
-                result.failure = SendFailure::CannotTranscode;
-                result.message = peer_ + " does not accept transfer syntax " + stored + " and the file cannot be " +
-                                 "decoded to " + choice->syntax + ": " + e.what();
-                return;
-            }
+        std::optional<OutgoingFile> outgoing;
+        try {
+            outgoing.emplace(result.path, stored, choice->syntax, config_.temp_directory);
+        } catch (const Error& e) {
+            result.failure = SendFailure::CannotTranscode;
+            result.message = peer_ + " does not accept transfer syntax " + stored + " and the file cannot be " +
+                             "decoded to " + choice->syntax + ": " + e.what();
+            return;
         }
         T_DIMSE_C_StoreRQ request = store_request(*assoc, file.header.sop_class_uid, file.header.sop_instance_uid);
         T_DIMSE_C_StoreRSP response{};
         DcmDataset* raw_detail = nullptr;
-        const OFCondition sent = DIMSE_storeUser(
-            assoc, id, &request, decoded ? nullptr : result.path.c_str(), decoded ? decoded->getDataset() : nullptr,
-            nullptr, nullptr, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &response, &raw_detail);
+        const OFCondition sent =
+            DIMSE_storeUser(assoc, id, &request, outgoing->path().c_str(), nullptr, nullptr, nullptr, DIMSE_NONBLOCKING,
+                            int(config_.dimse_timeout.count()), &response, &raw_detail);
         const std::unique_ptr<DcmDataset> detail(raw_detail);
         const std::string comment = detail ? dcmtk::get_string(*detail, DCM_ErrorComment) : std::string();
         if (sent.bad()) throw Error(ErrorCode::Io, "C-STORE of " + result.path + " to " + peer_ + ": " + sent.text());

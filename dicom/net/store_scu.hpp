@@ -1,7 +1,8 @@
 // C-STORE SCU: sends DICOM files to a peer. Used by the outbox forwarder and by C-MOVE. For each file the
 // stored transfer syntax and the uncompressed ones are proposed, each in its own presentation context
 // (dicom/net/transfer_syntax_plan.hpp); a file goes out exactly as stored when the peer accepts its syntax,
-// else decoded to an accepted uncompressed syntax (never re-compressed).
+// else decoded frame by frame to an accepted uncompressed syntax in a temporary file (never re-compressed,
+// never held whole in memory; dicom/read/instance_transcoder.hpp).
 #pragma once
 
 #include <chrono>
@@ -29,6 +30,9 @@ struct StoreScuConfig {
     // tls->profile limits protocol versions and cipher suites. Nothing is ever sent to an unverified peer.
     std::optional<TlsSettings> tls;
     std::string tls_config_key;  // the configuration table of `tls` ("destinations.pacs"), named in errors
+    // Where a file the peer does not take as stored is transcoded to before it is sent (one file at a time,
+    // removed after its C-STORE); empty: the system's temporary folder.
+    std::string temp_directory;
 };
 
 // Why a file was not sent. The permanent ones do not change by sending again to the same peer.

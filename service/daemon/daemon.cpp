@@ -128,6 +128,7 @@ void Daemon::start_forwarding() {
     ForwarderOptions f;
     f.calling_ae = config_.dicom.ae_title;
     f.connect_timeout = std::chrono::seconds(config_.dicom.timeout_seconds);
+    f.temp_directory = (std::filesystem::path(store_->root()) / kTempFolder).string();
     forwarder_ = std::make_unique<Forwarder>(*outbox_, config_.destinations, metrics_, f);
     forwarder_->start();
 }

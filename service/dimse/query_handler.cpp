@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <cctype>
 #include <set>
+#include <tuple>
 #include <unordered_map>
 #include <utility>
 
 #include "pipeline/base/error.hpp"
 #include "service/common/audit.hpp"
 #include "service/common/glob_match.hpp"
+#include "service/common/log.hpp"
 
 namespace scalestain {
 namespace {
@@ -35,6 +37,9 @@ constexpr std::uint32_t kStudyInstanceUid = tag_of(0x0020, 0x000D);
 constexpr std::uint32_t kSeriesInstanceUid = tag_of(0x0020, 0x000E);
 constexpr std::uint32_t kSeriesNumber = tag_of(0x0020, 0x0011);
 constexpr std::uint32_t kInstanceNumber = tag_of(0x0020, 0x0013);
+constexpr std::uint32_t kPatientRelatedStudies = tag_of(0x0020, 0x1200);
+constexpr std::uint32_t kPatientRelatedSeries = tag_of(0x0020, 0x1202);
+constexpr std::uint32_t kPatientRelatedInstances = tag_of(0x0020, 0x1204);
 constexpr std::uint32_t kStudyRelatedSeries = tag_of(0x0020, 0x1206);
 constexpr std::uint32_t kStudyRelatedInstances = tag_of(0x0020, 0x1208);
 constexpr std::uint32_t kSeriesRelatedInstances = tag_of(0x0020, 0x1209);
@@ -130,8 +135,8 @@ bool one_value_matches(const std::string& vr, const std::string& key, const std:
            });
 }
 
-void require_study_root(const Query& query) {
-    if (query.level == QueryLevel::Patient)
+void require_level_of_model(const Query& query) {
+    if (query.level == QueryLevel::Patient && query.model == QueryModel::StudyRoot)
         throw Error(ErrorCode::InvalidArgument, "Query/Retrieve Level PATIENT is not part of the Study Root model");
 }
 
@@ -162,6 +167,11 @@ bool is_binary(const std::string& vr) {
 // What the catalog holds of an entity at `level`, its values empty: the attributes find() matches on.
 Entity known_attributes(QueryLevel level) {
     Entity e;
+    if (level == QueryLevel::Patient) {
+        e[kPatientId] = e[kPatientName] = "";
+        e[kPatientRelatedStudies] = e[kPatientRelatedSeries] = e[kPatientRelatedInstances] = "";
+        return e;
+    }
     if (level == QueryLevel::Image) {
         add_meta(e, InstanceMeta{});
         return e;
@@ -189,6 +199,36 @@ template <typename Record, typename Lookup>
 void append_found(std::vector<Record>& out, const std::vector<std::string>& uids, Lookup lookup) {
     for (const std::string& uid : uids)
         if (auto found = lookup(uid)) out.push_back(std::move(*found));
+}
+
+// The patients of `studies` (by Patient ID, in its order; the name of the first study of each, by Study
+// Instance UID), with their counts. A patient is no record of its own: it is what its studies share.
+std::vector<Entity> patients_of(std::vector<StudyRecord> studies) {
+    std::sort(studies.begin(), studies.end(), [](const StudyRecord& a, const StudyRecord& b) {
+        return std::tie(a.patient_id, a.study_instance_uid) < std::tie(b.patient_id, b.study_instance_uid);
+    });
+    std::vector<Entity> out;
+    std::int64_t count_studies = 0, count_series = 0, count_instances = 0;
+    auto close = [&] {
+        if (out.empty()) return;
+        out.back()[kPatientRelatedStudies] = std::to_string(count_studies);
+        out.back()[kPatientRelatedSeries] = std::to_string(count_series);
+        out.back()[kPatientRelatedInstances] = std::to_string(count_instances);
+    };
+    for (const StudyRecord& study : studies) {
+        if (out.empty() || out.back()[kPatientId] != study.patient_id) {
+            close();
+            Entity& e = out.emplace_back();
+            e[kPatientId] = study.patient_id;
+            e[kPatientName] = study.patient_name;
+            count_studies = count_series = count_instances = 0;
+        }
+        ++count_studies;
+        count_series += study.series_count;
+        count_instances += study.instance_count;
+    }
+    close();
+    return out;
 }
 
 }  // namespace
@@ -262,10 +302,12 @@ struct Candidates {
 }  // namespace
 
 void QueryHandler::find(const Query& query, const MatchSink& sink) {
-    require_study_root(query);
+    require_level_of_model(query);
     Candidates candidates{catalog_, query};
     std::vector<Entity> entities;
-    if (query.level == QueryLevel::Study) {
+    if (query.level == QueryLevel::Patient) {
+        entities = patients_of(catalog_.studies());
+    } else if (query.level == QueryLevel::Study) {
         for (const StudyRecord& study : candidates.studies()) {
             Entity& e = entities.emplace_back();
             add_study(e, study);
@@ -320,21 +362,39 @@ void QueryHandler::find(const Query& query, const MatchSink& sink) {
 }
 
 std::vector<std::string> QueryHandler::retrieve_files(const Query& query) {
-    require_study_root(query);
-    const std::uint32_t unique = query.level == QueryLevel::Study    ? kStudyInstanceUid
+    require_level_of_model(query);
+    const std::uint32_t unique = query.level == QueryLevel::Patient  ? kPatientId
+                                 : query.level == QueryLevel::Study  ? kStudyInstanceUid
                                  : query.level == QueryLevel::Series ? kSeriesInstanceUid
                                                                      : kSopInstanceUid;
     const QueryAttribute* key = key_of(query, unique);
     if (!key || trim(key->value).empty()) {
         throw Error(ErrorCode::InvalidArgument, std::string("retrieve at level ") + level_name(query.level) +
                                                     " needs a value for its unique key (" +
-                                                    (unique == kStudyInstanceUid    ? "Study Instance UID"
+                                                    (unique == kPatientId           ? "Patient ID"
+                                                     : unique == kStudyInstanceUid  ? "Study Instance UID"
                                                      : unique == kSeriesInstanceUid ? "Series Instance UID"
                                                                                     : "SOP Instance UID") +
                                                     ")");
     }
+    std::vector<StoredInstance> candidates;
+    if (query.level == QueryLevel::Patient) {
+        // A unique key names one patient: no pattern, no list (Patient ID has one value).
+        const std::string patient = trim(key->value);
+        if (patient.find_first_of("*?\\") != std::string::npos)
+            throw Error(ErrorCode::InvalidArgument,
+                        "retrieve at level PATIENT takes one Patient ID, not '" + patient + "'");
+        for (const StudyRecord& study : catalog_.studies()) {
+            if (study.patient_id != patient) continue;
+            for (const SeriesRecord& series : catalog_.series_of_study(study.study_instance_uid))
+                for (StoredInstance& i : catalog_.instances_of_series(series.series_instance_uid))
+                    candidates.push_back(std::move(i));
+        }
+    } else {
+        candidates = Candidates{catalog_, query}.instances();
+    }
     std::vector<std::string> paths;
-    for (const StoredInstance& instance : Candidates{catalog_, query}.instances()) {
+    for (const StoredInstance& instance : candidates) {
         Entity e;
         add_meta(e, instance.meta);
         if (entity_matches(query, e)) paths.push_back(instance.path);
@@ -377,16 +437,40 @@ void QueryHandler::on_find(const Query& query, const MatchSink& sink) {
 
 std::vector<std::string> QueryHandler::on_retrieve(const Query& query) {
     const std::optional<std::string> destination = std::exchange(t_move_destination, std::nullopt);
-    const char* how = destination ? "C-MOVE" : "C-GET";
-    const std::string to = destination ? " destination=" + *destination : std::string();
     try {
-        std::vector<std::string> files = retrieve_files(query);
-        audit_query(query, how, "success", "instances=" + std::to_string(files.size()) + to);
-        return files;
+        return retrieve_files(query);
     } catch (const Error& e) {
-        audit_query(query, how, "refused", e.what() + to);
+        // The access is audited once: here when refused, by on_retrieve_finished when it went ahead.
+        audit_query(query, destination ? "C-MOVE" : "C-GET", "refused",
+                    e.what() + (destination ? " destination=" + *destination : std::string()));
         throw;
     }
+}
+
+void QueryHandler::on_retrieve_finished(const Query& query, const RetrieveOutcome& outcome) {
+    const bool move = !outcome.move_destination.empty();
+    const char* how = move ? "C-MOVE" : "C-GET";
+    for (const RetrieveOutcome::Failure& f : outcome.failures) {
+        log_warn("retrieve_instance_failed", {{"how", how},
+                                              {"calling_ae", query.calling_ae},
+                                              {"association", query.association_id},
+                                              {"sop_instance_uid", f.sop_instance_uid},
+                                              {"path", f.path},
+                                              {"reason", f.reason}});
+    }
+    const std::size_t delivered = outcome.completed + outcome.warning;
+    const bool whole = outcome.failed == 0 && !outcome.cancelled && outcome.broken.empty();
+    const char* result = whole ? "success" : delivered == 0 ? "failure" : "partial";
+    std::string detail = "instances=" + std::to_string(outcome.instances);
+    if (!whole) {
+        detail += " completed=" + std::to_string(outcome.completed) + " failed=" + std::to_string(outcome.failed) +
+                  " warning=" + std::to_string(outcome.warning);
+        if (outcome.cancelled) detail += " cancelled";
+    }
+    if (move) detail += " destination=" + outcome.move_destination;
+    if (!outcome.broken.empty()) detail += " broken: " + outcome.broken;
+    else if (!outcome.failures.empty()) detail += " first failure: " + outcome.failures.front().reason;
+    audit_query(query, how, result, detail);
 }
 
 std::optional<MoveDestination> QueryHandler::resolve_move_destination(const std::string& ae_title) {

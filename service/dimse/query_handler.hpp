@@ -1,13 +1,19 @@
-// Study Root query/retrieve over the store's catalog: C-FIND matching (PS3.4 C.2.2.2) at the STUDY,
-// SERIES and IMAGE levels, the instance files a C-MOVE or C-GET asks for, and the destinations a C-MOVE may
-// name. What the DICOM server's handlers delegate to; the network side is in dicom/.
+// Query/retrieve over the store's catalog, Study Root and Patient Root (Query::model): C-FIND matching
+// (PS3.4 C.2.2.2) at the PATIENT (Patient Root only), STUDY, SERIES and IMAGE levels, the instance files a
+// C-MOVE or C-GET asks for, and the destinations a C-MOVE may name. What the DICOM server's handlers
+// delegate to; the network side is in dicom/.
 //
 // Attributes the catalog knows (matched and returned):
+//   patient: Patient ID, Patient's Name, Number of Patient Related Studies / Series / Instances (a patient
+//           is what the studies with one Patient ID share; its name is that of the first of them by UID)
 //   study:  Study Instance UID, Patient ID, Patient's Name, Study Date, Study Time, Study Description,
 //           Accession Number, Modalities in Study, Number of Study Related Series / Instances
 //   series: Series Instance UID, Modality, Series Description, Series Number,
 //           Number of Series Related Instances (and the study attributes)
 //   image:  SOP Instance UID, SOP Class UID, Instance Number (and the study and series attributes)
+// Under Patient Root the levels below PATIENT are those of Study Root: Patient ID, the unique key above,
+// restricts them when given (hierarchical, C.4.1.2.1); left out it restricts nothing, as a Study, Series or
+// SOP Instance UID names its entity alone (what getscu and movescu send when typed with a UID only).
 // Matching: empty or "*" is universal; UI values are single UIDs or backslash-separated lists; DA, TM and DT
 // take single values or ranges (A-B, -B, A-); other string VRs take '*' and '?' wildcards; Patient's Name
 // (PN) compares case-insensitively, everything else case-sensitively; a multi-valued attribute (Modalities
@@ -57,13 +63,16 @@ public:
     // false. Order: studies by UID, series by Series Number, instances by Instance Number; when the
     // query names a list of UIDs, in the order of that list. Each match holds
     // the query's keys with the entity's values, plus Specific Character Set and Retrieve AE Title, and
-    // the counts when asked for. Throws Error(InvalidArgument) for the PATIENT level (not in Study Root).
+    // the counts when asked for; patients by Patient ID. Throws Error(InvalidArgument) for the PATIENT level
+    // of a Study Root query.
     void find(const Query& query, const MatchSink& sink);
 
     // The absolute paths of the stored instances a C-MOVE or C-GET identifier names: every instance of the
-    // matching studies (STUDY), series (SERIES) or the matching instances (IMAGE), ordered as find()
-    // orders them. Throws Error(InvalidArgument) for the PATIENT level or when the unique key of the
-    // level (Study / Series / SOP Instance UID) is absent or empty: a retrieve never means "everything".
+    // studies of the patient (PATIENT, Patient Root only), of the matching studies (STUDY), series (SERIES)
+    // or the matching instances (IMAGE), ordered as find() orders them. Throws Error(InvalidArgument) for the
+    // PATIENT level of a Study Root query, when the unique key of the level (Patient ID, Study / Series /
+    // SOP Instance UID) is absent or empty (a retrieve never means "everything"), or a Patient ID that is a
+    // pattern or list.
     std::vector<std::string> retrieve_files(const Query& query);
 
     // Where the C-MOVE destination with AE title `ae_title` listens; nullopt when no configured
@@ -74,8 +83,12 @@ public:
     // each access audited (service/common/audit.hpp) with the calling AE; DICOMweb calls the plain ones and
     // audits on its own.
     void on_find(const Query& query, const MatchSink& sink) override;
+    // on_retrieve audits a refused retrieve; on_retrieve_finished one that went ahead, with outcome
+    // "success" (every instance delivered), "partial" or "failure" (none delivered) and the counts, and logs
+    // one event=retrieve_instance_failed line per instance that did not go out, naming it and why.
     std::vector<std::string> on_retrieve(const Query& query) override;
     std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) override;
+    void on_retrieve_finished(const Query& query, const RetrieveOutcome& outcome) override;
 
 private:
     InstanceCatalog& catalog_;

@@ -114,6 +114,7 @@ void Forwarder::send_group(const std::string& destination, const std::vector<Out
         scu.transfer_syntaxes = configured->second.transfer_syntaxes;
         scu.tls = configured->second.tls;
         scu.tls_config_key = destination_config_key(destination);
+        scu.temp_directory = options_.temp_directory;
         std::vector<std::string> paths;
         paths.reserve(entries.size());
         for (const OutboxEntry& entry : entries) paths.push_back(entry.path);

@@ -35,6 +35,7 @@ struct ForwarderOptions {
     std::size_t batch_limit = 256;              // entries taken per pass
     std::chrono::seconds connect_timeout{30};
     std::chrono::seconds dimse_timeout{120};
+    std::string temp_directory;  // where files a destination cannot take as stored are transcoded; "": system's
 };
 
 // Outcome of one pass, for tests and logs.

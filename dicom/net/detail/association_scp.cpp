@@ -95,21 +95,33 @@ OFCondition AssociationScp::negotiateAssociation() {
     return EC_Normal;
 }
 
+std::optional<QueryModel> query_model_of(const OFString& sop_class, const char* study_root, const char* patient_root) {
+    if (sop_class == study_root) return QueryModel::StudyRoot;
+    if (sop_class == patient_root) return QueryModel::PatientRoot;
+    return std::nullopt;
+}
+
 OFCondition AssociationScp::handleIncomingCommand(T_DIMSE_Message* message, const DcmPresentationContextInfo& context) {
     switch (message->CommandField) {
         case DIMSE_C_STORE_RQ:
             return handle_store(message->msg.CStoreRQ, context);
         case DIMSE_C_FIND_RQ:
-            if (context.abstractSyntax == kStudyRootFindSopClass && services_.find)
-                return handle_find(message->msg.CFindRQ, context.presentationContextID);
+            if (const auto model =
+                    query_model_of(context.abstractSyntax, kStudyRootFindSopClass, kPatientRootFindSopClass);
+                model && services_.find)
+                return handle_find(message->msg.CFindRQ, context.presentationContextID, *model);
             break;
         case DIMSE_C_MOVE_RQ:
-            if (context.abstractSyntax == kStudyRootMoveSopClass && services_.retrieve)
-                return handle_move(message->msg.CMoveRQ, context.presentationContextID);
+            if (const auto model =
+                    query_model_of(context.abstractSyntax, kStudyRootMoveSopClass, kPatientRootMoveSopClass);
+                model && services_.retrieve)
+                return handle_move(message->msg.CMoveRQ, context.presentationContextID, *model);
             break;
         case DIMSE_C_GET_RQ:
-            if (context.abstractSyntax == kStudyRootGetSopClass && services_.retrieve)
-                return handle_get(message->msg.CGetRQ, context.presentationContextID);
+            if (const auto model =
+                    query_model_of(context.abstractSyntax, kStudyRootGetSopClass, kPatientRootGetSopClass);
+                model && services_.retrieve)
+                return handle_get(message->msg.CGetRQ, context.presentationContextID, *model);
             break;
         default:
             break;

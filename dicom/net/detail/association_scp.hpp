@@ -3,8 +3,8 @@
 // shared configuration and answers C-ECHO itself. The services it adds are each in their own unit:
 //   store_scp.cpp     C-STORE received to a file (a full disk refuses the instance, not the association),
 //                     checked before the StoreHandler sees it;
-//   find_scp.cpp      Study Root C-FIND with pending responses and C-CANCEL;
-//   retrieve_scp.cpp  Study Root C-MOVE (C-STORE sub-operations over a new association to the destination,
+//   find_scp.cpp      C-FIND (Study Root, Patient Root) with pending responses and C-CANCEL;
+//   retrieve_scp.cpp  C-MOVE (C-STORE sub-operations over a new association to the destination,
 //                     store_scu.hpp) and C-GET (sub-operations on this association, in the storage contexts
 //                     the peer proposed with the SCP role).
 // A service whose handler is absent from DicomServices is not negotiated, and its requests go to DCMTK's
@@ -13,6 +13,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,9 @@
 #include "dicom/net/dicom_server.hpp"
 
 namespace scalestain {
+
+// The query/retrieve model of `sop_class` when it is one of the pair given, else nullopt.
+std::optional<QueryModel> query_model_of(const OFString& sop_class, const char* study_root, const char* patient_root);
 
 class AssociationScp : public DcmThreadSCP {
 public:
@@ -60,16 +64,22 @@ private:
     // itself fails, after which no response can be sent.
     OFCondition receive_data_set(const T_DIMSE_C_StoreRQ& request, T_ASC_PresentationContextID context_id,
                                  const std::string& path, int& write_error, std::string& malformed);
-    OFCondition handle_find(T_DIMSE_C_FindRQ& request, T_ASC_PresentationContextID context_id);
-    OFCondition handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_PresentationContextID context_id);
-    OFCondition handle_get(T_DIMSE_C_GetRQ& request, T_ASC_PresentationContextID context_id);
-    // Sends the file at `path` as a C-STORE sub-operation of a C-GET on this association, in the file's
-    // own transfer syntax (or, for an uncompressed file, Explicit/Implicit VR Little Endian); a file in a
-    // lossless syntax the peer did not accept is decoded by DCMTK into an accepted uncompressed one when
-    // DCMTK can. Returns the peer's status, or 0x0110 (Processing failure) with `why` (at most 64
-    // characters, SOP class first) when the file cannot be read or goes out in no accepted context;
-    // throws Error(Io) when the association breaks.
-    std::uint16_t store_sub_operation(const std::string& path, std::string& sop_instance_uid, std::string& why);
+    OFCondition handle_find(T_DIMSE_C_FindRQ& request, T_ASC_PresentationContextID context_id, QueryModel model);
+    OFCondition handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_PresentationContextID context_id, QueryModel model);
+    OFCondition handle_get(T_DIMSE_C_GetRQ& request, T_ASC_PresentationContextID context_id, QueryModel model);
+    // One C-STORE sub-operation of a C-GET: its status (0x0110 Processing failure when nothing was sent),
+    // the Error Comment for the final response (at most 64 characters, SOP class and transfer syntax first)
+    // and the whole reason, for the log.
+    struct SubOperation {
+        std::uint16_t status = 0x0110;
+        std::string sop_instance_uid, comment, reason;
+    };
+    // Sends the file at `path` as a C-STORE sub-operation of a C-GET on this association: in its own
+    // transfer syntax (an uncompressed file also in Explicit/Implicit VR Little Endian) when the peer
+    // accepted a context for it, else transcoded (transcode.hpp) to an uncompressed syntax the peer
+    // accepted; a failed sub-operation when it cannot be read, the peer accepted no usable context or it
+    // cannot be decoded. Throws Error(Io) when the association breaks.
+    SubOperation store_sub_operation(const std::string& path);
     std::string temp_file_name();
 
     const DicomServerConfig& config_;

@@ -1,4 +1,4 @@
-// Study Root C-FIND: each match of the FindHandler as a pending response, C-CANCEL between matches.
+// C-FIND (Study Root, Patient Root): each match of the FindHandler as a pending response, C-CANCEL between matches.
 #include <memory>
 
 #include "dicom/net/detail/association_scp.hpp"
@@ -7,7 +7,8 @@
 
 namespace scalestain {
 
-OFCondition AssociationScp::handle_find(T_DIMSE_C_FindRQ& request, T_ASC_PresentationContextID context_id) {
+OFCondition AssociationScp::handle_find(T_DIMSE_C_FindRQ& request, T_ASC_PresentationContextID context_id,
+                                        QueryModel model) {
     DcmDataset* received = nullptr;
     const OFCondition cond = receiveFINDRequest(request, context_id, received);
     if (cond.bad()) return cond;
@@ -19,6 +20,7 @@ OFCondition AssociationScp::handle_find(T_DIMSE_C_FindRQ& request, T_ASC_Present
     const std::optional<Refusal> refusal = refusal_of(
         [&] {
             Query query = query_from_identifier(*identifier);
+            query.model = model;
             query.calling_ae = info_.calling_ae;
             query.peer_address = info_.peer_address;
             query.association_id = info_.id;

@@ -1,6 +1,6 @@
-// Study Root C-MOVE and C-GET: the files of the RetrieveHandler sent as C-STORE sub-operations, over a new
-// association to the move destination (store_scu.hpp) or on this association (C-GET), with pending
-// responses counting them.
+// C-MOVE and C-GET (Study Root and Patient Root): the files of the RetrieveHandler sent as C-STORE
+// sub-operations, over a new association to the move destination (store_scu.hpp) or on this association
+// (C-GET), as stored or transcoded (transcode.hpp), with pending responses counting them.
 #include <algorithm>
 #include <memory>
 #include <optional>
@@ -15,6 +15,7 @@
 #include "dicom/net/detail/presentation_context.hpp"
 #include "dicom/net/detail/query_dataset.hpp"
 #include "dicom/net/detail/store_request.hpp"
+#include "dicom/net/detail/transcode.hpp"
 #include "dicom/net/store_scu.hpp"
 
 namespace scalestain {
@@ -23,38 +24,41 @@ namespace {
 // The status of a sub-operation whose file was not sent at all.
 constexpr std::uint16_t kNotSent = dimse::kProcessingFailure;
 
-// Counts of the C-STORE sub-operations of one C-MOVE or C-GET (PS3.4 C.4.2.3, C.4.3.3).
+// Counts of the C-STORE sub-operations of one C-MOVE or C-GET (PS3.4 C.4.2.3, C.4.3.3), and what failed.
 struct SubOperations {
-    std::size_t remaining = 0, completed = 0, failed = 0, warning = 0;
-    std::vector<std::string> failed_uids;
-    bool cancelled = false;
+    std::size_t remaining = 0;
+    RetrieveOutcome outcome;
+    std::string first_comment;  // the Error Comment of the first failure
 
-    void record(std::uint16_t status, const std::string& sop_instance_uid) {
+    void record(std::uint16_t status, const std::string& sop_instance_uid, const std::string& path,
+                const std::string& comment, const std::string& reason) {
         if (remaining > 0) --remaining;
         if (is_dimse_success(status)) {
-            ++completed;
+            ++outcome.completed;
         } else if (is_dimse_warning(status)) {
-            ++warning;
+            ++outcome.warning;
         } else {
-            ++failed;
-            if (!sop_instance_uid.empty()) failed_uids.push_back(sop_instance_uid);
+            ++outcome.failed;
+            outcome.failures.push_back({sop_instance_uid, path, reason});
+            if (first_comment.empty()) first_comment = comment.empty() ? reason : comment;
         }
     }
 
     // The final status: success when every sub-operation succeeded, 0xA702 when none did, 0xB000 for a
     // mix (PS3.4 C.4.2.1.5), Cancel when the peer cancelled.
     std::uint16_t final_status() const {
-        if (cancelled) return dimse::kCancel;
-        if (failed == 0 && warning == 0) return dimse::kSuccess;
-        if (completed == 0 && warning == 0) return dimse::kUnableToPerformSubOperations;
+        if (outcome.cancelled) return dimse::kCancel;
+        if (outcome.failed == 0 && outcome.warning == 0) return dimse::kSuccess;
+        if (outcome.completed == 0 && outcome.warning == 0) return dimse::kUnableToPerformSubOperations;
         return dimse::kSubOperationsCompleteWithFailures;
     }
 
     // The identifier of a final response: the Failed SOP Instance UID List when some failed.
     std::unique_ptr<DcmDataset> identifier() const {
-        if (failed_uids.empty()) return nullptr;
         std::string list;
-        for (const std::string& uid : failed_uids) list += (list.empty() ? "" : "\\") + uid;
+        for (const RetrieveOutcome::Failure& f : outcome.failures)
+            if (!f.sop_instance_uid.empty()) list += (list.empty() ? "" : "\\") + f.sop_instance_uid;
+        if (list.empty()) return nullptr;
         auto out = std::make_unique<DcmDataset>();
         out->putAndInsertOFStringArray(DCM_FailedSOPInstanceUIDList, list.c_str());
         return out;
@@ -80,17 +84,17 @@ OFCondition send_response(T_ASC_Association* assoc, T_ASC_PresentationContextID 
 
 // A pending or final C-MOVE / C-GET response (Response: T_DIMSE_C_MoveRSP or T_DIMSE_C_GetRSP) with the
 // sub-operation counts (no remaining count in a final one), the Failed SOP Instance UID List in a final
-// one, and `why` as Error Comment when not empty.
+// one when `with_identifier`, and `why` as Error Comment when not empty.
 template <typename Response, typename Request>
 OFCondition respond(T_ASC_Association* assoc, T_ASC_PresentationContextID id, Request& request, std::uint16_t status,
-                    const SubOperations& ops, bool pending, const std::string& why) {
+                    const SubOperations& ops, bool pending, const std::string& why, bool with_identifier = true) {
     Response rsp{};
     rsp.DimseStatus = status;
     rsp.NumberOfRemainingSubOperations = pending ? count16(ops.remaining) : 0;
-    rsp.NumberOfCompletedSubOperations = count16(ops.completed);
-    rsp.NumberOfFailedSubOperations = count16(ops.failed);
-    rsp.NumberOfWarningSubOperations = count16(ops.warning);
-    const std::unique_ptr<DcmDataset> identifier = pending ? nullptr : ops.identifier();
+    rsp.NumberOfCompletedSubOperations = count16(ops.outcome.completed);
+    rsp.NumberOfFailedSubOperations = count16(ops.outcome.failed);
+    rsp.NumberOfWarningSubOperations = count16(ops.outcome.warning);
+    const std::unique_ptr<DcmDataset> identifier = pending || !with_identifier ? nullptr : ops.identifier();
     DcmDataset detail = error_comment(why);
     return send_response(assoc, id, request, rsp, identifier.get(), why.empty() ? nullptr : &detail);
 }
@@ -105,13 +109,14 @@ std::string instance_uid_of(const std::string& path) {
     }
 }
 
-// The files `identifier` asks for, or why the request is refused.
-std::vector<std::string> files_to_retrieve(RetrieveHandler& handler, DcmDataset& identifier,
-                                           const AssociationInfo& info, std::optional<Refusal>& refusal) {
+// The files `identifier` asks for (in `query`, as the handler saw it), or why the request is refused.
+std::vector<std::string> files_to_retrieve(RetrieveHandler& handler, DcmDataset& identifier, QueryModel model,
+                                           const AssociationInfo& info, Query& query, std::optional<Refusal>& refusal) {
     std::vector<std::string> files;
     refusal = refusal_of(
         [&] {
-            Query query = query_from_identifier(identifier);
+            query = query_from_identifier(identifier);
+            query.model = model;
             query.calling_ae = info.calling_ae;
             query.peer_address = info.peer_address;
             query.association_id = info.id;
@@ -121,19 +126,26 @@ std::vector<std::string> files_to_retrieve(RetrieveHandler& handler, DcmDataset&
     return files;
 }
 
-// The instance at `path` decoded by DCMTK into the uncompressed syntax `target`, or nullptr when DCMTK
-// cannot read or decode it. Held whole in memory: only files a C-GET peer cannot take as stored come here.
-std::unique_ptr<DcmFileFormat> decoded_instance(const std::string& path, E_TransferSyntax target) {
-    auto file = std::make_unique<DcmFileFormat>();
-    if (file->loadFile(path.c_str()).bad()) return nullptr;
-    DcmDataset& ds = *file->getDataset();
-    if (ds.chooseRepresentation(target, nullptr).bad() || !ds.canWriteXfer(target)) return nullptr;
-    return file;
+void report_finished(RetrieveHandler& handler, const Query& query, const SubOperations& ops) {
+    try {
+        handler.on_retrieve_finished(query, ops.outcome);
+    } catch (...) {
+        // A log or audit that fails must not break the association.
+    }
+}
+
+// DCMTK's DcmSCU (getscu and every program built on it) never reads the data set of a C-GET response: the
+// Failed SOP Instance UID List would stay unread on the association and its release fail ("DUL P-Data PDU
+// arrived"). DCMTK names itself by its implementation class UID root.
+bool reads_get_identifier(const T_ASC_Association& assoc) {
+    const std::string_view implementation = assoc.params->theirImplementationClassUID;
+    return !implementation.starts_with("1.2.276.0.7230010.3");
 }
 
 }  // namespace
 
-OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_PresentationContextID context_id) {
+OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_PresentationContextID context_id,
+                                        QueryModel model) {
     DcmDataset* received = nullptr;
     OFString destination_ae;
     const OFCondition cond = receiveMOVERequest(request, context_id, received, destination_ae);
@@ -144,6 +156,7 @@ OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_Present
     };
 
     SubOperations ops;
+    ops.outcome.move_destination = destination_ae.c_str();
     const std::optional<MoveDestination> destination =
         services_.retrieve->resolve_move_destination(destination_ae.c_str());
     if (!destination) {
@@ -151,13 +164,23 @@ OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_Present
                      "move destination '" + std::string(destination_ae.c_str()) + "' is unknown");
     }
     std::optional<Refusal> refusal;
-    const std::vector<std::string> files = files_to_retrieve(*services_.retrieve, *identifier, info_, refusal);
+    Query query;
+    const std::vector<std::string> files =
+        files_to_retrieve(*services_.retrieve, *identifier, model, info_, query, refusal);
     if (refusal) return reply(refusal->status, ops, false, refusal->why);
-    if (files.empty()) return reply(dimse::kSuccess, ops, false, "");
+    ops.outcome.instances = files.size();
+    if (files.empty()) {
+        report_finished(*services_.retrieve, query, ops);
+        return reply(dimse::kSuccess, ops, false, "");
+    }
 
     ops.remaining = files.size();
     OFCondition sent = reply(dimse::kPending, ops, true, "");
-    if (sent.bad()) return sent;
+    if (sent.bad()) {
+        ops.outcome.broken = sent.text();
+        report_finished(*services_.retrieve, query, ops);
+        return sent;
+    }
 
     StoreScuConfig scu;
     scu.calling_ae = config_.ae_title;
@@ -169,102 +192,119 @@ OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_Present
     scu.transfer_syntaxes = destination->transfer_syntaxes;
     scu.tls = destination->tls;
     scu.tls_config_key = destination->tls_config_key;
-    std::string why;
+    scu.temp_directory = config_.temp_directory;
     try {
         for (const SendResult& result : send_files(scu, files)) {
             const std::uint16_t status = result.dimse_status != 0 || result.ok ? result.dimse_status : kNotSent;
-            ops.record(status, is_dimse_success(status) || is_dimse_warning(status) ? std::string()
-                                                                                    : instance_uid_of(result.path));
-            if (why.empty() && !result.ok) why = result.message;
+            const bool failed = !is_dimse_success(status) && !is_dimse_warning(status);
+            ops.record(status, failed ? instance_uid_of(result.path) : std::string(), result.path, "", result.message);
         }
     } catch (const Error& e) {
         // The destination could not be reached or broke off: whatever was not confirmed failed.
-        why = e.what();
-        for (const std::string& path : files) ops.record(kNotSent, instance_uid_of(path));
+        ops.outcome.broken = e.what();
+        for (const std::string& path : files) ops.record(kNotSent, instance_uid_of(path), path, "", e.what());
     }
-    return reply(ops.final_status(), ops, false, why);
+    report_finished(*services_.retrieve, query, ops);
+    return reply(ops.final_status(), ops, false, ops.first_comment);
 }
 
-std::uint16_t AssociationScp::store_sub_operation(const std::string& path, std::string& sop_instance_uid,
-                                                  std::string& why) {
+AssociationScp::SubOperation AssociationScp::store_sub_operation(const std::string& path) {
+    SubOperation out;
     InstanceHeader header;
     try {
         header = read_instance_header(path);
     } catch (const Error& e) {
-        why = e.what();
-        return kNotSent;
+        out.reason = e.what();
+        return out;
     }
-    sop_instance_uid = header.sop_instance_uid;
-    T_ASC_PresentationContextID id =
-        accepted_context(assoc_, header.sop_class_uid, unchanged_syntaxes(header.transfer_syntax_uid));
-    std::unique_ptr<DcmFileFormat> decoded;
-    if (id == 0 && DcmXfer(header.transfer_syntax_uid.c_str()).isLossless()) {
+    out.sop_instance_uid = header.sop_instance_uid;
+    const std::string& stored = header.transfer_syntax_uid;
+    // As stored when the peer took its syntax, else transcoded to an uncompressed syntax it took.
+    T_ASC_PresentationContextID id = accepted_context(assoc_, header.sop_class_uid, unchanged_syntaxes(stored));
+    if (id == 0)
         id = accepted_context(assoc_, header.sop_class_uid, {kExplicitVrLittleEndian, kImplicitVrLittleEndian});
-        if (id != 0) {
-            T_ASC_PresentationContext context;
-            ASC_findAcceptedPresentationContext(assoc_->params, id, &context);
-            decoded = decoded_instance(path, DcmXfer(context.acceptedTransferSyntax).getXfer());
-            if (!decoded) id = 0;
-        }
-    }
+    // The Error Comment holds 64 characters: the UIDs lead so that a cut loses words, not the class.
+    const std::string what = header.sop_class_uid + " " + stored;
     if (id == 0) {
-        // The Error Comment holds 64 characters: the UIDs lead so that a cut loses words, not the class.
-        why = header.sop_class_uid + " " + header.transfer_syntax_uid + " no context";
-        return kNotSent;
+        out.comment = what + " no context";
+        out.reason = "the peer accepted no presentation context for SOP class " + header.sop_class_uid + " in " +
+                     stored + " or an uncompressed syntax it can be decoded to";
+        return out;
+    }
+    T_ASC_PresentationContext context;
+    ASC_findAcceptedPresentationContext(assoc_->params, id, &context);
+    std::optional<OutgoingFile> outgoing;
+    try {
+        outgoing.emplace(path, stored, context.acceptedTransferSyntax, config_.temp_directory);
+    } catch (const Error& e) {
+        out.comment = what + " undecodable";
+        out.reason = std::string("cannot be decoded to ") + context.acceptedTransferSyntax + ": " + e.what();
+        return out;
     }
     T_DIMSE_C_StoreRQ request = store_request(*assoc_, header.sop_class_uid, header.sop_instance_uid);
     T_DIMSE_C_StoreRSP response{};
     DcmDataset* raw_detail = nullptr;
-    const OFCondition sent = DIMSE_storeUser(
-        assoc_, id, &request, decoded ? nullptr : path.c_str(), decoded ? decoded->getDataset() : nullptr, nullptr,
-        nullptr, DIMSE_NONBLOCKING, int(config_.dimse_timeout.count()), &response, &raw_detail);
+    const OFCondition sent =
+        DIMSE_storeUser(assoc_, id, &request, outgoing->path().c_str(), nullptr, nullptr, nullptr, DIMSE_NONBLOCKING,
+                        int(config_.dimse_timeout.count()), &response, &raw_detail);
     const std::unique_ptr<DcmDataset> detail(raw_detail);
     if (sent.bad())
         throw Error(ErrorCode::Io, "C-GET sub-operation for " + header.sop_instance_uid + ": " + sent.text());
-    if (!is_dimse_success(response.DimseStatus))
-        why = "the peer answered " + std::string(dimse_status_meaning(response.DimseStatus)) + " for " +
-              header.sop_instance_uid;
-    return response.DimseStatus;
+    out.status = response.DimseStatus;
+    if (!is_dimse_success(response.DimseStatus)) {
+        out.reason = "the peer answered " + std::string(dimse_status_meaning(response.DimseStatus));
+        out.comment = what + " refused";
+    }
+    return out;
 }
 
-OFCondition AssociationScp::handle_get(T_DIMSE_C_GetRQ& request, T_ASC_PresentationContextID context_id) {
+OFCondition AssociationScp::handle_get(T_DIMSE_C_GetRQ& request, T_ASC_PresentationContextID context_id,
+                                       QueryModel model) {
     T_ASC_PresentationContextID data_context = context_id;
     DcmDataset* received = nullptr;
     const OFCondition cond = receiveDIMSEDataset(&data_context, &received);
     if (cond.bad()) return cond;
     const std::unique_ptr<DcmDataset> identifier(received);
+    const bool with_identifier = reads_get_identifier(*assoc_);
     auto reply = [&](std::uint16_t status, const SubOperations& ops, bool pending, const std::string& why) {
-        return respond<T_DIMSE_C_GetRSP>(assoc_, context_id, request, status, ops, pending, why);
+        return respond<T_DIMSE_C_GetRSP>(assoc_, context_id, request, status, ops, pending, why, with_identifier);
     };
 
     SubOperations ops;
     std::optional<Refusal> refusal;
-    const std::vector<std::string> files = files_to_retrieve(*services_.retrieve, *identifier, info_, refusal);
+    Query query;
+    const std::vector<std::string> files =
+        files_to_retrieve(*services_.retrieve, *identifier, model, info_, query, refusal);
     if (refusal) return reply(refusal->status, ops, false, refusal->why);
 
-    ops.remaining = files.size();
-    std::string first_why;
+    ops.outcome.instances = ops.remaining = files.size();
     for (const std::string& path : files) {
         if (checkForCANCEL(context_id, request.MessageID).good()) {
-            ops.cancelled = true;
+            ops.outcome.cancelled = true;
             break;
         }
-        std::string uid, why;
-        std::uint16_t status = kNotSent;
+        SubOperation sub;
         try {
-            status = store_sub_operation(path, uid, why);
+            sub = store_sub_operation(path);
         } catch (const Error& e) {
             // The association broke: no response can be sent.
+            ops.outcome.broken = e.what();
+            report_finished(*services_.retrieve, query, ops);
             return makeOFCondition(OFM_dcmnet, 1, OF_error, e.what());
         }
-        ops.record(status, uid.empty() ? instance_uid_of(path) : uid);
-        if (first_why.empty()) first_why = why;
+        ops.record(sub.status, sub.sop_instance_uid.empty() ? instance_uid_of(path) : sub.sop_instance_uid, path,
+                   sub.comment, sub.reason);
         if (ops.remaining > 0) {
             const OFCondition sent = reply(dimse::kPending, ops, true, "");
-            if (sent.bad()) return sent;
+            if (sent.bad()) {
+                ops.outcome.broken = sent.text();
+                report_finished(*services_.retrieve, query, ops);
+                return sent;
+            }
         }
     }
-    return reply(ops.final_status(), ops, false, first_why);
+    report_finished(*services_.retrieve, query, ops);
+    return reply(ops.final_status(), ops, false, ops.first_comment);
 }
 
 }  // namespace scalestain
