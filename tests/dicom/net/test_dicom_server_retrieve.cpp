@@ -1,14 +1,22 @@
-// Study Root C-MOVE and C-GET of the DICOM server against DCMTK's movescu and getscu, with storescp as the
-// move destination: the exact files arrive (data set bytes identical), the counts and statuses are those
-// of PS3.4 C.4.2 / C.4.3. C-GET in each stored syntax the peer leads its storage context with; a lossless
-// file the peer has no context for arrives decoded by DCMTK, anything else is a failed sub-operation.
+// C-MOVE and C-GET of the DICOM server (Study Root, and Patient Root as DCMTK's tools propose by default)
+// against DCMTK's movescu and getscu, with storescp as the move destination: the exact files arrive (data
+// set bytes identical), the counts and statuses are those of PS3.4 C.4.2 / C.4.3. C-GET in each stored
+// syntax the peer leads its storage context with; a file the peer has no context for arrives transcoded to
+// an uncompressed syntax it accepted, and a file that can go out in no accepted context is a failed
+// sub-operation, named in the outcome, with an association that still ends cleanly.
 #include <gtest/gtest.h>
+
+#include <signal.h>
 
 #include <filesystem>
 #include <map>
 #include <mutex>
 #include <set>
 #include <stdexcept>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmdata/dcfilefo.h>
 
 #include "dicom/net/dicom_server.hpp"
 #include "dicom/core/instance_header.hpp"
@@ -65,9 +73,17 @@ public:
         if (ae_title != "DEST") return std::nullopt;
         return MoveDestination{"127.0.0.1", std::uint16_t(destination_port), {}};
     }
+    void on_retrieve_finished(const Query&, const RetrieveOutcome& outcome) override {
+        std::lock_guard lock(mutex_);
+        outcomes_.push_back(outcome);
+    }
     std::vector<Query> queries() const {
         std::lock_guard lock(mutex_);
         return queries_;
+    }
+    std::vector<RetrieveOutcome> outcomes() const {
+        std::lock_guard lock(mutex_);
+        return outcomes_;
     }
 
     int destination_port = 0;
@@ -76,6 +92,7 @@ private:
     std::vector<std::pair<std::string, InstanceHeader>> files_;
     mutable std::mutex mutex_;
     std::vector<Query> queries_;
+    std::vector<RetrieveOutcome> outcomes_;
 };
 
 class DicomServerRetrieveTest : public ::testing::Test {
@@ -93,6 +110,8 @@ protected:
     std::string peer(const std::string& tool_options) const {
         return tool_options + " -S -aec SCALESTAIN 127.0.0.1 " + std::to_string(server_->bound_port());
     }
+    // The tool on its default information model (Patient Root for getscu and movescu).
+    std::string default_peer() const { return "-aec SCALESTAIN 127.0.0.1 " + std::to_string(server_->bound_port()); }
     // SOP Instance UID -> data set bytes of every file in `files`.
     static std::map<std::string, std::string> by_uid(const std::vector<std::string>& files) {
         std::map<std::string, std::string> out;
@@ -252,25 +271,115 @@ TEST_F(DicomServerRetrieveTest, GetDecodesALosslessFileThePeerHasNoContextFor) {
     EXPECT_EQ(native_pixels(decoded), native_pixels(reference));
 }
 
-TEST_F(DicomServerRetrieveTest, GetCountsFilesThePeerHasNoContextForAndDcmtkCannotDecodeLosslesslyAsFailed) {
-    // Uncompressed contexts only: JPEG baseline is lossy (never decoded for a peer), DCMTK has no JPEG 2000
-    // decoder; the uncompressed file still goes out.
+// The value of attribute `tag` of the file at `path`, "" when absent.
+std::string attribute(const std::string& path, const DcmTagKey& tag) {
+    DcmFileFormat file;
+    if (file.loadFile(path.c_str()).bad()) throw std::runtime_error("cannot load " + path);
+    OFString value;
+    file.getDataset()->findAndGetOFStringArray(tag, value);
+    return value.c_str();
+}
+
+TEST_F(DicomServerRetrieveTest, DefaultGetscuReceivesJpegAndJpeg2000FilesTranscoded) {
+    // getscu on its defaults: Patient Root, uncompressed storage contexts only (+B only keeps what arrives
+    // bit for bit). The JPEG and JPEG 2000 files go out transcoded to Explicit VR Little Endian, the
+    // uncompressed one unchanged.
     const std::string out = temp_.file("got");
     fs::create_directories(out);
-    const auto got = net_test::run("getscu -d +B -od " + out + " " + peer("-aet GETSCU") +
+    const auto got = net_test::run("getscu -v +B -od " + out + " " + default_peer() +
                                    " -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID=" + uid_of("w2d_jpeg2000.dicom") +
                                    "\\\\" + uid_of("w2d_jpeg.dicom") + "\\\\" + uid_of("hd_sm_image.dcm"));
-    EXPECT_EQ(by_uid(files_in(out)), by_uid(data_files({"hd_sm_image.dcm"})));
-    EXPECT_NE(got.output.find("0xb000"), std::string::npos) << got.output;
-    EXPECT_NE(got.output.find("Number of Completed Suboperations : 1"), std::string::npos) << got.output;
-    EXPECT_NE(got.output.find("Number of Failed Suboperations    : 2"), std::string::npos) << got.output;
-    // The Error Comment (64 characters at most) names the SOP class and the syntax of the first failure:
-    // the handler lists the JPEG file first.
-    EXPECT_NE(got.output.find("[1.2.840.10008.5.1.4.1.1.77.1.6 1.2.840.10008.1.2.4.50 no context]"), std::string::npos)
+    ASSERT_EQ(got.exit_code, 0) << got.output;
+    EXPECT_NE(got.output.find("Received C-GET Response (Success)"), std::string::npos) << got.output;
+    EXPECT_NE(got.output.find("Number of Completed Suboperations : 3"), std::string::npos) << got.output;
+    EXPECT_EQ(got.output.find("Release Failed"), std::string::npos) << got.output;
+    std::map<std::string, std::string> received;
+    for (const std::string& f : files_in(out)) received[read_instance_header(f).sop_instance_uid] = f;
+    ASSERT_EQ(received.size(), 3u) << got.output;
+    EXPECT_EQ(net_test::dataset_bytes(received.at(uid_of("hd_sm_image.dcm"))),
+              net_test::dataset_bytes(data_file("hd_sm_image.dcm")));
+
+    // JPEG 2000 lossless: the pixels of the uncompressed original of the same image.
+    const std::string j2k = received.at(uid_of("w2d_jpeg2000.dicom"));
+    EXPECT_EQ(read_instance_header(j2k).transfer_syntax_uid, "1.2.840.10008.1.2.1");
+    EXPECT_EQ(native_pixels(j2k), native_pixels(data_file("w2d_raw.dicom")));
+    // Lossy JPEG: the pixels DCMTK's own decoder makes of it, still marked lossy.
+    const std::string jpeg = received.at(uid_of("w2d_jpeg.dicom"));
+    const std::string reference = temp_.file("reference.dcm");
+    ASSERT_TRUE(slide_files::run_tool("dcmdjpeg " + data_file("w2d_jpeg.dicom") + " " + reference));
+    EXPECT_EQ(native_pixels(jpeg), native_pixels(reference));
+    EXPECT_EQ(attribute(jpeg, DCM_LossyImageCompression), "01");
+    EXPECT_EQ(attribute(jpeg, DCM_LossyImageCompressionMethod).rfind("ISO_10918_1", 0), 0u);
+
+    const auto queries = handlers_.queries();
+    ASSERT_EQ(queries.size(), 1u);
+    EXPECT_EQ(queries[0].model, QueryModel::PatientRoot);
+    const auto outcomes = handlers_.outcomes();
+    ASSERT_EQ(outcomes.size(), 1u);
+    EXPECT_EQ(outcomes[0].completed, 3u);
+    EXPECT_EQ(outcomes[0].failed, 0u);
+    EXPECT_TRUE(outcomes[0].move_destination.empty());
+    // Nothing transcoded stays behind in the temporary folder.
+    EXPECT_TRUE(files_in(temp_.file("incoming")).empty());
+}
+
+TEST_F(DicomServerRetrieveTest, GetThatThePeerCanTakeNothingOfFailsEverySubOperationAndEndsCleanly) {
+    // getscu +xr leads its one storage context with RLE, which the server accepts: nothing stored here is RLE
+    // and nothing is encoded to RLE, so every sub-operation fails, naming the class and the stored syntax.
+    const std::string out = temp_.file("got");
+    fs::create_directories(out);
+    const auto got = net_test::run("getscu -d +xr -od " + out + " " + default_peer() +
+                                   " -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID=" + uid_of("w2d_jpeg2000.dicom") +
+                                   "\\\\" + uid_of("w2d_jpeg.dicom") + "\\\\" + uid_of("hd_sm_image.dcm"));
+    EXPECT_TRUE(files_in(out).empty());
+    EXPECT_NE(got.output.find("0xa702"), std::string::npos) << got.output;
+    EXPECT_NE(got.output.find("Number of Failed Suboperations    : 3"), std::string::npos) << got.output;
+    // The Error Comment (64 characters at most) names the SOP class and the syntax of the first failure (the
+    // handler lists the uncompressed file first).
+    EXPECT_NE(got.output.find("[1.2.840.10008.5.1.4.1.1.77.1.6 1.2.840.10008.1.2.1 no context]"), std::string::npos)
         << got.output;
-    // The final response carries the Failed SOP Instance UID List (getscu does not print it; the move
-    // tests read it).
-    EXPECT_NE(got.output.find("Data Set                      : present"), std::string::npos) << got.output;
+    // DCMTK's getscu never reads a C-GET response's data set: an identifier would break its release.
+    EXPECT_EQ(got.output.find("Release Failed"), std::string::npos) << got.output;
+    EXPECT_EQ(got.output.find("P-Data PDU arrived"), std::string::npos) << got.output;
+    const auto outcomes = handlers_.outcomes();
+    ASSERT_EQ(outcomes.size(), 1u);
+    EXPECT_EQ(outcomes[0].failed, 3u);
+    EXPECT_EQ(outcomes[0].completed, 0u);
+    ASSERT_EQ(outcomes[0].failures.size(), 3u);
+    std::map<std::string, std::string> reasons;
+    for (const RetrieveOutcome::Failure& f : outcomes[0].failures) reasons[f.sop_instance_uid] = f.reason;
+    ASSERT_EQ(reasons.count(uid_of("w2d_jpeg2000.dicom")), 1u);
+    EXPECT_NE(reasons[uid_of("w2d_jpeg2000.dicom")].find("1.2.840.10008.1.2.4.90"), std::string::npos);
+}
+
+TEST_F(DicomServerRetrieveTest, DefaultMovescuSendsToADestinationTakingOnlyUncompressedSyntaxes) {
+    // movescu as typed (Patient Root) to a storescp on its defaults (uncompressed syntaxes only).
+    const std::string dir = temp_.file("dest");
+    fs::create_directories(dir);
+    const auto started = net_test::run("storescp -aet DEST -od " + dir + " " +
+                                       std::to_string(handlers_.destination_port) + " >/dev/null 2>&1 & echo $!");
+    const int pid = std::stoi(started.output);
+    ASSERT_TRUE(net_test::wait_until([&] {
+        return net_test::run("echoscu -aec DEST 127.0.0.1 " + std::to_string(handlers_.destination_port)).exit_code ==
+               0;
+    }));
+    const auto moved = net_test::run("movescu -v -aem DEST " + default_peer() +
+                                     " -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID=" + uid_of("w2d_jpeg2000.dicom") +
+                                     "\\\\" + uid_of("w2d_jpeg.dicom"));
+    ::kill(pid, SIGTERM);
+    ASSERT_EQ(moved.exit_code, 0) << moved.output;
+    std::map<std::string, std::string> received;
+    for (const std::string& f : files_in(dir)) received[read_instance_header(f).sop_instance_uid] = f;
+    ASSERT_EQ(received.size(), 2u) << moved.output;
+    EXPECT_EQ(native_pixels(received.at(uid_of("w2d_jpeg2000.dicom"))), native_pixels(data_file("w2d_raw.dicom")));
+    EXPECT_EQ(attribute(received.at(uid_of("w2d_jpeg.dicom")), DCM_LossyImageCompression), "01");
+    const auto queries = handlers_.queries();
+    ASSERT_EQ(queries.size(), 1u);
+    EXPECT_EQ(queries[0].model, QueryModel::PatientRoot);
+    const auto outcomes = handlers_.outcomes();
+    ASSERT_EQ(outcomes.size(), 1u);
+    EXPECT_EQ(outcomes[0].completed, 2u);
+    EXPECT_EQ(outcomes[0].move_destination, "DEST");
 }
 
 TEST_F(DicomServerRetrieveTest, StoreStillAcceptedWithoutRoleSelection) {
