@@ -251,6 +251,125 @@ TEST_F(QueryHandlerTest, RetrieveResolvesTheStoredFilesOfAStudySeriesOrImages) {
     }
 }
 
+// Under Patient Root (what findscu -P, getscu and movescu use by default).
+Query patient_root(QueryLevel level, std::vector<QueryAttribute> keys) {
+    Query q{level, std::move(keys), "FINDSCU", 1};
+    q.model = QueryModel::PatientRoot;
+    return q;
+}
+
+QueryAttribute patient_count(std::uint16_t element) { return key(0x0020, element, "IS"); }
+
+TEST_F(QueryHandlerTest, PatientLevelUnderPatientRootListsEachPatientWithItsCounts) {
+    std::vector<QueryMatch> all;
+    handler_->find(patient_root(QueryLevel::Patient, {patient_id(), patient_name(), patient_count(0x1200),
+                                                      patient_count(0x1202), patient_count(0x1204), study_uid()}),
+                   [&](const QueryMatch& m) {
+                       all.push_back(m);
+                       return true;
+                   });
+    // By Patient ID; the three studies without one make one patient "".
+    ASSERT_EQ(all.size(), 3u);
+    EXPECT_EQ(value_of(all[0], 0x0010, 0x0020), "");
+    EXPECT_EQ(value_of(all[0], 0x0020, 0x1200), "3");
+    EXPECT_EQ(value_of(all[1], 0x0010, 0x0020), "AA01");
+    EXPECT_EQ(value_of(all[1], 0x0010, 0x0010), "Test^Patient");
+    EXPECT_EQ(value_of(all[1], 0x0020, 0x1200), "1");
+    EXPECT_EQ(value_of(all[1], 0x0020, 0x1202), "4");
+    EXPECT_EQ(value_of(all[1], 0x0020, 0x1204), "4");
+    EXPECT_EQ(value_of(all[2], 0x0010, 0x0020), "PN-1-692-287-590-758-1");
+    // A key of a lower level is no patient attribute: returned empty, it excludes nothing.
+    EXPECT_EQ(value_of(all[1], 0x0020, 0x000D), "");
+
+    auto ids = [&](std::vector<QueryAttribute> keys) {
+        std::vector<std::string> out;
+        handler_->find(patient_root(QueryLevel::Patient, std::move(keys)), [&](const QueryMatch& m) {
+            out.push_back(value_of(m, 0x0010, 0x0020));
+            return true;
+        });
+        return out;
+    };
+    EXPECT_EQ(ids({patient_id(), patient_name("test^*")}), Uids{"AA01"});  // PN: wildcards, any case
+    EXPECT_EQ(ids({patient_id("PN-1-*")}), Uids{"PN-1-692-287-590-758-1"});
+    EXPECT_EQ(ids({patient_id("AA0?")}), Uids{"AA01"});
+    EXPECT_TRUE(ids({patient_id("ZZ*")}).empty());
+}
+
+TEST_F(QueryHandlerTest, LowerLevelsUnderPatientRootAreRestrictedByThePatientId) {
+    auto study_uids = [&](std::vector<QueryAttribute> keys) {
+        std::vector<std::string> out;
+        handler_->find(patient_root(QueryLevel::Study, std::move(keys)), [&](const QueryMatch& m) {
+            out.push_back(value_of(m, 0x0020, 0x000D));
+            return true;
+        });
+        return out;
+    };
+    EXPECT_EQ(study_uids({patient_id("AA01"), study_uid()}), Uids{kStudyA});
+    EXPECT_EQ(study_uids({patient_id("PN-1-692-287-590-758-1"), study_uid()}), Uids{kStudyB});
+    EXPECT_TRUE(study_uids({patient_id("AA01"), study_uid(kStudyB)}).empty());  // that study is not AA01's
+    // No Patient ID: the study UID alone names the study (getscu and movescu typed with a UID only).
+    EXPECT_EQ(study_uids({study_uid(kStudyB)}), Uids{kStudyB});
+
+    std::vector<std::string> series;
+    handler_->find(patient_root(QueryLevel::Series, {patient_id("AA01"), study_uid(kStudyA), series_uid()}),
+                   [&](const QueryMatch& m) {
+                       series.push_back(value_of(m, 0x0020, 0x000E));
+                       return true;
+                   });
+    EXPECT_EQ(series.size(), 4u);
+}
+
+TEST_F(QueryHandlerTest, RetrieveAtPatientLevelIsEveryInstanceOfThePatient) {
+    const auto aa01 = handler_->retrieve_files(patient_root(QueryLevel::Patient, {patient_id("AA01")}));
+    EXPECT_EQ(aa01.size(), 4u);
+    EXPECT_EQ(aa01, handler_->retrieve_files(Query{QueryLevel::Study, {study_uid(kStudyA)}, "", 0}));
+    EXPECT_EQ(
+        handler_->retrieve_files(patient_root(QueryLevel::Patient, {patient_id("PN-1-692-287-590-758-1")})).size(), 1u);
+    EXPECT_TRUE(handler_->retrieve_files(patient_root(QueryLevel::Patient, {patient_id("NOBODY")})).empty());
+    // Under Patient Root the lower levels retrieve as under Study Root, Patient ID restricting.
+    EXPECT_EQ(handler_->retrieve_files(patient_root(QueryLevel::Study, {study_uid(kStudyA)})).size(), 4u);
+    EXPECT_TRUE(
+        handler_->retrieve_files(patient_root(QueryLevel::Study, {patient_id("X"), study_uid(kStudyA)})).empty());
+    for (const Query& bad : {patient_root(QueryLevel::Patient, {}), patient_root(QueryLevel::Patient, {patient_id("")}),
+                             patient_root(QueryLevel::Patient, {patient_id("AA*")}),
+                             Query{QueryLevel::Patient, {patient_id("AA01")}, "", 0}}) {  // no PATIENT in Study Root
+        EXPECT_EQ(test::code_of([&] { handler_->retrieve_files(bad); }), ErrorCode::InvalidArgument);
+    }
+}
+
+TEST_F(QueryHandlerTest, AFinishedRetrieveIsAuditedWithItsOutcomeAndEachFailureLogged) {
+    test::LogCapture log;
+    RetrieveOutcome whole;
+    whole.instances = whole.completed = 4;
+    handler_->on_retrieve_finished(patient_root(QueryLevel::Study, {study_uid(kStudyA)}), whole);
+    RetrieveOutcome partial;
+    partial.instances = 3;
+    partial.completed = 1;
+    partial.failed = 2;
+    partial.move_destination = "RX";
+    partial.failures = {{"1.2.3", "/store/a.dcm", "cannot be decoded to 1.2.840.10008.1.2.1: broken"},
+                        {"1.2.4", "/store/b.dcm", "the peer answered Refused"}};
+    handler_->on_retrieve_finished(patient_root(QueryLevel::Study, {study_uid(kStudyA)}), partial);
+    RetrieveOutcome none;
+    none.instances = none.failed = 1;
+    none.failures = {{"1.2.5", "/store/c.dcm", "no context"}};
+    handler_->on_retrieve_finished(patient_root(QueryLevel::Study, {study_uid(kStudyA)}), none);
+
+    const auto audits = log.with("event=audit");
+    ASSERT_EQ(audits.size(), 3u);
+    EXPECT_NE(audits[0].find("how=C-GET"), std::string::npos) << audits[0];
+    EXPECT_NE(audits[0].find("outcome=success detail=\"instances=4\""), std::string::npos) << audits[0];
+    EXPECT_NE(audits[1].find("how=C-MOVE"), std::string::npos) << audits[1];
+    EXPECT_NE(audits[1].find("outcome=partial"), std::string::npos) << audits[1];
+    EXPECT_NE(audits[1].find("completed=1 failed=2 warning=0 destination=RX"), std::string::npos) << audits[1];
+    EXPECT_NE(audits[2].find("outcome=failure"), std::string::npos) << audits[2];
+    const auto failures = log.with("event=retrieve_instance_failed");
+    ASSERT_EQ(failures.size(), 3u);
+    EXPECT_NE(failures[0].find("sop_instance_uid=1.2.3"), std::string::npos) << failures[0];
+    EXPECT_NE(failures[0].find("path=/store/a.dcm"), std::string::npos) << failures[0];
+    EXPECT_NE(failures[0].find("broken"), std::string::npos) << failures[0];
+}
+
 TEST_F(QueryHandlerTest, MoveDestinationsAreLookedUpByAeTitle) {
     const auto pacs = handler_->move_destination("PACS_AE");
     ASSERT_TRUE(pacs.has_value());
