@@ -36,7 +36,7 @@ CALLING_AE = "E2ECONFORM"
 # SOP classes the node does not offer: any of them accepted means the statement (or the node) is wrong.
 UNLISTED_SOP_CLASSES = ["1.2.840.10008.5.1.4.1.1.2",       # CT Image Storage
                         "1.2.840.10008.5.1.4.1.1.7",       # Secondary Capture Image Storage
-                        "1.2.840.10008.5.1.4.1.2.1.1",     # Patient Root Q/R FIND
+                        "1.2.840.10008.5.1.4.1.2.3.1",     # Patient/Study Only Q/R FIND (retired)
                         "1.2.840.10008.1.20.1"]            # Storage Commitment Push Model
 UID = r"\d+(?:\.\d+)+"
 
