@@ -10,7 +10,8 @@ an audit file receives a synthetic slide by storescu. Checked with urllib:
 - scalestain_http_auth_failures_total{reason} counts exactly the refusals made, and no log line holds a token;
 - the audit file has a line per access with who/how/what: WADO-RS metadata (the viewer token's name, the
   study and series), STOW-RS (the ingest token's name, the stowed series), C-FIND by findscu (its calling AE,
-  the study asked for), C-GET by getscu and C-MOVE by movescu (calling AE, study, series, the destination),
+  the study asked for), C-GET by getscu and C-MOVE by movescu (calling AE, study, series, the destination;
+  the C-MOVE to a destination nobody listens at as outcome=failure with its counts),
   C-STORE by storescu; audit lines go to that file, not to the normal log;
 - a daemon without http.tokens_file warns at start-up that HTTP is unauthenticated, and answers as before.
 """
@@ -148,7 +149,7 @@ def body(args, procs):
     lib.findscu(daemon.dicom_port, "STUDY", {"StudyInstanceUID": study}, work)
 
     # C-GET into a folder and a C-MOVE to a configured destination (nobody listens there: the retrieve is
-    # still asked for, and audited, before its sub-operations fail).
+    # still audited, as the failure it is, with its counts).
     get_dir = lib.fresh_dir(os.path.join(work, "got"))
     lib.run(["getscu", "-S", *lib.prefer_option(str(first.file_meta.TransferSyntaxUID)), "-aet", "E2EGET",
              "-aec", daemon.ae_title, "-od", get_dir, "-k", "QueryRetrieveLevel=SERIES",
@@ -189,8 +190,13 @@ def body(args, procs):
         lib.fail(f"expected {len(files)} C-STORE audit lines with E2EAUTH, the study, series and client:\n{stores}")
     audited(event="audit", who="E2EGET", how="C-GET", study=study, series=series, outcome="success",
             detail=f"instances={len(files)}", client="127.0.0.1")
-    audited(event="audit", who="E2EMOVE", how="C-MOVE", study=study, series=series, outcome="success",
-            detail=f"instances={len(files)} destination=RX", client="127.0.0.1")
+    moves = [a for a in audit if a.get("how") == "C-MOVE" and a.get("who") == "E2EMOVE" and a.get("study") == study
+             and a.get("series") == series and a.get("client") == "127.0.0.1" and a.get("outcome") == "failure"
+             and a.get("detail", "").startswith(f"instances={len(files)} completed=0 failed={len(files)} warning=0 "
+                                                "destination=RX broken: ")]
+    if len(moves) != 1:
+        lib.fail("expected one C-MOVE audit line with outcome=failure, the counts and destination=RX among:\n"
+                 + "\n".join(map(str, audit)))
     # Refused requests reach no data and leave no audit line: the viewer's refused STOW is not there.
     if any(a.get("how") == "STOW" and a.get("who") == "alice" for a in audit):
         lib.fail("a refused STOW-RS was audited as an access")

@@ -21,6 +21,7 @@
 #include <dcmtk/dcmnet/scpthrd.h>
 
 #include "dicom/net/dicom_server.hpp"
+#include "dicom/net/dimse_status.hpp"
 
 namespace scalestain {
 
@@ -71,7 +72,7 @@ private:
     // the Error Comment for the final response (at most 64 characters, SOP class and transfer syntax first)
     // and the whole reason, for the log.
     struct SubOperation {
-        std::uint16_t status = 0x0110;
+        std::uint16_t status = dimse::kProcessingFailure;
         std::string sop_instance_uid, comment, reason;
     };
     // Sends the file at `path` as a C-STORE sub-operation of a C-GET on this association: in its own

@@ -4,10 +4,9 @@
 #include <algorithm>
 #include <memory>
 #include <optional>
+#include <string_view>
 
 #include <dcmtk/dcmdata/dcdeftag.h>
-#include <dcmtk/dcmdata/dcfilefo.h>
-#include <dcmtk/dcmdata/dcxfer.h>
 
 #include "dicom/core/instance_header.hpp"
 #include "dicom/net/detail/association_scp.hpp"
