@@ -108,6 +108,28 @@ std::string instance_uid_of(const std::string& path) {
     }
 }
 
+// The Error Comment of a file that failed to go out: its SOP class and stored syntax, then what went wrong.
+// The comment holds 64 characters: the UIDs lead so that a cut loses words, not the class.
+std::string failure_comment(const InstanceHeader& header, std::string_view what) {
+    return header.sop_class_uid + " " + header.transfer_syntax_uid + " " + std::string(what);
+}
+
+// A word for the Error Comment of a file the store SCU did not deliver.
+std::string_view failure_word(SendFailure failure) {
+    switch (failure) {
+        case SendFailure::NoPresentationContext:
+            return "no context";
+        case SendFailure::CannotTranscode:
+            return "no codec";
+        case SendFailure::Refused:
+            return "refused";
+        case SendFailure::Unreadable:
+        case SendFailure::None:
+            break;
+    }
+    return "not sent";
+}
+
 // The files `identifier` asks for (in `query`, as the handler saw it), or why the request is refused.
 std::vector<std::string> files_to_retrieve(RetrieveHandler& handler, DcmDataset& identifier, QueryModel model,
                                            const AssociationInfo& info, Query& query, std::optional<Refusal>& refusal) {
@@ -195,8 +217,18 @@ OFCondition AssociationScp::handle_move(T_DIMSE_C_MoveRQ& request, T_ASC_Present
     try {
         for (const SendResult& result : send_files(scu, files)) {
             const std::uint16_t status = result.dimse_status != 0 || result.ok ? result.dimse_status : kNotSent;
-            const bool failed = !is_dimse_success(status) && !is_dimse_warning(status);
-            ops.record(status, failed ? instance_uid_of(result.path) : std::string(), result.path, "", result.message);
+            if (is_dimse_success(status) || is_dimse_warning(status)) {
+                ops.record(status, "", result.path, "", "");
+                continue;
+            }
+            std::optional<InstanceHeader> header;
+            try {
+                header = read_instance_header(result.path);
+            } catch (const Error&) {
+                // Unreadable: the reason says so, no UID to list.
+            }
+            ops.record(status, header ? header->sop_instance_uid : std::string(), result.path,
+                       header ? failure_comment(*header, failure_word(result.failure)) : std::string(), result.message);
         }
     } catch (const Error& e) {
         // The destination could not be reached or broke off: whatever was not confirmed failed.
@@ -222,10 +254,8 @@ AssociationScp::SubOperation AssociationScp::store_sub_operation(const std::stri
     T_ASC_PresentationContextID id = accepted_context(assoc_, header.sop_class_uid, unchanged_syntaxes(stored));
     if (id == 0)
         id = accepted_context(assoc_, header.sop_class_uid, {kExplicitVrLittleEndian, kImplicitVrLittleEndian});
-    // The Error Comment holds 64 characters: the UIDs lead so that a cut loses words, not the class.
-    const std::string what = header.sop_class_uid + " " + stored;
     if (id == 0) {
-        out.comment = what + " no context";
+        out.comment = failure_comment(header, "no context");
         out.reason = "the peer accepted no presentation context for SOP class " + header.sop_class_uid + " in " +
                      stored + " or an uncompressed syntax it can be decoded to";
         return out;
@@ -236,7 +266,7 @@ AssociationScp::SubOperation AssociationScp::store_sub_operation(const std::stri
     try {
         outgoing.emplace(path, stored, context.acceptedTransferSyntax, config_.temp_directory);
     } catch (const Error& e) {
-        out.comment = what + " undecodable";
+        out.comment = failure_comment(header, "no codec");
         out.reason = std::string("cannot be decoded to ") + context.acceptedTransferSyntax + ": " + e.what();
         return out;
     }
@@ -252,7 +282,7 @@ AssociationScp::SubOperation AssociationScp::store_sub_operation(const std::stri
     out.status = response.DimseStatus;
     if (!is_dimse_success(response.DimseStatus)) {
         out.reason = "the peer answered " + std::string(dimse_status_meaning(response.DimseStatus));
-        out.comment = what + " refused";
+        out.comment = failure_comment(header, "refused");
     }
     return out;
 }

@@ -70,6 +70,9 @@ public:
         return out;
     }
     std::optional<MoveDestination> resolve_move_destination(const std::string& ae_title) override {
+        // LSONLY: the same port, configured to take JPEG-LS Lossless only.
+        if (ae_title == "LSONLY")
+            return MoveDestination{"127.0.0.1", std::uint16_t(destination_port), {"1.2.840.10008.1.2.4.80"}};
         if (ae_title != "DEST") return std::nullopt;
         return MoveDestination{"127.0.0.1", std::uint16_t(destination_port), {}};
     }
@@ -380,6 +383,34 @@ TEST_F(DicomServerRetrieveTest, DefaultMovescuSendsToADestinationTakingOnlyUncom
     ASSERT_EQ(outcomes.size(), 1u);
     EXPECT_EQ(outcomes[0].completed, 2u);
     EXPECT_EQ(outcomes[0].move_destination, "DEST");
+}
+
+TEST_F(DicomServerRetrieveTest, MoveOfAFileTheDestinationCannotTakeNamesItsClassAndSyntax) {
+    // The destination takes JPEG-LS only: the JPEG-LS file goes, the JPEG 2000 one cannot (nothing is
+    // encoded to another compressed syntax): its Error Comment names its class and syntax.
+    const std::string dir = temp_.file("dest");
+    fs::create_directories(dir);
+    const auto started = net_test::run("storescp +xt -aet LSONLY -od " + dir + " " +
+                                       std::to_string(handlers_.destination_port) + " >/dev/null 2>&1 & echo $!");
+    const int pid = std::stoi(started.output);
+    ASSERT_TRUE(net_test::wait_until([&] {
+        return net_test::run("echoscu -aec LSONLY 127.0.0.1 " + std::to_string(handlers_.destination_port)).exit_code ==
+               0;
+    }));
+    const auto moved = net_test::run("movescu -d -aem LSONLY " + default_peer() +
+                                     " -k QueryRetrieveLevel=IMAGE -k SOPInstanceUID=" + uid_of("w2d_jpeg2000.dicom") +
+                                     "\\\\" + uid_of("hd_sm_image_jpegls.dcm"));
+    ::kill(pid, SIGTERM);
+    EXPECT_EQ(files_in(dir).size(), 1u) << moved.output;
+    EXPECT_NE(moved.output.find("0xb000"), std::string::npos) << moved.output;
+    EXPECT_NE(moved.output.find("[1.2.840.10008.5.1.4.1.1.77.1.6 1.2.840.10008.1.2.4.90 no codec]"), std::string::npos)
+        << moved.output;
+    EXPECT_NE(moved.output.find(uid_of("w2d_jpeg2000.dicom")), std::string::npos) << moved.output;  // failed UID list
+    const auto outcomes = handlers_.outcomes();
+    ASSERT_EQ(outcomes.size(), 1u);
+    EXPECT_EQ(outcomes[0].completed, 1u);
+    ASSERT_EQ(outcomes[0].failures.size(), 1u);
+    EXPECT_EQ(outcomes[0].failures[0].sop_instance_uid, uid_of("w2d_jpeg2000.dicom"));
 }
 
 TEST_F(DicomServerRetrieveTest, StoreStillAcceptedWithoutRoleSelection) {
