@@ -28,6 +28,14 @@ install(FILES ${PROJECT_SOURCE_DIR}/deploy/prometheus/scalestain-scrape.yml
   DESTINATION ${CMAKE_INSTALL_DATADIR}/scalestain/prometheus)
 
 install(FILES ${PROJECT_SOURCE_DIR}/README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
+# The upstream changelog under the name and compression Debian's policy gives it (changelog.gz, 12.7).
+execute_process(COMMAND gzip -9nc ${PROJECT_SOURCE_DIR}/CHANGELOG.md OUTPUT_FILE ${PROJECT_BINARY_DIR}/changelog.gz
+  RESULT_VARIABLE changelog_gzip)
+if(NOT changelog_gzip EQUAL 0)
+  message(FATAL_ERROR "gzip of CHANGELOG.md failed (${changelog_gzip})")
+endif()
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/CHANGELOG.md)
+install(FILES ${PROJECT_BINARY_DIR}/changelog.gz DESTINATION ${CMAKE_INSTALL_DOCDIR})
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR}/docs)
 
 # The unit and the configuration, with the install-time prefix (cmake --install --prefix, or CPack's /usr).

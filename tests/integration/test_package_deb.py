@@ -27,7 +27,8 @@ EXPECTED = ["./usr/bin/scalestain", "./usr/bin/scalestaind", "./lib/systemd/syst
             "./usr/share/scalestain/prometheus/scalestain-alerts.yml",
             "./usr/share/scalestain/prometheus/scalestain-scrape.yml", "./usr/share/doc/scalestain/README.md",
             "./usr/share/doc/scalestain/docs/conformance-statement.md", "./usr/share/doc/scalestain/copyright",
-            "./usr/share/doc/scalestain/changelog.Debian.gz"]
+            "./usr/share/doc/scalestain/changelog.Debian.gz",
+            "./usr/share/doc/scalestain/changelog.gz"]
 # The warnings cmake/packaging.cmake explains (no man pages; not an upload to Debian's archive).
 ACCEPTED_WARNINGS = {"no-manual-page", "initial-upload-closes-no-bugs"}
 
