@@ -16,7 +16,7 @@ import { fromExtent } from 'ol/geom/Polygon.js'
 import { Fill, Stroke, Style } from 'ol/style.js'
 import { defaults as defaultInteractions } from 'ol/interaction/defaults.js'
 import { DicomWeb, value } from './dicomweb.js'
-import { loadSlide, zoomFade, hex, parseHex, isDerived, framePart } from './slide.js'
+import { loadSlide, zoomFade, hex, parseHex, isDerived, framePart, DEFAULT_COUNTER, DEFAULT_STAIN } from './slide.js'
 import { TrianglePicker } from './picker.js'
 import { decodeSourceOff as decodeSource, decodeMapOff as decodeMap } from './decoders.js'
 import { adoptFragmentToken } from './auth.js'
@@ -310,7 +310,7 @@ async function showSlide(study) {
     apply()
   })
   const current = () => derivedList[index]
-  const colour = () => colourOverride || (current() ? current().colour : [138, 69, 43])
+  const colour = () => colourOverride || (current() ? current().colour : DEFAULT_STAIN)
   function apply() {
     const d = current()
     const fade = d ? zoomFade(view.getResolution(), d.startDownsample, d.overviewDownsample) : 0
@@ -334,7 +334,7 @@ async function showSlide(study) {
   colourInput.addEventListener('input', () => { colourOverride = parseHex(colourInput.value); apply() })
   const d0 = current()
   picker.configure(derivedList.map((d) => d.label), {
-    counter: d0 ? d0.counterColour : [57, 50, 132], stain: d0 ? d0.colour : [138, 69, 43] })
+    counter: d0 ? d0.counterColour : DEFAULT_COUNTER, stain: d0 ? d0.colour : DEFAULT_STAIN })
   picker.set(blend, index)
   layer.setSource(sourceFor(index))
 

@@ -3,6 +3,8 @@
 // is the blend formula itself applied to the counterstain colour, the target stain colour and white.
 // Pointer (click, drag) and keyboard (arrows, Home, End) input; onChange({blend, index}).
 
+import { DEFAULT_COUNTER, DEFAULT_STAIN } from './slide.js'
+
 const PAD = { left: 10, right: 96, top: 12, bottom: 12 }
 const MIN_HALF = 0.1 // the apex keeps a tenth of the height, so the left end stays clickable
 
@@ -13,7 +15,7 @@ export class TrianglePicker {
     this.blend = 0.5
     this.index = 0
     this.labels = []
-    this.colours = { counter: [57, 50, 132], stain: [138, 69, 43] }
+    this.colours = { counter: DEFAULT_COUNTER, stain: DEFAULT_STAIN }
     canvas.tabIndex = 0
     canvas.setAttribute('role', 'slider')
     canvas.setAttribute('aria-label', 'Scale Stain sensitivity and blending factor')

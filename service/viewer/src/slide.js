@@ -72,8 +72,9 @@ function displayColour(od) {
   return od.map((x) => Math.round(255 * Math.pow(10, -x)))
 }
 
-const DEFAULT_STAIN = [138, 69, 43] // DAB
-const DEFAULT_COUNTER = [57, 50, 132] // hematoxylin
+// The colours shown when a series records none: H-DAB's (pipeline/stain_presets.cpp). Spelled here only.
+export const DEFAULT_STAIN = [138, 69, 43] // DAB
+export const DEFAULT_COUNTER = [57, 50, 132] // hematoxylin
 
 // What a derived series says about itself: sensitivity label and magnification, start level, stain colours.
 export function describeDerived(series, instances) {
