@@ -7,6 +7,7 @@
 #   store/    the durable instance store, its layout on disk, recovery and the catalog of what it holds
 #   jobs/     intake (store, then schedule), the job queue, the scheduler, processing rules, the workers
 #   forward/  the outbox and the forwarder that sends derived series to the destinations
+#   publish/  a conversion's result into the store and the outbox, withdrawing the series it replaces
 #   dimse/    the daemon's answers to DICOM traffic: C-STORE into the intake, C-FIND/C-MOVE/C-GET from the
 #             catalog
 #   http/     the HTTP(S) server, its access gate and its routes (health, job API)
@@ -26,8 +27,10 @@ scalestain_module(scalestain_service_store service/store
   PUBLIC scalestain_service_common scalestain_dicom_core)
 scalestain_module(scalestain_service_forward service/forward
   PUBLIC scalestain_service_common scalestain_dicom_net)
-scalestain_module(scalestain_service_jobs service/jobs
+scalestain_module(scalestain_service_publish service/publish
   PUBLIC scalestain_service_store scalestain_service_forward scalestain_convert)
+scalestain_module(scalestain_service_jobs service/jobs
+  PUBLIC scalestain_service_store scalestain_service_forward scalestain_service_publish scalestain_convert)
 scalestain_module(scalestain_service_dimse service/dimse
   PUBLIC scalestain_service_jobs scalestain_dicom_net)
 # HTTPS: Asio's SSL layer over OpenSSL's libssl.

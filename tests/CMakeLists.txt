@@ -40,7 +40,7 @@ foreach(module core read write net)
 endforeach()
 scalestain_add_gtests(service/convert scalestain_convert)
 scalestain_add_gtests(service/synth scalestain_synth)
-foreach(module common store jobs forward dimse http dicomweb daemon)
+foreach(module common store jobs forward publish dimse http dicomweb daemon)
   scalestain_add_gtests(service/${module} scalestain_service_daemon)
 endforeach()
 

@@ -8,14 +8,12 @@
 #include <limits>
 
 #include "dicom/read/wsi_series_reader.hpp"
-#include "dicom/write/rejection_note.hpp"
 #include "pipeline/base/error.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/jobs/instance_intake.hpp"
 #include "service/store/instance_store.hpp"
 #include "service/common/log.hpp"
 #include "service/common/metrics.hpp"
-#include "service/forward/outbox.hpp"
 #include "service/convert/slide_converter.hpp"
 #include "service/store/storage_layout.hpp"
 
@@ -29,8 +27,6 @@ constexpr JobState kAllStates[] = {JobState::Queued, JobState::Running, JobState
 constexpr const char* kInterrupted = "interrupted: daemon stopping";
 // Share of a job's progress given to the conversion; storing and queueing the results is the rest.
 constexpr double kConversionShare = 0.9;
-// Series Number of the rejection notes: below the pyramids' 9000..9199 and their previews' 9500..9699.
-constexpr int kRejectionNoteSeriesNumber = 8999;
 
 // The folder a job converts into, removed with what it holds when the job ends (the derived files that
 // were stored have been moved out of it by then).
@@ -99,9 +95,10 @@ JobWorkers::JobWorkers(InstanceStore& store, InstanceCatalog& catalog, JobQueue&
     : store_(store),
       catalog_(catalog),
       queue_(queue),
-      outbox_(outbox),
       metrics_(metrics),
       options_(std::move(options)),
+      publisher_(store, catalog, outbox, read_instance_meta,
+                 PublisherOptions{options_.destinations, options_.on_outbox_enqueued}),
       faults_(options_.fault_backoff) {
     if (options_.workers < 1)
         throw Error(ErrorCode::InvalidArgument,
@@ -220,55 +217,6 @@ bool JobWorkers::deferred_for_gaps(const Job& job, const WsiSeries& series) {
     return true;
 }
 
-std::size_t JobWorkers::replace_stale_series(const Job& job, const std::string& study_instance_uid,
-                                             const std::vector<std::string>& current, const std::string& staging) {
-    std::vector<std::string> stale_series;
-    std::vector<StoredInstance> stale;
-    for (const SeriesRecord& s : catalog_.series_of_study(study_instance_uid)) {
-        if (s.provenance.origin != Origin::Derived || s.provenance.derived_from_series != job.series_instance_uid)
-            continue;
-        // Rejection notes stay: they are what tells the destinations.
-        if (s.modality == "KO") continue;
-        if (std::find(current.begin(), current.end(), s.series_instance_uid) != current.end()) continue;
-        stale_series.push_back(s.series_instance_uid);
-        for (StoredInstance& inst : catalog_.instances_of_series(s.series_instance_uid))
-            stale.push_back(std::move(inst));
-    }
-    if (stale.empty()) return 0;
-    std::vector<std::string> uids;
-    for (const StoredInstance& inst : stale) uids.push_back(inst.meta.sop_instance_uid);
-
-    const std::vector<std::string> recipients = outbox_.recipients(uids);
-    std::string note_uid;
-    if (!recipients.empty()) {
-        RejectionNoteSpec spec;
-        spec.representative_path = stale.front().path;
-        for (const StoredInstance& inst : stale)
-            spec.rejected.push_back({inst.meta.sop_class_uid, inst.meta.sop_instance_uid, inst.meta.series_instance_uid,
-                                     inst.meta.study_instance_uid});
-        spec.derived_from_series = job.series_instance_uid;
-        spec.series_number = kRejectionNoteSeriesNumber;
-        spec.output_directory = staging;
-        note_uid = rejection_note_uids(spec).sop_instance_uid;
-        // Stored by an earlier run of this job that crashed afterwards: send that one.
-        if (!catalog_.find_instance(note_uid)) {
-            const WrittenInstance note = write_rejection_note(spec);
-            store_.store(note.path, read_instance_meta(note.path),
-                         Provenance{Origin::Derived, job.series_instance_uid});
-        }
-        for (const std::string& destination : recipients) outbox_.enqueue(note_uid, destination, WallClock::now());
-    }
-    outbox_.withdraw(uids);
-    const std::size_t removed = store_.remove(uids);
-    log_info("derived_series_replaced", {{"job", job.id},
-                                         {"series", job.series_instance_uid},
-                                         {"withdrawn_series", joined(stale_series)},
-                                         {"instances", removed},
-                                         {"rejection_note", note_uid},
-                                         {"sent_to", joined(recipients)}});
-    return removed;
-}
-
 void JobWorkers::run(const Job& job) {
     const auto t0 = std::chrono::steady_clock::now();
     const ConversionParams params = planned(options_.defaults, job.plan);
@@ -316,38 +264,9 @@ void JobWorkers::run(const Job& job) {
         };
         const ConversionResult result = convert_series(series, params, o);
 
-        std::vector<std::string> derived;
-        std::size_t stored_count = 0;
-        for (const ConvertedPyramid& pyramid : result.pyramids) {
-            derived.push_back(pyramid.series_instance_uid);
-            // A pyramid's Parametric Map is stored and sent like its WSI series (and replaced with it).
-            std::vector<WrittenInstance> written_instances = pyramid.instances;
-            if (pyramid.parametric_map) {
-                derived.push_back(pyramid.parametric_map->series_instance_uid);
-                written_instances.insert(written_instances.end(), pyramid.parametric_map->instances.begin(),
-                                         pyramid.parametric_map->instances.end());
-            }
-            for (const WrittenInstance& written : written_instances) {
-                const InstanceMeta meta = read_instance_meta(written.path);
-                const StoreResult stored =
-                    store_.store(written.path, meta, Provenance{Origin::Derived, job.series_instance_uid});
-                if (stored.outcome == StoreOutcome::Conflict) {
-                    log_warn("derived_conflict", {{"job", job.id},
-                                                  {"sop", meta.sop_instance_uid},
-                                                  {"kept_as", stored.path},
-                                                  {"reason", "a different derived object is stored under this UID"}});
-                    continue;
-                }
-                ++stored_count;
-                for (const std::string& destination : options_.destinations)
-                    outbox_.enqueue(meta.sop_instance_uid, destination, WallClock::now());
-            }
-        }
-        const std::size_t withdrawn =
-            replace_stale_series(job, series.study_instance_uid, derived, staging.path().string());
-        if (!options_.destinations.empty() && (stored_count || withdrawn) && options_.on_outbox_enqueued)
-            options_.on_outbox_enqueued();
-        queue_.complete(job.id, derived);
+        const Publication published = publisher_.publish(
+            {job.id, job.series_instance_uid, series.study_instance_uid, staging.path().string()}, result);
+        queue_.complete(job.id, published.derived_series);
         if (faults_.clear()) {
             metrics_.storage_fault.set(faults_.active() ? 1 : 0);
             log_info("storage_fault_cleared", {{"job", job.id}, {"series", job.series_instance_uid}});
@@ -357,9 +276,9 @@ void JobWorkers::run(const Job& job) {
         metrics_.megapixels_processed.inc(double(result.pixels_deconvolved) / 1e6);
         log_info("job_finished", {{"job", job.id},
                                   {"series", job.series_instance_uid},
-                                  {"derived_series", joined(derived)},
-                                  {"instances", stored_count},
-                                  {"withdrawn", withdrawn},
+                                  {"derived_series", joined(published.derived_series)},
+                                  {"instances", published.stored},
+                                  {"withdrawn", published.withdrawn},
                                   {"tiles", result.tiles_written},
                                   {"megapixels", double(result.pixels_deconvolved) / 1e6},
                                   {"duration_s", seconds}});

@@ -1,13 +1,14 @@
 // The daemon's conversion workers: each thread claims the next queued job, converts the series' stored
-// instances (convert_series) into a staging folder under the store's tmp folder, stores every derived
-// file (origin derived) and queues it in the outbox for every destination, then completes the job with
+// instances (convert_series) into a staging folder under the store's tmp folder, publishes the result
+// (DerivedPublisher: the derived files stored as derived and queued for every destination, the derived
+// series of earlier runs of the same source withdrawn with IOCM rejection notes), then completes the job with
 // the derived series. A failure fails the job with its reason (requeued while attempts are left), unless
 // it is a storage fault (storage_faults.hpp): then the job goes back to the queue after a backoff, no
 // attempt spent. A stop cancels running conversions at the next strip and puts their jobs back in the
 // queue; a stopping worker claims no new job.
-// A rerun (more instances of a converted series arrived) replaces what the earlier runs derived: derived
-// series of the same source that this run did not write again leave the store, the index and the outbox,
-// and every destination that received them gets an IOCM rejection note for them (rejection_note.hpp).
+// A job is completed only once publish() returned, its result durable and queued: a crash before leaves
+// the job running, the next start's recovery queues it again, and its rerun publishes the same files again
+// (derived_publisher.hpp says why that is safe at every step).
 #pragma once
 
 #include <atomic>
@@ -24,6 +25,7 @@
 #include "service/convert/conversion_params.hpp"
 #include "service/jobs/job_queue.hpp"
 #include "service/jobs/storage_faults.hpp"
+#include "service/publish/derived_publisher.hpp"
 
 namespace scalestain {
 
@@ -105,18 +107,13 @@ private:
     // Defers the job when its series has gaps and the grace after its last instance has not passed; true
     // when it did. After the grace the gaps are noted and the job converts what is there.
     bool deferred_for_gaps(const Job& job, const WsiSeries& series);
-    // Withdraws the derived series of `source` other than `current` (see above); returns how many
-    // instances left the store. Steps are ordered so that a crash between any two is redone by the job's
-    // rerun: the note is queued before the outbox forgets who received what.
-    std::size_t replace_stale_series(const Job& job, const std::string& study_instance_uid,
-                                     const std::vector<std::string>& current, const std::string& staging);
 
     InstanceStore& store_;
     InstanceCatalog& catalog_;
     JobQueue& queue_;
-    Outbox& outbox_;
     DaemonMetrics& metrics_;
     JobWorkerOptions options_;
+    DerivedPublisher publisher_;  // after options_: made from its destinations and on_outbox_enqueued
     StorageFaults faults_;
     std::atomic<bool> stopping_{false};
     std::mutex mutex_;

@@ -2,7 +2,8 @@
 # Fails when a file includes a header its module may not depend on. The layers point one way:
 #   service -> dicom -> pipeline; inside pipeline/, codecs -> pixels (pipeline/ itself) -> base (the error type,
 #   the thread pool, files, durability, digests); inside service/, convert/ is what jobs/, daemon/ and cli/ share
-#   and synth/ (the synthetic slides) is for cli/ and the tests only: the daemon never links it.
+#   and synth/ (the synthetic slides) is for cli/ and the tests only: the daemon never links it; publish/ (a
+#   result into the store and the outbox) sits between jobs/ and store/, forward/, convert/.
 # Inside a layer, each folder is a module, and the table below lists the modules each one may include.
 # Beyond the table:
 #   - headers in a folder named detail/ are private to the module that holds that folder, and headers that
@@ -28,7 +29,8 @@ declare -A allowed=(
   [service/common]="pipeline/base pipeline pipeline/codecs service/common"
   [service/store]="pipeline/base pipeline pipeline/codecs dicom/core service/common service/store"
   [service/forward]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net service/common service/forward"
-  [service/jobs]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert service/common service/store service/forward service/jobs"
+  [service/publish]="pipeline/base pipeline pipeline/codecs dicom/core dicom/write service/convert service/common service/store service/forward service/publish"
+  [service/jobs]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read service/convert service/common service/store service/forward service/publish service/jobs"
   [service/dimse]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net service/common service/store service/forward service/jobs service/dimse"
   [service/http]="pipeline/base pipeline pipeline/codecs dicom/core service/common service/store service/forward service/jobs service/http"
   [service/dicomweb]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/net service/common service/store service/forward service/jobs service/dimse service/http service/dicomweb"
