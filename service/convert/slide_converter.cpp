@@ -261,6 +261,264 @@ std::string folder_safe(std::string s) {
     return s;
 }
 
+// Part 1 of a conversion, its plan: what it decides from the series and the parameters before any pixel is
+// read (the stain, the gate, the start levels and their tile size, the preview's pyramid), apart from the
+// pixel work so that a bad stain, a series without a level to start from or a preview label it lacks is
+// refused before any file is written. The series' lenient-reading notes are passed on here, after the stain
+// is parsed and before the start levels are planned.
+struct ConversionPlan {
+    ConversionPlan(const WsiSeries& series, const ConversionParams& params, const ConversionOptions& options,
+                   NoteSink& note)
+        : matrix(stain_matrix_from_spec(params.stain)),
+          gate(gate_levels(params.gate, params.range)),
+          deconvolver(matrix, params.channel, gated_range(params.gate, params.range)),
+          preset(preset_name(params.stain)) {
+        for (const std::string& n : series.notes) note(n);
+        for (const WsiLevel& level : series.levels)
+            for (const std::string& n : level.notes) note(n);
+        levels = plan_of(series);
+        if (options.preview) preview = resolve_preview(series, levels.plan, *options.preview);
+    }
+
+    StainMatrix matrix;
+    GateLevels gate;
+    Deconvolver deconvolver;
+    std::string preset;
+    SeriesPlan levels;
+    std::optional<PreviewOptions> preview;  // with the label of the pyramid it blends
+};
+
+// The plan of one pyramid: its label, its folder and the spec of its derived series with every level, the
+// start level included (the preview blends them all; DerivedOutputs leaves it out of the files unless asked).
+struct PyramidPlan {
+    std::string label;
+    std::filesystem::path folder;
+    DerivedSeriesSpec spec;
+};
+
+PyramidPlan plan_pyramid(const WsiSeries& series, const StartLevelPlan& start, const ConversionPlan& plan,
+                         const ConversionParams& params, const ConversionOptions& options, NoteSink& note) {
+    const WsiLevel& base = series.levels.front();
+    const WsiLevel& level = series.levels[std::size_t(start.source_level)];
+    const auto [spacing_row, spacing_col] = start_spacing_mm(level, start, note);
+
+    PyramidPlan out;
+    out.label = pyramid_label(start);
+    // One folder per pyramid keeps the series apart for people browsing the output.
+    out.folder = std::filesystem::path(options.output_directory) / ("sensitivity-" + folder_safe(out.label));
+
+    DerivedSeriesSpec& spec = out.spec;
+    spec.representative_source_path = series.representative_path;
+    spec.source_instances = source_refs(series, level);
+    spec.study_instance_uid = series.study_instance_uid;
+    spec.frame_of_reference_uid = frame_of_reference_uid(series, level);
+    spec.pixel_spacing_row_mm = spacing_row;
+    spec.pixel_spacing_column_mm = spacing_col;
+    spec.origin_x_mm = level.origin_x_mm.value_or(base.origin_x_mm.value_or(0.0));
+    spec.origin_y_mm = level.origin_y_mm.value_or(base.origin_y_mm.value_or(0.0));
+    std::tie(spec.imaged_volume_width_mm, spec.imaged_volume_height_mm) =
+        start_extent_mm(level, spacing_row, spacing_col);
+    // Each derived level covers the start level's extent; one of the size of a source level takes that
+    // level's geometry exactly, so that viewers match the two.
+    const LevelGeometry start_geometry{spacing_row,
+                                       spacing_col,
+                                       spec.origin_x_mm,
+                                       spec.origin_y_mm,
+                                       spec.imaged_volume_width_mm,
+                                       spec.imaged_volume_height_mm};
+    for (const PlannedLevel& pl : start.levels) {
+        DerivedLevel derived{pl.width, pl.height, int(pl.downsample)};
+        for (const WsiLevel& source : series.levels)
+            if (source.grid.total_columns == pl.width && source.grid.total_rows == pl.height) {
+                derived.geometry = source_geometry(source, start_geometry);
+                break;
+            }
+        if (pl.downsample == 1 && !derived.geometry) derived.geometry = start_geometry;
+        spec.levels.push_back(derived);
+    }
+    spec.display_colour = plan.deconvolver.colour();
+    spec.palette = params.palette;
+    spec.source_optical_path = level.chosen_optical_path;
+    spec.tile_columns = plan.levels.tile_w;
+    spec.tile_rows = plan.levels.tile_h;
+    spec.stain.preset = plan.preset;
+    spec.stain.channel_names = plan.matrix.channel_names();
+    spec.stain.od_vectors = plan.matrix.rows();
+    spec.stain.target_channel = int(plan.deconvolver.channel());
+    spec.stain.od_background = plan.deconvolver.range().od_background;
+    spec.stain.od_full = params.range.od_full;
+    spec.stain.gate_kind = params.gate.kind;
+    if (params.gate.kind != GateKind::None) {
+        spec.stain.gate_size = params.gate.size;
+        spec.stain.od_strong = params.range.od_background;
+    }
+    spec.stain.start_level = start.source_level;
+    spec.stain.start_pixel_spacing_row_mm = spacing_row;
+    spec.stain.start_pixel_spacing_column_mm = spacing_col;
+    spec.stain.nominal_magnification = start.nominal_magnification;
+    spec.stain.software_version = SCALESTAIN_VERSION;
+    spec.stain.sensitivity_label = out.label;
+    spec.series_number = derived_series_number(start);
+    spec.codec = params.codec;
+    spec.jpeg_quality = params.jpeg_quality;
+    spec.max_instance_bytes = params.max_instance_bytes;
+    spec.output_directory = out.folder.string();
+    spec.content_datetime = options.content_datetime;
+    return out;
+}
+
+std::filesystem::path created_folder(std::filesystem::path folder) {
+    std::error_code ec;
+    std::filesystem::create_directories(folder, ec);
+    if (ec) throw Error(errno_code(ec.value()), "cannot create " + folder.string() + ": " + ec.message());
+    return folder;
+}
+
+DerivedSeriesSpec without_start_level(DerivedSeriesSpec spec, int first_level) {
+    spec.levels.erase(spec.levels.begin(), spec.levels.begin() + first_level);
+    return spec;
+}
+
+// Part 3 of a conversion, its output: the files of one pyramid (the derived series, its Parametric Map, its
+// preview), opened before the pyramid is streamed and finished after it. Apart from the streaming because
+// it owns the files (folders, writers, flushing, sizes) while the streaming owns the pixels: the tiles reach
+// it through one sink and the source strips through feed_preview(). Members are destroyed preview first,
+// then the Parametric Map's sink and writer, then the series' sink and writer: no sink outlives its writer.
+class DerivedOutputs {
+public:
+    DerivedOutputs(const PyramidPlan& pyramid, const ConversionPlan& plan, const ConversionParams& params,
+                   ThreadPool& pool)
+        : folder_(created_folder(pyramid.folder)),
+          first_level_(params.omit_start_level ? 1 : 0),
+          written_(without_start_level(pyramid.spec, first_level_)),
+          writer_(written_),
+          sink_(writer_, written_, first_level_, pool.size()) {
+        // The Parametric Map carries the same levels, geometry and sources; only its folder, Series Number
+        // (300 above the pyramid's) and frames differ. JPEG 2000 unless the maps are written uncompressed.
+        if (params.parametric_map) {
+            DerivedSeriesSpec map = written_;
+            map.carrier = DerivedCarrier::ParametricMap;
+            map.codec =
+                params.codec == FrameCodec::Uncompressed ? FrameCodec::Uncompressed : FrameCodec::Jpeg2000Lossless;
+            map.series_number = pyramid.spec.series_number + 300;
+            map.output_directory =
+                created_folder(folder_.parent_path() / ("parametric-map-" + folder_safe(pyramid.label))).string();
+            map_writer_.emplace(map);
+            map_sink_.emplace(*map_writer_, map, first_level_, pool.size());
+        }
+        both_.emplace(map_sink_ ? std::vector<TileSink*>{&sink_, &*map_sink_} : std::vector<TileSink*>{&sink_});
+        // The preview blends every level, the start level included, so it takes the whole spec.
+        if (plan.preview && plan.preview->sensitivity_label == pyramid.label)
+            preview_.emplace(pyramid.spec, *plan.preview, plan.deconvolver.colour(),
+                             (folder_.parent_path() / ("preview-" + folder_safe(pyramid.label))).string(), pool);
+    }
+
+    const std::string& series_instance_uid() const noexcept { return writer_.uids().series_instance_uid; }
+    // Where the pyramid's tiles go: both writers, through the preview when there is one.
+    TileSink& sink() { return preview_ ? preview_->tee(*both_) : *both_; }
+    bool has_preview() const noexcept { return preview_.has_value(); }
+    void feed_preview(ConstRgbView strip) { preview_->feed(strip); }
+
+    // Waits for every tile to be written, finishes the files and flushes them: out gets the instances, the
+    // Parametric Map and the preview; result their sizes and the tile count.
+    void finish(ConvertedPyramid& out, ConversionResult& result) {
+        sink_.drain();
+        out.instances = writer_.finish();
+        if (map_writer_) {
+            map_sink_->drain();
+            out.parametric_map = ConvertedCarrier{map_writer_->uids().series_instance_uid, map_writer_->finish()};
+            for (const WrittenInstance& inst : out.parametric_map->instances) {
+                sync_file_and_folder(inst.path);
+                result.bytes_written += std::filesystem::file_size(inst.path);
+            }
+        }
+        if (preview_) {
+            out.preview = preview_->finish();
+            result.bytes_written += out.preview->bytes;
+        }
+        for (const WrittenInstance& inst : out.instances) {
+            sync_file_and_folder(inst.path);
+            result.bytes_written += std::filesystem::file_size(inst.path);
+        }
+        result.tiles_written += sink_.tiles;
+    }
+
+private:
+    std::filesystem::path folder_;
+    int first_level_;
+    DerivedSeriesSpec written_;  // the spec of the files: without the start level unless it is kept
+    DerivedSeriesWriter writer_;
+    WriterSink sink_;
+    std::optional<DerivedSeriesWriter> map_writer_;
+    std::optional<WriterSink> map_sink_;
+    std::optional<FanOutSink> both_;
+    std::optional<PreviewSeries> preview_;
+};
+
+// Part 2 of a conversion, the pixels: streams the start level of one pyramid through the PyramidBuilder
+// into `outputs`, strip by strip, honouring cancel and reporting progress. Apart from planning and output
+// because it is where the threads, the memory bounds and the broken frames are dealt with, and nothing else.
+// Throws ConversionCancelled, and Error(CorruptData) when every frame of the start level is broken.
+void stream_pyramid(const WsiLevel& level, const StartLevelPlan& start, const ConversionPlan& plan, ThreadPool& pool,
+                    FrameSourcePool& sources, DerivedOutputs& outputs, const ConversionOptions& options,
+                    ConversionProgress& progress, ConversionResult& result) {
+    const int tile_w = plan.levels.tile_w;
+    const int tile_h = plan.levels.tile_h;
+    PyramidBuilderOptions bo;
+    bo.width = level.grid.total_columns;
+    bo.height = level.grid.total_rows;
+    bo.tile_width = tile_w;
+    bo.tile_height = tile_h;
+    bo.level_count = int(start.levels.size());
+    PyramidBuilder builder(bo, outputs.sink(), pool);
+
+    // Each strip is decoded and deconvolved in column chunks, each by one thread while its pixels are in
+    // cache; the chunks start on the source level's tile boundaries (the derived tiles take the base
+    // level's width, or 256 when it is odd), so no source tile is decoded by two chunks. The gate of a
+    // strip needs the top rows of the next one, so the feeder reads ahead, the strip after that in the
+    // background (declared after everything `produce` refers to: its destructor waits for that strip).
+    // Only the preview needs a strip's RGB after its map is made: strip k's is then in
+    // rgb[k % rgb.size()] when strip k is fed, since strips start on multiples of tile_h.
+    std::vector<RgbImage> rgb;
+    std::atomic<int> broken{0};
+    const auto produce = [&](int x, int y, GrayView map) {
+        const FrameSourcePool::Lease source(sources);
+        const RgbView part =
+            rgb.empty() ? source.scratch(map.width(), map.height())
+                        : rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(x, 0, map.width(), map.height());
+        broken += source->read_region(level, x, y, part);
+        plan.deconvolver.run(part, map);
+    };
+    GatedMapFeeder feeder(builder, pool, plan.gate, level.grid.total_columns, level.grid.total_rows,
+                          level.grid.tile_columns);
+    if (outputs.has_preview())
+        rgb.assign(std::size_t(feeder.strips_ahead() + 1), RgbImage(level.grid.total_columns, tile_h));
+    while (!builder.complete()) {
+        if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
+        const int h = builder.next_strip_height();
+        const int y = feeder.feed_next(produce);
+        if (outputs.has_preview())
+            outputs.feed_preview(
+                rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(0, 0, level.grid.total_columns, h));
+        result.pixels_deconvolved += std::uint64_t(level.grid.total_columns) * std::uint64_t(h);
+        ++progress.strips_done;
+        if (options.on_progress) options.on_progress(progress);
+    }
+    result.broken_frames += broken.load();
+    // A map of nothing but background is no result: a level whose every frame is broken (a truncated
+    // file, pixel data that is not what its header says) fails the conversion with that reason.
+    const auto present =
+        std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& tile) { return tile.present(); });
+    if (present == 0 || broken.load() >= present) {
+        throw Error(
+            ErrorCode::CorruptData,
+            "level " + std::to_string(start.source_level) + " (" + std::to_string(level.grid.total_columns) + " x " +
+                std::to_string(level.grid.total_rows) + "): " +
+                (present == 0 ? std::string("no frames") : "all " + std::to_string(present) + " frames are broken") +
+                ", nothing to convert");
+    }
+}
+
 }  // namespace
 
 std::string sensitivity_label(double nominal_magnification) {
@@ -315,25 +573,9 @@ void check_preview(const WsiSeries& series, const PreviewOptions& preview) {
 ConversionResult convert_series(const WsiSeries& series, const ConversionParams& params,
                                 const ConversionOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
-
-    const StainMatrix matrix = stain_matrix_from_spec(params.stain);
-    const GateLevels gate = gate_levels(params.gate, params.range);
-    const Deconvolver deconvolver(matrix, params.channel, gated_range(params.gate, params.range));
-    const std::string preset = preset_name(params.stain);
-
     NoteSink note(options.on_note);
-    for (const std::string& n : series.notes) note(n);
-    for (const WsiLevel& level : series.levels)
-        for (const std::string& n : level.notes) note(n);
-
-    const SeriesPlan planned = plan_of(series);
+    const ConversionPlan plan(series, params, options, note);
     const WsiLevel& base = series.levels.front();
-    const int tile_w = planned.tile_w;
-    const int tile_h = planned.tile_h;
-    const SensitivityPlan& plan = planned.plan;
-
-    std::optional<PreviewOptions> preview_options;
-    if (options.preview) preview_options = resolve_preview(series, plan, *options.preview);
 
     ConversionResult result;
     result.source_bytes = series.total_source_bytes;
@@ -342,9 +584,10 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
     ThreadPool pool(options.threads);
     FrameSourcePool sources(pool.size(), note);
 
+    const SensitivityPlan& starts = plan.levels.plan;
     ConversionProgress progress;
-    progress.pyramids = int(plan.start_levels.size());
-    for (const StartLevelPlan& p : plan.start_levels)
+    progress.pyramids = int(starts.start_levels.size());
+    for (const StartLevelPlan& p : starts.start_levels)
         progress.strips_total += std::uint64_t(p.levels.front().tiles_down);
 
     if (!has_frame_of_reference(series))
@@ -352,183 +595,18 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
              " states no Frame of Reference UID: its derived series cannot be overlaid on it by Frame of Reference; "
              "they share one derived from the series UID");
 
-    for (std::size_t pi = 0; pi < plan.start_levels.size(); ++pi) {
-        const StartLevelPlan& start = plan.start_levels[pi];
+    for (std::size_t pi = 0; pi < starts.start_levels.size(); ++pi) {
+        const StartLevelPlan& start = starts.start_levels[pi];
         const WsiLevel& level = series.levels[std::size_t(start.source_level)];
         progress.pyramid = int(pi);
-        const auto [spacing_row, spacing_col] = start_spacing_mm(level, start, note);
-
+        const PyramidPlan pyramid = plan_pyramid(series, start, plan, params, options, note);
+        DerivedOutputs outputs(pyramid, plan, params, pool);
         ConvertedPyramid out;
         out.start_level = start.source_level;
-        out.sensitivity_label = pyramid_label(start);
-
-        // One folder per pyramid keeps the series apart for people browsing the output.
-        const std::filesystem::path folder =
-            std::filesystem::path(options.output_directory) / ("sensitivity-" + folder_safe(out.sensitivity_label));
-        std::error_code ec;
-        std::filesystem::create_directories(folder, ec);
-        if (ec) throw Error(errno_code(ec.value()), "cannot create " + folder.string() + ": " + ec.message());
-
-        DerivedSeriesSpec spec;
-        spec.representative_source_path = series.representative_path;
-        spec.source_instances = source_refs(series, level);
-        spec.study_instance_uid = series.study_instance_uid;
-        spec.frame_of_reference_uid = frame_of_reference_uid(series, level);
-        spec.pixel_spacing_row_mm = spacing_row;
-        spec.pixel_spacing_column_mm = spacing_col;
-        spec.origin_x_mm = level.origin_x_mm.value_or(base.origin_x_mm.value_or(0.0));
-        spec.origin_y_mm = level.origin_y_mm.value_or(base.origin_y_mm.value_or(0.0));
-        std::tie(spec.imaged_volume_width_mm, spec.imaged_volume_height_mm) =
-            start_extent_mm(level, spacing_row, spacing_col);
-        // Each derived level covers the start level's extent; one of the size of a source level takes that
-        // level's geometry exactly, so that viewers match the two.
-        const LevelGeometry start_geometry{spacing_row,
-                                           spacing_col,
-                                           spec.origin_x_mm,
-                                           spec.origin_y_mm,
-                                           spec.imaged_volume_width_mm,
-                                           spec.imaged_volume_height_mm};
-        for (const PlannedLevel& pl : start.levels) {
-            DerivedLevel derived{pl.width, pl.height, int(pl.downsample)};
-            for (const WsiLevel& source : series.levels)
-                if (source.grid.total_columns == pl.width && source.grid.total_rows == pl.height) {
-                    derived.geometry = source_geometry(source, start_geometry);
-                    break;
-                }
-            if (pl.downsample == 1 && !derived.geometry) derived.geometry = start_geometry;
-            spec.levels.push_back(derived);
-        }
-        spec.display_colour = deconvolver.colour();
-        spec.palette = params.palette;
-        spec.source_optical_path = level.chosen_optical_path;
-        spec.tile_columns = tile_w;
-        spec.tile_rows = tile_h;
-        spec.stain.preset = preset;
-        spec.stain.channel_names = matrix.channel_names();
-        spec.stain.od_vectors = matrix.rows();
-        spec.stain.target_channel = int(deconvolver.channel());
-        spec.stain.od_background = deconvolver.range().od_background;
-        spec.stain.od_full = params.range.od_full;
-        spec.stain.gate_kind = params.gate.kind;
-        if (params.gate.kind != GateKind::None) {
-            spec.stain.gate_size = params.gate.size;
-            spec.stain.od_strong = params.range.od_background;
-        }
-        spec.stain.start_level = start.source_level;
-        spec.stain.start_pixel_spacing_row_mm = spacing_row;
-        spec.stain.start_pixel_spacing_column_mm = spacing_col;
-        spec.stain.nominal_magnification = start.nominal_magnification;
-        spec.stain.software_version = SCALESTAIN_VERSION;
-        spec.stain.sensitivity_label = out.sensitivity_label;
-        spec.series_number = derived_series_number(start);
-        spec.codec = params.codec;
-        spec.jpeg_quality = params.jpeg_quality;
-        spec.max_instance_bytes = params.max_instance_bytes;
-        spec.output_directory = folder.string();
-        spec.content_datetime = options.content_datetime;
-
-        // The preview blends every level, the start level included, so it takes the whole spec.
-        const int first_level = params.omit_start_level ? 1 : 0;
-        DerivedSeriesSpec written = spec;
-        written.levels.erase(written.levels.begin(), written.levels.begin() + first_level);
-        DerivedSeriesWriter writer(written);
-        out.series_instance_uid = writer.uids().series_instance_uid;
-        WriterSink sink(writer, written, first_level, pool.size());
-        // The Parametric Map carries the same levels, geometry and sources; only its folder, Series Number
-        // (300 above the pyramid's) and frames differ. JPEG 2000 unless the maps are written uncompressed.
-        std::optional<DerivedSeriesWriter> map_writer;
-        std::optional<WriterSink> map_sink;
-        if (params.parametric_map) {
-            DerivedSeriesSpec map = written;
-            map.carrier = DerivedCarrier::ParametricMap;
-            map.codec =
-                params.codec == FrameCodec::Uncompressed ? FrameCodec::Uncompressed : FrameCodec::Jpeg2000Lossless;
-            map.series_number = spec.series_number + 300;
-            const std::filesystem::path map_folder =
-                folder.parent_path() / ("parametric-map-" + folder_safe(out.sensitivity_label));
-            std::filesystem::create_directories(map_folder, ec);
-            if (ec) throw Error(errno_code(ec.value()), "cannot create " + map_folder.string() + ": " + ec.message());
-            map.output_directory = map_folder.string();
-            map_writer.emplace(map);
-            map_sink.emplace(*map_writer, map, first_level, pool.size());
-        }
-        FanOutSink both(map_sink ? std::vector<TileSink*>{&sink, &*map_sink} : std::vector<TileSink*>{&sink});
-        std::optional<PreviewSeries> preview;
-        if (preview_options && preview_options->sensitivity_label == out.sensitivity_label)
-            preview.emplace(spec, *preview_options, deconvolver.colour(),
-                            (folder.parent_path() / ("preview-" + folder_safe(out.sensitivity_label))).string(), pool);
-
-        PyramidBuilderOptions bo;
-        bo.width = level.grid.total_columns;
-        bo.height = level.grid.total_rows;
-        bo.tile_width = tile_w;
-        bo.tile_height = tile_h;
-        bo.level_count = int(start.levels.size());
-        PyramidBuilder builder(bo, preview ? preview->tee(both) : both, pool);
-
-        // Each strip is decoded and deconvolved in column chunks, each by one thread while its pixels are in
-        // cache; the chunks start on the source level's tile boundaries (the derived tiles take the base
-        // level's width, or 256 when it is odd), so no source tile is decoded by two chunks. The gate of a
-        // strip needs the top rows of the next one, so the feeder reads ahead, the strip after that in the
-        // background (declared after everything `produce` refers to: its destructor waits for that strip).
-        // Only the preview needs a strip's RGB after its map is made: strip k's is then in
-        // rgb[k % rgb.size()] when strip k is fed, since strips start on multiples of tile_h.
-        std::vector<RgbImage> rgb;
-        std::atomic<int> broken{0};
-        const auto produce = [&](int x, int y, GrayView map) {
-            const FrameSourcePool::Lease source(sources);
-            const RgbView part =
-                rgb.empty() ? source.scratch(map.width(), map.height())
-                            : rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(x, 0, map.width(), map.height());
-            broken += source->read_region(level, x, y, part);
-            deconvolver.run(part, map);
-        };
-        GatedMapFeeder feeder(builder, pool, gate, level.grid.total_columns, level.grid.total_rows,
-                              level.grid.tile_columns);
-        if (preview) rgb.assign(std::size_t(feeder.strips_ahead() + 1), RgbImage(level.grid.total_columns, tile_h));
-        while (!builder.complete()) {
-            if (options.cancel && options.cancel->load(std::memory_order_relaxed)) throw ConversionCancelled();
-            const int h = builder.next_strip_height();
-            const int y = feeder.feed_next(produce);
-            if (preview)
-                preview->feed(rgb[std::size_t(y / tile_h) % rgb.size()].view().sub(0, 0, level.grid.total_columns, h));
-            result.pixels_deconvolved += std::uint64_t(level.grid.total_columns) * std::uint64_t(h);
-            ++progress.strips_done;
-            if (options.on_progress) options.on_progress(progress);
-        }
-        result.broken_frames += broken.load();
-        // A map of nothing but background is no result: a level whose every frame is broken (a truncated
-        // file, pixel data that is not what its header says) fails the conversion with that reason.
-        const auto present =
-            std::count_if(level.tiles.begin(), level.tiles.end(), [](const FrameRef& tile) { return tile.present(); });
-        if (present == 0 || broken.load() >= present) {
-            throw Error(ErrorCode::CorruptData,
-                        "level " + std::to_string(start.source_level) + " (" +
-                            std::to_string(level.grid.total_columns) + " x " + std::to_string(level.grid.total_rows) +
-                            "): " +
-                            (present == 0 ? std::string("no frames")
-                                          : "all " + std::to_string(present) + " frames are broken") +
-                            ", nothing to convert");
-        }
-        sink.drain();
-        out.instances = writer.finish();
-        if (map_writer) {
-            map_sink->drain();
-            out.parametric_map = ConvertedCarrier{map_writer->uids().series_instance_uid, map_writer->finish()};
-            for (const WrittenInstance& inst : out.parametric_map->instances) {
-                sync_file_and_folder(inst.path);
-                result.bytes_written += std::filesystem::file_size(inst.path);
-            }
-        }
-        if (preview) {
-            out.preview = preview->finish();
-            result.bytes_written += out.preview->bytes;
-        }
-        for (const WrittenInstance& inst : out.instances) {
-            sync_file_and_folder(inst.path);
-            result.bytes_written += std::filesystem::file_size(inst.path);
-        }
-        result.tiles_written += sink.tiles;
+        out.sensitivity_label = pyramid.label;
+        out.series_instance_uid = outputs.series_instance_uid();
+        stream_pyramid(level, start, plan, pool, sources, outputs, options, progress, result);
+        outputs.finish(out, result);
         result.pyramids.push_back(std::move(out));
         sources.close_all();
     }
