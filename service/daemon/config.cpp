@@ -1,717 +1,373 @@
 #include "service/daemon/config.hpp"
 
-#include <arpa/inet.h>
-
-#include <cmath>
-#include <filesystem>
 #include <limits>
-#include <optional>
 #include <sstream>
-#include <toml++/toml.h>
 
 #include "dicom/net/transfer_syntax_plan.hpp"
 #include "pipeline/base/error.hpp"
-#include "pipeline/stain_presets.hpp"
-#include "service/http/forwarded.hpp"
+#include "service/daemon/config_checks.hpp"
+#include "service/daemon/config_schema.hpp"
 
 namespace scalestain {
 
 namespace {
 
+using namespace config_schema;
+using namespace config_checks;
+
 constexpr long long kMaxCount = 1'000'000;
 constexpr long long kMaxSeconds = 365LL * 24 * 3600;
+constexpr long long kMaxBytes = std::numeric_limits<long long>::max();
 
-struct Override {
-    std::string argument;   // as given: "dicom.port=11112"
-    std::string raw_value;  // the text after '='
-};
+// THE CONFIGURATION SCHEMA: one schema per TOML table, its keys in reading order (a check sees the keys
+// above it). To add a key: give its struct (config.hpp or the component's *_config.hpp) the field with its
+// default as member initialiser, add one entry here (Keys<T>::integer/number/boolean/text/strings/choice,
+// or custom for a value that is no plain field, with a one-line description), and document it in
+// deploy/scalestaind.toml with the default as its value. Reading, --print-config and --print-schema follow
+// from the entry; test_config.cpp's ShippedExampleDocumentsEverySchemaKey fails until the file has it.
 
-// Where each value came from, for error messages that point at the line or the --set to fix.
-class Origin {
-public:
-    explicit Origin(std::string file) : file_(std::move(file)) {}
-
-    void add_override(const std::string& key, Override o) { overrides_[key] = std::move(o); }
-
-    // The --set that set `key` or one of its parent tables, if any.
-    const Override* override_of(const std::string& key) const {
-        std::string k = key;
-        while (true) {
-            if (const auto it = overrides_.find(k); it != overrides_.end()) return &it->second;
-            const auto cut = k.find_last_of(".[");
-            if (cut == std::string::npos) return nullptr;
-            k.erase(cut);
-        }
-    }
-
-    std::string where(const std::string& key, const toml::node* node) const {
-        if (const auto* o = override_of(key)) return "--set " + o->argument;
-        if (node && node->source().path && *node->source().path == file_ && node->source().begin.line > 0)
-            return file_ + ":" + std::to_string(node->source().begin.line);
-        // A key missing from a table that a --set created (destinations.x.host after destinations.x.port=1).
-        const auto cut = key.find_last_of(".[");
-        if (cut != std::string::npos) {
-            const std::string parent = key.substr(0, cut);
-            for (const auto& [k, o] : overrides_)
-                if (k.starts_with(parent + ".")) return "--set " + o.argument;
-        }
-        return file_.empty() ? std::string("configuration") : file_;
-    }
-
-private:
-    std::string file_;
-    std::map<std::string, Override> overrides_;
-};
-
-[[noreturn]] void fail(const Origin& origin, const std::string& key, const toml::node* node, const std::string& what) {
-    throw Error(ErrorCode::InvalidArgument, origin.where(key, node) + ": " + key + ": " + what);
-}
-
-std::string describe(const toml::node& node) {
-    std::ostringstream os;
-    node.visit([&](const auto& v) {
-        if constexpr (toml::is_string<decltype(v)>) os << '"' << v.get() << '"';
-        else if constexpr (toml::is_table<decltype(v)>) os << "a table";
-        else if constexpr (toml::is_array<decltype(v)>) os << "an array";
-        else os << v;
-    });
-    return os.str();
-}
-
-// One table of the document with the dotted name of its place, reading known keys and rejecting others.
-class Section {
-public:
-    Section(const toml::table* table, std::string prefix, const Origin& origin)
-        : table_(table), prefix_(std::move(prefix)), origin_(origin) {}
-
-    std::string key(std::string_view name) const {
-        return prefix_.empty() ? std::string(name) : prefix_ + "." + std::string(name);
-    }
-    const toml::node* node(std::string_view name) const { return table_ ? table_->get(name) : nullptr; }
-    // The node of `name`, or of this table when `name` is absent (for the line of an error about it).
-    const toml::node* at(std::string_view name) const {
-        const auto* n = node(name);
-        return n ? n : table_;
-    }
-    const Origin& origin() const { return origin_; }
-    const std::string& prefix() const { return prefix_; }
-
-    void expect_only(std::initializer_list<std::string_view> known) const {
-        if (!table_) return;
-        for (const auto& [k, v] : *table_) {
-            bool found = false;
-            for (const auto name : known) found = found || k.str() == name;
-            if (found) continue;
-            std::string list;
-            for (const auto name : known) list += (list.empty() ? "" : ", ") + std::string(name);
-            fail(origin_, key(k.str()), &v, "unknown key (known keys here: " + list + ")");
-        }
-    }
-
-    std::string string(std::string_view name, std::string fallback) const {
-        const auto* n = node(name);
-        if (!n) return fallback;
-        if (const auto* s = n->as_string()) return s->get();
-        // A --set value that read as another TOML type (--set dicom.ae_title=123) was meant as text.
-        if (const auto* o = origin_.override_of(key(name)); o && !n->is_table() && !n->is_array()) return o->raw_value;
-        fail(origin_, key(name), n, "expected a string, got " + describe(*n));
-    }
-
-    long long integer(std::string_view name, long long fallback, long long min, long long max) const {
-        const auto* n = node(name);
-        if (!n) return fallback;
-        const auto* i = n->as_integer();
-        if (!i || i->get() < min || i->get() > max)
-            fail(origin_, key(name), n,
-                 "expected an integer from " + std::to_string(min) + " to " + std::to_string(max) + ", got " +
-                     describe(*n));
-        return i->get();
-    }
-
-    // A finite number (an integer is taken as one: od_full = 1) within [min, max].
-    double real(std::string_view name, double fallback, double min, double max) const {
-        const auto* n = node(name);
-        if (!n) return fallback;
-        std::optional<double> v;
-        if (const auto* f = n->as_floating_point()) v = f->get();
-        if (const auto* i = n->as_integer()) v = double(i->get());
-        if (!v || !std::isfinite(*v) || *v < min || *v > max) {
-            std::ostringstream range;
-            range << "expected a number from " << min << " to " << max << ", got " << describe(*n);
-            fail(origin_, key(name), n, range.str());
-        }
-        return *v;
-    }
-
-    bool boolean(std::string_view name, bool fallback) const {
-        const auto* n = node(name);
-        if (!n) return fallback;
-        const auto* b = n->as_boolean();
-        if (!b) fail(origin_, key(name), n, "expected true or false, got " + describe(*n));
-        return b->get();
-    }
-
-    std::vector<std::string> strings(std::string_view name) const {
-        const auto* n = node(name);
-        if (!n) return {};
-        const auto* a = n->as_array();
-        if (!a) fail(origin_, key(name), n, "expected an array of strings, got " + describe(*n));
-        std::vector<std::string> out;
-        for (const auto& item : *a) {
-            const auto* s = item.as_string();
-            if (!s) fail(origin_, key(name), n, "expected an array of strings, got an element " + describe(item));
-            out.push_back(s->get());
-        }
-        return out;
-    }
-
-    Section table(std::string_view name) const {
-        const auto* n = node(name);
-        if (n && !n->is_table()) fail(origin_, key(name), n, "expected a table, got " + describe(*n));
-        return Section(n ? n->as_table() : nullptr, key(name), origin_);
-    }
-
-    const toml::table* raw() const { return table_; }
-
-private:
-    const toml::table* table_;
-    std::string prefix_;
-    const Origin& origin_;
-};
-
-void check_ae_title(const Section& s, std::string_view name, const std::string& value, bool allow_empty) {
-    if (value.empty() && allow_empty) return;
-    bool ok = !value.empty() && value.size() <= 16;
-    for (const char c : value)
-        ok = ok && c != '\\' && static_cast<unsigned char>(c) >= 0x20 && static_cast<unsigned char>(c) < 0x7f;
-    if (!ok)
-        fail(s.origin(), s.key(name), s.node(name),
-             "'" + value + "' is no AE title (1 to 16 printable characters, no '\\')");
-}
-
-// Checks that `stain` names a preset (or custom vectors) with a channel `channel`.
-void check_stain(const Section& s, std::string_view stain_key, const std::string& stain, std::string_view channel_key,
-                 const std::string& channel) {
-    std::optional<StainMatrix> matrix;
-    try {
-        matrix = stain_matrix_from_spec(stain);
-    } catch (const Error& e) {
-        fail(s.origin(), s.key(stain_key), s.at(stain_key), e.what());
-    }
-    try {
-        static_cast<void>(matrix->channel_index(channel));
-    } catch (const Error& e) {
-        fail(s.origin(), s.key(channel_key), s.at(channel_key), e.what());
-    }
-}
-
-// The TLS keys of `s` (pipeline/base/tls_settings.hpp) over `fallback`: of a listener's [*.tls] table (`server`,
-// with require_client_certificate), or of a destination with tls = true. A certificate needs its private
-// key and a key its certificate; a client always verifies its peer, so it needs trusted certificates. The
-// files themselves are read when the daemon starts, which names the file that fails.
-TlsSettings read_tls_keys(const Section& s, TlsSettings fallback, bool server) {
-    TlsSettings t = std::move(fallback);
-    t.certificate = s.string("certificate", t.certificate);
-    t.private_key = s.string("private_key", t.private_key);
-    t.trusted_certificates = s.string("trusted_certificates", t.trusted_certificates);
-    try {
-        if (s.node("profile")) t.profile = tls_profile_from_string(s.string("profile", ""));
-    } catch (const Error& e) {
-        fail(s.origin(), s.key("profile"), s.node("profile"), e.what());
-    }
-    if (server) t.require_client_certificate = s.boolean("require_client_certificate", t.require_client_certificate);
-    if (t.enabled() && t.private_key.empty())
-        fail(s.origin(), s.key("private_key"), s.at("private_key"), "missing (a certificate needs its private key)");
-    if (!t.enabled() && !t.private_key.empty())
-        fail(s.origin(), s.key("certificate"), s.at("certificate"), "missing (a private key needs its certificate)");
-    if (t.require_client_certificate && t.trusted_certificates.empty())
-        fail(s.origin(), s.key("trusted_certificates"), s.at("trusted_certificates"),
-             "missing (require_client_certificate verifies clients against these)");
-    if (!server && t.trusted_certificates.empty())
-        fail(s.origin(), s.key("trusted_certificates"), s.at("trusted_certificates"),
-             "missing (the peer's certificate is verified against these; set it here or in dicom.tls)");
-    return t;
-}
-
-// A listener's [*.tls] table.
-TlsSettings read_tls(const Section& s) {
-    s.expect_only({"certificate", "private_key", "trusted_certificates", "profile", "require_client_certificate"});
-    return read_tls_keys(s, {}, true);
-}
-
-toml::table tls_table(const TlsSettings& t) {
-    return toml::table{{"certificate", t.certificate},
-                       {"private_key", t.private_key},
-                       {"trusted_certificates", t.trusted_certificates},
-                       {"profile", std::string(to_string(t.profile))},
-                       {"require_client_certificate", t.require_client_certificate}};
-}
-
-DicomConfig read_dicom(const Section& s) {
-    s.expect_only({"ae_title", "bind", "port", "max_associations", "allowed_calling_aes", "timeout_seconds",
-                   "association_timeout_seconds", "tls"});
-    DicomConfig c;
-    c.ae_title = s.string("ae_title", c.ae_title);
-    check_ae_title(s, "ae_title", c.ae_title, false);
-    c.bind = s.string("bind", c.bind);
-    in_addr address{};
-    if (::inet_pton(AF_INET, c.bind.c_str(), &address) != 1)
-        fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IPv4 address, got \"" + c.bind + "\"");
-    c.port = int(s.integer("port", c.port, 0, 65535));
-    c.max_associations = int(s.integer("max_associations", c.max_associations, 1, 1000));
-    c.allowed_calling_aes = s.strings("allowed_calling_aes");
-    for (const auto& ae : c.allowed_calling_aes) check_ae_title(s, "allowed_calling_aes", ae, false);
-    c.timeout_seconds = int(s.integer("timeout_seconds", c.timeout_seconds, 1, 3600));
-    c.association_timeout_seconds =
-        int(s.integer("association_timeout_seconds", c.association_timeout_seconds, 1, 3600));
-    c.tls = read_tls(s.table("tls"));
-    return c;
-}
-
-HttpConfig read_http(const Section& s) {
-    s.expect_only({"bind", "port", "cors_origins", "trusted_proxies", "public_url", "max_stow_bytes",
-                   "max_frames_per_request", "max_concurrent_per_client", "viewer_directory", "tokens_file", "tls"});
-    HttpConfig c;
-    c.bind = s.string("bind", c.bind);
-    if (c.bind.empty()) fail(s.origin(), s.key("bind"), s.node("bind"), "expected an IP address, got \"\"");
-    c.port = int(s.integer("port", c.port, 0, 65535));
-    c.cors_origins = s.strings("cors_origins");
-    for (const auto& origin : c.cors_origins)
-        if (origin.empty())
-            fail(s.origin(), s.key("cors_origins"), s.node("cors_origins"), "expected origins, got \"\"");
-    c.trusted_proxies = s.strings("trusted_proxies");
-    for (const auto& proxy : c.trusted_proxies)
-        if (!parse_address_range(proxy))
-            fail(s.origin(), s.key("trusted_proxies"), s.node("trusted_proxies"),
-                 "expected IP addresses or CIDR ranges (192.0.2.7, 10.0.0.0/8, ::1), got \"" + proxy + "\"");
-    c.public_url = s.string("public_url", c.public_url);
-    if (!c.public_url.empty() && !valid_public_url(c.public_url))
-        fail(s.origin(), s.key("public_url"), s.node("public_url"),
-             "expected an http:// or https:// URL of a host[:port] and a path, no query, got \"" + c.public_url + "\"");
-    c.max_stow_bytes = std::uint64_t(s.integer("max_stow_bytes", static_cast<long long>(c.max_stow_bytes), 1,
-                                               std::numeric_limits<long long>::max()));
-    c.max_frames_per_request = int(s.integer("max_frames_per_request", c.max_frames_per_request, 1, 100000));
-    c.max_concurrent_per_client = int(s.integer("max_concurrent_per_client", c.max_concurrent_per_client, 1, 1000));
-    c.viewer_directory = s.string("viewer_directory", c.viewer_directory);
-    if (c.viewer_directory.empty())
-        fail(s.origin(), s.key("viewer_directory"), s.node("viewer_directory"), "expected a folder, got \"\"");
-    c.tokens_file = s.string("tokens_file", c.tokens_file);
-    c.tls = read_tls(s.table("tls"));
-    // A verified client certificate grants nothing by itself: its subject's line gives it a name and a role.
-    if (!c.tls.trusted_certificates.empty() && c.tokens_file.empty())
-        fail(s.origin(), s.key("tokens_file"), s.at("tokens_file"),
-             "missing (client certificates of http.tls.trusted_certificates get their name and role there)");
-    return c;
-}
-
-AuditConfig read_audit(const Section& s) {
-    s.expect_only({"path"});
-    AuditConfig c;
-    c.path = s.string("path", c.path);
-    return c;
-}
-
-StorageConfig read_storage(const Section& s) {
-    s.expect_only({"path", "min_free_bytes"});
-    StorageConfig c;
-    c.path = s.string("path", c.path);
-    if (c.path.empty()) fail(s.origin(), s.key("path"), s.node("path"), "expected a folder, got \"\"");
-    c.min_free_bytes = std::uint64_t(s.integer("min_free_bytes", static_cast<long long>(c.min_free_bytes), 0,
-                                               std::numeric_limits<long long>::max()));
-    return c;
-}
-
-// A retry backoff's bounds, PREFIXinitial_seconds and PREFIXmax_seconds of `s` (each 1 s to a year; `initial`
-// and `max` hold the defaults): the max may not be below the initial delay.
-void read_backoff(const Section& s, const std::string& prefix, int& initial, int& max) {
-    const std::string initial_key = prefix + "initial_seconds";
-    const std::string max_key = prefix + "max_seconds";
-    initial = int(s.integer(initial_key, initial, 1, kMaxSeconds));
-    max = int(s.integer(max_key, max, 1, kMaxSeconds));
-    if (max < initial)
-        fail(s.origin(), s.key(max_key), s.node(max_key),
-             "must be at least " + initial_key + " (" + std::to_string(initial) + ")");
-}
-
-JobsConfig read_jobs(const Section& s) {
-    s.expect_only({"stable_seconds", "workers", "threads_per_job", "max_attempts", "max_interruptions",
-                   "incomplete_grace_seconds", "strip_delay_ms", "fault_retry_initial_seconds",
-                   "fault_retry_max_seconds"});
-    JobsConfig c;
-    c.stable_seconds = int(s.integer("stable_seconds", c.stable_seconds, 0, kMaxSeconds));
-    c.workers = int(s.integer("workers", c.workers, 1, 1024));
-    c.threads_per_job = int(s.integer("threads_per_job", c.threads_per_job, 0, 1024));
-    c.max_attempts = int(s.integer("max_attempts", c.max_attempts, 1, 1000));
-    c.max_interruptions = int(s.integer("max_interruptions", c.max_interruptions, 1, 1000));
-    c.incomplete_grace_seconds = int(s.integer("incomplete_grace_seconds", c.incomplete_grace_seconds, 0, kMaxSeconds));
-    c.strip_delay_ms = int(s.integer("strip_delay_ms", c.strip_delay_ms, 0, 60000));
-    read_backoff(s, "fault_retry_", c.fault_retry_initial_seconds, c.fault_retry_max_seconds);
-    return c;
-}
-
-// Checks an importance mapping (od_background, od_full) given in section `s` for `stain` and `channel`: the
-// message names a key that was given there, od_full when it was, else od_background.
-void check_range(const Section& s, const ImportanceRange& range, const std::string& stain, const std::string& channel) {
-    const bool full_given = s.node("od_full") != nullptr;
-    const std::string key = full_given ? "od_full" : "od_background";
-    if (!(range.od_full > range.od_background))
-        fail(s.origin(), s.key(key), s.node(key),
-             full_given ? "must exceed od_background (" + (std::ostringstream() << range.od_background).str() + ")"
-                        : "must be below od_full (" + (std::ostringstream() << range.od_full).str() + ")");
-    try {  // what else the deconvolver refuses (a range too narrow for its tables) stops start-up too
-        Deconvolver(stain_matrix_from_spec(stain), channel, range);
-    } catch (const Error& e) {
-        fail(s.origin(), s.key(key), s.node(key), e.what());
-    }
-}
-
-// The gate kind named by key `gate` of section `s`.
-GateKind read_gate_kind(const Section& s, GateKind fallback) {
-    if (!s.node("gate")) return fallback;
-    const std::string name = s.string("gate", "");
+GateKind gate_kind_from_string(std::string_view name) {
     const std::optional<GateKind> kind = parse_gate_kind(name);
-    if (!kind) fail(s.origin(), s.key("gate"), s.node("gate"), "must be \"median\" or \"none\", got \"" + name + "\"");
+    if (!kind) throw Error(ErrorCode::InvalidArgument, "must be \"median\" or \"none\", got \"" + std::string(name) + "\"");
     return *kind;
 }
 
-// Checks a gate given in section `s` against its range: the message names gate_floor when it was given.
-void check_gate(const Section& s, const ImportanceGate& gate, const ImportanceRange& range) {
-    try {
-        gate_levels(gate, range);
-    } catch (const Error& e) {
-        const std::string key = s.node("gate_floor") ? "gate_floor" : s.node("gate_size") ? "gate_size" : "gate";
-        fail(s.origin(), s.key(key), s.node(key), e.what());
-    }
+// The keys a listener's [*.tls] table and a TLS destination share.
+const Schema<TlsSettings>& tls_keys() {
+    using K = Keys<TlsSettings>;
+    static const Schema<TlsSettings> schema = {
+        K::text("certificate", &TlsSettings::certificate, "PEM certificate (chain) presented to peers; empty: no TLS"),
+        K::text("private_key", &TlsSettings::private_key, "PEM private key of certificate, unencrypted"),
+        K::text("trusted_certificates", &TlsSettings::trusted_certificates,
+                "PEM file or c_rehash'ed folder of the CAs whose certificates peers are verified against"),
+        K::choice("profile", &TlsSettings::profile, tls_profile_from_string,
+                  [](TlsProfile p) { return to_string(p); }, "BCP 195 profile: bcp195, bcp195-nd or bcp195-ex"),
+    };
+    return schema;
 }
 
-ProcessingRule read_rule(const Section& s, const ProcessingConfig& processing) {
-    s.expect_only({"coded_stain", "series_description", "study_description", "calling_ae", "stain", "channel", "skip",
-                   "od_background", "od_full", "gate", "gate_size", "gate_floor"});
-    ProcessingRule r;
-    r.match_coded_stain = s.string("coded_stain", "");
-    r.match_series_description = s.string("series_description", "");
-    r.match_study_description = s.string("study_description", "");
-    r.match_calling_ae = s.string("calling_ae", "");
-    check_ae_title(s, "calling_ae", r.match_calling_ae, true);
-    r.skip = s.boolean("skip", false);
-    r.stain = s.string("stain", "");
-    r.channel = s.string("channel", "");
-    if (s.node("od_background")) r.od_background = s.real("od_background", 0.0, -10.0, 10.0);
-    if (s.node("od_full")) r.od_full = s.real("od_full", 0.0, -10.0, 10.0);
-    if (s.node("gate")) r.gate = read_gate_kind(s, GateKind::None);
-    if (s.node("gate_size")) r.gate_size = int(s.integer("gate_size", 0, 3, 9));
-    if (s.node("gate_floor")) r.gate_floor = s.real("gate_floor", 0.0, 0.0, 10.0);
-    const bool has_range = r.od_background || r.od_full;
-    const bool has_action = !r.stain.empty() || !r.channel.empty() || has_range || r.sets_gate();
-    if (r.skip && has_action)
-        fail(s.origin(), s.key("skip"), s.node("skip"),
-             "a rule either skips or sets stain, channel, od_background, od_full or a gate, not both");
-    if (!r.skip && !has_action)
-        fail(s.origin(), s.prefix(), s.raw(),
-             "a rule needs an action: skip = true, stain, channel, od_background, od_full or a gate");
-    if (!r.skip) {
-        // What the rule leaves out comes from the defaults, so the whole must fit together.
-        const ConversionParams params = r.applied_to(processing.defaults);
-        check_stain(s, "stain", params.stain, "channel", params.channel);
-        if (has_range) check_range(s, params.range, params.stain, params.channel);
-        if (has_range || r.sets_gate()) check_gate(s, params.gate, params.range);
-    }
-    return r;
+const Schema<TlsSettings>& listener_tls() {
+    using K = Keys<TlsSettings>;
+    static const Schema<TlsSettings> schema = [] {
+        Schema<TlsSettings> s = tls_keys();
+        s.push_back(K::boolean("require_client_certificate", &TlsSettings::require_client_certificate,
+                               "refuse clients without a certificate signed by trusted_certificates"));
+        s.push_back(K::checks([](const Section& sec, TlsSettings& t) { check_tls(sec, t, true); }));
+        return s;
+    }();
+    return schema;
 }
 
-ProcessingConfig read_processing(const Section& s) {
-    s.expect_only({"default_stain", "default_channel", "codec", "jpeg_quality", "skip_he", "omit_start_level",
-                   "palette", "carriers", "od_background", "od_full", "gate", "gate_size", "gate_floor", "rules"});
-    ProcessingConfig c;
-    ConversionParams& d = c.defaults;
-    d.stain = s.string("default_stain", d.stain);
-    d.channel = s.string("default_channel", d.channel);
-    check_stain(s, "default_stain", d.stain, "default_channel", d.channel);
-    if (s.node("codec")) {
-        const std::string codec = s.string("codec", "");
-        try {
-            d.codec = frame_codec_from_string(codec);
-        } catch (const Error& e) {
-            fail(s.origin(), s.key("codec"), s.node("codec"), e.what());
-        }
-    }
-    d.jpeg_quality = int(s.integer("jpeg_quality", d.jpeg_quality, 1, 100));
-    c.skip_he = s.boolean("skip_he", c.skip_he);
-    d.omit_start_level = s.boolean("omit_start_level", d.omit_start_level);
-    d.palette = s.boolean("palette", d.palette);
-    // The carriers of each sensitivity besides its WSI series: "parametric-map".
-    for (const std::string& carrier : s.strings("carriers")) {
-        if (carrier != "parametric-map")
-            fail(s.origin(), s.key("carriers"), s.node("carriers"),
-                 "unknown carrier '" + carrier + "' (known: parametric-map)");
-        d.parametric_map = true;
-    }
-    d.range.od_background = s.real("od_background", d.range.od_background, -10.0, 10.0);
-    d.range.od_full = s.real("od_full", d.range.od_full, -10.0, 10.0);
-    check_range(s, d.range, d.stain, d.channel);
-    d.gate.kind = read_gate_kind(s, d.gate.kind);
-    d.gate.size = int(s.integer("gate_size", d.gate.size, 3, 9));
-    d.gate.od_floor = s.real("gate_floor", d.gate.od_floor, 0.0, 10.0);
-    check_gate(s, d.gate, d.range);
-    if (const auto* n = s.node("rules")) {
-        const auto* rules = n->as_array();
-        if (!rules)
-            fail(s.origin(), s.key("rules"), n,
-                 "expected an array of tables ([[processing.rules]]), got " + describe(*n));
-        for (std::size_t i = 0; i < rules->size(); ++i) {
-            const auto& item = *rules->get(i);
-            const std::string key = s.key("rules") + "[" + std::to_string(i) + "]";
-            if (!item.is_table()) fail(s.origin(), key, &item, "expected a table, got " + describe(item));
-            c.rules.push_back(read_rule(Section(item.as_table(), key, s.origin()), c));
-        }
-    }
-    return c;
+const Schema<DicomConfig>& dicom_schema() {
+    using K = Keys<DicomConfig>;
+    static const Schema<DicomConfig> schema = {
+        K::text("ae_title", &DicomConfig::ae_title, "our AE title, the one PACS and scanners call", ae_title_problem),
+        K::text("bind", &DicomConfig::bind, "IPv4 address the DICOM listener binds; 0.0.0.0: every interface",
+                ipv4_problem),
+        K::integer("port", &DicomConfig::port, 0, 65535, "TCP port of the DICOM listener; 0 picks a free port"),
+        K::integer("max_associations", &DicomConfig::max_associations, 1, 1000,
+                   "associations served at once; one beyond them is rejected"),
+        K::strings("allowed_calling_aes", &DicomConfig::allowed_calling_aes,
+                   "calling AE titles allowed to associate; empty: any", ae_title_problem),
+        K::integer("timeout_seconds", &DicomConfig::timeout_seconds, 1, 3600,
+                   "ACSE and DIMSE timeout: a peer silent this long is disconnected"),
+        K::integer("association_timeout_seconds", &DicomConfig::association_timeout_seconds, 1, 3600,
+                   "a connection without its whole A-ASSOCIATE-RQ after this long is closed"),
+        K::table("tls", &DicomConfig::tls, listener_tls(), "DICOM TLS; with a certificate the port speaks TLS only"),
+    };
+    return schema;
 }
 
-// `dicom_tls`: what a destination's TLS keys default to (the listener's, but for the client certificate
-// requirement, which is the server's side only).
-std::map<std::string, Destination> read_destinations(const Section& s, const TlsSettings& dicom_tls) {
-    std::map<std::string, Destination> out;
-    if (!s.raw()) return out;
-    for (const auto& [name, node] : *s.raw()) {
-        const Section d = s.table(name.str());
-        d.expect_only({"ae_title", "host", "port", "transfer_syntaxes", "tls", "certificate", "private_key",
-                       "trusted_certificates", "profile"});
-        Destination dest;
-        dest.ae_title = d.string("ae_title", "");
-        dest.host = d.string("host", "");
-        dest.port = int(d.integer("port", dest.port, 1, 65535));
-        if (dest.ae_title.empty())
-            fail(s.origin(), d.key("ae_title"), &node, "missing (every destination needs ae_title and host)");
-        check_ae_title(d, "ae_title", dest.ae_title, false);
-        if (dest.host.empty())
-            fail(s.origin(), d.key("host"), &node, "missing (every destination needs ae_title and host)");
-        try {
-            dest.transfer_syntaxes = transfer_syntaxes_from_names(d.strings("transfer_syntaxes"));
-        } catch (const Error& e) {
-            fail(s.origin(), d.key("transfer_syntaxes"), d.at("transfer_syntaxes"), e.what());
-        }
-        if (d.node("transfer_syntaxes") && dest.transfer_syntaxes.empty())
-            fail(s.origin(), d.key("transfer_syntaxes"), d.at("transfer_syntaxes"),
-                 "empty (leave it out for the default: each file's own syntax, then uncompressed)");
-        if (d.boolean("tls", false)) {
-            TlsSettings fallback = dicom_tls;
-            fallback.require_client_certificate = false;
-            dest.tls = read_tls_keys(d, std::move(fallback), false);
-        } else {
-            for (const std::string_view key : {"certificate", "private_key", "trusted_certificates", "profile"})
-                if (d.node(key)) fail(s.origin(), d.key(key), d.node(key), "set without tls = true (plain DICOM)");
-        }
-        out.emplace(std::string(name.str()), std::move(dest));
-    }
-    return out;
+const Schema<HttpConfig>& http_schema() {
+    using K = Keys<HttpConfig>;
+    static const Schema<HttpConfig> schema = {
+        K::text("bind", &HttpConfig::bind, "address of the HTTP endpoint (health, metrics, jobs, DICOMweb)",
+                non_empty("an IP address")),
+        K::integer("port", &HttpConfig::port, 0, 65535, "HTTP port; 0 picks a free port"),
+        K::strings("cors_origins", &HttpConfig::cors_origins, "DICOMweb CORS: Origin values allowed, \"*\" any; empty: none",
+                   non_empty("origins")),
+        K::strings("trusted_proxies", &HttpConfig::trusted_proxies,
+                   "proxies (addresses, CIDR ranges) whose X-Forwarded-* headers are believed; empty: none",
+                   address_range_problem),
+        K::text("public_url", &HttpConfig::public_url,
+                "URL clients reach the daemon's root at, the base of answers' URLs; empty: from the request",
+                public_url_problem),
+        K::integer("max_stow_bytes", &HttpConfig::max_stow_bytes, 1, kMaxBytes, "largest STOW-RS request body, bytes"),
+        K::integer("max_frames_per_request", &HttpConfig::max_frames_per_request, 1, 100000,
+                   "frames one WADO-RS frames request may list (413 above)"),
+        K::integer("max_concurrent_per_client", &HttpConfig::max_concurrent_per_client, 1, 1000,
+                   "frames, bulk data and rendered requests of one client at once (503 above)"),
+        [] {
+            Key<HttpConfig> k = K::text("viewer_directory", &HttpConfig::viewer_directory,
+                                        "the bundled viewer's files, served at /viewer/", non_empty("a folder"));
+            k.build_default = true;
+            return k;
+        }(),
+        K::text("tokens_file", &HttpConfig::tokens_file, "bearer tokens file; empty: no authentication"),
+        K::table("tls", &HttpConfig::tls, listener_tls(), "HTTPS; with a certificate the port speaks HTTPS only"),
+        // A verified client certificate grants nothing by itself: its subject's line gives it a name and a role.
+        K::checks([](const Section& s, HttpConfig& c) {
+            if (!c.tls.trusted_certificates.empty() && c.tokens_file.empty())
+                fail(s.origin(), s.key("tokens_file"), s.at("tokens_file"),
+                     "missing (client certificates of http.tls.trusted_certificates get their name and role there)");
+        }),
+    };
+    return schema;
 }
 
-OutboxConfig read_outbox(const Section& s) {
-    s.expect_only({"retry_initial_seconds", "retry_max_seconds", "max_attempts"});
-    OutboxConfig c;
-    c.max_attempts = int(s.integer("max_attempts", c.max_attempts, 0, kMaxCount));
-    read_backoff(s, "retry_", c.retry_initial_seconds, c.retry_max_seconds);
-    return c;
+const Schema<StorageConfig>& storage_schema() {
+    using K = Keys<StorageConfig>;
+    static const Schema<StorageConfig> schema = {
+        K::text("path", &StorageConfig::path, "folder of the instances and the index", non_empty("a folder")),
+        K::integer("min_free_bytes", &StorageConfig::min_free_bytes, 0, kMaxBytes,
+                   "stores are refused below this much free space, bytes"),
+    };
+    return schema;
 }
 
-LogConfig read_log(const Section& s) {
-    s.expect_only({"level", "format"});
-    LogConfig c;
-    try {
-        if (s.node("level")) c.level = log_level_from_string(s.string("level", ""));
-    } catch (const Error& e) {
-        fail(s.origin(), s.key("level"), s.node("level"), e.what());
-    }
-    try {
-        if (s.node("format")) c.format = log_format_from_string(s.string("format", ""));
-    } catch (const Error& e) {
-        fail(s.origin(), s.key("format"), s.node("format"), e.what());
-    }
-    return c;
+const Schema<JobsConfig>& jobs_schema() {
+    using K = Keys<JobsConfig>;
+    static const Schema<JobsConfig> schema = {
+        K::integer("stable_seconds", &JobsConfig::stable_seconds, 0, kMaxSeconds,
+                   "a series is converted once no instance arrived for this long"),
+        K::integer("workers", &JobsConfig::workers, 1, 1024, "series converted at once"),
+        K::integer("threads_per_job", &JobsConfig::threads_per_job, 0, 1024, "pixel threads per conversion; 0: one per core"),
+        K::integer("max_attempts", &JobsConfig::max_attempts, 1, 1000, "failures of a conversion before its job fails"),
+        K::integer("max_interruptions", &JobsConfig::max_interruptions, 1, 1000,
+                   "runs cut short by the daemon's end before the job fails"),
+        K::integer("incomplete_grace_seconds", &JobsConfig::incomplete_grace_seconds, 0, kMaxSeconds,
+                   "extra wait for a series whose pyramid visibly lacks levels"),
+        K::integer("strip_delay_ms", &JobsConfig::strip_delay_ms, 0, 60000, "pause after every strip (a throttle)"),
+        K::integer("fault_retry_initial_seconds", &JobsConfig::fault_retry_initial_seconds, 1, kMaxSeconds,
+                   "first retry after a storage fault, doubled after each further one"),
+        K::integer("fault_retry_max_seconds", &JobsConfig::fault_retry_max_seconds, 1, kMaxSeconds,
+                   "longest retry delay after storage faults"),
+        K::checks([](const Section& s, JobsConfig& c) {
+            check_backoff(s, "fault_retry_", c.fault_retry_initial_seconds, c.fault_retry_max_seconds);
+        }),
+    };
+    return schema;
 }
 
-std::vector<std::string> split_key(const std::string& key) {
-    std::vector<std::string> parts;
-    std::size_t start = 0;
-    while (true) {
-        const auto dot = key.find('.', start);
-        parts.push_back(key.substr(start, dot - start));
-        if (dot == std::string::npos) break;
-        start = dot + 1;
-    }
-    return parts;
+const Schema<ProcessingRule>& rule_schema() {
+    using K = Keys<ProcessingRule>;
+    static const Schema<ProcessingRule> schema = {
+        K::text("coded_stain", &ProcessingRule::match_coded_stain, "match: the slide's stain code; empty: any"),
+        K::text("series_description", &ProcessingRule::match_series_description,
+                "match: glob (* ?, case-insensitive) on the series description"),
+        K::text("study_description", &ProcessingRule::match_study_description,
+                "match: glob (* ?, case-insensitive) on the study description"),
+        K::text("calling_ae", &ProcessingRule::match_calling_ae, "match: the sender's AE title",
+                [](const std::string& v) { return v.empty() ? std::string() : ae_title_problem(v); }),
+        K::text("stain", &ProcessingRule::stain, "action: the stain instead of default_stain"),
+        K::text("channel", &ProcessingRule::channel, "action: the channel instead of default_channel"),
+        K::boolean("skip", &ProcessingRule::skip, "action: leave matching series unconverted"),
+        K::number("od_background", &ProcessingRule::od_background, -10.0, 10.0, "action: od_background instead"),
+        K::number("od_full", &ProcessingRule::od_full, -10.0, 10.0, "action: od_full instead"),
+        K::choice("gate", &ProcessingRule::gate, gate_kind_from_string, gate_kind_name, "action: gate instead"),
+        K::integer("gate_size", &ProcessingRule::gate_size, 3, 9, "action: gate_size instead"),
+        K::number("gate_floor", &ProcessingRule::gate_floor, 0.0, 10.0, "action: gate_floor instead"),
+    };
+    return schema;
 }
 
-// The TOML value of an override's text, or the text itself as a string when it is no single TOML value.
-toml::table parse_override_value(const std::string& raw) {
-    try {
-        toml::table parsed = toml::parse("v = " + raw);
-        if (parsed.size() == 1 && parsed.contains("v")) return parsed;
-    } catch (const toml::parse_error&) {}
-    toml::table fallback;
-    fallback.insert("v", raw);
-    return fallback;
+const Schema<ProcessingConfig>& processing_schema() {
+    using K = Keys<ProcessingConfig>;
+    static const Schema<ProcessingConfig> schema = {
+        K::text("default_stain", [](auto& c) -> auto& { return c.defaults.stain; },
+                "stain preset (scalestain stains) or custom vectors \"name:r,g,b;...\""),
+        K::text("default_channel", [](auto& c) -> auto& { return c.defaults.channel; }, "the stain's target channel"),
+        K::checks([](const Section& s, ProcessingConfig& c) {
+            check_stain(s, "default_stain", c.defaults.stain, "default_channel", c.defaults.channel);
+        }),
+        K::choice("codec", [](auto& c) -> auto& { return c.defaults.codec; }, frame_codec_from_string,
+                  [](FrameCodec f) { return to_string(f); }, "derived frames: j2k, rle, jpegls, uncompressed or jpeg"),
+        K::integer("jpeg_quality", [](auto& c) -> auto& { return c.defaults.jpeg_quality; }, 1, 100,
+                   "quality when codec = \"jpeg\""),
+        K::boolean("skip_he", &ProcessingConfig::skip_he, "leave H&E slides unconverted"),
+        K::boolean("omit_start_level", [](auto& c) -> auto& { return c.defaults.omit_start_level; },
+                   "leave each pyramid's start level out of its derived series"),
+        K::boolean("palette", [](auto& c) -> auto& { return c.defaults.palette; },
+                   "a palette in the maps' optical path"),
+        K::custom(
+            "carriers", "array of strings", "carriers besides the WSI series: \"parametric-map\"",
+            [](const Section& s, ProcessingConfig& c) {
+                for (const std::string& carrier : s.strings("carriers")) {
+                    if (carrier != "parametric-map")
+                        fail(s.origin(), s.key("carriers"), s.node("carriers"),
+                             "unknown carrier '" + carrier + "' (known: parametric-map)");
+                    c.defaults.parametric_map = true;
+                }
+            },
+            [](const ProcessingConfig& c, toml::table& out) {
+                toml::array a;
+                if (c.defaults.parametric_map) a.push_back("parametric-map");
+                out.insert("carriers", std::move(a));
+            }),
+        K::number("od_background", [](auto& c) -> auto& { return c.defaults.range.od_background; }, -10.0, 10.0,
+                  "stain concentration (OD) mapped to 0"),
+        K::number("od_full", [](auto& c) -> auto& { return c.defaults.range.od_full; }, -10.0, 10.0,
+                  "stain concentration (OD) mapped to 255"),
+        K::checks([](const Section& s, ProcessingConfig& c) {
+            check_range(s, c.defaults.range, c.defaults.stain, c.defaults.channel);
+        }),
+        K::choice("gate", [](auto& c) -> auto& { return c.defaults.gate.kind; }, gate_kind_from_string, gate_kind_name,
+                  "spatial gate: median or none"),
+        K::integer("gate_size", [](auto& c) -> auto& { return c.defaults.gate.size; }, 3, 9,
+                   "side of the gate's neighbourhood, pixels"),
+        K::number("gate_floor", [](auto& c) -> auto& { return c.defaults.gate.od_floor; }, 0.0, 10.0,
+                  "median concentration that keeps a pixel"),
+        K::checks([](const Section& s, ProcessingConfig& c) { check_gate(s, c.defaults.gate, c.defaults.range); }),
+        K::table_array("rules", &ProcessingConfig::rules, rule_schema(), "rules, first match wins",
+                       std::function<void(const Section&, ProcessingRule&, const ProcessingConfig&)>(
+                           [](const Section& s, ProcessingRule& r, const ProcessingConfig& p) {
+                               check_rule(s, r, p.defaults);
+                           })),
+    };
+    return schema;
 }
 
-void apply_override(toml::table& root, const std::string& argument, Origin& origin) {
-    const auto eq = argument.find('=');
-    const std::string key = eq == std::string::npos ? std::string() : argument.substr(0, eq);
-    const auto parts = split_key(key);
-    for (const auto& p : parts)
-        if (p.empty())
-            throw Error(ErrorCode::InvalidArgument,
-                        "--set " + argument + ": expected KEY=VALUE with a dotted key, e.g. dicom.port=11112");
-    const std::string raw = argument.substr(eq + 1);
-    origin.add_override(key, Override{argument, raw});
-
-    toml::table* table = &root;
-    std::string path;
-    for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
-        path += (path.empty() ? "" : ".") + parts[i];
-        auto* next = table->get(parts[i]);
-        if (!next) next = &table->insert(parts[i], toml::table{}).first->second;
-        if (!next->is_table())
-            throw Error(ErrorCode::InvalidArgument, "--set " + argument + ": " + path + " is not a table");
-        table = next->as_table();
-    }
-    toml::table parsed = parse_override_value(raw);
-    parsed.get("v")->visit([&](auto& value) { table->insert_or_assign(parts.back(), std::move(value)); });
+// A TLS key of a destination: its listener counterpart, refused unless tls = true.
+Key<Destination> destination_tls_key(const Key<TlsSettings>& key) {
+    Key<Destination> k{key.name, key.type, key.allowed, key.description + " (default: dicom.tls's)"};
+    k.read = [key](const Section& s, Destination& d) {
+        if (!s.node(key.name)) return;
+        if (!d.tls) fail(s.origin(), s.key(key.name), s.node(key.name), "set without tls = true (plain DICOM)");
+        key.read(s, *d.tls);
+    };
+    k.write = [key](const Destination& d, toml::table& out) {
+        if (d.tls) key.write(*d.tls, out);
+    };
+    return k;
 }
 
-toml::table parse_file(const std::string& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec))
-        throw Error(ErrorCode::InvalidArgument, "config file " + path + " does not exist or is no regular file");
-    try {
-        return toml::parse_file(path);
-    } catch (const toml::parse_error& e) {
-        throw Error(ErrorCode::InvalidArgument, path + ":" + std::to_string(e.source().begin.line) + ":" +
-                                                    std::to_string(e.source().begin.column) +
-                                                    ": invalid TOML: " + std::string(e.description()));
-    }
+const Schema<Destination>& destination_schema() {
+    using K = Keys<Destination>;
+    static const Schema<Destination> schema = [] {
+        Schema<Destination> s = {
+            K::text("ae_title", &Destination::ae_title, "the peer's AE title (required)", ae_title_problem),
+            K::text("host", &Destination::host, "the peer's host name or address (required)"),
+            K::integer("port", &Destination::port, 1, 65535, "the peer's port"),
+            K::custom(
+                "transfer_syntaxes", "array of strings",
+                "syntaxes proposed, most wanted first: UIDs or uncompressed, implicit, rle, jpeg, jpegls, j2k",
+                [](const Section& s, Destination& d) {
+                    if (!s.node("transfer_syntaxes")) return;
+                    try {
+                        d.transfer_syntaxes = transfer_syntaxes_from_names(s.strings("transfer_syntaxes"));
+                    } catch (const Error& e) {
+                        fail(s.origin(), s.key("transfer_syntaxes"), s.at("transfer_syntaxes"), e.what());
+                    }
+                    if (d.transfer_syntaxes.empty())
+                        fail(s.origin(), s.key("transfer_syntaxes"), s.at("transfer_syntaxes"),
+                             "empty (leave it out for the default: each file's own syntax, then uncompressed)");
+                },
+                [](const Destination& d, toml::table& out) {
+                    toml::array a;
+                    for (const auto& uid : d.transfer_syntaxes) a.push_back(uid);
+                    out.insert("transfer_syntaxes", std::move(a));
+                }),
+            // Before the TLS keys: it decides whether they may be given. The prototype holds dicom.tls's.
+            K::custom(
+                "tls", "boolean", "DICOM TLS to this peer",
+                [](const Section& s, Destination& d) {
+                    if (!s.boolean("tls", false)) d.tls.reset();
+                },
+                [](const Destination& d, toml::table& out) { out.insert("tls", d.tls.has_value()); }),
+        };
+        for (const auto& key : tls_keys()) s.push_back(destination_tls_key(key));
+        s.push_back(K::checks([](const Section& sec, Destination& d) {
+            for (const auto* missing : {d.ae_title.empty() ? "ae_title" : nullptr, d.host.empty() ? "host" : nullptr})
+                if (missing)
+                    fail(sec.origin(), sec.key(missing), sec.raw(),
+                         "missing (every destination needs ae_title and host)");
+            if (d.tls) check_tls(sec, *d.tls, false);
+        }));
+        return s;
+    }();
+    return schema;
+}
+
+const Schema<OutboxConfig>& outbox_schema() {
+    using K = Keys<OutboxConfig>;
+    static const Schema<OutboxConfig> schema = {
+        K::integer("retry_initial_seconds", &OutboxConfig::retry_initial_seconds, 1, kMaxSeconds,
+                   "first retry of a failed send, doubled after each failure"),
+        K::integer("retry_max_seconds", &OutboxConfig::retry_max_seconds, 1, kMaxSeconds, "longest retry delay"),
+        K::integer("max_attempts", &OutboxConfig::max_attempts, 0, kMaxCount,
+                   "transient failures before a send is given up; 0: never"),
+        K::checks([](const Section& s, OutboxConfig& c) {
+            check_backoff(s, "retry_", c.retry_initial_seconds, c.retry_max_seconds);
+        }),
+    };
+    return schema;
+}
+
+const Schema<LogConfig>& log_schema() {
+    using K = Keys<LogConfig>;
+    static const Schema<LogConfig> schema = {
+        K::choice("level", &LogConfig::level, log_level_from_string, [](LogLevel l) { return to_string(l); },
+                  "debug, info, warn or error"),
+        K::choice("format", &LogConfig::format, log_format_from_string, [](LogFormat f) { return to_string(f); },
+                  "logfmt or json, one event per line on stderr"),
+    };
+    return schema;
+}
+
+const Schema<AuditConfig>& audit_schema() {
+    using K = Keys<AuditConfig>;
+    static const Schema<AuditConfig> schema = {
+        K::text("path", &AuditConfig::path, "file of the audit lines; empty: the normal log"),
+    };
+    return schema;
+}
+
+const Schema<Config>& root_schema() {
+    using K = Keys<Config>;
+    static const Schema<Config> schema = {
+        K::table("dicom", &Config::dicom, dicom_schema(), "the DICOM listener"),
+        K::table("http", &Config::http, http_schema(), "the HTTP endpoint"),
+        K::table("storage", &Config::storage, storage_schema(), "where instances are kept"),
+        K::table("jobs", &Config::jobs, jobs_schema(), "conversion jobs"),
+        K::table("processing", &Config::processing, processing_schema(), "what each series gets"),
+        // After dicom: a destination's TLS keys default to dicom.tls's (but require_client_certificate).
+        K::named_tables("destinations", &Config::destinations, destination_schema(),
+                        "DICOM peers derived series are sent to, by name", std::function<Destination(const Config&)>(
+                            [](const Config& c) {
+                                Destination d;
+                                d.tls = c.dicom.tls;
+                                d.tls->require_client_certificate = false;
+                                return d;
+                            })),
+        K::table("outbox", &Config::outbox, outbox_schema(), "retries of sends"),
+        K::table("log", &Config::log, log_schema(), "the log"),
+        K::table("audit", &Config::audit, audit_schema(), "the audit trail"),
+    };
+    return schema;
 }
 
 }  // namespace
 
 Config load_config(const std::string& path, const std::vector<std::string>& overrides) {
-    toml::table root = path.empty() ? toml::table{} : parse_file(path);
     Origin origin(path);
-    for (const auto& o : overrides) apply_override(root, o, origin);
-
-    const Section top(&root, "", origin);
-    top.expect_only({"dicom", "http", "storage", "jobs", "processing", "destinations", "outbox", "log", "audit"});
+    const toml::table root = read_document(path, overrides, origin);
     Config c;
-    c.dicom = read_dicom(top.table("dicom"));
-    c.http = read_http(top.table("http"));
-    c.storage = read_storage(top.table("storage"));
-    c.jobs = read_jobs(top.table("jobs"));
-    c.processing = read_processing(top.table("processing"));
-    c.destinations = read_destinations(top.table("destinations"), c.dicom.tls);
-    c.outbox = read_outbox(top.table("outbox"));
-    c.log = read_log(top.table("log"));
-    c.audit = read_audit(top.table("audit"));
+    read_table(Section(&root, "", origin), root_schema(), c);
     return c;
 }
 
 std::string to_toml(const Config& c) {
-    auto string_array = [](const std::vector<std::string>& values) {
-        toml::array a;
-        for (const auto& v : values) a.push_back(v);
-        return a;
-    };
-    toml::array rules;
-    for (const auto& r : c.processing.rules) {
-        toml::table t;
-        auto put = [&](std::string_view key, const std::string& value) {
-            if (!value.empty()) t.insert(key, value);
-        };
-        put("coded_stain", r.match_coded_stain);
-        put("series_description", r.match_series_description);
-        put("study_description", r.match_study_description);
-        put("calling_ae", r.match_calling_ae);
-        if (r.skip) t.insert("skip", true);
-        put("stain", r.stain);
-        put("channel", r.channel);
-        if (r.od_background) t.insert("od_background", *r.od_background);
-        if (r.od_full) t.insert("od_full", *r.od_full);
-        if (r.gate) t.insert("gate", std::string(gate_kind_name(*r.gate)));
-        if (r.gate_size) t.insert("gate_size", *r.gate_size);
-        if (r.gate_floor) t.insert("gate_floor", *r.gate_floor);
-        rules.push_back(std::move(t));
-    }
-    const ConversionParams& p = c.processing.defaults;
-    toml::table destinations;
-    for (const auto& [name, d] : c.destinations) {
-        toml::table t{{"ae_title", d.ae_title}, {"host", d.host}, {"port", d.port}};
-        if (!d.transfer_syntaxes.empty()) t.insert("transfer_syntaxes", string_array(d.transfer_syntaxes));
-        if (d.tls) {
-            toml::table tls = tls_table(*d.tls);
-            tls.erase("require_client_certificate");  // a server's setting
-            tls.insert("tls", true);
-            for (auto&& [key, value] : tls) t.insert(key, value);
-        }
-        destinations.insert(name, std::move(t));
-    }
-
-    const toml::table doc{
-        {"dicom", toml::table{{"ae_title", c.dicom.ae_title},
-                              {"bind", c.dicom.bind},
-                              {"port", c.dicom.port},
-                              {"max_associations", c.dicom.max_associations},
-                              {"allowed_calling_aes", string_array(c.dicom.allowed_calling_aes)},
-                              {"timeout_seconds", c.dicom.timeout_seconds},
-                              {"association_timeout_seconds", c.dicom.association_timeout_seconds},
-                              {"tls", tls_table(c.dicom.tls)}}},
-        {"http", toml::table{{"bind", c.http.bind},
-                             {"port", c.http.port},
-                             {"cors_origins", string_array(c.http.cors_origins)},
-                             {"trusted_proxies", string_array(c.http.trusted_proxies)},
-                             {"public_url", c.http.public_url},
-                             {"max_stow_bytes", static_cast<std::int64_t>(c.http.max_stow_bytes)},
-                             {"max_frames_per_request", c.http.max_frames_per_request},
-                             {"max_concurrent_per_client", c.http.max_concurrent_per_client},
-                             {"viewer_directory", c.http.viewer_directory},
-                             {"tokens_file", c.http.tokens_file},
-                             {"tls", tls_table(c.http.tls)}}},
-        {"storage", toml::table{{"path", c.storage.path},
-                                {"min_free_bytes", static_cast<std::int64_t>(c.storage.min_free_bytes)}}},
-        {"jobs", toml::table{{"stable_seconds", c.jobs.stable_seconds},
-                             {"workers", c.jobs.workers},
-                             {"threads_per_job", c.jobs.threads_per_job},
-                             {"max_attempts", c.jobs.max_attempts},
-                             {"max_interruptions", c.jobs.max_interruptions},
-                             {"incomplete_grace_seconds", c.jobs.incomplete_grace_seconds},
-                             {"strip_delay_ms", c.jobs.strip_delay_ms},
-                             {"fault_retry_initial_seconds", c.jobs.fault_retry_initial_seconds},
-                             {"fault_retry_max_seconds", c.jobs.fault_retry_max_seconds}}},
-        {"processing",
-         toml::table{{"default_stain", p.stain},
-                     {"default_channel", p.channel},
-                     {"codec", std::string(to_string(p.codec))},
-                     {"jpeg_quality", p.jpeg_quality},
-                     {"skip_he", c.processing.skip_he},
-                     {"omit_start_level", p.omit_start_level},
-                     {"palette", p.palette},
-                     {"carriers", string_array(p.parametric_map ? std::vector<std::string>{"parametric-map"}
-                                                                : std::vector<std::string>{})},
-                     {"od_background", p.range.od_background},
-                     {"od_full", p.range.od_full},
-                     {"gate", std::string(gate_kind_name(p.gate.kind))},
-                     {"gate_size", p.gate.size},
-                     {"gate_floor", p.gate.od_floor},
-                     {"rules", std::move(rules)}}},
-        {"destinations", std::move(destinations)},
-        {"outbox", toml::table{{"retry_initial_seconds", c.outbox.retry_initial_seconds},
-                               {"retry_max_seconds", c.outbox.retry_max_seconds},
-                               {"max_attempts", c.outbox.max_attempts}}},
-        {"log",
-         toml::table{{"level", std::string(to_string(c.log.level))}, {"format", std::string(to_string(c.log.format))}}},
-        {"audit", toml::table{{"path", c.audit.path}}},
-    };
     std::ostringstream os;
-    os << doc << '\n';
+    os << write_table(root_schema(), c, false) << '\n';
     return os.str();
 }
+
+std::vector<ConfigKey> config_keys() {
+    std::vector<ConfigKey> keys;
+    list_keys(root_schema(), "", keys);
+    return keys;
+}
+
+std::string config_schema_text() { return schema_text(config_keys()); }
 
 }  // namespace scalestain

@@ -1,5 +1,6 @@
 // The daemon's configuration: a TOML file (deploy/scalestaind.toml documents every key) plus `--set
-// KEY=VALUE` overrides. Every key has a default, so no file at all is a valid configuration. Components
+// KEY=VALUE` overrides. Every key has a default (its member initialiser here), so no file at all is a valid
+// configuration; the keys are declared once, in config.cpp's schema. Components
 // take the plain values they need in their constructors, never this struct, so they stay testable alone.
 #pragma once
 
@@ -116,5 +117,21 @@ Config load_config(const std::string& path, const std::vector<std::string>& over
 
 // The configuration as a TOML document that load_config reads back to an equal Config (--print-config).
 std::string to_toml(const Config& config);
+
+// One key of the configuration schema (service/daemon/config.cpp). "destinations.NAME.host" is a key of each
+// named table, "processing.rules[].stain" one of each array entry.
+struct ConfigKey {
+    std::string path;
+    std::string type;          // "integer", "string", "table", ...
+    std::string default_toml;  // the default as TOML ("11112", "\"H-DAB\"", "[]"); empty: none (a table)
+    std::string allowed;       // "0..65535", ">= 1"; empty: the description says
+    std::string description;
+    bool build_default = false;  // the default depends on the build (a folder of the source tree)
+};
+
+// Every key, in the order of the schema, tables before their keys.
+std::vector<ConfigKey> config_keys();
+// config_keys() as text (--print-schema): one key a line, KEY TYPE DEFAULT ALLOWED DESCRIPTION tab-separated.
+std::string config_schema_text();
 
 }  // namespace scalestain

@@ -18,12 +18,14 @@ namespace {
 constexpr const char* kDefaultConfig = "/etc/scalestain/scalestaind.toml";
 
 constexpr const char* kUsage =
-    "usage: scalestaind [--config FILE] [--set KEY=VALUE ...] [--print-config] [--help] [--version]\n"
+    "usage: scalestaind [--config FILE] [--set KEY=VALUE ...] [--print-config] [--print-schema]\n"
+    "                   [--help] [--version]\n"
     "\n"
     "  --config FILE     TOML configuration (default /etc/scalestain/scalestaind.toml if it exists;\n"
     "                    deploy/scalestaind.toml documents every key)\n"
     "  --set KEY=VALUE   override one key, e.g. --set dicom.port=11112 --set 'dicom.allowed_calling_aes=[\"A\"]'\n"
     "  --print-config    print the effective configuration as TOML and exit\n"
+    "  --print-schema    list every key (type, default, allowed values, meaning), tab-separated, and exit\n"
     "\n"
     "Stops cleanly on SIGTERM or SIGINT.\n";
 
@@ -31,6 +33,7 @@ struct Arguments {
     std::string config;
     std::vector<std::string> overrides;
     bool print_config = false;
+    bool print_schema = false;
     bool help = false;
     bool version = false;
 };
@@ -52,6 +55,7 @@ Arguments parse(int argc, char** argv) {
         if (arg == "--help" || arg == "-h") a.help = true;
         else if (arg == "--version") a.version = true;
         else if (arg == "--print-config") a.print_config = true;
+        else if (arg == "--print-schema") a.print_schema = true;
         else if (arg == "--config" || arg.starts_with("--config=")) {
             a.config = value("--config");
             config_given = true;
@@ -74,6 +78,10 @@ int main(int argc, char** argv) {
         }
         if (args.version) {
             std::printf("scalestaind %s\n", SCALESTAIN_VERSION);
+            return 0;
+        }
+        if (args.print_schema) {
+            std::fputs(scalestain::config_schema_text().c_str(), stdout);
             return 0;
         }
         scalestain::Config config = scalestain::load_config(args.config, args.overrides);
