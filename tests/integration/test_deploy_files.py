@@ -1,5 +1,11 @@
 """The files of deploy/ checked with the tools that consume them.
 
+- scalestaind.toml against the daemon's configuration schema (`scalestaind --print-schema`): it loads; it
+  states every key of a fixed table, with the schema's default as its value (but for a default of the build,
+  the viewer folder); it has no key the schema does not know; and every key of a named table or array entry
+  (destinations.NAME, processing.rules) appears in an example entry, as a key or a commented `# key = ...`
+  line (a commented `# [[processing.rules]]` header starts an example entry too).
+
 - Prometheus: `promtool check config` on the scrape configuration, `promtool check rules` on the alerts,
   and `promtool test rules` on deploy/prometheus/scalestain-alerts.test.yml (each alert fires on a series
   that should raise it and stays silent on a healthy one); every metric an alert uses is one the daemon
@@ -16,6 +22,7 @@ import os
 import re
 import shutil
 import sys
+import tomllib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import daemon_testlib as lib  # noqa: E402
@@ -25,6 +32,81 @@ UNIT_MUST_HAVE = ["User=scalestain", "StateDirectory=scalestain", "ProtectSystem
                   "PrivateTmp=yes", "NoNewPrivileges=yes", "CapabilityBoundingSet=", "Restart=on-failure",
                   "KillSignal=SIGTERM", "ReadWritePaths=/var/lib/scalestain",
                   "ExecStart=/usr/local/bin/scalestaind --config /etc/scalestain/scalestaind.toml"]
+
+
+HEADER = re.compile(r"^#?\s*\[\[?\s*([A-Za-z0-9_.-]+)\s*\]\]?\s*$")
+COMMENTED_KEY = re.compile(r"^#\s*([A-Za-z_][A-Za-z0-9_]*)\s*=")
+
+
+def check_config_file(args):
+    path = os.path.join(DEPLOY, "scalestaind.toml")
+    schema = {}
+    for line in lib.run([args.daemon, "--print-schema"]).stdout.splitlines():
+        if not line.startswith("#"):
+            key, kind, default, _allowed, _description = line.split("\t")
+            schema[key] = (kind, default)
+    with open(path, "rb") as f:
+        doc = tomllib.load(f)
+    problems = []
+    found = set()  # schema keys the file gives, as keys or, in entries, commented examples
+
+    def kind_of(pat):
+        return schema.get(pat, ("table",))[0]  # an entry (destinations.NAME) is a table
+
+    def entries(kind, where, value):
+        """The tables under a key of this kind, each with its place: one, one per name or one per item."""
+        if kind == "table":
+            return [(where, value)]
+        if kind == "tables by name":
+            return [(f"{where}.{name}", entry) for name, entry in value.items()]
+        if kind == "array of tables":
+            return [(f"{where}[{i}]", entry) for i, entry in enumerate(value)]
+        return []
+
+    def entry_pattern(pat):
+        return pat + {"tables by name": ".NAME", "array of tables": "[]"}.get(kind_of(pat), "")
+
+    def walk(value, where, pat):
+        if pat and pat not in schema:
+            problems.append(f"{where}: a key the schema does not know")
+            return
+        found.add(pat)
+        for entry_where, entry in entries(kind_of(pat), where, value):
+            base = entry_pattern(pat)
+            for k, v in entry.items():
+                walk(v, f"{entry_where}.{k}" if entry_where else k, f"{base}.{k}" if base else k)
+
+    walk(doc, "", "")
+    # Commented examples in the entries of named tables and arrays: "# tls = true".
+    region = ""
+    with open(path) as f:
+        for number, line in enumerate(f, 1):
+            if m := HEADER.match(line.strip()):
+                region = ""
+                for part in m.group(1).split("."):
+                    region = entry_pattern(region) if kind_of(region) == "tables by name" else (
+                        f"{region}.{part}" if region else part)
+                region = entry_pattern(region) if kind_of(region) == "array of tables" else region
+            elif (m := COMMENTED_KEY.match(line.strip())) and ("NAME" in region or "[]" in region):
+                key = f"{region}.{m.group(1)}"
+                if key not in schema:
+                    problems.append(f"line {number}: example key {key} the schema does not know")
+                found.add(key)
+    for key, (kind, default) in schema.items():
+        if key not in found:
+            problems.append(f"{key}: missing" + (f" (schema default {default})" if default else ""))
+            continue
+        if "NAME" in key or "[]" in key or not default or default.endswith(" (this build's)"):
+            continue
+        value = doc
+        for part in key.split("."):
+            value = value[part]
+        if value != tomllib.loads("v = " + default)["v"]:
+            problems.append(f"{key} = {value!r}, but the schema's default is {default}")
+    if problems:
+        lib.fail("deploy/scalestaind.toml disagrees with scalestaind --print-schema:\n  " + "\n  ".join(problems))
+    lib.run([args.daemon, "--config", path, "--print-config"])  # the daemon reads it: values valid together
+    print(f"scalestaind.toml: states all {len(schema)} schema keys, defaults as the schema's")
 
 
 def check_prometheus(args, procs, work):
@@ -79,6 +161,7 @@ def check_orthanc():
 
 def body(args, procs):
     work = lib.fresh_dir(args.work)
+    check_config_file(args)
     check_prometheus(args, procs, work)
     check_systemd(args, work)
     check_orthanc()
