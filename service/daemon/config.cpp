@@ -28,7 +28,8 @@ constexpr long long kMaxBytes = std::numeric_limits<long long>::max();
 
 GateKind gate_kind_from_string(std::string_view name) {
     const std::optional<GateKind> kind = parse_gate_kind(name);
-    if (!kind) throw Error(ErrorCode::InvalidArgument, "must be \"median\" or \"none\", got \"" + std::string(name) + "\"");
+    if (!kind)
+        throw Error(ErrorCode::InvalidArgument, "must be \"median\" or \"none\", got \"" + std::string(name) + "\"");
     return *kind;
 }
 
@@ -40,8 +41,9 @@ const Schema<TlsSettings>& tls_keys() {
         K::text("private_key", &TlsSettings::private_key, "PEM private key of certificate, unencrypted"),
         K::text("trusted_certificates", &TlsSettings::trusted_certificates,
                 "PEM file or c_rehash'ed folder of the CAs whose certificates peers are verified against"),
-        K::choice("profile", &TlsSettings::profile, tls_profile_from_string,
-                  [](TlsProfile p) { return to_string(p); }, "BCP 195 profile: bcp195, bcp195-nd or bcp195-ex"),
+        K::choice(
+            "profile", &TlsSettings::profile, tls_profile_from_string, [](TlsProfile p) { return to_string(p); },
+            "BCP 195 profile: bcp195, bcp195-nd or bcp195-ex"),
     };
     return schema;
 }
@@ -84,8 +86,8 @@ const Schema<HttpConfig>& http_schema() {
         K::text("bind", &HttpConfig::bind, "address of the HTTP endpoint (health, metrics, jobs, DICOMweb)",
                 non_empty("an IP address")),
         K::integer("port", &HttpConfig::port, 0, 65535, "HTTP port; 0 picks a free port"),
-        K::strings("cors_origins", &HttpConfig::cors_origins, "DICOMweb CORS: Origin values allowed, \"*\" any; empty: none",
-                   non_empty("origins")),
+        K::strings("cors_origins", &HttpConfig::cors_origins,
+                   "DICOMweb CORS: Origin values allowed, \"*\" any; empty: none", non_empty("origins")),
         K::strings("trusted_proxies", &HttpConfig::trusted_proxies,
                    "proxies (addresses, CIDR ranges) whose X-Forwarded-* headers are believed; empty: none",
                    address_range_problem),
@@ -131,7 +133,8 @@ const Schema<JobsConfig>& jobs_schema() {
         K::integer("stable_seconds", &JobsConfig::stable_seconds, 0, kMaxSeconds,
                    "a series is converted once no instance arrived for this long"),
         K::integer("workers", &JobsConfig::workers, 1, 1024, "series converted at once"),
-        K::integer("threads_per_job", &JobsConfig::threads_per_job, 0, 1024, "pixel threads per conversion; 0: one per core"),
+        K::integer("threads_per_job", &JobsConfig::threads_per_job, 0, 1024,
+                   "pixel threads per conversion; 0: one per core"),
         K::integer("max_attempts", &JobsConfig::max_attempts, 1, 1000, "failures of a conversion before its job fails"),
         K::integer("max_interruptions", &JobsConfig::max_interruptions, 1, 1000,
                    "runs cut short by the daemon's end before the job fails"),
@@ -174,21 +177,26 @@ const Schema<ProcessingRule>& rule_schema() {
 const Schema<ProcessingConfig>& processing_schema() {
     using K = Keys<ProcessingConfig>;
     static const Schema<ProcessingConfig> schema = {
-        K::text("default_stain", [](auto& c) -> auto& { return c.defaults.stain; },
-                "stain preset (scalestain stains) or custom vectors \"name:r,g,b;...\""),
-        K::text("default_channel", [](auto& c) -> auto& { return c.defaults.channel; }, "the stain's target channel"),
+        K::text(
+            "default_stain", [](auto& c) -> auto& { return c.defaults.stain; },
+            "stain preset (scalestain stains) or custom vectors \"name:r,g,b;...\""),
+        K::text(
+            "default_channel", [](auto& c) -> auto& { return c.defaults.channel; }, "the stain's target channel"),
         K::checks([](const Section& s, ProcessingConfig& c) {
             check_stain(s, "default_stain", c.defaults.stain, "default_channel", c.defaults.channel);
         }),
-        K::choice("codec", [](auto& c) -> auto& { return c.defaults.codec; }, frame_codec_from_string,
-                  [](FrameCodec f) { return to_string(f); }, "derived frames: j2k, rle, jpegls, uncompressed or jpeg"),
-        K::integer("jpeg_quality", [](auto& c) -> auto& { return c.defaults.jpeg_quality; }, 1, 100,
-                   "quality when codec = \"jpeg\""),
+        K::choice(
+            "codec", [](auto& c) -> auto& { return c.defaults.codec; }, frame_codec_from_string,
+            [](FrameCodec f) { return to_string(f); }, "derived frames: j2k, rle, jpegls, uncompressed or jpeg"),
+        K::integer(
+            "jpeg_quality", [](auto& c) -> auto& { return c.defaults.jpeg_quality; }, 1, 100,
+            "quality when codec = \"jpeg\""),
         K::boolean("skip_he", &ProcessingConfig::skip_he, "leave H&E slides unconverted"),
-        K::boolean("omit_start_level", [](auto& c) -> auto& { return c.defaults.omit_start_level; },
-                   "leave each pyramid's start level out of its derived series"),
-        K::boolean("palette", [](auto& c) -> auto& { return c.defaults.palette; },
-                   "a palette in the maps' optical path"),
+        K::boolean(
+            "omit_start_level", [](auto& c) -> auto& { return c.defaults.omit_start_level; },
+            "leave each pyramid's start level out of its derived series"),
+        K::boolean(
+            "palette", [](auto& c) -> auto& { return c.defaults.palette; }, "a palette in the maps' optical path"),
         K::custom(
             "carriers", "array of strings", "carriers besides the WSI series: \"parametric-map\"",
             [](const Section& s, ProcessingConfig& c) {
@@ -204,25 +212,29 @@ const Schema<ProcessingConfig>& processing_schema() {
                 if (c.defaults.parametric_map) a.push_back("parametric-map");
                 out.insert("carriers", std::move(a));
             }),
-        K::number("od_background", [](auto& c) -> auto& { return c.defaults.range.od_background; }, -10.0, 10.0,
-                  "stain concentration (OD) mapped to 0"),
-        K::number("od_full", [](auto& c) -> auto& { return c.defaults.range.od_full; }, -10.0, 10.0,
-                  "stain concentration (OD) mapped to 255"),
+        K::number(
+            "od_background", [](auto& c) -> auto& { return c.defaults.range.od_background; }, -10.0, 10.0,
+            "stain concentration (OD) mapped to 0"),
+        K::number(
+            "od_full", [](auto& c) -> auto& { return c.defaults.range.od_full; }, -10.0, 10.0,
+            "stain concentration (OD) mapped to 255"),
         K::checks([](const Section& s, ProcessingConfig& c) {
             check_range(s, c.defaults.range, c.defaults.stain, c.defaults.channel);
         }),
-        K::choice("gate", [](auto& c) -> auto& { return c.defaults.gate.kind; }, gate_kind_from_string, gate_kind_name,
-                  "spatial gate: median or none"),
-        K::integer("gate_size", [](auto& c) -> auto& { return c.defaults.gate.size; }, 3, 9,
-                   "side of the gate's neighbourhood, pixels"),
-        K::number("gate_floor", [](auto& c) -> auto& { return c.defaults.gate.od_floor; }, 0.0, 10.0,
-                  "median concentration that keeps a pixel"),
+        K::choice(
+            "gate", [](auto& c) -> auto& { return c.defaults.gate.kind; }, gate_kind_from_string, gate_kind_name,
+            "spatial gate: median or none"),
+        K::integer(
+            "gate_size", [](auto& c) -> auto& { return c.defaults.gate.size; }, 3, 9,
+            "side of the gate's neighbourhood, pixels"),
+        K::number(
+            "gate_floor", [](auto& c) -> auto& { return c.defaults.gate.od_floor; }, 0.0, 10.0,
+            "median concentration that keeps a pixel"),
         K::checks([](const Section& s, ProcessingConfig& c) { check_gate(s, c.defaults.gate, c.defaults.range); }),
-        K::table_array("rules", &ProcessingConfig::rules, rule_schema(), "rules, first match wins",
-                       std::function<void(const Section&, ProcessingRule&, const ProcessingConfig&)>(
-                           [](const Section& s, ProcessingRule& r, const ProcessingConfig& p) {
-                               check_rule(s, r, p.defaults);
-                           })),
+        K::table_array(
+            "rules", &ProcessingConfig::rules, rule_schema(), "rules, first match wins",
+            std::function<void(const Section&, ProcessingRule&, const ProcessingConfig&)>(
+                [](const Section& s, ProcessingRule& r, const ProcessingConfig& p) { check_rule(s, r, p.defaults); })),
     };
     return schema;
 }
@@ -306,10 +318,12 @@ const Schema<OutboxConfig>& outbox_schema() {
 const Schema<LogConfig>& log_schema() {
     using K = Keys<LogConfig>;
     static const Schema<LogConfig> schema = {
-        K::choice("level", &LogConfig::level, log_level_from_string, [](LogLevel l) { return to_string(l); },
-                  "debug, info, warn or error"),
-        K::choice("format", &LogConfig::format, log_format_from_string, [](LogFormat f) { return to_string(f); },
-                  "logfmt or json, one event per line on stderr"),
+        K::choice(
+            "level", &LogConfig::level, log_level_from_string, [](LogLevel l) { return to_string(l); },
+            "debug, info, warn or error"),
+        K::choice(
+            "format", &LogConfig::format, log_format_from_string, [](LogFormat f) { return to_string(f); },
+            "logfmt or json, one event per line on stderr"),
     };
     return schema;
 }
@@ -332,13 +346,13 @@ const Schema<Config>& root_schema() {
         K::table("processing", &Config::processing, processing_schema(), "what each series gets"),
         // After dicom: a destination's TLS keys default to dicom.tls's (but require_client_certificate).
         K::named_tables("destinations", &Config::destinations, destination_schema(),
-                        "DICOM peers derived series are sent to, by name", std::function<Destination(const Config&)>(
-                            [](const Config& c) {
-                                Destination d;
-                                d.tls = c.dicom.tls;
-                                d.tls->require_client_certificate = false;
-                                return d;
-                            })),
+                        "DICOM peers derived series are sent to, by name",
+                        std::function<Destination(const Config&)>([](const Config& c) {
+                            Destination d;
+                            d.tls = c.dicom.tls;
+                            d.tls->require_client_certificate = false;
+                            return d;
+                        })),
         K::table("outbox", &Config::outbox, outbox_schema(), "retries of sends"),
         K::table("log", &Config::log, log_schema(), "the log"),
         K::table("audit", &Config::audit, audit_schema(), "the audit trail"),

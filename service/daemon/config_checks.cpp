@@ -22,8 +22,7 @@ std::string ae_title_problem(const std::string& value) {
 
 std::string ipv4_problem(const std::string& value) {
     in_addr address{};
-    return ::inet_pton(AF_INET, value.c_str(), &address) == 1 ? ""
-                                                               : "expected an IPv4 address, got \"" + value + "\"";
+    return ::inet_pton(AF_INET, value.c_str(), &address) == 1 ? "" : "expected an IPv4 address, got \"" + value + "\"";
 }
 
 std::string address_range_problem(const std::string& value) {

@@ -85,8 +85,8 @@ using Check = std::function<std::string(const V&)>;
 
 template <class T>
 struct Key {
-    std::string name;  // empty: a check among the keys above (Keys::checks), no key of its own
-    std::string type;  // as --print-schema lists it: "integer", "string", "table", ...
+    std::string name;     // empty: a check among the keys above (Keys::checks), no key of its own
+    std::string type;     // as --print-schema lists it: "integer", "string", "table", ...
     std::string allowed;  // "0..65535" (the description says what an enumeration allows)
     std::string description;
     std::function<void(const Section&, T&)> read;       // reads the key where the table gives it, validated
@@ -146,8 +146,8 @@ void list_keys(const Schema<T>& schema, const std::string& prefix, std::vector<C
         if (k.write) k.write(defaults, written);
     for (const auto& k : schema) {
         if (k.name.empty()) continue;
-        ConfigKey c{prefix.empty() ? k.name : prefix + "." + k.name, k.type, "", k.allowed, k.description,
-                    k.build_default};
+        ConfigKey c{
+            prefix.empty() ? k.name : prefix + "." + k.name, k.type, "", k.allowed, k.description, k.build_default};
         if (const auto* n = written.get(k.name); n && !n->is_table() && !k.nested) c.default_toml = toml_text(*n);
         const std::string path = c.path;  // out grows below
         out.push_back(std::move(c));
@@ -242,8 +242,9 @@ struct Keys {
         Key<T> k{name, "string", "", std::move(description)};
         k.read = [name, ref, parse](const Section& s, T& t) {
             if (!s.node(name)) return;
+            const std::string text = s.string(name);  // outside the try: its error names the key already
             try {
-                std::invoke(ref, t) = parse(s.string(name));
+                std::invoke(ref, t) = parse(text);
             } catch (const Error& e) {
                 fail(s.origin(), s.key(name), s.node(name), e.what());
             }
@@ -276,7 +277,8 @@ struct Keys {
 
     // A key whose value is no plain field: `read(section, value)` runs whether or not the key is given.
     static Key<T> custom(std::string name, std::string type, std::string description,
-                         std::function<void(const Section&, T&)> read, std::function<void(const T&, toml::table&)> write) {
+                         std::function<void(const Section&, T&)> read,
+                         std::function<void(const T&, toml::table&)> write) {
         return Key<T>{std::move(name), std::move(type), "", std::move(description), std::move(read), std::move(write)};
     }
 
@@ -284,7 +286,9 @@ struct Keys {
     template <class Ref, class S>
     static Key<T> table(std::string name, Ref ref, const Schema<S>& schema, std::string description) {
         Key<T> k{name, "table", "", std::move(description)};
-        k.read = [name, ref, &schema](const Section& s, T& t) { read_table(s.table(name), schema, std::invoke(ref, t)); };
+        k.read = [name, ref, &schema](const Section& s, T& t) {
+            read_table(s.table(name), schema, std::invoke(ref, t));
+        };
         k.write = [name, ref, &schema](const T& t, toml::table& out) {
             out.insert(name, write_table(schema, std::invoke(ref, t), false));
         };

@@ -2,7 +2,9 @@
 // trip and the shipped example file.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <set>
 #include <fstream>
 #include <string>
 #include <unistd.h>
@@ -410,6 +412,68 @@ TEST_F(ConfigTest, PrintedConfigReadsBackEqual) {
     c.http.tls = TlsSettings{"/c.pem", "/k.pem", "/ca.pem", TlsProfile::Bcp195Extended, true};
     EXPECT_EQ(load_config(write(to_toml(c))), c) << to_toml(c);
     EXPECT_EQ(load_config(write(to_toml(Config{}))), Config{});
+}
+
+// The schema (config_keys) is the one list of keys: each key once, typed and described, and the reader
+// behind it takes every key's printed default as that default, refuses every key given a value of another
+// type naming the key, and refuses an unknown key in every table listing exactly the schema's keys.
+bool in_entry(const ConfigKey& k) {
+    return k.path.find("NAME") != std::string::npos || k.path.find("[]") != std::string::npos;
+}
+bool is_table(const ConfigKey& k) { return k.type == "table"; }
+bool is_value(const ConfigKey& k) {
+    return !in_entry(k) && k.type != "table" && !k.type.ends_with("tables") && !k.type.starts_with("tables");
+}
+
+TEST_F(ConfigTest, SchemaListsEachKeyOnceTypedAndDescribed) {
+    const std::vector<ConfigKey> keys = config_keys();
+    std::set<std::string> paths;
+    for (const auto& k : keys) {
+        EXPECT_TRUE(paths.insert(k.path).second) << "listed twice: " << k.path;
+        EXPECT_FALSE(k.type.empty()) << k.path;
+        EXPECT_FALSE(k.description.empty()) << k.path;
+        EXPECT_EQ(k.description.find('\t'), std::string::npos) << k.path;
+        if (is_value(k)) EXPECT_FALSE(k.default_toml.empty()) << "a fixed key has a default: " << k.path;
+    }
+    const auto port = std::find_if(keys.begin(), keys.end(), [](const ConfigKey& k) { return k.path == "dicom.port"; });
+    ASSERT_NE(port, keys.end());
+    EXPECT_EQ(port->type, "integer");
+    EXPECT_EQ(port->default_toml, "11112");
+    EXPECT_EQ(port->allowed, "0..65535");
+    for (const std::string path : {"destinations.NAME.host", "processing.rules[].stain", "http.tls.profile"})
+        EXPECT_EQ(paths.count(path), 1u) << path;
+    EXPECT_NE(config_schema_text().find("dicom.port\tinteger\t11112\t0..65535\t"), std::string::npos);
+}
+
+TEST_F(ConfigTest, EverySchemaDefaultReadsBackAsTheDefault) {
+    for (const auto& k : config_keys()) {
+        if (!is_value(k)) continue;
+        EXPECT_EQ(load_config("", {k.path + "=" + k.default_toml}), Config{}) << k.path << "=" << k.default_toml;
+    }
+}
+
+TEST_F(ConfigTest, EverySchemaKeyRefusesAValueOfAnotherType) {
+    for (const auto& k : config_keys()) {
+        if (!is_value(k)) continue;
+        const std::string set = k.path + "={x=1}";
+        EXPECT_EQ(error_of("", {set}).rfind("--set " + set + ": " + k.path + ": expected ", 0), 0u)
+            << error_of("", {set});
+    }
+}
+
+TEST_F(ConfigTest, EveryTableRefusesUnknownKeysListingTheSchemasKeys) {
+    const std::vector<ConfigKey> keys = config_keys();
+    for (const auto& table : keys) {
+        if (!is_table(table) || in_entry(table)) continue;
+        std::string known;
+        for (const auto& k : keys)
+            if (k.path.starts_with(table.path + ".") && k.path.find('.', table.path.size() + 1) == std::string::npos &&
+                !in_entry(k))
+                known += (known.empty() ? "" : ", ") + k.path.substr(table.path.size() + 1);
+        const std::string set = table.path + ".no_such_key=1";
+        EXPECT_EQ(error_of("", {set}),
+                  "--set " + set + ": " + table.path + ".no_such_key: unknown key (known keys here: " + known + ")");
+    }
 }
 
 TEST_F(ConfigTest, TheShippedExampleLoads) {
