@@ -19,19 +19,20 @@ constexpr long long kMaxCount = 1'000'000;
 constexpr long long kMaxSeconds = 365LL * 24 * 3600;
 constexpr long long kMaxBytes = std::numeric_limits<long long>::max();
 
-// THE CONFIGURATION SCHEMA: one schema per TOML table, its keys in reading order (a check sees the keys
-// above it). To add a key: give its struct (config.hpp or the component's *_config.hpp) the field with its
-// default as member initialiser, add one entry here (Keys<T>::integer/number/boolean/text/strings/choice,
-// or custom for a value that is no plain field, with a one-line description), and document it in
-// deploy/scalestaind.toml with the default as its value. Reading, --print-config and --print-schema follow
-// from the entry; test_config.cpp's ShippedExampleDocumentsEverySchemaKey fails until the file has it.
-
 GateKind gate_kind_from_string(std::string_view name) {
     const std::optional<GateKind> kind = parse_gate_kind(name);
     if (!kind)
         throw Error(ErrorCode::InvalidArgument, "must be \"median\" or \"none\", got \"" + std::string(name) + "\"");
     return *kind;
 }
+
+// The configuration schema: one Schema per TOML table, its keys in reading order (a check sees the keys
+// above it). To add a key: give its struct (config.hpp or the component's *_config.hpp) the field with its
+// default as member initialiser, add one entry here (Keys<T>::integer/number/boolean/text/strings/choice,
+// or custom for a value that is no plain field, with a one-line description), and document it in
+// deploy/scalestaind.toml with the default as its value. Reading, --print-config and --print-schema follow
+// from the entry; integration.test_deploy_files fails until the file has the key (and its default).
+// root_schema(), at the end, lists the tables of the document.
 
 // The keys a listener's [*.tls] table and a TLS destination share.
 const Schema<TlsSettings>& tls_keys() {

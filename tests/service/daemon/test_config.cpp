@@ -1,5 +1,6 @@
 // load_config: defaults, file and --set precedence, every error path's message, the --print-config round
-// trip and the shipped example file.
+// trip, the schema (config_keys) driving reading for every key, and the shipped example file (which
+// integration.test_deploy_files also holds against --print-schema).
 #include <gtest/gtest.h>
 
 #include <algorithm>
