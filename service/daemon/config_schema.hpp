@@ -8,10 +8,8 @@
 #pragma once
 
 #include <functional>
-#include <limits>
 #include <map>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <string_view>
 #include <type_traits>
