@@ -59,9 +59,8 @@ std::vector<std::string> transfer_syntaxes_from_names(const std::vector<std::str
 }
 
 bool decodable_to_uncompressed(std::string_view stored) noexcept {
-    // JPEG lossless (processes 14 and 14 SV1) is read nowhere else here, but DCMTK's JPEG decoder takes it.
-    return transfer_syntax_kind(stored) != PixelEncoding::Unsupported || stored == "1.2.840.10008.1.2.4.57" ||
-           stored == "1.2.840.10008.1.2.4.70";
+    // What the instance transcoder decodes (dicom/read/instance_transcoder.hpp): the slide reader's syntaxes.
+    return transfer_syntax_kind(stored) != PixelEncoding::Unsupported;
 }
 
 std::vector<std::string> syntaxes_to_propose(std::string_view stored, const std::vector<std::string>& preference) {

@@ -23,8 +23,9 @@ inline constexpr std::string_view kImplicitVrLittleEndianUid = "1.2.840.10008.1.
 // "j2k" (lossless and lossy). Case-insensitive. Throws Error(InvalidArgument) naming an unknown name.
 std::vector<std::string> transfer_syntaxes_from_names(const std::vector<std::string>& names);
 
-// Whether a file stored in `stored` can be decoded to uncompressed pixel data before sending (uncompressed
-// itself, RLE, JPEG baseline/extended/lossless, JPEG-LS and JPEG 2000). Pure.
+// Whether a file stored in `stored` can be decoded to uncompressed pixel data before sending: every syntax
+// the slide reader decodes (uncompressed itself, RLE, JPEG baseline/extended, JPEG-LS and JPEG 2000; not
+// JPEG lossless, which the node never accepts). Pure.
 bool decodable_to_uncompressed(std::string_view stored) noexcept;
 
 // The transfer syntaxes to propose for a file stored in `stored`, most wanted first, each to go in its own

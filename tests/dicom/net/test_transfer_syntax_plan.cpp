@@ -72,9 +72,9 @@ TEST(TransferSyntaxPlan, SendsAsStoredWhenAcceptedElseDecodedToTheFirstAcceptedU
 }
 
 TEST(TransferSyntaxPlan, KnowsWhichSyntaxesDecodeToUncompressed) {
-    for (const std::string& s : {kExplicit, kImplicit, kRle, kJ2k, kJpeg, std::string("1.2.840.10008.1.2.4.80"),
-                                 std::string("1.2.840.10008.1.2.4.70")})
+    for (const std::string& s : {kExplicit, kImplicit, kRle, kJ2k, kJpeg, std::string("1.2.840.10008.1.2.4.80")})
         EXPECT_TRUE(decodable_to_uncompressed(s)) << s;
+    EXPECT_FALSE(decodable_to_uncompressed("1.2.840.10008.1.2.4.70"));  // JPEG lossless: no decoder here
     EXPECT_FALSE(decodable_to_uncompressed(kMpeg2));
     EXPECT_FALSE(decodable_to_uncompressed("1.2.840.10008.1.2.4.100"));
 }
