@@ -44,6 +44,8 @@ pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 pkg_check_modules(OPENJPEG REQUIRED IMPORTED_TARGET libopenjp2)
 find_package(PNG REQUIRED)
 find_package(DCMTK REQUIRED CONFIG)
+# JSON documents (service/ and dicom/; pipeline/ writes none, see tests/scripts/check_module_boundaries.sh).
+find_package(nlohmann_json 3 REQUIRED)
 
 # One static library per folder: scalestain_module(NAME FOLDER [PUBLIC deps...] [PRIVATE deps...]) builds
 # FOLDER/*.cpp and FOLDER/detail/*.cpp (detail/ holds the headers only the module itself includes). Every target puts the repository root on the include path, so headers are included by their

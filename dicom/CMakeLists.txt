@@ -6,7 +6,7 @@
 #   net/    the DICOM server (C-ECHO, C-STORE, C-FIND, C-MOVE, C-GET), the store SCU, DIMSE statuses
 set(DCMTK_LIBS DCMTK::dcmdata DCMTK::dcmjpeg DCMTK::dcmjpls DCMTK::dcmimgle DCMTK::dcmnet DCMTK::ofstd
   DCMTK::oflog)
-scalestain_module(scalestain_dicom_core dicom/core PUBLIC scalestain_codecs
+scalestain_module(scalestain_dicom_core dicom/core PUBLIC scalestain_codecs nlohmann_json::nlohmann_json
   PRIVATE ${DCMTK_LIBS})
 scalestain_module(scalestain_dicom_read dicom/read PUBLIC scalestain_dicom_core
   PRIVATE ${DCMTK_LIBS})

@@ -3,7 +3,7 @@
 #             series (and the blended preview) out
 #   synth/    synthetic IHC slides with their ground truth, written as a scanner would (`scalestain synth`,
 #             tests and benchmarks; the daemon does not link it)
-#   common/   errors to statuses, logging, metrics, JSON text, SQLite and the index database
+#   common/   errors to statuses, logging, metrics, JSON text (nlohmann-json), SQLite and the index database
 #   store/    the durable instance store, its layout on disk, recovery and the catalog of what it holds
 #   jobs/     intake (store, then schedule), the job queue, the scheduler, processing rules, the workers
 #   forward/  the outbox and the forwarder that sends derived series to the destinations
@@ -21,7 +21,7 @@ pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 scalestain_module(scalestain_convert service/convert PUBLIC scalestain_dicom)
 scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert)
 scalestain_module(scalestain_service_common service/common
-  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3)
+  PUBLIC scalestain_pipeline nlohmann_json::nlohmann_json Threads::Threads PRIVATE SQLite::SQLite3)
 scalestain_module(scalestain_service_store service/store
   PUBLIC scalestain_service_common scalestain_dicom_core)
 scalestain_module(scalestain_service_forward service/forward

@@ -5,6 +5,12 @@
 
 namespace scalestain {
 
+std::string json_text(const nlohmann::ordered_json& value) {
+    return value.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
+}
+
+std::string json_string(std::string_view text) { return json_text(nlohmann::ordered_json(std::string(text))); }
+
 std::string number_text(double value) {
     if (std::isnan(value)) return "NaN";
     if (std::isinf(value)) return value > 0 ? "+Inf" : "-Inf";

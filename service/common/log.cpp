@@ -39,7 +39,7 @@ void append_logfmt_value(std::string& out, std::string_view value) {
         return;
     }
     // logfmt has no escaping rules of its own; JSON's are what logfmt parsers (Loki, lnav) accept.
-    out += json_quote(value);
+    out += json_string(value);
 }
 
 std::string utc_timestamp() {
@@ -95,13 +95,13 @@ std::string format_log_line(LogFormat format, std::string_view timestamp, LogLev
     std::string out;
     out.reserve(64 + fields.size() * 24);
     if (format == LogFormat::Json) {
-        out += "{\"ts\":" + json_quote(timestamp) + ",\"level\":" + json_quote(to_string(level)) +
-               ",\"event\":" + json_quote(event);
+        out += "{\"ts\":" + json_string(timestamp) + ",\"level\":" + json_string(to_string(level)) +
+               ",\"event\":" + json_string(event);
         for (const auto& f : fields) {
             out += ',';
-            out += json_quote(f.key());
+            out += json_string(f.key());
             out += ':';
-            out += f.bare() ? f.value() : json_quote(f.value());
+            out += f.bare() ? f.value() : json_string(f.value());
         }
         out += '}';
         return out;

@@ -39,17 +39,9 @@ void add_health_routes(HttpRouter& router, const ReadinessChecks& readiness, con
     router.add("GET", "/readyz", [&readiness](const HttpRequest&) {
         const auto failing = readiness.failures();
         const bool ready = failing.empty();
-        std::string body = ready ? "{\"ready\":true,\"failing\":[" : "{\"ready\":false,\"failing\":[";
-        for (std::size_t i = 0; i < failing.size(); ++i) {
-            if (i) body += ',';
-            body += "{\"check\":";
-            body += json_quote(failing[i].check);
-            body += ",\"reason\":";
-            body += json_quote(failing[i].reason);
-            body += '}';
-        }
-        body += "]}";
-        return HttpResponse::json(ready ? 200 : 503, std::move(body));
+        nlohmann::ordered_json body = {{"ready", ready}, {"failing", nlohmann::ordered_json::array()}};
+        for (const auto& f : failing) body["failing"].push_back({{"check", f.check}, {"reason", f.reason}});
+        return HttpResponse::json(ready ? 200 : 503, json_text(body));
     });
     router.add("GET", "/metrics", [&metrics](const HttpRequest&) {
         HttpResponse r = HttpResponse::text(200, metrics.render());

@@ -63,7 +63,7 @@ std::string whole_body(HttpResponse& response) {
 }
 
 std::string http_error_body(std::string_view code, std::string_view message) {
-    return "{\"error\":" + json_quote(code) + ",\"message\":" + json_quote(message) + "}";
+    return json_text({{"error", code}, {"message", message}});
 }
 
 namespace {

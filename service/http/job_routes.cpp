@@ -15,8 +15,9 @@ namespace {
 constexpr std::size_t kDefaultLimit = 100;
 constexpr std::size_t kMaxLimit = 1000;
 
-std::string time_json(const std::optional<WallTime>& t) {
-    return t ? number_text(double(to_index_time(*t))) : std::string("null");
+// Milliseconds since the epoch, null when the job has not got there.
+nlohmann::ordered_json time_json(const std::optional<WallTime>& t) {
+    return t ? nlohmann::ordered_json(to_index_time(*t)) : nlohmann::ordered_json();
 }
 
 // A positive decimal number, or Error(InvalidArgument) naming `what`.
@@ -56,71 +57,64 @@ std::string job_viewer_url(const Job& job, std::string_view base_path) {
     return std::string(base_path) + "/viewer/?study=" + job.study_instance_uid + "&series=" + job.series_instance_uid;
 }
 
-std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries, std::string_view base_path) {
-    std::string out = "{\"id\":" + std::to_string(job.id);
-    out += ",\"state\":" + json_quote(to_string(job.state));
-    out += ",\"series\":" + json_quote(job.series_instance_uid);
-    out += ",\"study\":" + json_quote(job.study_instance_uid);
-    out += ",\"attempts\":" + std::to_string(job.attempts);
-    out += ",\"interruptions\":" + std::to_string(job.interruptions);
-    out += ",\"progress\":" + number_text(job.progress);
-    out += ",\"error\":" + json_quote(job.error);
-    out += ",\"derived_series\":[";
-    for (std::size_t i = 0; i < job.derived_series.size(); ++i)
-        out += (i ? "," : "") + json_quote(job.derived_series[i]);
-    out += "],\"plan\":{\"stain\":" + json_quote(job.plan.stain) + ",\"channel\":" + json_quote(job.plan.channel) +
-           ",\"rule\":" + json_quote(job.plan.rule);
+nlohmann::ordered_json job_object(const Job& job, const std::vector<DeliverySummary>* deliveries,
+                                  std::string_view base_path) {
+    using nlohmann::ordered_json;
+    ordered_json plan = {{"stain", job.plan.stain}, {"channel", job.plan.channel}, {"rule", job.plan.rule}};
     // The rule's importance mapping, null when the job takes the workers' processing.od_background/od_full.
-    out += ",\"od_background\":" + (job.plan.range ? number_text(job.plan.range->od_background) : std::string("null"));
-    out += ",\"od_full\":" + (job.plan.range ? number_text(job.plan.range->od_full) : std::string("null"));
+    plan["od_background"] = job.plan.range ? ordered_json(job.plan.range->od_background) : ordered_json();
+    plan["od_full"] = job.plan.range ? ordered_json(job.plan.range->od_full) : ordered_json();
     // The rule's spatial gate, null when the job takes the workers' processing.gate*.
-    out += ",\"gate\":";
-    if (job.plan.gate)
-        out += "{\"kind\":\"" + std::string(gate_kind_name(job.plan.gate->kind)) +
-               "\",\"size\":" + std::to_string(job.plan.gate->size) +
-               ",\"floor\":" + number_text(job.plan.gate->od_floor) + "}";
-    else out += "null";
-    out += "}";
-    out += ",\"created_at_ms\":" + time_json(job.created_at);
-    out += ",\"started_at_ms\":" + time_json(job.started_at);
-    out += ",\"finished_at_ms\":" + time_json(job.finished_at);
+    plan["gate"] = job.plan.gate ? ordered_json{{"kind", gate_kind_name(job.plan.gate->kind)},
+                                                {"size", job.plan.gate->size},
+                                                {"floor", job.plan.gate->od_floor}}
+                                 : ordered_json();
     const std::string viewer = job_viewer_url(job, base_path);
-    out += ",\"viewer_url\":" + (viewer.empty() ? std::string("null") : json_quote(viewer));
+    ordered_json out = {{"id", job.id},
+                        {"state", to_string(job.state)},
+                        {"series", job.series_instance_uid},
+                        {"study", job.study_instance_uid},
+                        {"attempts", job.attempts},
+                        {"interruptions", job.interruptions},
+                        {"progress", job.progress},
+                        {"error", job.error},
+                        {"derived_series", job.derived_series},
+                        {"plan", std::move(plan)},
+                        {"created_at_ms", time_json(job.created_at)},
+                        {"started_at_ms", time_json(job.started_at)},
+                        {"finished_at_ms", time_json(job.finished_at)},
+                        {"viewer_url", viewer.empty() ? ordered_json() : ordered_json(viewer)}};
     if (deliveries) {
-        out += ",\"deliveries\":[";
-        for (std::size_t i = 0; i < deliveries->size(); ++i) {
-            const DeliverySummary& d = (*deliveries)[i];
-            out += std::string(i ? "," : "") + "{\"destination\":" + json_quote(d.destination) +
-                   ",\"pending\":" + std::to_string(d.pending) + ",\"sent\":" + std::to_string(d.sent) +
-                   ",\"failed\":" + std::to_string(d.failed) + ",\"last_error\":" + json_quote(d.last_error) + "}";
-        }
-        out += "]";
+        ordered_json& list = out["deliveries"] = ordered_json::array();
+        for (const DeliverySummary& d : *deliveries)
+            list.push_back({{"destination", d.destination},
+                            {"pending", d.pending},
+                            {"sent", d.sent},
+                            {"failed", d.failed},
+                            {"last_error", d.last_error}});
     }
-    out += "}";
     return out;
+}
+
+std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries, std::string_view base_path) {
+    return json_text(job_object(job, deliveries, base_path));
 }
 
 void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
     auto json_of = [outbox](const Job& job, const HttpRequest& request) {
-        if (!outbox) return job_json(job, nullptr, request.base_path);
+        if (!outbox) return job_object(job, nullptr, request.base_path);
         const std::vector<DeliverySummary> deliveries = outbox->deliveries(job.derived_series);
-        return job_json(job, &deliveries, request.base_path);
+        return job_object(job, &deliveries, request.base_path);
     };
     router.add("GET", "/api/v1/jobs", [&queue, json_of](const HttpRequest& request) {
         const auto [filter, limit] = list_parameters(request.query);
-        std::string body = "{\"jobs\":[";
-        bool first = true;
-        for (const Job& job : queue.list(filter, limit)) {
-            if (!first) body += ',';
-            first = false;
-            body += json_of(job, request);
-        }
-        body += "]}";
-        return HttpResponse::json(200, std::move(body));
+        nlohmann::ordered_json jobs = nlohmann::ordered_json::array();
+        for (const Job& job : queue.list(filter, limit)) jobs.push_back(json_of(job, request));
+        return HttpResponse::json(200, json_text({{"jobs", std::move(jobs)}}));
     });
     router.add("GET", "/api/v1/jobs/{id}", [&queue, json_of](const HttpRequest& request) {
         const std::int64_t id = positive_number(request.params.at("id"), "job id");
-        return HttpResponse::json(200, json_of(queue.get(id), request));
+        return HttpResponse::json(200, json_text(json_of(queue.get(id), request)));
     });
     // Changes a job: audited, refusals too, with who asked (the ops role, access_policy.cpp).
     router.add("POST", "/api/v1/jobs/{id}/retry", [&queue, json_of](const HttpRequest& request) {
@@ -130,7 +124,7 @@ void add_job_routes(HttpRouter& router, JobQueue& queue, Outbox* outbox) {
             audit({request.principal, "JOB-RETRY", job.study_instance_uid, job.series_instance_uid, request.client,
                    "200", detail});
             log_info("job_retried", {{"job", job.id}, {"series", job.series_instance_uid}, {"by", request.principal}});
-            return HttpResponse::json(200, json_of(job, request));
+            return HttpResponse::json(200, json_text(json_of(job, request)));
         } catch (const Error& e) {
             audit({request.principal, "JOB-RETRY", "", "", request.client, std::to_string(http_status(e.code())),
                    detail + ": " + e.what()});

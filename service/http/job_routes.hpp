@@ -1,6 +1,6 @@
 // The job API: GET /api/v1/jobs[?state=S&series=UID&limit=N] (newest first, default limit 100, at most
 // 1000) answers {"jobs":[JOB,...]}; GET /api/v1/jobs/{id} answers one JOB:
-//   {"id":7,"state":"done","series":"1.2.3","study":"1.2","attempts":1,"interruptions":0,"progress":1,
+//   {"id":7,"state":"done","series":"1.2.3","study":"1.2","attempts":1,"interruptions":0,"progress":1.0,
 //    "error":"",
 //    "derived_series":["1.2.9"],"plan":{"stain":"H-DAB","channel":"dab","rule":""},
 //    "created_at_ms":1714567890123,"started_at_ms":...,"finished_at_ms":...,
@@ -20,6 +20,8 @@
 #include <string>
 #include <string_view>
 
+#include <nlohmann/json.hpp>
+
 #include "service/forward/outbox.hpp"
 #include "service/http/http_server.hpp"
 #include "service/jobs/job_queue.hpp"
@@ -32,7 +34,11 @@ namespace scalestain {
 // under a path. Pure.
 std::string job_viewer_url(const Job& job, std::string_view base_path = {});
 
-// The JSON object of one job (the JOB above), with "deliveries" when `deliveries` is given. Pure.
+// The JSON object of one job (the JOB above), with "deliveries" when `deliveries` is given, keys in the order
+// shown above. Pure.
+nlohmann::ordered_json job_object(const Job& job, const std::vector<DeliverySummary>* deliveries = nullptr,
+                                  std::string_view base_path = {});
+// job_object as JSON text (service/common/json_text.hpp).
 std::string job_json(const Job& job, const std::vector<DeliverySummary>* deliveries = nullptr,
                      std::string_view base_path = {});
 

@@ -9,7 +9,10 @@
 #     include DCMTK are private to dicom/;
 #   - only dicom/ includes DCMTK; only pipeline/codecs/ includes the codec libraries; only service/common/ includes
 #     SQLite; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
-#     dicom/net/ and service/.
+#     dicom/net/ and service/;
+#   - nlohmann-json only in dicom/ and service/: pipeline/ computes pixels and writes no JSON documents, and
+#     every JSON text is spelled in one place (service/common/json_text.hpp; dicom/ hands out the DICOM JSON
+#     model as nlohmann::ordered_json values and never spells text).
 # Usage: check_module_boundaries.sh REPOSITORY_ROOT
 set -u
 root=${1:?usage: check_module_boundaries.sh REPOSITORY_ROOT}
@@ -66,6 +69,7 @@ while IFS= read -r file; do
       boost/beast* | boost/asio*)
         [[ $mod == service/http || $mod == service/daemon ]] ||
           fail "$file:$lineno: Boost.Asio/Beast ($header) belongs in service/http/ (and the daemon's signals)" ;;
+      nlohmann/*) [[ $mod == dicom/* || $mod == service/* ]] || fail "$file:$lineno: nlohmann-json ($header) is not for $mod" ;;
       sys/socket.h | netinet/* | arpa/inet.h)
         [[ $mod == dicom/net || $mod == service/* ]] || fail "$file:$lineno: sockets ($header) are not for $mod" ;;
     esac

@@ -160,7 +160,7 @@ HttpResponse QidoRoutes::search(const HttpRequest& request, QidoLevel level) {
         add_key(q.query, 0x0020, 0x000E, "UI", *series);
     }
     const Base base = base_of(request, prefix_);
-    std::string body = "[";
+    nlohmann::ordered_json body = nlohmann::ordered_json::array();
     std::size_t seen = 0, sent = 0;
     queries_.find(q.query, [&](const QueryMatch& match) {
         if (seen++ < q.offset) return true;
@@ -176,12 +176,11 @@ HttpResponse QidoRoutes::search(const HttpRequest& request, QidoLevel level) {
         if (level == Level::Instance)
             url = base.instance(study, attr_value(match, kSeriesInstanceUid), attr_value(match, kSopInstanceUid));
         attributes.push_back({0x0008, 0x1190, "UR", url});
-        body += (sent ? "," : "") + dicom_json_object(attributes);
+        body.push_back(dicom_json_object(attributes));
         ++sent;
         return true;
     });
-    body += "]";
-    HttpResponse r = dicom_json(std::move(body));
+    HttpResponse r = dicom_json(body);
     if (std::string warning = ignored_keys_warning(q, base); !warning.empty())
         r.headers["Warning"] = std::move(warning);
     return r;

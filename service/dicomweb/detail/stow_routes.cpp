@@ -12,7 +12,6 @@
 #include "dicom/core/wsi_level.hpp"
 #include "dicom/net/dimse_status.hpp"
 #include "pipeline/base/error.hpp"
-#include "pipeline/base/json_quote.hpp"
 #include "service/common/audit.hpp"
 #include "service/common/error_status.hpp"
 #include "service/common/log.hpp"
@@ -142,7 +141,7 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
     }
     const auto study_param = request.params.find("study");
     const Base base = base_of(request, prefix_);
-    std::string referenced, failed;
+    nlohmann::ordered_json referenced = nlohmann::ordered_json::array(), failed = nlohmann::ordered_json::array();
     std::size_t stored = 0, refused = 0;
     std::string study_of_response;
     const auto store_part = [&](const std::map<std::string, std::string>& headers, const std::string& temp,
@@ -191,9 +190,9 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
                     study_of_response = meta.study_instance_uid;
                     const std::string url =
                         base.instance(meta.study_instance_uid, meta.series_instance_uid, meta.sop_instance_uid);
-                    referenced += (stored ? "," : "") + dicom_json_object({{0x0008, 0x1150, "UI", sop_class},
-                                                                           {0x0008, 0x1155, "UI", sop_instance},
-                                                                           {0x0008, 0x1190, "UR", url}});
+                    referenced.push_back(dicom_json_object({{0x0008, 0x1150, "UI", sop_class},
+                                                            {0x0008, 0x1155, "UI", sop_instance},
+                                                            {0x0008, 0x1190, "UR", url}}));
                     ++stored;
                     return;
                 }
@@ -203,9 +202,9 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
             }
         }
         log_warn("stow_refused", {{"sop", sop_instance}, {"reason", int(reason)}, {"why", why}});
-        failed += (refused ? "," : "") + dicom_json_object({{0x0008, 0x1150, "UI", sop_class},
-                                                            {0x0008, 0x1155, "UI", sop_instance},
-                                                            {0x0008, 0x1197, "US", std::to_string(reason)}});
+        failed.push_back(dicom_json_object({{0x0008, 0x1150, "UI", sop_class},
+                                            {0x0008, 0x1155, "UI", sop_instance},
+                                            {0x0008, 0x1197, "US", std::to_string(reason)}}));
         ++refused;
     };
     {
@@ -213,15 +212,13 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
         MultipartStreamParser parts(type.param("boundary"), files);
         parse_body(request, parts);
     }
-    std::string body = "{";
+    // Retrieve URL, Failed SOP Sequence, Referenced SOP Sequence: in tag order, each only when it has content.
+    nlohmann::ordered_json body = nlohmann::ordered_json::object();
     if (!study_of_response.empty())
-        body += "\"00081190\":{\"vr\":\"UR\",\"Value\":[" + json_quote(base.study(study_of_response)) + "]}";
-    if (refused)
-        body += std::string(body.size() > 1 ? "," : "") + "\"00081198\":{\"vr\":\"SQ\",\"Value\":[" + failed + "]}";
-    if (stored)
-        body += std::string(body.size() > 1 ? "," : "") + "\"00081199\":{\"vr\":\"SQ\",\"Value\":[" + referenced + "]}";
-    body += "}";
-    HttpResponse r = dicom_json(std::move(body));
+        body["00081190"] = {{"vr", "UR"}, {"Value", nlohmann::ordered_json::array({base.study(study_of_response)})}};
+    if (refused) body["00081198"] = {{"vr", "SQ"}, {"Value", std::move(failed)}};
+    if (stored) body["00081199"] = {{"vr", "SQ"}, {"Value", std::move(referenced)}};
+    HttpResponse r = dicom_json(body);
     r.status = refused == 0 ? 200 : stored == 0 ? 409 : 202;
     return r;
 }

@@ -71,14 +71,14 @@ HttpResponse WadoRoutes::metadata(const HttpRequest& request) {
         r.status = 304;
     } else {
         const Base base = base_of(request, prefix_);
-        std::string body = "[";
+        nlohmann::ordered_json body = nlohmann::ordered_json::array();
         for (std::size_t n = 0; n < instances.size(); ++n) {
             const InstanceMeta& m = instances[n].meta;
             const std::string uri =
                 base.instance(m.study_instance_uid, m.series_instance_uid, m.sop_instance_uid) + "/bulkdata/7FE00010";
-            body += (n ? "," : "") + dicom_json_of_file(instances[n].path, uri);
+            body.push_back(dicom_json_of_file(instances[n].path, uri));
         }
-        r = dicom_json(body + "]");
+        r = dicom_json(body);
     }
     r.headers["ETag"] = etag;
     // An instance never changes; a series or study may get more instances, so those revalidate.

@@ -1,6 +1,7 @@
 #include "service/dicomweb/detail/web_common.hpp"
 
 #include "pipeline/base/error.hpp"
+#include "service/common/json_text.hpp"
 
 namespace scalestain::dicomweb {
 
@@ -13,10 +14,10 @@ HttpResponse error(int status, std::string_view code, const std::string& message
     return HttpResponse::json(status, http_error_body(code, message));
 }
 
-HttpResponse dicom_json(std::string body) {
+HttpResponse dicom_json(const nlohmann::ordered_json& body) {
     HttpResponse r;
     r.content_type = kDicomJson;
-    r.body = std::move(body);
+    r.body = json_text(body);
     return r;
 }
 

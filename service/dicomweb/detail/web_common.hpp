@@ -7,6 +7,8 @@
 #include <string_view>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "service/http/http_server.hpp"
 #include "service/store/instance_catalog.hpp"
 
@@ -43,7 +45,8 @@ Base base_of(const HttpRequest& request, const std::string& prefix);
 
 // The JSON error body of the HTTP server with `status`.
 HttpResponse error(int status, std::string_view code, const std::string& message);
-HttpResponse dicom_json(std::string body);
+// A DICOM JSON answer (application/dicom+json) of `body`, spelled by json_text.
+HttpResponse dicom_json(const nlohmann::ordered_json& body);
 // True when the request's If-None-Match names `etag`.
 bool not_modified(const HttpRequest& request, const std::string& etag);
 // The value of a request header (names lower-cased), empty when absent.

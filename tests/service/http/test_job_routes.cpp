@@ -60,7 +60,8 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
         ",\"started_at_ms\":" + std::to_string(to_index_time(*done.started_at)) +
         ",\"finished_at_ms\":" + std::to_string(to_index_time(*done.finished_at)) +
         ",\"viewer_url\":\"/viewer/?study=1.2&series=1.2.3\"}";
-    EXPECT_EQ(r.body, expected);
+    // The same keys in the same order with the same values (a number's spelling, 1 or 1.0, may differ).
+    EXPECT_EQ(nlohmann::ordered_json::parse(r.body), nlohmann::ordered_json::parse(expected)) << r.body;
 }
 
 TEST_F(JobRoutesTest, OnlyADoneJobThatDerivedSeriesLinksToTheViewer) {
