@@ -4,6 +4,7 @@
 #include <cctype>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <vector>
@@ -69,6 +70,16 @@ ordered_json decimal(const std::string& value, bool integer) {
     return value;
 }
 
+// An FL value with the 9 significant digits that tell every float apart (FLT_DECIMAL_DIG), as DCMTK's own
+// writer has always given it (0.0249499995); the double of the float itself would print 17 digits.
+ordered_json float_number(float value) {
+    char text[32];
+    const int n = std::snprintf(text, sizeof text, "%.9g", double(value));
+    double d = 0;
+    std::from_chars(text, text + n, d);
+    return d;
+}
+
 template <typename T, typename Get>
 void numbers(ordered_json& values, DcmElement& e, Get get) {
     for (unsigned long i = 0; i < e.getVM(); ++i) {
@@ -101,7 +112,11 @@ ordered_json values_of(DcmElement& e, DcmEVR vr) {
             numbers<Sint64>(values, e, &DcmElement::getSint64);
             return values;
         case EVR_FL:
-            numbers<Float32>(values, e, &DcmElement::getFloat32);
+            for (unsigned long i = 0; i < e.getVM(); ++i) {
+                Float32 v = 0;
+                if (e.getFloat32(v, i).bad()) break;
+                values.push_back(float_number(v));
+            }
             return values;
         case EVR_FD:
             numbers<Float64>(values, e, &DcmElement::getFloat64);

@@ -1,6 +1,17 @@
 // The DICOM JSON model (PS3.18 F.2) of plain attributes: tag order, PN groups, IS/DS and binary numbers as
-// numbers, empty values, AT tags, and a value its VR cannot hold.
+// numbers, empty values, AT tags, and a value its VR cannot hold; of whole files: the same model as DCMTK's
+// own DICOM JSON writer gives (the independent reference), Pixel Data as a bulk data reference.
 #include <gtest/gtest.h>
+
+#include <dcmtk/config/osconfig.h>
+#include <dcmtk/dcmdata/dcdatset.h>
+#include <dcmtk/dcmdata/dcdeftag.h>
+#include <dcmtk/dcmdata/dcfilefo.h>
+#include <dcmtk/dcmdata/dcjson.h>
+
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "dicom/core/dicom_json.hpp"
 #include "pipeline/base/error.hpp"
@@ -36,6 +47,35 @@ TEST(DicomJson, AttributesInTagOrderWithTheirValuesAsTheModelTypesThem) {
 
 TEST(DicomJson, AValueItsVrCannotHoldIsRefused) {
     EXPECT_THROW((void)dicom_json_object({{0x0028, 0x0010, "US", "many"}}), Error);
+}
+
+// DCMTK's DICOM JSON of the file's data set without its Pixel Data.
+nlohmann::ordered_json dcmtk_json_without_pixels(const std::string& path) {
+    DcmFileFormat file;
+    EXPECT_TRUE(file.loadFile(path.c_str()).good()) << path;
+    DcmDataset& ds = *file.getDataset();
+    delete ds.remove(DCM_PixelData);
+    DcmJsonFormatCompact format(OFFalse);
+    std::ostringstream out;
+    EXPECT_TRUE(ds.writeJsonExt(out, format, OFFalse, OFFalse).good()) << path;
+    return nlohmann::ordered_json::parse("{" + out.str() + "}");
+}
+
+TEST(DicomJson, AFilesHeaderIsTheModelDcmtksWriterGives) {
+    for (const char* name : {"hd_sm_image_jpegls.dcm", "w2d_jpeg.dicom", "gmi_camelyon_jpeg.dcm",
+                             "hd_sm_annotations.dcm", "hd_seg_image_sm_dots_tiled_full.dcm"}) {
+        const std::string path = std::string(SCALESTAIN_TEST_DATA) + "/dicom/" + name;
+        nlohmann::ordered_json ours = dicom_json_of_file(path, "http://x/bulk");
+        if (ours.contains("7FE00010")) {
+            EXPECT_EQ(ours["7FE00010"]["BulkDataURI"], "http://x/bulk") << name;
+            EXPECT_EQ(ours.back(), ours["7FE00010"]) << name << ": Pixel Data comes last";
+            ours.erase("7FE00010");
+        }
+        const nlohmann::ordered_json reference = dcmtk_json_without_pixels(path);
+        // The differences, as a JSON patch from DCMTK's to ours: [] when they agree.
+        EXPECT_EQ(ours, reference) << name << ": "
+                                   << nlohmann::json::diff(nlohmann::json(reference), nlohmann::json(ours)).dump();
+    }
 }
 
 }  // namespace
