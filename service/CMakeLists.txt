@@ -19,7 +19,7 @@ find_package(OpenSSL REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
 
 scalestain_module(scalestain_convert service/convert PUBLIC scalestain_dicom)
-scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert)
+scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert nlohmann_json::nlohmann_json)
 scalestain_module(scalestain_service_common service/common
   PUBLIC scalestain_pipeline nlohmann_json::nlohmann_json Threads::Threads PRIVATE SQLite::SQLite3)
 scalestain_module(scalestain_service_store service/store

@@ -4,12 +4,15 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <memory>
 #include <optional>
 #include <string_view>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "dicom/write/srgb_profile.hpp"
 #include "pipeline/codecs/codec_jpeg.hpp"
@@ -34,13 +37,17 @@ std::string g17(double v) {
     return buffer;
 }
 
-std::string g9(double v) {
+// A float as a JSON number with the 9 significant digits that tell every float apart (FLT_DECIMAL_DIG):
+// 0.1f is 0.100000001, not the 17 digits of its double.
+double float_digits(float v) {
     char buffer[40];
-    std::snprintf(buffer, sizeof buffer, "%.9g", v);
-    return buffer;
+    std::snprintf(buffer, sizeof buffer, "%.9g", double(v));
+    return std::strtod(buffer, nullptr);
 }
 
-std::string od_json(const OdVector& v) { return "[" + g9(v[0]) + ", " + g9(v[1]) + ", " + g9(v[2]) + "]"; }
+nlohmann::ordered_json od_json(const OdVector& v) {
+    return {float_digits(v[0]), float_digits(v[1]), float_digits(v[2])};
+}
 
 struct FileCloser {
     void operator()(std::FILE* f) const noexcept { std::fclose(f); }
@@ -54,30 +61,44 @@ std::uint64_t write_ground_truth(const SyntheticSlide& slide, const SyntheticSer
     if (!file) throw Error(ErrorCode::Io, "cannot create " + part + ": " + std::strerror(errno));
     std::FILE* f = file.get();
     const SyntheticSlideParams& p = slide.params();
-    std::string head = "{\n  \"format\": \"scalestain synthetic slide ground truth 1\",\n";
-    head += "  \"width\": " + std::to_string(p.width) + ",\n  \"height\": " + std::to_string(p.height) + ",\n";
-    head += "  \"seed\": " + std::to_string(p.seed) + ",\n";
-    head += "  \"tile\": " + std::to_string(options.tile) + ",\n";
-    head += "  \"pixel_spacing_mm\": " + g17(options.pixel_spacing_mm) + ",\n  \"levels\": [";
-    for (std::size_t i = 0; i < levels.size(); ++i)
-        head += (i ? ", [" : "[") + std::to_string(levels[i].width) + ", " + std::to_string(levels[i].height) + "]";
-    head += "],\n  \"parameters\": {\"dab_objects_per_megapixel\": " + g17(p.dab_objects_per_megapixel) +
-            ", \"dab_min_radius\": " + g9(p.dab_min_radius) + ", \"dab_max_radius\": " + g9(p.dab_max_radius) +
-            ", \"dab_min_strength\": " + g9(p.dab_min_strength) + ", \"dab_max_strength\": " + g9(p.dab_max_strength) +
-            ", \"tissue_fraction\": " + g17(p.tissue_fraction) +
-            ", \"tissue_scale\": " + std::to_string(p.tissue_scale) + ", \"counterstain\": " + g9(p.counterstain) +
-            ", \"noise_amplitude\": " + g9(p.noise_amplitude) + "},\n";
-    head += "  \"stains\": {\"hematoxylin\": " + od_json(p.hematoxylin_od) + ", \"dab\": " + od_json(p.dab_od) + "},\n";
-    head += "  \"dab_objects\": [";
+    nlohmann::ordered_json levels_json = nlohmann::ordered_json::array();
+    for (const LevelSize& level : levels) levels_json.push_back({level.width, level.height});
+    const nlohmann::ordered_json head = {
+        {"format", "scalestain synthetic slide ground truth 1"},
+        {"width", p.width},
+        {"height", p.height},
+        {"seed", p.seed},
+        {"tile", options.tile},
+        {"pixel_spacing_mm", options.pixel_spacing_mm},
+        {"levels", std::move(levels_json)},
+        {"parameters",
+         {{"dab_objects_per_megapixel", p.dab_objects_per_megapixel},
+          {"dab_min_radius", float_digits(p.dab_min_radius)},
+          {"dab_max_radius", float_digits(p.dab_max_radius)},
+          {"dab_min_strength", float_digits(p.dab_min_strength)},
+          {"dab_max_strength", float_digits(p.dab_max_strength)},
+          {"tissue_fraction", p.tissue_fraction},
+          {"tissue_scale", p.tissue_scale},
+          {"counterstain", float_digits(p.counterstain)},
+          {"noise_amplitude", float_digits(p.noise_amplitude)}}},
+        {"stains", {{"hematoxylin", od_json(p.hematoxylin_od)}, {"dab", od_json(p.dab_od)}}}};
+    // The objects are too many to hold: the head goes out without its closing brace, then each object as it
+    // comes, then the count and the brace. Numbers and fixed ASCII names only, so no text needs replacing.
+    std::string text = head.dump(2);
+    text.resize(text.rfind('}'));
+    while (!text.empty() && text.back() == '\n') text.pop_back();
+    text += ",\n  \"dab_objects\": [";
     std::uint64_t count = 0;
-    bool ok = std::fputs(head.c_str(), f) >= 0;
+    bool ok = std::fputs(text.c_str(), f) >= 0;
     slide.for_each_object([&](const DabObject& o) {
-        ok =
-            ok && std::fprintf(f,
-                               "%s\n    {\"id\": %llu, \"x\": %d, \"y\": %d, \"radius\": %.9g, \"minor_radius\": %.9g, "
-                               "\"angle\": %.9g, \"peak_concentration\": %.9g}",
-                               count ? "," : "", static_cast<unsigned long long>(o.id), o.x, o.y, double(o.radius),
-                               double(o.minor_radius), double(o.angle), double(o.peak_concentration)) > 0;
+        const nlohmann::ordered_json object = {{"id", o.id},
+                                               {"x", o.x},
+                                               {"y", o.y},
+                                               {"radius", float_digits(o.radius)},
+                                               {"minor_radius", float_digits(o.minor_radius)},
+                                               {"angle", float_digits(o.angle)},
+                                               {"peak_concentration", float_digits(o.peak_concentration)}};
+        ok = ok && std::fprintf(f, "%s\n    %s", count ? "," : "", object.dump().c_str()) > 0;
         ++count;
     });
     ok = ok && std::fprintf(f, "\n  ],\n  \"dab_object_count\": %llu\n}\n", static_cast<unsigned long long>(count)) > 0;

@@ -10,9 +10,10 @@
 #   - only dicom/ includes DCMTK; only pipeline/codecs/ includes the codec libraries; only service/common/ includes
 #     SQLite; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
 #     dicom/net/ and service/;
-#   - nlohmann-json only in dicom/ and service/: pipeline/ computes pixels and writes no JSON documents, and
-#     every JSON text is spelled in one place (service/common/json_text.hpp; dicom/ hands out the DICOM JSON
-#     model as nlohmann::ordered_json values and never spells text).
+#   - nlohmann-json only in dicom/ and service/: pipeline/ computes pixels and writes no JSON documents. Every
+#     JSON text the daemon sends or logs is spelled by service/common/json_text.hpp (dicom/ hands out the DICOM
+#     JSON model as nlohmann::ordered_json values and never spells text); service/synth/ dumps its ground
+#     truth file (numbers and fixed names) itself.
 # Usage: check_module_boundaries.sh REPOSITORY_ROOT
 set -u
 root=${1:?usage: check_module_boundaries.sh REPOSITORY_ROOT}
