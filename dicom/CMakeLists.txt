@@ -7,7 +7,7 @@
 #           instances a peer cannot take as stored through read/'s transcoder
 set(DCMTK_LIBS DCMTK::dcmdata DCMTK::dcmjpeg DCMTK::dcmjpls DCMTK::dcmimgle DCMTK::dcmnet DCMTK::ofstd
   DCMTK::oflog)
-scalestain_module(scalestain_dicom_core dicom/core PUBLIC scalestain_codecs
+scalestain_module(scalestain_dicom_core dicom/core PUBLIC scalestain_codecs nlohmann_json::nlohmann_json
   PRIVATE ${DCMTK_LIBS})
 scalestain_module(scalestain_dicom_read dicom/read PUBLIC scalestain_dicom_core
   PRIVATE ${DCMTK_LIBS})
