@@ -46,6 +46,16 @@ int http_status(ErrorCode code) noexcept {
     return 500;
 }
 
+int http_status(HttpRefusal refusal) noexcept {
+    switch (refusal) {
+        case HttpRefusal::NotAcceptable:
+            return 406;
+        case HttpRefusal::UnsupportedMediaType:
+            return 415;
+    }
+    return 400;
+}
+
 ErrorCode error_code_of_http_status(int status) noexcept {
     switch (status) {
         case 400:

@@ -14,6 +14,12 @@ int exit_code(ErrorCode code) noexcept;
 // Unsupported (well-formed but not handled), 503 ResourceExhausted and Unavailable (retry later), 500 for the rest.
 int http_status(ErrorCode code) noexcept;
 
+// What an HTTP request is refused for before anything fails, which no ErrorCode names: content
+// negotiation. NotAcceptable 406 (no representation the Accept header allows can be made),
+// UnsupportedMediaType 415 (a request body of a media type not taken).
+enum class HttpRefusal { NotAcceptable, UnsupportedMediaType };
+int http_status(HttpRefusal refusal) noexcept;
+
 // The other way, for a client of the daemon's HTTP (the CLI's job commands): the code whose exit status
 // tells what a failed answer meant. 401 and 403 are InvalidArgument (the credential given is wrong), 503
 // Unavailable (try again later), any other 5xx Internal.

@@ -37,7 +37,7 @@ struct DicomWeb {
     QidoRoutes qido;
     FramesCache frames;
     WadoRoutes wado;
-    ClientSlots slots;  // of the costly routes: frames, bulk data, rendered
+    ClientSlots slots;  // of the costly routes: instances, frames, bulk data, rendered
     RenderedRoutes rendered;
     std::optional<StowRoutes> stow;
 };
@@ -63,7 +63,7 @@ void audit_read(const char* how, const HttpRequest& request, int status) {
 HttpResponse busy(const std::string& client, std::size_t limit) {
     HttpResponse r = error(http_status(ErrorCode::ResourceExhausted), to_string(ErrorCode::ResourceExhausted),
                            "client " + client + " already has " + std::to_string(limit) +
-                               " frames, bulk data or rendered requests in progress "
+                               " instance, frames, bulk data or rendered requests in progress "
                                "(http.max_concurrent_per_client); retry when one is done");
     r.headers["Retry-After"] = "1";
     return r;
@@ -141,6 +141,14 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
                    wrap("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.metadata(r); }));
         router.add("OPTIONS", prefix + pattern, preflight("GET, HEAD, OPTIONS"));
     }
+    // Instances retrieved: costly like frames, a slot of the client's until the last byte is sent.
+    for (const char* pattern : {"/studies/{study}", "/studies/{study}/series/{series}",
+                                "/studies/{study}/series/{series}/instances/{instance}"}) {
+        router.add("GET", prefix + pattern,
+                   wrap_costly("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.instances(r); }));
+        const bool post = std::string(pattern) == "/studies/{study}" && web->stow.has_value();
+        router.add("OPTIONS", prefix + pattern, preflight(post ? "GET, HEAD, POST, OPTIONS" : "GET, HEAD, OPTIONS"));
+    }
     const std::string frames = prefix + "/studies/{study}/series/{series}/instances/{instance}/frames/{frames}";
     router.add("GET", frames, wrap_costly("WADO", [](DicomWeb& w, const HttpRequest& r) { return w.wado.frames(r); }));
     router.add("OPTIONS", frames, preflight("GET, HEAD, OPTIONS"));
@@ -165,7 +173,6 @@ void add_dicomweb_routes(HttpRouter& router, InstanceCatalog& catalog, InstanceS
                    wrap("", [](DicomWeb& w, const HttpRequest& r) { return w.stow->store(r); }));
         router.add("POST", prefix + "/studies/{study}",
                    wrap("", [](DicomWeb& w, const HttpRequest& r) { return w.stow->store(r); }));
-        router.add("OPTIONS", prefix + "/studies/{study}", preflight("POST, OPTIONS"));
     }
 }
 

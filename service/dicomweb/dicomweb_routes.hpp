@@ -3,7 +3,11 @@
 //            /instances, /studies/{study}/instances: matching as C-FIND (service/dimse/query_handler.hpp:
 //            UIDs, UID lists, wildcards, date ranges) on attributes given by keyword or tag; includefield
 //            (a list, or "all"), limit, offset; application/dicom+json.
-//   WADO-RS  GET .../instances/{sop}/metadata, /studies/{study}/series/{series}/metadata,
+//   WADO-RS  GET /studies/{study}, /studies/{study}/series/{series}, .../instances/{sop}: multipart/related;
+//            type="application/dicom", one part per instance, the stored bytes for transfer-syntax=* or the
+//            stored syntax, otherwise transcoded to the syntax asked for (Explicit VR Little Endian when none
+//            is named, PS3.18's default), 406 when an instance cannot be sent as asked.
+//            GET .../instances/{sop}/metadata, /studies/{study}/series/{series}/metadata,
 //            /studies/{study}/metadata: the DICOM JSON of each instance's header (Pixel Data as a
 //            BulkDataURI .../instances/{sop}/bulkdata/7FE00010, every frame as the frames resource sends
 //            them); GET .../instances/{sop}/frames/{list}: multipart/related,
@@ -19,9 +23,9 @@
 //            into the same intake as C-STORE (file durable before the answer), answered with the Referenced
 //            and Failed SOP Sequences; 200 all stored, 202 some, 409 none, 415 another media type.
 //   CORS     options.cors_origins ("*" for any); empty sends no CORS headers. OPTIONS answers preflights.
-// Frames and bulk data answers are streamed (one frame read or transcoded at a time, chunked), a frames
-// request lists at most max_frames_per_request frames, and one client has at most
-// max_concurrent_per_client frames, bulk data and rendered requests in progress. A QIDO-RS key that is
+// Instance, frames and bulk data answers are streamed (one instance or frame read or transcoded at a time,
+// chunked), a frames request lists at most max_frames_per_request frames, and one client has at most
+// max_concurrent_per_client instance, frames, bulk data and rendered requests in progress. A QIDO-RS key that is
 // not matched on (unknown to the catalog, binary) matches everything and is named in a Warning header;
 // binary attributes (Pixel Data) are never returned by QIDO-RS.
 // Errors: 400 bad query parameter or frame list, 404 unknown UID, 406, 413 (the server's body limit, too
@@ -49,8 +53,8 @@ struct DicomWebOptions {
     std::uint64_t max_rendered_pixels = 1ull << 24;
     // The frames one WADO-RS frames request may list (413 above): a viewer asks for one at a time.
     std::size_t max_frames_per_request = 256;
-    // Frames, bulk data and rendered requests of one client (by address) in progress at once, a streamed
-    // answer until its last byte is sent; more get 503 with Retry-After.
+    // Instance retrieve, frames, bulk data and rendered requests of one client (by address) in progress at once, a
+    // streamed answer until its last byte is sent; more get 503 with Retry-After.
     std::size_t max_concurrent_per_client = 8;
 };
 

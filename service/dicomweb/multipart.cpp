@@ -76,8 +76,8 @@ std::vector<MultipartPart> parse_multipart(std::string_view body, std::string_vi
     return std::move(collect.parts);
 }
 
-void append_part(std::string& out, std::string_view boundary, std::string_view content_type,
-                 std::string_view content_location, std::string_view body) {
+void append_part_head(std::string& out, std::string_view boundary, std::string_view content_type,
+                      std::string_view content_location) {
     out += "--";
     out += boundary;
     out += "\r\nContent-Type: ";
@@ -87,6 +87,11 @@ void append_part(std::string& out, std::string_view boundary, std::string_view c
         out += content_location;
     }
     out += "\r\n\r\n";
+}
+
+void append_part(std::string& out, std::string_view boundary, std::string_view content_type,
+                 std::string_view content_location, std::string_view body) {
+    append_part_head(out, boundary, content_type, content_location);
     out += body;
     out += "\r\n";
 }

@@ -33,6 +33,9 @@ struct MultipartPart {
 std::vector<MultipartPart> parse_multipart(std::string_view body, std::string_view boundary);
 
 // A multipart/related body part: "--boundary\r\nContent-Type: ...\r\n[Content-Location: ...\r\n]\r\n<body>\r\n".
+// append_part_head writes what precedes <body>, for a body sent in pieces (then "\r\n" after its last).
+void append_part_head(std::string& out, std::string_view boundary, std::string_view content_type,
+                      std::string_view content_location);
 void append_part(std::string& out, std::string_view boundary, std::string_view content_type,
                  std::string_view content_location, std::string_view body);
 // The closing delimiter "--boundary--\r\n".

@@ -87,8 +87,8 @@ HttpResponse answer(const HttpRequest& request, const std::string& etag_source, 
     const RenderParameters p = render_parameters(request);
     const auto type = choose_picture_type(header(request, "accept"));
     if (!type)
-        return error(406, "not_acceptable",
-                     "rendered resources are image/jpeg or image/png, not '" + header(request, "accept") + "'");
+        return refused(HttpRefusal::NotAcceptable,
+                       "rendered resources are image/jpeg or image/png, not '" + header(request, "accept") + "'");
     const std::string etag = "\"" + etag_source + p.text + "-" + media_type_of(*type) + "\"";
     HttpResponse r;
     if (not_modified(request, etag)) {

@@ -128,9 +128,9 @@ HttpResponse StowRoutes::store(const HttpRequest& request) {
     std::transform(part_type.begin(), part_type.end(), part_type.begin(),
                    [](unsigned char c) { return char(std::tolower(c)); });
     if (type.type != "multipart/related" || (part_type != "application/dicom" && !part_type.empty()))
-        return error(415, "unsupported_media_type",
-                     "STOW-RS takes multipart/related; type=\"application/dicom\", got '" +
-                         (type_it == request.headers.end() ? std::string() : type_it->second) + "'");
+        return refused(HttpRefusal::UnsupportedMediaType,
+                       "STOW-RS takes multipart/related; type=\"application/dicom\", got '" +
+                           (type_it == request.headers.end() ? std::string() : type_it->second) + "'");
     if (body_is_empty(request))
         throw Error(ErrorCode::InvalidArgument,
                     "the request body is empty: STOW-RS takes a multipart/related body holding DICOM instances");

@@ -10,6 +10,8 @@
 #include "service/dicomweb/detail/picture.hpp"
 #include "service/dicomweb/detail/frame_cache.hpp"
 #include "service/dicomweb/detail/frame_negotiation.hpp"
+#include "service/dicomweb/detail/instance_negotiation.hpp"
+#include "service/dicomweb/detail/instance_parts.hpp"
 #include "service/dicomweb/detail/web_common.hpp"
 #include "service/dicomweb/multipart.hpp"
 #include "service/store/instance_catalog.hpp"
@@ -57,6 +59,31 @@ std::function<std::string()> frame_parts(std::shared_ptr<InstanceFrames> source,
 WadoRoutes::WadoRoutes(InstanceCatalog& catalog, FramesCache& frames, std::string prefix,
                        std::size_t max_frames_per_request)
     : catalog_(catalog), frames_(frames), prefix_(std::move(prefix)), max_frames_(max_frames_per_request) {}
+
+HttpResponse WadoRoutes::instances(const HttpRequest& request) {
+    const std::vector<StoredInstance> found = instances_named(catalog_, request);
+    const std::string accept = header(request, "accept");
+    const Base base = base_of(request, prefix_);
+    const CanTranscode can_transcode = nullptr;
+    std::vector<InstancePart> parts;
+    parts.reserve(found.size());
+    for (const StoredInstance& i : found) {
+        const InstanceMeta& m = i.meta;
+        const auto ts = choose_instance_syntax(accept, m.transfer_syntax_uid, can_transcode);
+        if (!ts)
+            return refused(HttpRefusal::NotAcceptable,
+                           "instance " + m.sop_instance_uid + " is stored as " + m.transfer_syntax_uid +
+                               "; accept multipart/related; type=\"application/dicom\" with transfer-syntax=* or " +
+                               m.transfer_syntax_uid + " (no transfer-syntax asks for " + kExplicitLittle + ")");
+        parts.push_back({i.path, m.transfer_syntax_uid, *ts,
+                         base.instance(m.study_instance_uid, m.series_instance_uid, m.sop_instance_uid)});
+    }
+    HttpResponse r;
+    r.content_type = std::string("multipart/related; type=\"") + kDicomMediaType + "\"; boundary=" + kBoundary;
+    r.stream = instance_parts(std::move(parts), nullptr);
+    r.headers["Vary"] = "Accept";
+    return r;
+}
 
 HttpResponse WadoRoutes::metadata(const HttpRequest& request) {
     const std::vector<StoredInstance> instances = instances_named(catalog_, request);
@@ -120,13 +147,13 @@ HttpResponse WadoRoutes::frames_answer(const HttpRequest& request, const StoredI
     const auto choice =
         choose_frames(accept, source->transfer_syntax_uid(), source->encapsulated(), source->bits_allocated() == 8);
     if (!choice)
-        return error(406, "not_acceptable",
-                     "frames are stored as " + source->transfer_syntax_uid() +
-                         "; accept transfer-syntax=* or that syntax, application/octet-stream (" + kExplicitLittle +
-                         ")" +
-                         (source->bits_allocated() == 8
-                              ? ", image/jpeg (" + std::string(kJpegBaseline) + ") or image/jp2 (" + kJ2kLossless + ")"
-                              : std::string()));
+        return refused(
+            HttpRefusal::NotAcceptable,
+            "frames are stored as " + source->transfer_syntax_uid() +
+                "; accept transfer-syntax=* or that syntax, application/octet-stream (" + kExplicitLittle + ")" +
+                (source->bits_allocated() == 8
+                     ? ", image/jpeg (" + std::string(kJpegBaseline) + ") or image/jp2 (" + kJ2kLossless + ")"
+                     : std::string()));
     const std::string etag = "\"" + instance.sha256 + "-" + etag_frames + "-" + choice->transfer_syntax + "\"";
     const std::string part_type = choice->media_type + "; transfer-syntax=" + choice->transfer_syntax;
     HttpResponse r;

@@ -13,6 +13,11 @@ HttpResponse error(int status, std::string_view code, const std::string& message
     return HttpResponse::json(status, http_error_body(code, message));
 }
 
+HttpResponse refused(HttpRefusal refusal, const std::string& message) {
+    return error(http_status(refusal),
+                 refusal == HttpRefusal::NotAcceptable ? "not_acceptable" : "unsupported_media_type", message);
+}
+
 HttpResponse dicom_json(std::string body) {
     HttpResponse r;
     r.content_type = kDicomJson;

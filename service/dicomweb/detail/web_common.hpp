@@ -7,6 +7,7 @@
 #include <string_view>
 #include <vector>
 
+#include "service/common/error_status.hpp"
 #include "service/http/http_server.hpp"
 #include "service/store/instance_catalog.hpp"
 
@@ -43,6 +44,8 @@ Base base_of(const HttpRequest& request, const std::string& prefix);
 
 // The JSON error body of the HTTP server with `status`.
 HttpResponse error(int status, std::string_view code, const std::string& message);
+// The error answer of a refusal (406, 415), with its status from service/common/error_status.hpp.
+HttpResponse refused(HttpRefusal refusal, const std::string& message);
 HttpResponse dicom_json(std::string body);
 // True when the request's If-None-Match names `etag`.
 bool not_modified(const HttpRequest& request, const std::string& etag);
