@@ -105,6 +105,22 @@ def stored_instances(daemon, study_uid):
     return {r[0]: (r[1], os.path.join(daemon.storage, r[2])) for r in rows}
 
 
+def stored_pixels(path, work):
+    """The pixels of the stored file as pydicom decodes them: pixel_array, except for JPEG baseline, whose
+    frames pydicom 2.3's Pillow handler leaves in YCbCr; those are taken from pydicom's frame list and decoded
+    by Pillow to RGB, which the transcoded instance declares (Photometric Interpretation RGB)."""
+    import io
+    import numpy as np
+    from PIL import Image
+    from pydicom.encaps import generate_pixel_data_frame
+    ds = lib.read(path)
+    if str(ds.file_meta.TransferSyntaxUID) != "1.2.840.10008.1.2.4.50":
+        return vlib.read_decodable(path, work).pixel_array
+    frames = generate_pixel_data_frame(ds.PixelData, int(ds.get("NumberOfFrames", 1)))
+    pixels = np.stack([np.asarray(Image.open(io.BytesIO(f)).convert("RGB")) for f in frames])
+    return pixels if int(ds.get("NumberOfFrames", 1)) > 1 else pixels[0]
+
+
 def check_orthanc_copy(orthanc, work, stored, accept, label):
     """Every instance of `stored` is in Orthanc, in the syntax `accept` asks for, with the stored pixels."""
     import numpy as np
@@ -132,7 +148,10 @@ def check_orthanc_copy(orthanc, work, stored, accept, label):
             if theirs.PixelData != ours.PixelData:
                 lib.fail(f"{label}: instance {sop} arrived in its stored syntax with other Pixel Data")
         else:
-            mine = vlib.read_decodable(path, work).pixel_array
+            mine = stored_pixels(path, work)
+            if int(ours.SamplesPerPixel) == 3 and theirs.PhotometricInterpretation != "RGB":
+                lib.fail(f"{label}: instance {sop} transcoded to {got_ts} is {theirs.PhotometricInterpretation}, "
+                         "not the RGB its decoder gives")
             if not np.array_equal(np.asarray(theirs.pixel_array), np.asarray(mine)):
                 diff = np.abs(theirs.pixel_array.astype(int) - mine.astype(int)).max()
                 lib.fail(f"{label}: instance {sop} transcoded {stored_ts} -> {got_ts}: its pixels differ from "

@@ -5,11 +5,15 @@
 
 #include <cerrno>
 #include <memory>
+#include <span>
+#include <string_view>
 
-#include "pipeline/base/error.hpp"
+#include "dicom/core/transfer_syntax.hpp"
+#include "dicom/read/instance_transcoder.hpp"
 #include "pipeline/base/scoped_fd.hpp"
 #include "pipeline/base/storage_files.hpp"
 #include "service/dicomweb/detail/instance_negotiation.hpp"
+#include "service/dicomweb/detail/pushed_pieces.hpp"
 #include "service/dicomweb/detail/web_common.hpp"
 #include "service/dicomweb/multipart.hpp"
 
@@ -39,17 +43,27 @@ Pieces file_pieces(const std::string& path) {
     };
 }
 
-Pieces instance_parts(std::vector<InstancePart> parts, TranscodedPieces transcoded) {
+bool can_transcode(const std::string& stored_ts, const std::string& wanted_ts) {
+    return is_transcode_target(wanted_ts) && transfer_syntax_kind(stored_ts) != PixelEncoding::Unsupported;
+}
+
+Pieces transcoded_pieces(const std::string& path, const std::string& ts) {
+    return pushed_pieces([path, ts](const PushSink& sink) {
+        transcode_instance(path, ts, [&sink](std::span<const std::uint8_t> bytes) {
+            sink(std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+        });
+    });
+}
+
+Pieces instance_parts(std::vector<InstancePart> parts) {
     struct State {
         std::vector<InstancePart> parts;
-        TranscodedPieces transcoded;
         std::size_t next = 0;  // the part to open next
         Pieces body;           // of the part being sent
         bool closed = false;
     };
     auto s = std::make_shared<State>();
     s->parts = std::move(parts);
-    s->transcoded = std::move(transcoded);
     return [s]() -> std::string {
         std::string out;
         for (;;) {
@@ -66,9 +80,7 @@ Pieces instance_parts(std::vector<InstancePart> parts, TranscodedPieces transcod
                 const InstancePart& p = s->parts[s->next++];
                 append_part_head(out, kBoundary, std::string(kDicomMediaType) + "; transfer-syntax=" + p.send_ts,
                                  p.location);
-                if (p.send_ts == p.stored_ts) s->body = file_pieces(p.path);
-                else if (s->transcoded) s->body = s->transcoded(p.path, p.send_ts);
-                else throw Error(ErrorCode::Internal, "no transcoder for " + p.path + " to " + p.send_ts);
+                s->body = p.send_ts == p.stored_ts ? file_pieces(p.path) : transcoded_pieces(p.path, p.send_ts);
                 continue;
             }
             if (!s->closed) {

@@ -64,23 +64,27 @@ HttpResponse WadoRoutes::instances(const HttpRequest& request) {
     const std::vector<StoredInstance> found = instances_named(catalog_, request);
     const std::string accept = header(request, "accept");
     const Base base = base_of(request, prefix_);
-    const CanTranscode can_transcode = nullptr;
     std::vector<InstancePart> parts;
     parts.reserve(found.size());
     for (const StoredInstance& i : found) {
         const InstanceMeta& m = i.meta;
         const auto ts = choose_instance_syntax(accept, m.transfer_syntax_uid, can_transcode);
-        if (!ts)
+        if (!ts) {
+            std::string sendable = "transfer-syntax=* or " + m.transfer_syntax_uid;
+            for (const char* other : {kExplicitLittle, kImplicitLittle})
+                if (other != m.transfer_syntax_uid && can_transcode(m.transfer_syntax_uid, other))
+                    sendable += std::string(", ") + other;
             return refused(HttpRefusal::NotAcceptable,
                            "instance " + m.sop_instance_uid + " is stored as " + m.transfer_syntax_uid +
-                               "; accept multipart/related; type=\"application/dicom\" with transfer-syntax=* or " +
-                               m.transfer_syntax_uid + " (no transfer-syntax asks for " + kExplicitLittle + ")");
+                               "; accept multipart/related; type=\"application/dicom\" with " + sendable +
+                               " (none named is " + kExplicitLittle + ")");
+        }
         parts.push_back({i.path, m.transfer_syntax_uid, *ts,
                          base.instance(m.study_instance_uid, m.series_instance_uid, m.sop_instance_uid)});
     }
     HttpResponse r;
     r.content_type = std::string("multipart/related; type=\"") + kDicomMediaType + "\"; boundary=" + kBoundary;
-    r.stream = instance_parts(std::move(parts), nullptr);
+    r.stream = instance_parts(std::move(parts));
     r.headers["Vary"] = "Accept";
     return r;
 }

@@ -15,6 +15,7 @@ namespace scalestain::dicomweb {
 
 inline constexpr const char* kDicomJson = "application/dicom+json";
 inline constexpr const char* kExplicitLittle = "1.2.840.10008.1.2.1";
+inline constexpr const char* kImplicitLittle = "1.2.840.10008.1.2";
 inline constexpr const char* kImmutable = "public, max-age=31536000, immutable";
 inline constexpr const char* kBoundary = "scalestain-dicomweb-6b1f0e2a";
 

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "dicom/read/instance_frames.hpp"
 #include "dicomweb_test_support.hpp"
 #include "json_test_support.hpp"
 #include "service/dicomweb/detail/instance_parts.hpp"
@@ -70,6 +71,41 @@ TEST(InstanceRetrieve, TheStoredSyntaxNamedOrTheDefaultOfAnUncompressedFileSends
     }
 }
 
+// The part written to a file, read back as an instance: its syntax and every frame decoded.
+void expect_transcoded_part(test::DicomWebFiles& web, const MultipartPart& part, const InstanceMeta& m,
+                            const std::string& ts, const std::string& file) {
+    EXPECT_EQ(part.headers.at("content-type"), "application/dicom; transfer-syntax=" + ts);
+    EXPECT_EQ(part.headers.at("content-location"), web.instance_path(m));
+    {
+        std::ofstream out(file, std::ios::binary);
+        out << part.body;
+    }
+    InstanceFrames sent(file);
+    InstanceFrames stored(web.file_of(m));
+    EXPECT_EQ(sent.transfer_syntax_uid(), ts);
+    EXPECT_FALSE(sent.encapsulated());
+    ASSERT_EQ(sent.number_of_frames(), stored.number_of_frames());
+    for (int n = 1; n <= stored.number_of_frames(); ++n)
+        EXPECT_TRUE(sent.decoded_frame(n) == stored.decoded_frame(n)) << "frame " << n;
+}
+
+TEST(InstanceRetrieve, AnotherSyntaxIsTranscodedAndNoneNamedIsExplicitVrLittleEndian) {
+    test::DicomWebFiles web;
+    test::TempDir dir;
+    const InstanceMeta& jpeg = web.metas[1];
+    // PS3.18's default for application/dicom: what Orthanc gets when it names no syntax.
+    for (const std::string& accept : {std::string("multipart/related; type=\"application/dicom\""), std::string()}) {
+        const HttpResponse r = web.get(series_path(jpeg), {{"accept", accept}});
+        ASSERT_EQ(r.status, 200) << r.body;
+        expect_transcoded_part(web, parts_of(r).at(0), jpeg, "1.2.840.10008.1.2.1", dir.path() + "/explicit.dcm");
+    }
+    const HttpResponse implicit =
+        web.get(web.instance_path(jpeg),
+                {{"accept", "multipart/related; type=\"application/dicom\"; transfer-syntax=1.2.840.10008.1.2"}});
+    ASSERT_EQ(implicit.status, 200) << implicit.body;
+    expect_transcoded_part(web, parts_of(implicit).at(0), jpeg, "1.2.840.10008.1.2", dir.path() + "/implicit.dcm");
+}
+
 TEST(InstanceRetrieve, UnknownUidsAre404AndAnAcceptNotSatisfied406) {
     test::DicomWebFiles web;
     const InstanceMeta& m = web.metas[1];
@@ -87,7 +123,10 @@ TEST(InstanceRetrieve, UnknownUidsAre404AndAnAcceptNotSatisfied406) {
         EXPECT_EQ(r.status, 406) << accept;
         EXPECT_FALSE(r.stream);
         EXPECT_NE(r.body.find("\"not_acceptable\""), std::string::npos) << r.body;
-        EXPECT_NE(r.body.find("transfer-syntax=*"), std::string::npos) << r.body;  // says what would do
+        // Says what would do: the stored syntax, or a transcoded one.
+        EXPECT_NE(r.body.find("transfer-syntax=* or " + m.transfer_syntax_uid + ", 1.2.840.10008.1.2.1"),
+                  std::string::npos)
+            << r.body;
     }
 }
 
