@@ -227,9 +227,6 @@ def body(args, procs):
         lib.fail(f"the study {study_uid} holds series {sorted(series)}; the job derived {job['derived']}")
     print(f"the daemon's study: {len(stored)} instances in {len(series)} series (source {source_uid})")
 
-    of_source = {sop: path for sop, (s, path) in indexed.items() if s == source_uid}
-    check_curl_series(daemon, source_uid, study_uid, of_source)
-
     proxy = RecordingProxy(("127.0.0.1", daemon.http_port))
     orthanc = vlib.PluginOrthanc(procs, work, plugins)
     # The servers of Orthanc's DICOMweb client are set at run time (PUT /dicom-web/servers/NAME).
@@ -246,6 +243,9 @@ def body(args, procs):
         orthanc.request("DELETE", f"/studies/{sid}")
     lib.check(not orthanc.request("GET", "/instances"), "Orthanc still holds instances after deleting the study")
     pull(orthanc, proxy, "plain", study_uid, stored, work, "orthanc-no-syntax")
+
+    of_source = {sop: path for sop, (s, path) in indexed.items() if s == source_uid}
+    check_curl_series(daemon, source_uid, study_uid, of_source)
     if daemon.stop() != 0:
         lib.fail("scalestaind did not exit 0 after SIGTERM")
 
