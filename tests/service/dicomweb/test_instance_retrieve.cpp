@@ -10,6 +10,7 @@
 #include "dicomweb_test_support.hpp"
 #include "json_test_support.hpp"
 #include "service/dicomweb/detail/instance_parts.hpp"
+#include "service/dicomweb/detail/pushed_pieces.hpp"
 #include "service/dicomweb/multipart.hpp"
 
 namespace scalestain {
@@ -148,6 +149,19 @@ TEST(InstanceRetrieve, InstancesAreStreamedInPiecesOfBoundedSize) {
     EXPECT_GE(pieces, 3u);
     r.body = body;
     expect_stored_part(web, parts_of(r).at(0), raw);
+
+    // Transcoded (w2d_jpeg to Explicit VR Little Endian, 2.4 MB decoded): the transcoder at most
+    // kPushedAhead ahead, so a piece holds that and one frame (256x256 RGB) at most.
+    HttpResponse transcoded = web.dispatch(series_path(web.metas[1]), {});
+    ASSERT_EQ(transcoded.status, 200);
+    std::size_t total = 0;
+    pieces = 0;
+    for (std::string piece = transcoded.stream(); !piece.empty(); piece = transcoded.stream(), ++pieces) {
+        EXPECT_LE(piece.size(), dicomweb::kPushedAhead + 256 * 256 * 3 + 1024);
+        total += piece.size();
+    }
+    EXPECT_GT(total, 12u * 256 * 256 * 3);
+    EXPECT_GE(pieces, 3u);
 }
 
 TEST(InstanceRetrieve, ARetrieveHoldsAClientSlotUntilItIsReadOut) {
@@ -163,6 +177,14 @@ TEST(InstanceRetrieve, ARetrieveHoldsAClientSlotUntilItIsReadOut) {
     EXPECT_EQ(web.get(study, {{"accept", kAny}}, "10.0.0.2").status, 200);
     EXPECT_FALSE(whole_body(first).empty());
     EXPECT_EQ(web.get(study, {{"accept", kAny}}, "10.0.0.1").status, 200);
+    // A transcoded answer dropped half read (the client went away) stops its transcoder and frees the slot.
+    const std::string jpeg = study_path(web.metas[1]);
+    HttpResponse dropped = web.dispatch(jpeg, {}, "10.0.0.1");
+    ASSERT_EQ(dropped.status, 200);
+    EXPECT_FALSE(dropped.stream().empty());
+    EXPECT_EQ(web.dispatch(jpeg, {}, "10.0.0.1").status, 503);
+    dropped = HttpResponse{};
+    EXPECT_EQ(web.get(jpeg, {}, "10.0.0.1").status, 200);
 }
 
 TEST(InstanceRetrieve, PreflightsOfTheResourcesAllowGet) {
