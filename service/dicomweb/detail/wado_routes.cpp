@@ -62,6 +62,8 @@ WadoRoutes::WadoRoutes(InstanceCatalog& catalog, FramesCache& frames, std::strin
 
 HttpResponse WadoRoutes::instances(const HttpRequest& request) {
     const std::vector<StoredInstance> found = instances_named(catalog_, request);
+    // A multipart body needs a part: a study or series whose instances are all gone is not there.
+    if (found.empty()) throw Error(ErrorCode::NotFound, "no instances in " + request.path);
     const std::string accept = header(request, "accept");
     const Base base = base_of(request, prefix_);
     std::vector<InstancePart> parts;
