@@ -16,6 +16,10 @@ Checked:
 - A curl-style GET of a series with transfer-syntax=*: chunked, multipart/related; type="application/dicom",
   one part per instance whose bytes are the stored file's; an unknown study is 404, a syntax no instance
   can be sent in 406.
+- Bounded memory: a second daemon holds a larger JPEG slide (8000x6000, not converted); its study retrieved
+  transcoded (no syntax named: about 190 MiB of Explicit VR Little Endian, read here in pieces) and as stored
+  raises the daemon's peak resident memory (VmHWM) by less than 32 MiB, below a quarter of the transcoded
+  body, so an answer held in memory cannot pass.
 
 Run: /usr/bin/python3 tests/integration/test_dicomweb_retrieve.py --cli BUILD/service/scalestain --work DIR
 """
@@ -209,6 +213,53 @@ def check_curl_series(daemon, series_uid, study_uid, stored_of_series):
     lib.check(status == 406, f"GET {path} in a syntax no instance can be sent in answered {status}, not 406")
 
 
+def vm_hwm(pid):
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    lib.fail(f"no VmHWM in /proc/{pid}/status")
+
+
+def check_bounded_memory(args, procs, work):
+    mib = 1 << 20
+    slide = lib.synth(args.cli, os.path.join(work, "big-slide"), 8000, 6000, "--seed", "3")
+    study_uid = str(lib.read(slide[0], pixels=False).StudyInstanceUID)
+    daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "big-storage")),
+                        settings=["jobs.stable_seconds=86400"])
+    lib.storescu(daemon.dicom_port, slide)
+    before = vm_hwm(daemon.proc.pid)
+    sizes = {}
+    for accept in ('multipart/related; type="application/dicom"', ANY):
+        conn = http.client.HTTPConnection("127.0.0.1", daemon.http_port, timeout=120)
+        conn.request("GET", f"/dicom-web/studies/{study_uid}", headers={"Accept": accept})
+        r = conn.getresponse()
+        if r.status != 200:
+            lib.fail(f"GET of the large study with {accept} answered {r.status}: {r.read()[:300]!r}")
+        total, tail = 0, b""
+        while True:
+            piece = r.read(mib)
+            if not piece:
+                break
+            total += len(piece)
+            tail = (tail + piece)[-200:]
+        conn.close()
+        if b"--\r\n" not in tail:
+            lib.fail(f"the answer to {accept} is not closed by its boundary: {tail!r}")
+        sizes[accept] = total
+    after = vm_hwm(daemon.proc.pid)
+    transcoded = sizes['multipart/related; type="application/dicom"']
+    rise, bound = after - before, 32 * mib
+    print(f"large study: {transcoded / mib:.0f} MiB transcoded, {sizes[ANY] / mib:.0f} MiB as stored; VmHWM "
+          f"{before / mib:.0f} -> {after / mib:.0f} MiB (rise {rise / mib:.1f} MiB, bound {bound / mib:.0f} MiB)")
+    if bound >= transcoded / 4:
+        lib.fail("the memory bound is not below a quarter of the transcoded study: the test would not show streaming")
+    if rise > bound:
+        lib.fail(f"peak memory rose by {rise} bytes over retrieves of {transcoded} and {sizes[ANY]} bytes")
+    if daemon.stop() != 0:
+        lib.fail("the second scalestaind did not exit 0 after SIGTERM")
+
+
 def body(args, procs):
     plugins = vlib.require_orthanc("dicomweb")
     lib.require_tools("storescu")
@@ -248,6 +299,8 @@ def body(args, procs):
     check_curl_series(daemon, source_uid, study_uid, of_source)
     if daemon.stop() != 0:
         lib.fail("scalestaind did not exit 0 after SIGTERM")
+
+    check_bounded_memory(args, procs, work)
 
 
 if __name__ == "__main__":
