@@ -19,7 +19,8 @@ Checked:
 - Bounded memory: a second daemon holds a larger JPEG slide (8000x6000, not converted); its study retrieved
   transcoded (no syntax named: about 190 MiB of Explicit VR Little Endian, read here in pieces) and as stored
   raises the daemon's peak resident memory (VmHWM) by less than 32 MiB, below a quarter of the transcoded
-  body, so an answer held in memory cannot pass.
+  body, so an answer held in memory cannot pass; the client pauses after its first MiB, so that a
+  transcoder running unboundedly ahead of it cannot pass either.
 
 Run: /usr/bin/python3 tests/integration/test_dicomweb_retrieve.py --cli BUILD/service/scalestain --work DIR
 """
@@ -29,6 +30,7 @@ import json
 import os
 import sys
 import threading
+import time
 import urllib.error
 import urllib.request
 
@@ -241,6 +243,11 @@ def check_bounded_memory(args, procs, work):
             piece = r.read(mib)
             if not piece:
                 break
+            if total == 0:
+                # A client that stops reading: the daemon must not make the answer ahead of it (the socket
+                # buffers fill, then the transcoder waits). Without a bound, the 144 MiB level would be made
+                # in memory while this client sleeps; with one, the sleep changes nothing.
+                time.sleep(3)
             total += len(piece)
             tail = (tail + piece)[-200:]
         conn.close()
