@@ -396,6 +396,15 @@ def metric_sum(metrics, name):
     return sum(v for k, v in metrics.items() if k == name or k.startswith(name + "{"))
 
 
+def vm_hwm(pid):
+    """The peak resident memory (VmHWM) of process `pid`, in bytes."""
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) * 1024
+    fail(f"no VmHWM in /proc/{pid}/status")
+
+
 # --- DICOM files ---------------------------------------------------------------------------------------------
 
 def read(path, pixels=True):

@@ -215,14 +215,6 @@ def check_curl_series(daemon, series_uid, study_uid, stored_of_series):
     lib.check(status == 406, f"GET {path} in a syntax no instance can be sent in answered {status}, not 406")
 
 
-def vm_hwm(pid):
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    lib.fail(f"no VmHWM in /proc/{pid}/status")
-
-
 def check_bounded_memory(args, procs, work):
     mib = 1 << 20
     slide = lib.synth(args.cli, os.path.join(work, "big-slide"), 8000, 6000, "--seed", "3")
@@ -230,7 +222,7 @@ def check_bounded_memory(args, procs, work):
     daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "big-storage")),
                         settings=["jobs.stable_seconds=86400"])
     lib.storescu(daemon.dicom_port, slide)
-    before = vm_hwm(daemon.proc.pid)
+    before = lib.vm_hwm(daemon.proc.pid)
     sizes = {}
     for accept in ('multipart/related; type="application/dicom"', ANY):
         conn = http.client.HTTPConnection("127.0.0.1", daemon.http_port, timeout=120)
@@ -254,7 +246,7 @@ def check_bounded_memory(args, procs, work):
         if b"--\r\n" not in tail:
             lib.fail(f"the answer to {accept} is not closed by its boundary: {tail!r}")
         sizes[accept] = total
-    after = vm_hwm(daemon.proc.pid)
+    after = lib.vm_hwm(daemon.proc.pid)
     transcoded = sizes['multipart/related; type="application/dicom"']
     rise, bound = after - before, 32 * mib
     print(f"large study: {transcoded / mib:.0f} MiB transcoded, {sizes[ANY] / mib:.0f} MiB as stored; VmHWM "

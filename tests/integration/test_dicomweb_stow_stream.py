@@ -25,14 +25,6 @@ BOUNDARY = "stow-stream-boundary"
 MIB = 1 << 20
 
 
-def vm_hwm(pid):
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) * 1024
-    lib.fail(f"no VmHWM in /proc/{pid}/status")
-
-
 def body_pieces(files):
     """The multipart body as (bytes | path) pieces, and its length."""
     pieces, length = [], 0
@@ -109,7 +101,7 @@ def body(args, procs):
     print(f"disconnect mid-body: {os.path.basename(spooled[0])} removed, nothing stored")
 
     # The whole body.
-    before = vm_hwm(daemon.proc.pid)
+    before = lib.vm_hwm(daemon.proc.pid)
     conn = http.client.HTTPConnection("127.0.0.1", daemon.http_port, timeout=600)
     conn.putrequest("POST", "/dicom-web/studies", skip_host=True, skip_accept_encoding=True)
     for line in request_head(length).decode().split("\r\n")[1:]:
@@ -127,7 +119,7 @@ def body(args, procs):
     referenced = json.loads(answer).get("00081199", {}).get("Value", [])
     if {r["00081155"]["Value"][0] for r in referenced} != set(sops):
         lib.fail(f"the answer does not reference exactly the instances sent: {answer[:800]!r}")
-    after = vm_hwm(daemon.proc.pid)
+    after = lib.vm_hwm(daemon.proc.pid)
 
     stored = {str(lib.read(f, pixels=False).SOPInstanceUID): f for f in stored_files(daemon)}
     for sop, digest in sops.items():
