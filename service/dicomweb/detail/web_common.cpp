@@ -1,6 +1,7 @@
 #include "service/dicomweb/detail/web_common.hpp"
 
 #include "pipeline/base/error.hpp"
+#include "service/common/json_text.hpp"
 
 namespace scalestain::dicomweb {
 
@@ -18,10 +19,10 @@ HttpResponse refused(HttpRefusal refusal, const std::string& message) {
                  refusal == HttpRefusal::NotAcceptable ? "not_acceptable" : "unsupported_media_type", message);
 }
 
-HttpResponse dicom_json(std::string body) {
+HttpResponse dicom_json(const nlohmann::ordered_json& body) {
     HttpResponse r;
     r.content_type = kDicomJson;
-    r.body = std::move(body);
+    r.body = json_text(body);
     return r;
 }
 
