@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "service/common/error_status.hpp"
 #include "service/http/http_server.hpp"
 #include "service/store/instance_catalog.hpp"
 
@@ -16,6 +17,7 @@ namespace scalestain::dicomweb {
 
 inline constexpr const char* kDicomJson = "application/dicom+json";
 inline constexpr const char* kExplicitLittle = "1.2.840.10008.1.2.1";
+inline constexpr const char* kImplicitLittle = "1.2.840.10008.1.2";
 inline constexpr const char* kImmutable = "public, max-age=31536000, immutable";
 inline constexpr const char* kBoundary = "scalestain-dicomweb-6b1f0e2a";
 
@@ -45,6 +47,8 @@ Base base_of(const HttpRequest& request, const std::string& prefix);
 
 // The JSON error body of the HTTP server with `status`.
 HttpResponse error(int status, std::string_view code, const std::string& message);
+// The error answer of a refusal (406, 415), with its status from service/common/error_status.hpp.
+HttpResponse refused(HttpRefusal refusal, const std::string& message);
 // A DICOM JSON answer (application/dicom+json) of `body`, spelled by json_text.
 HttpResponse dicom_json(const nlohmann::ordered_json& body);
 // True when the request's If-None-Match names `etag`.
