@@ -3,7 +3,8 @@
 #             series (and the blended preview) out
 #   synth/    synthetic IHC slides with their ground truth, written as a scanner would (`scalestain synth`,
 #             tests and benchmarks; the daemon does not link it)
-#   common/   errors to statuses, logging, metrics, JSON text, SQLite and the index database
+#   common/   errors to statuses, logging, metrics, JSON text, the database interface (SQLite, PostgreSQL) and
+#             the index schema
 #   store/    the durable instance store, its layout on disk, recovery and the catalog of what it holds
 #   jobs/     intake (store, then schedule), the job queue, the scheduler, processing rules, the workers
 #   forward/  the outbox and the forwarder that sends derived series to the destinations

@@ -50,8 +50,8 @@ std::chrono::seconds retry_delay(const OutboxPolicy& policy, int failures) noexc
     return std::min(delay, policy.retry_max);
 }
 
-Outbox::Outbox(const std::string& storage_root, const OutboxPolicy& policy)
-    : root_(storage_root), policy_(checked(policy)), db_(open_index(index_path_for(storage_root))) {}
+Outbox::Outbox(const IndexLocation& index, const OutboxPolicy& policy)
+    : root_(index.storage_root), policy_(checked(policy)), db_(connect_index(index)) {}
 
 OutboxEntry Outbox::load(std::int64_t id) {
     Statement row = db_.prepare(
@@ -78,14 +78,12 @@ std::int64_t Outbox::enqueue(const std::string& sop_instance_uid, const std::str
         db_.prepare("SELECT id FROM outbox WHERE sop_instance_uid = ? AND destination = ? AND state = 'pending'");
     pending.bind(1, sop_instance_uid).bind(2, destination);
     if (pending.step()) return pending.column_int64(0);
-    db_.prepare(
-           "INSERT INTO outbox (sop_instance_uid, destination, state, next_attempt_at, created_at)"
-           " VALUES (?1, ?2, 'pending', ?3, ?3)")
-        .bind(1, sop_instance_uid)
-        .bind(2, destination)
-        .bind(3, to_index_time(now))
-        .run();
-    const std::int64_t id = db_.last_insert_rowid();
+    Statement insert = db_.prepare(
+        "INSERT INTO outbox (sop_instance_uid, destination, state, next_attempt_at, created_at)"
+        " VALUES (?1, ?2, 'pending', ?3, ?3) RETURNING id");
+    insert.bind(1, sop_instance_uid).bind(2, destination).bind(3, to_index_time(now)).step();
+    const std::int64_t id = insert.column_int64(0);
+    insert.reset();  // finishes the statement
     tx.commit();
     return id;
 }

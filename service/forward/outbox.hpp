@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "service/common/index_time.hpp"
-#include "service/common/sqlite.hpp"
+#include "service/common/index_db.hpp"
 
 namespace scalestain {
 
@@ -59,10 +59,10 @@ std::chrono::seconds retry_delay(const OutboxPolicy& policy, int failures) noexc
 
 class Outbox {
 public:
-    // Opens the index of the store at `storage_root` (creating and migrating it if needed). Throws
+    // Opens the index of the store at `index` (creating and migrating it if needed). Throws
     // Error(InvalidArgument) for a policy with retry_initial < 1 s, retry_max < retry_initial, a negative
-    // max_attempts or a lease < 1 s, and what open_index() throws.
-    Outbox(const std::string& storage_root, const OutboxPolicy& policy);
+    // max_attempts or a lease < 1 s, and what connect_index() throws.
+    Outbox(const IndexLocation& index, const OutboxPolicy& policy);
 
     // Every method is thread-safe (calls serialise on an internal mutex) and throws Error(Io) when the
     // index fails, Error(ResourceExhausted) when the disk is full; methods taking an id throw

@@ -45,10 +45,8 @@ JobState job_state_from(std::string_view text) {
     throw Error(ErrorCode::InvalidArgument, "unknown job state \"" + std::string(text) + "\"");
 }
 
-JobQueue::JobQueue(const std::string& storage_root, int max_attempts, int max_interruptions)
-    : max_attempts_(max_attempts),
-      max_interruptions_(max_interruptions),
-      db_(open_index(index_path_for(storage_root))) {
+JobQueue::JobQueue(const IndexLocation& index, int max_attempts, int max_interruptions)
+    : max_attempts_(max_attempts), max_interruptions_(max_interruptions), db_(connect_index(index)) {
     if (max_attempts < 1) {
         throw Error(ErrorCode::InvalidArgument,
                     "jobs.max_attempts must be at least 1, not " + std::to_string(max_attempts));
@@ -111,7 +109,7 @@ Job JobQueue::load(std::int64_t id) {
     }
     job.study_instance_uid = row.column_text(18);
     Statement derived =
-        db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY rowid");
+        db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY position");
     derived.bind(1, id);
     while (derived.step()) job.derived_series.push_back(derived.column_text(0));
     return job;
@@ -135,12 +133,13 @@ std::int64_t JobQueue::enqueue_or_requeue(const std::string& series_instance_uid
     } else {
         Statement insert = db_.prepare(
             "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule, od_background, od_full,"
-            " gate, gate_size, gate_floor) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+            " gate, gate_size, gate_floor) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id");
         insert.bind(1, series_instance_uid).bind(2, now()).bind(3, plan.stain).bind(4, plan.channel).bind(5, plan.rule);
         bind_range(insert, 6, plan.range);
         bind_gate(insert, 8, plan.gate);
-        insert.run();
-        id = db_.last_insert_rowid();
+        insert.step();
+        id = insert.column_int64(0);
+        insert.reset();  // finishes the statement
     }
     tx.commit();
     return id;
@@ -188,11 +187,12 @@ void JobQueue::complete(std::int64_t id, const std::vector<std::string>& derived
         .bind(1, now())
         .bind(2, id)
         .run();
-    Statement insert =
-        db_.prepare("INSERT OR IGNORE INTO job_derived_series (job_id, series_instance_uid) VALUES (?, ?)");
-    for (const std::string& uid : derived_series) {
+    Statement insert = db_.prepare(
+        "INSERT INTO job_derived_series (job_id, series_instance_uid, position) VALUES (?, ?, ?) ON CONFLICT DO"
+        " NOTHING");
+    for (std::size_t i = 0; i < derived_series.size(); ++i) {
         insert.reset();
-        insert.bind(1, id).bind(2, uid).run();
+        insert.bind(1, id).bind(2, derived_series[i]).bind(3, std::int64_t(i)).run();
     }
     tx.commit();
 }
@@ -241,7 +241,9 @@ JobState JobQueue::defer(std::int64_t id, WallTime until, const std::string& rea
     Transaction tx(db_);
     const Job job = load(id);
     require_state(id, job.state, {JobState::Running}, "defer");
-    db_.prepare("UPDATE jobs SET attempts = max(attempts - 1, 0), progress = 0, not_before = ? WHERE id = ?")
+    db_.prepare(
+           "UPDATE jobs SET attempts = CASE WHEN attempts > 0 THEN attempts - 1 ELSE 0 END, progress = 0,"
+           " not_before = ? WHERE id = ?")
         .bind(1, to_index_time(until))
         .bind(2, id)
         .run();
@@ -286,7 +288,9 @@ std::size_t JobQueue::recover_at_startup() {
         // The daemon ended under the job: not the job's failure, so its attempt is given back; but a slide
         // that crashes the process would come here every time, hence the bound on interruptions.
         const int interruptions = job.second + 1;
-        db_.prepare("UPDATE jobs SET attempts = max(attempts - 1, 0), interruptions = ?, progress = 0 WHERE id = ?")
+        db_.prepare(
+               "UPDATE jobs SET attempts = CASE WHEN attempts > 0 THEN attempts - 1 ELSE 0 END, interruptions = ?,"
+               " progress = 0 WHERE id = ?")
             .bind(1, interruptions)
             .bind(2, id)
             .run();
@@ -369,7 +373,9 @@ void JobQueue::record_activity_locked(const std::string& series_instance_uid, Wa
     db_.prepare(
            "INSERT INTO series_activity (series_instance_uid, last_instance_at, generation) VALUES (?1, ?2, 1)"
            " ON CONFLICT (series_instance_uid) DO UPDATE SET"
-           " last_instance_at = max(last_instance_at, excluded.last_instance_at), generation = generation + 1")
+           " last_instance_at = CASE WHEN excluded.last_instance_at > series_activity.last_instance_at"
+           " THEN excluded.last_instance_at ELSE series_activity.last_instance_at END,"
+           " generation = series_activity.generation + 1")
         .bind(1, series_instance_uid)
         .bind(2, to_index_time(when))
         .run();

@@ -29,7 +29,7 @@
 #include "pipeline/deconvolver.hpp"
 #include "pipeline/importance_gate.hpp"
 #include "service/common/index_time.hpp"
-#include "service/common/sqlite.hpp"
+#include "service/common/index_db.hpp"
 
 namespace scalestain {
 
@@ -72,15 +72,15 @@ struct JobFilter {
 
 class JobQueue {
 public:
-    // Opens the index of the store at `storage_root` (creating and migrating it if needed). A job is
-    // failed for good after `max_attempts` failed runs (>= 1) or `max_interruptions` runs cut short by
-    // crashes (>= 1). Throws Error(InvalidArgument) for a bound < 1, and what open_index() throws.
-    JobQueue(const std::string& storage_root, int max_attempts, int max_interruptions = kDefaultMaxInterruptions);
+    // Opens the index of the store at `index` (creating and migrating it if needed). A job is failed for
+    // good after `max_attempts` failed runs (>= 1) or `max_interruptions` runs cut short by crashes (>= 1).
+    // Throws Error(InvalidArgument) for a bound < 1, and what connect_index() throws.
+    JobQueue(const IndexLocation& index, int max_attempts, int max_interruptions = kDefaultMaxInterruptions);
 
     static constexpr int kDefaultMaxInterruptions = 5;
 
     // Every method is thread-safe (calls serialise on an internal mutex; other connections to the same
-    // index are kept consistent by IMMEDIATE transactions) and throws Error(Io) when the index fails,
+    // index are kept consistent by write transactions, one at a time) and throws Error(Io) when the index fails,
     // Error(ResourceExhausted) when the disk is full.
 
     // Returns the id of the series' queued job, creating one when there is none (also when an earlier job

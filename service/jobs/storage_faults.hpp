@@ -1,5 +1,5 @@
 // Faults that are not a job's own: the storage refusing writes (read-only, not permitted: Unavailable), a
-// full disk or quota (ResourceExhausted), the index busy or failing under it (Unavailable, see sqlite.hpp).
+// full disk or quota (ResourceExhausted), the index busy or failing under it (Unavailable, see database.hpp).
 // A job that meets one is put back in the queue without spending an attempt, to be retried after an
 // exponential backoff (jobs.fault_retry_initial_seconds doubling up to jobs.fault_retry_max_seconds); the
 // daemon is not ready while the fault lasts (/readyz names it, scalestain_storage_fault is 1), and the first

@@ -17,8 +17,7 @@ std::optional<T> first(std::vector<T> rows) {
 
 }  // namespace
 
-InstanceCatalog::InstanceCatalog(const std::string& storage_root)
-    : root_(storage_root), db_(open_index(index_path_for(storage_root))) {}
+InstanceCatalog::InstanceCatalog(const IndexLocation& index) : root_(index.storage_root), db_(connect_index(index)) {}
 
 std::vector<StudyRecord> InstanceCatalog::query_studies(const char* where, const std::string* key) {
     std::lock_guard lock(mutex_);

@@ -1,6 +1,6 @@
 // Read-only queries over the store's index, for the converter (instances of a series), the query/retrieve
 // handlers (study, series and instance rows with their attributes; attribute matching is the caller's)
-// and the job API. Uses its own connection, so queries run beside stores (WAL).
+// and the job API. Uses its own connection, so queries run beside stores.
 #pragma once
 
 #include <mutex>
@@ -9,15 +9,15 @@
 #include <vector>
 
 #include "service/store/instance_records.hpp"
-#include "service/common/sqlite.hpp"
+#include "service/common/index_db.hpp"
 
 namespace scalestain {
 
 class InstanceCatalog {
 public:
-    // Opens the index of the store at `storage_root` (creating and migrating it if needed). Throws what
-    // open_index() throws.
-    explicit InstanceCatalog(const std::string& storage_root);
+    // Opens the index of the store at `index` (creating and migrating it if needed). Throws what
+    // connect_index() throws.
+    explicit InstanceCatalog(const IndexLocation& index);
 
     // Every method is thread-safe (calls serialise on an internal mutex) and throws Error(Io) when the
     // index cannot be read.

@@ -82,8 +82,8 @@ const char* to_string(StoreOutcome outcome) noexcept {
     return "stored";
 }
 
-InstanceStore::InstanceStore(std::string root, std::uint64_t min_free_bytes)
-    : root_(prepare_root(root)), min_free_bytes_(min_free_bytes), db_(open_index(index_path_for(root_))) {}
+InstanceStore::InstanceStore(const IndexLocation& index, std::uint64_t min_free_bytes)
+    : root_(prepare_root(index.storage_root)), min_free_bytes_(min_free_bytes), db_(connect_index(index)) {}
 
 std::string InstanceStore::new_temp_path() {
     static std::atomic<std::uint64_t> counter{0};
@@ -191,8 +191,8 @@ void InstanceStore::insert_instance(const std::string& relative_path, const Inst
 void InstanceStore::insert_instance_rows(const std::string& relative_path, const InstanceMeta& meta,
                                          const Provenance& provenance, const FileDigest& digest) {
     db_.prepare(
-           "INSERT OR IGNORE INTO studies (study_instance_uid, patient_id, patient_name, study_date, study_time,"
-           " study_description, accession_number) VALUES (?, ?, ?, ?, ?, ?, ?)")
+           "INSERT INTO studies (study_instance_uid, patient_id, patient_name, study_date, study_time,"
+           " study_description, accession_number) VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT DO NOTHING")
         .bind(1, meta.study_instance_uid)
         .bind(2, meta.patient_id)
         .bind(3, meta.patient_name)
@@ -202,8 +202,8 @@ void InstanceStore::insert_instance_rows(const std::string& relative_path, const
         .bind(7, meta.accession_number)
         .run();
     db_.prepare(
-           "INSERT OR IGNORE INTO series (series_instance_uid, study_instance_uid, modality, series_description,"
-           " series_number, origin, derived_from_series) VALUES (?, ?, ?, ?, ?, ?, ?)")
+           "INSERT INTO series (series_instance_uid, study_instance_uid, modality, series_description,"
+           " series_number, origin, derived_from_series) VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT DO NOTHING")
         .bind(1, meta.series_instance_uid)
         .bind(2, meta.study_instance_uid)
         .bind(3, meta.modality)

@@ -3,7 +3,7 @@
 //   instances/<study uid>/<series uid>/<sop uid>.dcm   the authoritative copy of each SOP Instance
 //   conflicts/<sop uid>.<sha256 prefix>.dcm            different objects sent later under a stored SOP UID
 //   tmp/                                               files being received (see new_temp_path)
-//   index.sqlite                                       the index
+//   index.sqlite                                       the index (unless database.url names another)
 // One InstanceStore per storage root and process: the daemon owns the root.
 #pragma once
 
@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "service/store/instance_records.hpp"
-#include "service/common/sqlite.hpp"
+#include "service/common/index_db.hpp"
 #include "pipeline/base/storage_files.hpp"
 
 namespace scalestain {
@@ -55,10 +55,10 @@ struct StorageUsage {
 
 class InstanceStore {
 public:
-    // Opens (creating and migrating as needed) the store at `root`. Stores are refused while the file
-    // system has fewer than `min_free_bytes` available. Throws Error(Io) when the root cannot be created,
-    // and what open_index() throws.
-    explicit InstanceStore(std::string root, std::uint64_t min_free_bytes = 0);
+    // Opens (creating and migrating as needed) the store at `index.storage_root`, its index where `index`
+    // says. Stores are refused while the file system has fewer than `min_free_bytes` available. Throws
+    // Error(Io) when the root cannot be created, and what connect_index() throws.
+    explicit InstanceStore(const IndexLocation& index, std::uint64_t min_free_bytes = 0);
 
     // A fresh unique path in <root>/tmp (the file is not created) for a receiver to write an incoming
     // instance to; only files there can be renamed into the store atomically. Thread-safe.

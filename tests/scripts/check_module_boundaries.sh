@@ -9,7 +9,7 @@
 #   - headers in a folder named detail/ are private to the module that holds that folder, and headers that
 #     include DCMTK are private to dicom/;
 #   - only dicom/ includes DCMTK; only pipeline/codecs/ includes the codec libraries; only service/common/ includes
-#     SQLite; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
+#     SQLite and libpq; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
 #     dicom/net/ and service/.
 # Usage: check_module_boundaries.sh REPOSITORY_ROOT
 set -u
@@ -64,7 +64,8 @@ while IFS= read -r file; do
       dcmtk/*) [[ $mod == dicom/* ]] || fail "$file:$lineno: DCMTK ($header) belongs in dicom/" ;;
       turbojpeg.h | jpeglib.h | openjpeg.h | png.h)
         [[ $mod == pipeline/codecs ]] || fail "$file:$lineno: codec library ($header) belongs in pipeline/codecs/" ;;
-      sqlite3.h) [[ $mod == service/common ]] || fail "$file:$lineno: SQLite belongs in service/common/" ;;
+      sqlite3.h | libpq-fe.h)
+        [[ $mod == service/common ]] || fail "$file:$lineno: the database libraries ($header) belong in service/common/" ;;
       boost/beast* | boost/asio*)
         [[ $mod == service/http || $mod == service/daemon ]] ||
           fail "$file:$lineno: Boost.Asio/Beast ($header) belongs in service/http/ (and the daemon's signals)" ;;

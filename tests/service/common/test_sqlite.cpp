@@ -1,4 +1,4 @@
-#include "service/common/sqlite.hpp"
+#include "service/common/database.hpp"
 
 #include <gtest/gtest.h>
 
@@ -19,7 +19,7 @@ std::int64_t scalar(Database& db, const char* sql) {
 
 TEST(Sqlite, OpensWithWalFullSyncAndForeignKeys) {
     TempDir dir;
-    Database db(dir / "a.sqlite");
+    Database db = Database::open_sqlite(dir / "a.sqlite");
     Statement mode = db.prepare("PRAGMA journal_mode");
     ASSERT_TRUE(mode.step());
     EXPECT_EQ(mode.column_text(0), "wal");
@@ -28,9 +28,9 @@ TEST(Sqlite, OpensWithWalFullSyncAndForeignKeys) {
     EXPECT_EQ(scalar(db, "PRAGMA busy_timeout"), 10000);
 }
 
-TEST(Sqlite, BindsByIndexAndNameAndReadsColumns) {
+TEST(Sqlite, BindsByIndexAndNumberAndReadsColumns) {
     TempDir dir;
-    Database db(dir / "a.sqlite");
+    Database db = Database::open_sqlite(dir / "a.sqlite");
     db.exec("CREATE TABLE t (i INTEGER, d REAL, s TEXT, n INTEGER)");
     db.prepare("INSERT INTO t VALUES (?, ?, ?, ?)")
         .bind(1, std::int64_t(1) << 40)
@@ -39,13 +39,11 @@ TEST(Sqlite, BindsByIndexAndNameAndReadsColumns) {
         .bind(4, std::optional<std::int64_t>())
         .run();
     EXPECT_EQ(db.changes(), 1);
-    EXPECT_EQ(db.last_insert_rowid(), 1);
-    db.prepare("INSERT INTO t VALUES (:i, :d, :s, :n)")
-        .bind(":i", 7)
-        .bind(":d", 1.5)
-        .bind(":s", "x")
-        .bind(":n", std::optional<std::int64_t>(9))
-        .run();
+    Statement returning = db.prepare("INSERT INTO t VALUES (?2, ?3, ?1, ?4) RETURNING rowid");
+    returning.bind(1, "x").bind(2, 7).bind(3, 1.5).bind(4, std::optional<std::int64_t>(9));
+    ASSERT_TRUE(returning.step());
+    EXPECT_EQ(returning.column_int64(0), 2);
+    returning.reset();
 
     Statement rows = db.prepare("SELECT i, d, s, n FROM t ORDER BY rowid");
     ASSERT_TRUE(rows.step());
@@ -68,7 +66,7 @@ TEST(Sqlite, BindsByIndexAndNameAndReadsColumns) {
 TEST(Sqlite, TransactionRollsBackUnlessCommitted) {
     TempDir dir;
     {
-        Database db(dir / "a.sqlite");
+        Database db = Database::open_sqlite(dir / "a.sqlite");
         db.exec("CREATE TABLE t (v INTEGER)");
         {
             Transaction tx(db);
@@ -86,14 +84,14 @@ TEST(Sqlite, TransactionRollsBackUnlessCommitted) {
             throw std::runtime_error("abandon");
         } catch (const std::runtime_error&) {}
     }
-    Database reopened(dir / "a.sqlite");
+    Database reopened = Database::open_sqlite(dir / "a.sqlite");
     EXPECT_EQ(scalar(reopened, "SELECT count(*) FROM t"), 1);
     EXPECT_EQ(scalar(reopened, "SELECT v FROM t"), 2);
 }
 
 TEST(Sqlite, ErrorsCarryTheSqlAndAFittingCode) {
     TempDir dir;
-    Database db(dir / "a.sqlite");
+    Database db = Database::open_sqlite(dir / "a.sqlite");
     {
         const test::ThrownError e = test::error_of([&] { db.prepare("SELEKT 1"); });
         EXPECT_EQ(e.code, ErrorCode::Io);
@@ -103,12 +101,12 @@ TEST(Sqlite, ErrorsCarryTheSqlAndAFittingCode) {
     db.exec("CREATE TABLE t (v INTEGER UNIQUE)");
     db.exec("INSERT INTO t VALUES (1)");
     EXPECT_EQ(code_of([&] { db.exec("INSERT INTO t VALUES (1)"); }), ErrorCode::Io);
-    EXPECT_EQ(code_of([&] { db.prepare("SELECT ?").bind(":missing", 1); }), ErrorCode::InvalidArgument);
+    EXPECT_EQ(code_of([&] { db.prepare("SELECT ?").bind(2, 1); }), ErrorCode::Io);
 }
 
 TEST(Sqlite, FullDatabaseIsResourceExhausted) {
     TempDir dir;
-    Database db(dir / "a.sqlite");
+    Database db = Database::open_sqlite(dir / "a.sqlite");
     db.exec("CREATE TABLE t (v BLOB)");
     db.exec("INSERT INTO t VALUES (1)");
     const std::int64_t pages = scalar(db, "PRAGMA page_count");
@@ -121,21 +119,22 @@ TEST(Sqlite, FullDatabaseIsResourceExhausted) {
 TEST(Sqlite, NotADatabaseIsCorruptData) {
     TempDir dir;
     test::write_bytes(dir / "junk.sqlite", std::string(8192, 'x'));
-    EXPECT_EQ(code_of([&] { Database db(dir / "junk.sqlite"); }), ErrorCode::CorruptData);
+    EXPECT_EQ(code_of([&] { Database db = Database::open_sqlite(dir / "junk.sqlite"); }), ErrorCode::CorruptData);
 }
 
 // Storage failing under the database is not the statement's fault: Unavailable, retried later by callers
 // that can wait (the job workers).
 TEST(Sqlite, DatabaseThatCannotBeOpenedIsUnavailable) {
     TempDir dir;
-    EXPECT_EQ(code_of([&] { Database db(dir / "no/such/folder/a.sqlite"); }), ErrorCode::Unavailable);
+    EXPECT_EQ(code_of([&] { Database db = Database::open_sqlite(dir / "no/such/folder/a.sqlite"); }),
+              ErrorCode::Unavailable);
 }
 
 TEST(Sqlite, ImmediateTransactionHoldsTheWriteLockAgainstAnotherConnection) {
     TempDir dir;
-    Database first(dir / "a.sqlite");
+    Database first = Database::open_sqlite(dir / "a.sqlite");
     first.exec("CREATE TABLE t (v INTEGER)");
-    Database second(dir / "a.sqlite", /*busy_timeout_ms=*/50);
+    Database second = Database::open_sqlite(dir / "a.sqlite", /*busy_timeout_ms=*/50);
     Transaction tx(first);
     EXPECT_EQ(code_of([&] { Transaction blocked(second); }), ErrorCode::Unavailable);
     // Readers are not blocked by the writer (WAL).

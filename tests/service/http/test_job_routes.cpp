@@ -22,7 +22,7 @@ HttpResponse get(const HttpRouter& router, const std::string& target) { return r
 // The rows the catalog writes for a received series: its study and the series in it.
 void index_series(const std::string& storage, const std::string& study, const std::string& series) {
     Database db = open_index(index_path_for(storage));
-    db.prepare("INSERT OR IGNORE INTO studies (study_instance_uid) VALUES (?)").bind(1, study).run();
+    db.prepare("INSERT INTO studies (study_instance_uid) VALUES (?) ON CONFLICT DO NOTHING").bind(1, study).run();
     db.prepare(
           "INSERT INTO series (series_instance_uid, study_instance_uid, modality, origin) VALUES (?, ?, 'SM', "
           "'received')")
