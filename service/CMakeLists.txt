@@ -19,11 +19,12 @@ find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(OpenSSL REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 
 scalestain_module(scalestain_convert service/convert PUBLIC scalestain_dicom)
 scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert)
 scalestain_module(scalestain_service_common service/common
-  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3)
+  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ)
 scalestain_module(scalestain_service_store service/store
   PUBLIC scalestain_service_common scalestain_dicom_core)
 scalestain_module(scalestain_service_forward service/forward

@@ -312,14 +312,11 @@ Job JobQueue::get(std::int64_t id) {
 std::vector<Job> JobQueue::list(const JobFilter& filter, std::size_t limit) {
     std::lock_guard lock(mutex_);
     Statement rows = db_.prepare(
-        "SELECT id FROM jobs WHERE (?1 IS NULL OR state = ?1) AND (?2 = '' OR series_instance_uid = ?2)"
+        "SELECT id FROM jobs WHERE (?1 = '' OR state = ?1) AND (?2 = '' OR series_instance_uid = ?2)"
         " ORDER BY id DESC LIMIT ?3");
-    if (filter.state) {
-        rows.bind(1, to_string(*filter.state));
-    } else {
-        rows.bind_null(1);
-    }
-    rows.bind(2, filter.series_instance_uid).bind(3, std::int64_t(std::min<std::size_t>(limit, INT64_MAX)));
+    rows.bind(1, filter.state ? to_string(*filter.state) : "")
+        .bind(2, filter.series_instance_uid)
+        .bind(3, std::int64_t(std::min<std::size_t>(limit, INT64_MAX)));
     std::vector<std::int64_t> ids;
     while (rows.step()) ids.push_back(rows.column_int64(0));
     std::vector<Job> jobs;

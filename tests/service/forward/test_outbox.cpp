@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "index_backends_support.hpp"
 #include "pipeline/base/error.hpp"
 #include "service/store/instance_store.hpp"
 #include "store_test_support.hpp"
@@ -10,7 +11,6 @@ namespace scalestain {
 namespace {
 
 using namespace std::chrono_literals;
-using test::TempDir;
 
 const WallTime t0 = from_index_time(1'700'000'000'000);
 
@@ -23,10 +23,10 @@ OutboxPolicy policy(int max_attempts = 0) {
     return p;
 }
 
-class OutboxTest : public ::testing::Test {
+class OutboxTest : public test::IndexBackendTest {
 protected:
     void SetUp() override {
-        store_ = std::make_unique<InstanceStore>(dir_.path());
+        store_ = std::make_unique<InstanceStore>(index());
         for (const char* sop : {"1.1", "1.2"}) {
             const InstanceMeta meta = test::make_meta("9", "9.1", sop);
             const std::string temp = store_->new_temp_path();
@@ -34,9 +34,9 @@ protected:
             store_->store(temp, meta);
         }
     }
-    TempDir dir_;
     std::unique_ptr<InstanceStore> store_;
 };
+SCALESTAIN_ON_BOTH_BACKENDS(OutboxTest);
 
 TEST(OutboxRetryDelay, DoublesFromInitialAndCapsAtMax) {
     const OutboxPolicy p = policy();
@@ -47,14 +47,14 @@ TEST(OutboxRetryDelay, DoublesFromInitialAndCapsAtMax) {
     EXPECT_EQ(retry_delay(p, 1000), 60s);
 }
 
-TEST_F(OutboxTest, RejectsABadPolicy) {
+TEST_P(OutboxTest, RejectsABadPolicy) {
     OutboxPolicy p = policy();
     p.retry_max = 5s;
-    EXPECT_THROW(Outbox(dir_.path(), p), Error);
+    EXPECT_THROW(Outbox(index(), p), Error);
 }
 
-TEST_F(OutboxTest, EnqueueIsIdempotentPerPendingPairAndNeedsAStoredInstance) {
-    Outbox outbox(dir_.path(), policy());
+TEST_P(OutboxTest, EnqueueIsIdempotentPerPendingPairAndNeedsAStoredInstance) {
+    Outbox outbox(index(), policy());
     const std::int64_t a = outbox.enqueue("1.1", "PACS", t0);
     EXPECT_EQ(outbox.enqueue("1.1", "PACS", t0 + 5s), a);
     const std::int64_t b = outbox.enqueue("1.1", "ARCHIVE", t0);
@@ -63,12 +63,12 @@ TEST_F(OutboxTest, EnqueueIsIdempotentPerPendingPairAndNeedsAStoredInstance) {
     EXPECT_EQ(test::code_of([&] { outbox.enqueue("7.7", "PACS", t0); }), ErrorCode::NotFound);
     const OutboxEntry entry = outbox.get(a);
     EXPECT_EQ(entry.state, OutboxState::Pending);
-    EXPECT_EQ(entry.path, dir_ / "instances/9/9.1/1.1.dcm");
+    EXPECT_EQ(entry.path, dir / "instances/9/9.1/1.1.dcm");
     EXPECT_EQ(entry.next_attempt_at, t0);
 }
 
-TEST_F(OutboxTest, RecipientsAreTheDestinationsThatHoldOrMayHoldAnInstanceAndWithdrawForgetsThem) {
-    Outbox outbox(dir_.path(), policy(1));
+TEST_P(OutboxTest, RecipientsAreTheDestinationsThatHoldOrMayHoldAnInstanceAndWithdrawForgetsThem) {
+    Outbox outbox(index(), policy(1));
     outbox.enqueue("1.1", "QUEUED", t0 + 100s);  // not due yet, never handed out: nothing reached it
     const std::int64_t sent = outbox.enqueue("1.1", "SENT", t0);
     const std::int64_t failed = outbox.enqueue("1.1", "FAILED", t0);
@@ -86,8 +86,8 @@ TEST_F(OutboxTest, RecipientsAreTheDestinationsThatHoldOrMayHoldAnInstanceAndWit
     EXPECT_EQ(outbox.depth(), 1);  // 1.2's entry stays
 }
 
-TEST_F(OutboxTest, DueLeasesEntriesSoTheyAreHandedOutOnce) {
-    Outbox outbox(dir_.path(), policy());
+TEST_P(OutboxTest, DueLeasesEntriesSoTheyAreHandedOutOnce) {
+    Outbox outbox(index(), policy());
     const std::int64_t a = outbox.enqueue("1.1", "PACS", t0);
     const std::int64_t b = outbox.enqueue("1.2", "PACS", t0 + 1s);
     EXPECT_TRUE(outbox.due(t0 - 1s, 10).empty());
@@ -102,8 +102,8 @@ TEST_F(OutboxTest, DueLeasesEntriesSoTheyAreHandedOutOnce) {
     EXPECT_EQ(outbox.due(t0 + 122s, 10).size(), 2u);
 }
 
-TEST_F(OutboxTest, FailuresBackOffUntilSentAndSentIsFinal) {
-    Outbox outbox(dir_.path(), policy());
+TEST_P(OutboxTest, FailuresBackOffUntilSentAndSentIsFinal) {
+    Outbox outbox(index(), policy());
     const std::int64_t id = outbox.enqueue("1.1", "PACS", t0);
     ASSERT_EQ(outbox.due(t0, 10).size(), 1u);
     OutboxEntry e = outbox.mark_failed(id, "association rejected", t0);
@@ -129,8 +129,8 @@ TEST_F(OutboxTest, FailuresBackOffUntilSentAndSentIsFinal) {
     EXPECT_NE(outbox.enqueue("1.1", "PACS", t0), id);
 }
 
-TEST_F(OutboxTest, GivesUpAfterMaxAttempts) {
-    Outbox outbox(dir_.path(), policy(2));
+TEST_P(OutboxTest, GivesUpAfterMaxAttempts) {
+    Outbox outbox(index(), policy(2));
     const std::int64_t id = outbox.enqueue("1.1", "PACS", t0);
     EXPECT_EQ(outbox.mark_failed(id, "refused", t0).state, OutboxState::Pending);
     const OutboxEntry e = outbox.mark_failed(id, "refused again", t0 + 10s);
@@ -140,8 +140,8 @@ TEST_F(OutboxTest, GivesUpAfterMaxAttempts) {
     EXPECT_TRUE(outbox.due(t0 + 1000s, 10).empty());
 }
 
-TEST_F(OutboxTest, APermanentFailureEndsTheEntryAtOnce) {
-    Outbox outbox(dir_.path(), policy());  // would retry forever otherwise
+TEST_P(OutboxTest, APermanentFailureEndsTheEntryAtOnce) {
+    Outbox outbox(index(), policy());  // would retry forever otherwise
     const std::int64_t id = outbox.enqueue("1.1", "PACS", t0);
     const OutboxEntry e = outbox.mark_failed(id, "PACS accepted no presentation context", t0, true);
     EXPECT_EQ(e.state, OutboxState::Failed);
@@ -151,8 +151,8 @@ TEST_F(OutboxTest, APermanentFailureEndsTheEntryAtOnce) {
     EXPECT_TRUE(outbox.due(t0 + 1000s, 10).empty());
 }
 
-TEST_F(OutboxTest, DeliveriesCountTheEntriesOfSeriesByDestinationAndState) {
-    Outbox outbox(dir_.path(), policy());
+TEST_P(OutboxTest, DeliveriesCountTheEntriesOfSeriesByDestinationAndState) {
+    Outbox outbox(index(), policy());
     EXPECT_TRUE(outbox.deliveries({"9.1"}).empty());
     const std::int64_t a = outbox.enqueue("1.1", "PACS", t0);
     const std::int64_t b = outbox.enqueue("1.2", "PACS", t0);
@@ -166,15 +166,15 @@ TEST_F(OutboxTest, DeliveriesCountTheEntriesOfSeriesByDestinationAndState) {
     EXPECT_TRUE(outbox.deliveries({"unknown"}).empty());
 }
 
-TEST_F(OutboxTest, UnknownIdIsNotFound) {
-    Outbox outbox(dir_.path(), policy());
+TEST_P(OutboxTest, UnknownIdIsNotFound) {
+    Outbox outbox(index(), policy());
     EXPECT_EQ(test::code_of([&] { outbox.mark_sent(42, t0); }), ErrorCode::NotFound);
 }
 
-TEST_F(OutboxTest, NothingIsDroppedAcrossARestart) {
+TEST_P(OutboxTest, NothingIsDroppedAcrossARestart) {
     std::int64_t leased = 0, backing_off = 0, fresh = 0;
     {
-        Outbox outbox(dir_.path(), policy());
+        Outbox outbox(index(), policy());
         leased = outbox.enqueue("1.1", "PACS", t0);
         backing_off = outbox.enqueue("1.2", "PACS", t0);
         fresh = outbox.enqueue("1.1", "ARCHIVE", t0 + 1s);
@@ -182,7 +182,7 @@ TEST_F(OutboxTest, NothingIsDroppedAcrossARestart) {
         outbox.mark_failed(backing_off, "refused", t0);
         // The process dies here with `leased` still handed out.
     }
-    Outbox outbox(dir_.path(), policy());
+    Outbox outbox(index(), policy());
     EXPECT_EQ(outbox.depth(), 3);
     EXPECT_EQ(outbox.recover_at_startup(), 1u);
     auto due = outbox.due(t0 + 1s, 10);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include "index_backends_support.hpp"
 #include "pipeline/base/error.hpp"
 #include "store_test_support.hpp"
 
@@ -10,18 +11,18 @@ namespace {
 
 using namespace std::chrono_literals;
 using test::code_of;
-using test::TempDir;
 
 const WallTime t0 = from_index_time(1'700'000'000'000);
 
-TEST(JobQueue, RejectsMaxAttemptsBelowOne) {
-    TempDir dir;
-    EXPECT_EQ(code_of([&] { JobQueue q(dir.path(), 0); }), ErrorCode::InvalidArgument);
+class JobQueueTest : public test::IndexBackendTest {};
+SCALESTAIN_ON_BOTH_BACKENDS(JobQueueTest);
+
+TEST_P(JobQueueTest, RejectsMaxAttemptsBelowOne) {
+    EXPECT_EQ(code_of([&] { JobQueue q(index(), 0); }), ErrorCode::InvalidArgument);
 }
 
-TEST(JobQueue, QueuedRunningDoneWithProgressAndDerivedSeries) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, QueuedRunningDoneWithProgressAndDerivedSeries) {
+    JobQueue q(index(), 3);
     const std::int64_t id = q.enqueue_or_requeue("1.2", {"H-DAB", "dab", "rule ki67"});
     EXPECT_EQ(q.enqueue_or_requeue("1.2"), id);  // a queued series stays one job
     Job job = q.get(id);
@@ -62,10 +63,9 @@ TEST(JobQueue, QueuedRunningDoneWithProgressAndDerivedSeries) {
     EXPECT_EQ(q.get(again).state, JobState::Queued);
 }
 
-TEST(JobQueue, APlanKeepsItsImportanceRange) {
-    TempDir dir;
+TEST_P(JobQueueTest, APlanKeepsItsImportanceRange) {
     {
-        JobQueue q(dir.path(), 3);
+        JobQueue q(index(), 3);
         const std::int64_t with =
             q.enqueue_or_requeue("1.2", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.07, 1.6}});
         const std::int64_t without = q.enqueue_or_requeue("1.3", {"H-DAB", "dab", ""});
@@ -75,15 +75,14 @@ TEST(JobQueue, APlanKeepsItsImportanceRange) {
         q.enqueue_or_requeue("1.3", {"H-DAB", "dab", "processing.rules[1]", ImportanceRange{0.2, 1.0}});
         EXPECT_EQ(q.get(without).plan.range, (ImportanceRange{0.2, 1.0}));
     }
-    JobQueue reopened(dir.path(), 3);  // and it is in the index, not in memory
+    JobQueue reopened(index(), 3);  // and it is in the index, not in memory
     const std::vector<Job> jobs = reopened.list({std::nullopt, "1.2"});
     ASSERT_EQ(jobs.size(), 1u);
     EXPECT_EQ(jobs.front().plan.range, (ImportanceRange{0.07, 1.6}));
 }
 
-TEST(JobQueue, FailRequeuesUntilMaxAttemptsThenFails) {
-    TempDir dir;
-    JobQueue q(dir.path(), 2);
+TEST_P(JobQueueTest, FailRequeuesUntilMaxAttemptsThenFails) {
+    JobQueue q(index(), 2);
     const std::int64_t id = q.enqueue_or_requeue("1.2");
     ASSERT_TRUE(q.claim_next());
     EXPECT_EQ(q.fail(id, "decoder error"), JobState::Queued);
@@ -100,9 +99,8 @@ TEST(JobQueue, FailRequeuesUntilMaxAttemptsThenFails) {
     EXPECT_FALSE(q.claim_next());
 }
 
-TEST(JobQueue, ReleaseRequeuesWithoutSpendingTheAttempt) {
-    TempDir dir;
-    JobQueue q(dir.path(), 1);
+TEST_P(JobQueueTest, ReleaseRequeuesWithoutSpendingTheAttempt) {
+    JobQueue q(index(), 1);
     const std::int64_t id = q.enqueue_or_requeue("1.2");
     ASSERT_TRUE(q.claim_next());
     // With one attempt allowed, fail() would end the job; a shutdown checkpoint must not.
@@ -117,9 +115,8 @@ TEST(JobQueue, ReleaseRequeuesWithoutSpendingTheAttempt) {
     EXPECT_EQ(code_of([&] { q.release(id, "done already"); }), ErrorCode::InvalidArgument);
 }
 
-TEST(JobQueue, SkipFromQueuedOrRunningRecordsTheRule) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, SkipFromQueuedOrRunningRecordsTheRule) {
+    JobQueue q(index(), 3);
     const std::int64_t a = q.enqueue_or_requeue("1.1");
     const std::int64_t b = q.enqueue_or_requeue("1.2");
     q.skip(a, "skip H&E");
@@ -131,9 +128,8 @@ TEST(JobQueue, SkipFromQueuedOrRunningRecordsTheRule) {
     EXPECT_EQ(q.get(b).plan.rule, "skip calling AE TEST");
 }
 
-TEST(JobQueue, ClaimsOldestFirstAndNeverTwoRunningJobsOfOneSeries) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, ClaimsOldestFirstAndNeverTwoRunningJobsOfOneSeries) {
+    JobQueue q(index(), 3);
     const std::int64_t a = q.enqueue_or_requeue("1.1");
     const std::int64_t b = q.enqueue_or_requeue("1.2");
     ASSERT_EQ(q.claim_next()->id, a);
@@ -146,9 +142,8 @@ TEST(JobQueue, ClaimsOldestFirstAndNeverTwoRunningJobsOfOneSeries) {
     ASSERT_EQ(q.claim_next()->id, a2);
 }
 
-TEST(JobQueue, FailOfARunningJobWithAWaitingSuccessorFailsIt) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, FailOfARunningJobWithAWaitingSuccessorFailsIt) {
+    JobQueue q(index(), 3);
     const std::int64_t a = q.enqueue_or_requeue("1.1");
     ASSERT_TRUE(q.claim_next());
     const std::int64_t a2 = q.enqueue_or_requeue("1.1");
@@ -157,11 +152,10 @@ TEST(JobQueue, FailOfARunningJobWithAWaitingSuccessorFailsIt) {
     EXPECT_EQ(q.claim_next()->id, a2);
 }
 
-TEST(JobQueue, RecoverAtStartupGivesTheAttemptBackAndCountsAnInterruption) {
-    TempDir dir;
+TEST_P(JobQueueTest, RecoverAtStartupGivesTheAttemptBackAndCountsAnInterruption) {
     std::int64_t a = 0, b = 0, c = 0;
     {
-        JobQueue q(dir.path(), 2);
+        JobQueue q(index(), 2);
         a = q.enqueue_or_requeue("1.1");
         b = q.enqueue_or_requeue("1.2");
         c = q.enqueue_or_requeue("1.3");
@@ -171,7 +165,7 @@ TEST(JobQueue, RecoverAtStartupGivesTheAttemptBackAndCountsAnInterruption) {
         ASSERT_EQ(q.claim_next()->id, b);  // b is on its last attempt
         // The process is killed here: a and b are running.
     }
-    JobQueue q(dir.path(), 2);
+    JobQueue q(index(), 2);
     EXPECT_EQ(q.recover_at_startup(), 2u);
     EXPECT_EQ(q.get(a).state, JobState::Queued);
     EXPECT_EQ(q.get(a).error, "interrupted by a restart");
@@ -197,12 +191,11 @@ TEST(JobQueue, RecoverAtStartupGivesTheAttemptBackAndCountsAnInterruption) {
     EXPECT_EQ(q.get(a).interruptions, 1);
 }
 
-TEST(JobQueue, KilledAsOftenAsMaxAttemptsStillRuns) {
+TEST_P(JobQueueTest, KilledAsOftenAsMaxAttemptsStillRuns) {
     // The finding this guards: a job killed twice reached "attempts 3 of 3" and was one kill from failing.
-    TempDir dir;
     std::int64_t id = 0;
     for (int kill = 0; kill < 3; ++kill) {
-        JobQueue q(dir.path(), 3);
+        JobQueue q(index(), 3);
         q.recover_at_startup();
         if (kill == 0) id = q.enqueue_or_requeue("1.1");
         const std::optional<Job> claimed = q.claim_next();
@@ -210,23 +203,22 @@ TEST(JobQueue, KilledAsOftenAsMaxAttemptsStillRuns) {
         EXPECT_EQ(claimed->attempts, 1);
         // killed while running
     }
-    JobQueue q(dir.path(), 3);
+    JobQueue q(index(), 3);
     q.recover_at_startup();
     EXPECT_EQ(q.get(id).state, JobState::Queued);
     EXPECT_EQ(q.get(id).attempts, 0);
     EXPECT_EQ(q.get(id).interruptions, 3);
 }
 
-TEST(JobQueue, ASlideThatCrashesTheDaemonEveryTimeFailsAfterMaxInterruptions) {
-    TempDir dir;
+TEST_P(JobQueueTest, ASlideThatCrashesTheDaemonEveryTimeFailsAfterMaxInterruptions) {
     std::int64_t id = 0;
     for (int crash = 0; crash < 4; ++crash) {
-        JobQueue q(dir.path(), 3, 4);
+        JobQueue q(index(), 3, 4);
         q.recover_at_startup();
         if (crash == 0) id = q.enqueue_or_requeue("1.1");
         ASSERT_TRUE(q.claim_next()) << "crash " << crash;
     }
-    JobQueue q(dir.path(), 3, 4);
+    JobQueue q(index(), 3, 4);
     EXPECT_EQ(q.recover_at_startup(), 1u);
     const Job job = q.get(id);
     EXPECT_EQ(job.state, JobState::Failed);
@@ -236,9 +228,8 @@ TEST(JobQueue, ASlideThatCrashesTheDaemonEveryTimeFailsAfterMaxInterruptions) {
     EXPECT_FALSE(q.claim_next());  // no endless loop
 }
 
-TEST(JobQueue, ADeferredJobWaitsWithoutSpendingItsAttempt) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, ADeferredJobWaitsWithoutSpendingItsAttempt) {
+    JobQueue q(index(), 3);
     const std::int64_t id = q.enqueue_or_requeue("1.1");
     ASSERT_TRUE(q.claim_next());
     EXPECT_EQ(q.defer(id, WallClock::now() + 1h, "waiting for missing levels"), JobState::Queued);
@@ -249,7 +240,7 @@ TEST(JobQueue, ADeferredJobWaitsWithoutSpendingItsAttempt) {
     EXPECT_EQ(q.last_activity("1.1"), t0);
     EXPECT_FALSE(q.last_activity("9.9"));
     // A deferral that has passed lets it run.
-    JobQueue q2(dir.path(), 3);
+    JobQueue q2(index(), 3);
     const std::int64_t other = q2.enqueue_or_requeue("1.2");
     ASSERT_EQ(q2.claim_next()->id, other);
     q2.defer(other, WallClock::now() - 1s, "waiting");
@@ -259,14 +250,12 @@ TEST(JobQueue, ADeferredJobWaitsWithoutSpendingItsAttempt) {
     EXPECT_EQ(again->attempts, 1);
 }
 
-TEST(JobQueue, RejectsMaxInterruptionsBelowOne) {
-    TempDir dir;
-    EXPECT_EQ(code_of([&] { JobQueue q(dir.path(), 3, 0); }), ErrorCode::InvalidArgument);
+TEST_P(JobQueueTest, RejectsMaxInterruptionsBelowOne) {
+    EXPECT_EQ(code_of([&] { JobQueue q(index(), 3, 0); }), ErrorCode::InvalidArgument);
 }
 
-TEST(JobQueue, ListFiltersByStateAndSeriesNewestFirst) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, ListFiltersByStateAndSeriesNewestFirst) {
+    JobQueue q(index(), 3);
     const std::int64_t a = q.enqueue_or_requeue("1.1");
     const std::int64_t b = q.enqueue_or_requeue("1.2");
     q.claim_next();
@@ -287,9 +276,8 @@ TEST(JobQueue, ListFiltersByStateAndSeriesNewestFirst) {
     EXPECT_EQ(code_of([] { job_state_from("lost"); }), ErrorCode::InvalidArgument);
 }
 
-TEST(JobQueue, SeriesIsDueOnceStableAndUntilAJobCoversItsInstances) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, SeriesIsDueOnceStableAndUntilAJobCoversItsInstances) {
+    JobQueue q(index(), 3);
     q.record_activity("1.1", t0);
     q.record_activity("1.1", t0 + 20s);
     q.record_activity("1.1", t0 + 10s);  // late report of an earlier instance: the latest time counts
@@ -323,9 +311,8 @@ TEST(JobQueue, SeriesIsDueOnceStableAndUntilAJobCoversItsInstances) {
 }
 
 // next_due is when due_series would first list a series: the oldest uncovered activity plus `stable`.
-TEST(JobQueue, NextDueIsTheOldestUncoveredActivityPlusStable) {
-    TempDir dir;
-    JobQueue q(dir.path(), 3);
+TEST_P(JobQueueTest, NextDueIsTheOldestUncoveredActivityPlusStable) {
+    JobQueue q(index(), 3);
     EXPECT_FALSE(q.next_due(30s).has_value());
     q.record_activity("1.1", t0 + 20s);
     q.record_activity("1.2", t0 + 5s);
@@ -345,26 +332,24 @@ TEST(JobQueue, NextDueIsTheOldestUncoveredActivityPlusStable) {
     EXPECT_EQ(q.next_due(30s), t0 + 100s);
 }
 
-TEST(JobQueue, StateSurvivesReopening) {
-    TempDir dir;
+TEST_P(JobQueueTest, StateSurvivesReopening) {
     std::int64_t id = 0;
     {
-        JobQueue q(dir.path(), 3);
+        JobQueue q(index(), 3);
         id = q.enqueue_or_requeue("1.1", {"H-DAB", "dab", ""});
         q.claim_next();
         q.complete(id, {"5.5"});
         q.record_activity("1.1", t0);
     }
-    JobQueue q(dir.path(), 3);
+    JobQueue q(index(), 3);
     const Job job = q.get(id);
     EXPECT_EQ(job.state, JobState::Done);
     EXPECT_EQ(job.derived_series, std::vector<std::string>{"5.5"});
     EXPECT_EQ(job.plan.channel, "dab");
 }
 
-TEST(JobQueue, RetryPutsOnlyAFailedJobBackWithItsBoundsReset) {
-    TempDir dir;
-    JobQueue q(dir.path(), 1, 1);
+TEST_P(JobQueueTest, RetryPutsOnlyAFailedJobBackWithItsBoundsReset) {
+    JobQueue q(index(), 1, 1);
     const std::int64_t id = q.enqueue_or_requeue("1.2");
     EXPECT_EQ(code_of([&] { q.retry(id); }), ErrorCode::Conflict);  // queued
     ASSERT_TRUE(q.claim_next());
@@ -392,9 +377,8 @@ TEST(JobQueue, RetryPutsOnlyAFailedJobBackWithItsBoundsReset) {
 
 // A series sent again after its job failed becomes due again, so the scheduler gives it a new job; one whose
 // newest job did not fail (done, or never converted) is left as it is.
-TEST(JobQueue, AResendOfASeriesWhoseJobFailedMakesItDueAgain) {
-    TempDir dir;
-    JobQueue q(dir.path(), 1);
+TEST_P(JobQueueTest, AResendOfASeriesWhoseJobFailedMakesItDueAgain) {
+    JobQueue q(index(), 1);
     q.record_activity("1.2", t0);
     q.record_activity("1.3", t0);
     for (const char* series : {"1.2", "1.3"}) {

@@ -11,6 +11,7 @@
 #include "service/store/data_set_bytes.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/store/storage_layout.hpp"
+#include "index_backends_support.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
@@ -41,9 +42,13 @@ TEST(StorageLayout, AcceptsOnlyDicomUids) {
     EXPECT_TRUE(is_valid_uid(std::string(64, '1')));
 }
 
-TEST(InstanceStore, StoresDurablyUnderTheLayoutAndIndexes) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+class InstanceStoreTest : public test::IndexBackendTest {};
+SCALESTAIN_ON_BOTH_BACKENDS(InstanceStoreTest);
+class InstanceCatalogTest : public test::IndexBackendTest {};
+SCALESTAIN_ON_BOTH_BACKENDS(InstanceCatalogTest);
+
+TEST_P(InstanceStoreTest, StoresDurablyUnderTheLayoutAndIndexes) {
+    InstanceStore store(index());
     const InstanceMeta meta = test::make_meta("1.2.3", "1.2.3.4", "1.2.3.4.5");
     const std::string bytes = test::instance_bytes(meta, 5000, 7);
     const std::string temp = incoming(store, bytes);
@@ -57,7 +62,7 @@ TEST(InstanceStore, StoresDurablyUnderTheLayoutAndIndexes) {
     EXPECT_FALSE(fs::exists(temp));
     EXPECT_EQ(test::read_bytes(r.path), bytes);
 
-    InstanceCatalog catalog(dir.path());
+    InstanceCatalog catalog(index());
     const auto found = catalog.find_instance("1.2.3.4.5");
     ASSERT_TRUE(found);
     EXPECT_EQ(found->path, r.path);
@@ -72,9 +77,8 @@ TEST(InstanceStore, StoresDurablyUnderTheLayoutAndIndexes) {
     EXPECT_GT(store.usage().free_bytes, 0u);
 }
 
-TEST(InstanceStore, RemoveWithdrawsFilesRowsAndEmptiedSeries) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceStoreTest, RemoveWithdrawsFilesRowsAndEmptiedSeries) {
+    InstanceStore store(index());
     std::vector<std::string> paths;
     for (const char* sop : {"1.2.3.4.5", "1.2.3.4.6"}) {
         const InstanceMeta meta = test::make_meta("1.2.3", "1.2.3.4", sop);
@@ -82,7 +86,7 @@ TEST(InstanceStore, RemoveWithdrawsFilesRowsAndEmptiedSeries) {
     }
     const InstanceMeta other = test::make_meta("1.2.3", "1.2.3.7", "1.2.3.7.1");
     store.store(incoming(store, test::instance_bytes(other, 100, 2)), other);
-    InstanceCatalog catalog(dir.path());
+    InstanceCatalog catalog(index());
 
     EXPECT_EQ(store.remove({"1.2.3.4.5", "9.9"}), 1u);  // an unknown UID is ignored
     EXPECT_FALSE(fs::exists(paths[0]));
@@ -99,9 +103,8 @@ TEST(InstanceStore, RemoveWithdrawsFilesRowsAndEmptiedSeries) {
     EXPECT_TRUE(report.missing.empty());
 }
 
-TEST(InstanceStore, IdenticalResendIsADuplicateAndStoresNothingTwice) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceStoreTest, IdenticalResendIsADuplicateAndStoresNothingTwice) {
+    InstanceStore store(index());
     const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.1");
     const std::string bytes = test::instance_bytes(meta, 1000, 1);
     const StoreResult first = store.store(incoming(store, bytes), meta);
@@ -113,12 +116,11 @@ TEST(InstanceStore, IdenticalResendIsADuplicateAndStoresNothingTwice) {
     EXPECT_TRUE(fs::is_empty(dir / "tmp"));
     EXPECT_TRUE(fs::is_empty(dir / "conflicts"));
     EXPECT_EQ(store.usage().used_bytes, bytes.size());
-    EXPECT_EQ(InstanceCatalog(dir.path()).instances_of_series("1.2.1").size(), 1u);
+    EXPECT_EQ(InstanceCatalog(index()).instances_of_series("1.2.1").size(), 1u);
 }
 
-TEST(InstanceStore, IdenticalResendRestoresAMissingAuthoritativeCopy) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceStoreTest, IdenticalResendRestoresAMissingAuthoritativeCopy) {
+    InstanceStore store(index());
     const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.1");
     const std::string bytes = test::instance_bytes(meta, 1000, 1);
     const StoreResult first = store.store(incoming(store, bytes), meta);
@@ -128,9 +130,8 @@ TEST(InstanceStore, IdenticalResendRestoresAMissingAuthoritativeCopy) {
     EXPECT_TRUE(fs::is_empty(dir / "tmp"));
 }
 
-TEST(InstanceStore, DifferentObjectUnderAStoredUidIsKeptApart) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceStoreTest, DifferentObjectUnderAStoredUidIsKeptApart) {
+    InstanceStore store(index());
     const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.1");
     const std::string original = test::instance_bytes(meta, 1000, 1);
     const std::string other = test::instance_bytes(meta, 1000, 2);
@@ -140,7 +141,7 @@ TEST(InstanceStore, DifferentObjectUnderAStoredUidIsKeptApart) {
     EXPECT_EQ(conflict.path, dir / ("conflicts/1.2.1.1." + sha_of(other).substr(0, 16) + ".dcm"));
     EXPECT_EQ(test::read_bytes(conflict.path), other);
     EXPECT_EQ(test::read_bytes(first.path), original);  // the first stays authoritative
-    InstanceCatalog catalog(dir.path());
+    InstanceCatalog catalog(index());
     EXPECT_EQ(catalog.find_instance("1.2.1.1")->sha256, sha_of(original));
     EXPECT_EQ(catalog.conflict_count(), 1);
     // The same conflicting object again is still a conflict, kept once.
@@ -173,9 +174,8 @@ TEST(DataSetBytes, FindsTheDataSetAfterTheFileMetaInformation) {
 
 // The same instance sent by C-STORE (File Meta Information written by this node's receiver) and by
 // STOW-RS (written by the client): a duplicate, not a conflict; another data set is still a conflict.
-TEST(InstanceStore, TheSameDataSetUnderAnotherFileMetaHeaderIsADuplicate) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceStoreTest, TheSameDataSetUnderAnotherFileMetaHeaderIsADuplicate) {
+    InstanceStore store(index());
     const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.1");
     const std::string data_set = test::instance_bytes(meta, 5000, 1);
     const StoreResult first = store.store(incoming(store, part10("SCALESTAIN_1", data_set)), meta);
@@ -183,13 +183,12 @@ TEST(InstanceStore, TheSameDataSetUnderAnotherFileMetaHeaderIsADuplicate) {
     EXPECT_EQ(store.store(incoming(store, part10("PYDICOM 2.3.1", data_set + "x")), meta).outcome,
               StoreOutcome::Conflict);
     EXPECT_EQ(test::read_bytes(first.path), part10("SCALESTAIN_1", data_set));
-    EXPECT_EQ(InstanceCatalog(dir.path()).conflict_count(), 1);
+    EXPECT_EQ(InstanceCatalog(index()).conflict_count(), 1);
     EXPECT_TRUE(fs::is_empty(dir / "tmp"));
 }
 
-TEST(InstanceStore, MalformedUidIsRejectedAndTheTempFileRemoved) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceStoreTest, MalformedUidIsRejectedAndTheTempFileRemoved) {
+    InstanceStore store(index());
     InstanceMeta meta = test::make_meta("1.2", "../../etc", "1.2.1.1");
     const std::string temp = incoming(store, "x");
     {
@@ -201,20 +200,19 @@ TEST(InstanceStore, MalformedUidIsRejectedAndTheTempFileRemoved) {
     EXPECT_TRUE(fs::is_empty(dir / "instances"));
 }
 
-TEST(InstanceStore, BelowMinimumFreeSpaceRefusesWithoutTouchingWhatIsStored) {
-    TempDir dir;
+TEST_P(InstanceStoreTest, BelowMinimumFreeSpaceRefusesWithoutTouchingWhatIsStored) {
     const InstanceMeta kept = test::make_meta("1.2", "1.2.1", "1.2.1.1");
     const std::string kept_bytes = test::instance_bytes(kept, 1000, 1);
     {
-        InstanceStore store(dir.path());
+        InstanceStore store(index());
         store.store(incoming(store, kept_bytes), kept);
     }
-    InstanceStore full(dir.path(), /*min_free_bytes=*/std::uint64_t(1) << 62);
+    InstanceStore full(index(), /*min_free_bytes=*/std::uint64_t(1) << 62);
     const InstanceMeta refused = test::make_meta("1.2", "1.2.1", "1.2.1.2");
     const std::string temp = incoming(full, test::instance_bytes(refused, 1000, 2));
     EXPECT_EQ(test::code_of([&] { full.store(temp, refused); }), ErrorCode::ResourceExhausted);
     EXPECT_FALSE(fs::exists(temp));
-    InstanceCatalog catalog(dir.path());
+    InstanceCatalog catalog(index());
     EXPECT_FALSE(catalog.find_instance("1.2.1.2"));
     ASSERT_TRUE(catalog.find_instance("1.2.1.1"));
     EXPECT_EQ(test::read_bytes(catalog.find_instance("1.2.1.1")->path), kept_bytes);
@@ -286,15 +284,14 @@ TEST(InstanceStore, FullDiskIsResourceExhaustedAndLeavesStoredDataIntact) {
     EXPECT_EQ(catalog.instances_of_series("1.2.1").size(), stored.size());
 }
 
-TEST(InstanceStore, RecoveryDeletesTempFilesAndIndexesRenamedButUnindexedFiles) {
-    TempDir dir;
+TEST_P(InstanceStoreTest, RecoveryDeletesTempFilesAndIndexesRenamedButUnindexedFiles) {
     const InstanceMeta indexed = test::make_meta("1.2", "1.2.1", "1.2.1.1");
     const InstanceMeta orphan = test::make_meta("1.2", "1.2.1", "1.2.1.2");
     const InstanceMeta lost = test::make_meta("1.2", "1.2.1", "1.2.1.3");
     const std::string orphan_bytes = test::instance_bytes(orphan, 3000, 2);
     std::string leftover;
     {
-        InstanceStore store(dir.path());
+        InstanceStore store(index());
         store.store(incoming(store, test::instance_bytes(indexed, 100, 1)), indexed);
         store.store(incoming(store, test::instance_bytes(lost, 100, 3)), lost);
         // Crash before the rename: a temp file is left.
@@ -307,7 +304,7 @@ TEST(InstanceStore, RecoveryDeletesTempFilesAndIndexesRenamedButUnindexedFiles) 
     // Something that is not an instance at all.
     test::write_bytes(dir / "instances/1.2/1.2.1/notes.txt", "hello");
 
-    InstanceStore store(dir.path());
+    InstanceStore store(index());
     const RecoveryReport report = store.recover(test::fake_header_reader);
     EXPECT_EQ(report.temp_files_removed, 1u);
     EXPECT_FALSE(fs::exists(leftover));
@@ -316,7 +313,7 @@ TEST(InstanceStore, RecoveryDeletesTempFilesAndIndexesRenamedButUnindexedFiles) 
     EXPECT_EQ(report.missing, std::vector<std::string>{"1.2.1.3"});
     EXPECT_TRUE(fs::exists(dir / "instances/1.2/1.2.1/notes.txt"));  // left for an operator
 
-    InstanceCatalog catalog(dir.path());
+    InstanceCatalog catalog(index());
     const auto found = catalog.find_instance("1.2.1.2");
     ASSERT_TRUE(found);
     EXPECT_EQ(found->sha256, sha_of(orphan_bytes));
@@ -328,22 +325,20 @@ TEST(InstanceStore, RecoveryDeletesTempFilesAndIndexesRenamedButUnindexedFiles) 
     EXPECT_TRUE(again.reindexed.empty());
 }
 
-TEST(InstanceStore, RecoveryDoesNotIndexAFileWhoseHeaderDisagreesWithItsPlace) {
-    TempDir dir;
+TEST_P(InstanceStoreTest, RecoveryDoesNotIndexAFileWhoseHeaderDisagreesWithItsPlace) {
     const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1.7");
-    { InstanceStore store(dir.path()); }
+    { InstanceStore store(index()); }
     fs::create_directories(dir / "instances/1.2/1.2.1");
     test::write_bytes(dir / "instances/1.2/1.2.1/1.2.1.8.dcm", test::instance_bytes(meta, 10, 1));
-    InstanceStore store(dir.path());
+    InstanceStore store(index());
     const RecoveryReport report = store.recover(test::fake_header_reader);
     EXPECT_TRUE(report.reindexed.empty());
     EXPECT_EQ(report.unindexable, std::vector<std::string>{"instances/1.2/1.2.1/1.2.1.8.dcm"});
-    EXPECT_FALSE(InstanceCatalog(dir.path()).find_instance("1.2.1.7"));
+    EXPECT_FALSE(InstanceCatalog(index()).find_instance("1.2.1.7"));
 }
 
-TEST(InstanceCatalog, ListsStudiesSeriesAndInstancesInOrder) {
-    TempDir dir;
-    InstanceStore store(dir.path());
+TEST_P(InstanceCatalogTest, ListsStudiesSeriesAndInstancesInOrder) {
+    InstanceStore store(index());
     auto put = [&](const std::string& study, const std::string& series, const std::string& sop,
                    std::optional<std::int64_t> series_number, std::optional<std::int64_t> instance_number,
                    const Provenance& provenance = {}) {
@@ -358,7 +353,7 @@ TEST(InstanceCatalog, ListsStudiesSeriesAndInstancesInOrder) {
     put("1.1", "1.1.3", "1.1.3.1", 3, 1, {Origin::Derived, "1.1.2"});
     put("1.2", "1.2.1", "1.2.1.1", 1, 1);
 
-    InstanceCatalog catalog(dir.path());
+    InstanceCatalog catalog(index());
     const auto studies = catalog.studies();
     ASSERT_EQ(studies.size(), 2u);
     EXPECT_EQ(studies[0].study_instance_uid, "1.1");

@@ -15,6 +15,7 @@
 #include "pipeline/base/sha256.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/store/instance_store.hpp"
+#include "index_backends_support.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
@@ -38,7 +39,8 @@ struct Attempt {
 
 // Races kSenders threads, each storing its own object kRepeats times under one SOP Instance UID per round,
 // through `stores` (sender i uses stores[i % size]); then checks every round's invariants.
-void race_and_check(const std::string& root, const std::vector<InstanceStore*>& stores) {
+void race_and_check(const IndexLocation& index, const std::vector<InstanceStore*>& stores) {
+    const std::string& root = index.storage_root;
     for (int round = 0; round < kRounds; ++round) {
         const InstanceMeta meta = test::make_meta("1.2", "1.2.1", "1.2.1." + std::to_string(round + 1));
         std::vector<std::string> objects;
@@ -82,7 +84,7 @@ void race_and_check(const std::string& root, const std::vector<InstanceStore*>& 
             else EXPECT_EQ(a.outcome, StoreOutcome::Conflict) << "sender " << a.sender << " lost and is told so";
         }
 
-        InstanceCatalog catalog(root);
+        InstanceCatalog catalog(index);
         const auto row = catalog.find_instance(meta.sop_instance_uid);
         ASSERT_TRUE(row);
         const std::string winning = objects[std::size_t(winner)];
@@ -96,25 +98,26 @@ void race_and_check(const std::string& root, const std::vector<InstanceStore*>& 
             }
         }
     }
-    InstanceCatalog catalog(root);
+    InstanceCatalog catalog(index);
     EXPECT_EQ(catalog.instances_of_series("1.2.1").size(), std::size_t(kRounds));
     EXPECT_EQ(catalog.conflict_count(), std::int64_t(kRounds * (kSenders - 1)));
     EXPECT_TRUE(fs::is_empty(fs::path(root) / "tmp"));
 }
 
-TEST(InstanceStoreConcurrency, OneObjectWinsEachUidAndItsFileIsTheIndexedOne) {
-    TempDir dir;
-    InstanceStore store(dir.path());
-    race_and_check(dir.path(), {&store});
+class InstanceStoreConcurrencyTest : public test::IndexBackendTest {};
+SCALESTAIN_ON_BOTH_BACKENDS(InstanceStoreConcurrencyTest);
+
+TEST_P(InstanceStoreConcurrencyTest, OneObjectWinsEachUidAndItsFileIsTheIndexedOne) {
+    InstanceStore store(index());
+    race_and_check(index(), {&store});
 }
 
 // Two stores on one index (as two connections, or processes, holding it would be): the winner is decided
 // by the index, not by a mutex of one of them, so neither renames its file over the other's.
-TEST(InstanceStoreConcurrency, TwoConnectionsToOneIndexNeverReplaceEachOthersFile) {
-    TempDir dir;
-    InstanceStore first(dir.path());
-    InstanceStore second(dir.path());
-    race_and_check(dir.path(), {&first, &second});
+TEST_P(InstanceStoreConcurrencyTest, TwoConnectionsToOneIndexNeverReplaceEachOthersFile) {
+    InstanceStore first(index());
+    InstanceStore second(index());
+    race_and_check(index(), {&first, &second});
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include "pipeline/base/sha256.hpp"
 #include "service/store/instance_catalog.hpp"
 #include "service/store/instance_store.hpp"
+#include "index_backends_support.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
@@ -23,9 +24,9 @@ std::string bytes_of(int i) {
 }
 
 // Child: stores instances 1, 2, 3... and reports each UID on `fd` once store() has returned.
-[[noreturn]] void store_forever(const std::string& root, int fd) {
+[[noreturn]] void store_forever(const IndexLocation& index, int fd) {
     try {
-        InstanceStore store(root);
+        InstanceStore store(index);
         for (int i = 1;; ++i) {
             const std::string temp = store.new_temp_path();
             test::write_bytes(temp, bytes_of(i));
@@ -52,19 +53,23 @@ std::vector<int> read_acknowledged(int fd, std::size_t at_least, std::string& pe
     return ids;
 }
 
-TEST(StoreCrash, EveryAcknowledgedInstanceSurvivesSigkill) {
+class StoreCrashTest : public test::IndexBackendTest {};
+SCALESTAIN_ON_BOTH_BACKENDS(StoreCrashTest);
+
+TEST_P(StoreCrashTest, EveryAcknowledgedInstanceSurvivesSigkill) {
     const unsigned seed = std::random_device{}();
     SCOPED_TRACE("seed " + std::to_string(seed));
     std::mt19937 rng(seed);
     for (int round = 0; round < 3; ++round) {
         test::TempDir dir;
+        const IndexLocation where = fresh_index(dir.path());
         int fds[2];
         ASSERT_EQ(::pipe(fds), 0);
         const pid_t child = ::fork();
         ASSERT_GE(child, 0);
         if (child == 0) {
             ::close(fds[0]);
-            store_forever(dir.path(), fds[1]);
+            store_forever(where, fds[1]);
         }
         ::close(fds[1]);
 
@@ -82,11 +87,11 @@ TEST(StoreCrash, EveryAcknowledgedInstanceSurvivesSigkill) {
         ::close(fds[0]);
         ASSERT_FALSE(acknowledged.empty());
 
-        InstanceStore store(dir.path());
+        InstanceStore store(where);
         const RecoveryReport report = store.recover(test::fake_header_reader);
         EXPECT_TRUE(report.missing.empty());
         EXPECT_TRUE(report.unindexable.empty());
-        InstanceCatalog catalog(dir.path());
+        InstanceCatalog catalog(where);
         for (int id : acknowledged) {
             const auto found = catalog.find_instance(meta_of(id).sop_instance_uid);
             ASSERT_TRUE(found) << "acknowledged instance " << id << " is lost (round " << round << ")";

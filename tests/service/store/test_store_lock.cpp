@@ -12,6 +12,7 @@
 
 #include "pipeline/base/error.hpp"
 #include "service/store/instance_store.hpp"
+#include "index_backends_support.hpp"
 #include "store_test_support.hpp"
 
 namespace scalestain {
@@ -78,10 +79,12 @@ TEST(StoreLock, TempNamesCarryTheirWritersPid) {
 }
 
 // Recovery deletes what dead writers left in tmp/, and leaves the files of a writer that still runs.
-TEST(StoreLock, RecoveryRemovesOnlyTempFilesWhoseWriterIsGone) {
-    TempDir dir;
+class StoreLockTest : public test::IndexBackendTest {};
+SCALESTAIN_ON_BOTH_BACKENDS(StoreLockTest);
+
+TEST_P(StoreLockTest, RecoveryRemovesOnlyTempFilesWhoseWriterIsGone) {
     const std::string root = dir / "storage";
-    InstanceStore store(root);
+    InstanceStore store(index(root));
     const pid_t alive = ::fork();
     if (alive == 0) {
         ::pause();
