@@ -17,6 +17,8 @@ inline constexpr int kIndexSchemaVersion = 5;
 struct DatabaseSettings {
     std::string url;            // postgresql://USER@HOST:PORT/DB; empty: the SQLite file under the storage root
     std::string password_file;  // its first line is the PostgreSQL password; empty: none or libpq's own
+
+    bool operator==(const DatabaseSettings&) const = default;
 };
 
 // Where a store's index is: its storage root (the files, and the SQLite index unless database.url is set)

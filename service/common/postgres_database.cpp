@@ -44,9 +44,16 @@ ErrorCode code_for(const char* sqlstate) noexcept {
     return ErrorCode::Io;
 }
 
-std::string trimmed(std::string text) {
-    while (!text.empty() && (text.back() == '\n' || text.back() == '\r' || text.back() == ' ')) text.pop_back();
-    return text;
+// libpq's messages span lines ("...failed: reason\n\tIs the server running...?\n"): one line for the log.
+std::string trimmed(std::string_view text) {
+    std::string out;
+    for (char c : text) {
+        const bool space = c == '\n' || c == '\r' || c == '\t' || c == ' ';
+        if (space && (out.empty() || out.back() == ' ')) continue;
+        out += space ? ' ' : c;
+    }
+    while (!out.empty() && out.back() == ' ') out.pop_back();
+    return out;
 }
 
 std::string read_password(const std::string& password_file) {
@@ -55,7 +62,8 @@ std::string read_password(const std::string& password_file) {
     if (!in || !std::getline(in, line)) {
         throw Error(ErrorCode::Io, "postgresql: cannot read the password file " + password_file);
     }
-    return trimmed(line);
+    if (!line.empty() && line.back() == '\r') line.pop_back();  // written on Windows
+    return line;
 }
 
 // Refuses a URL libpq cannot parse or one that carries a password (it would be seen in the configuration,

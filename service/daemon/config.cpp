@@ -128,6 +128,40 @@ const Schema<StorageConfig>& storage_schema() {
     return schema;
 }
 
+// A PostgreSQL URL or nothing. The password stays out of it (database.password_file): the URL is logged, and
+// a configuration or command line is no place for a secret.
+std::string database_url_problem(const std::string& url) {
+    if (url.empty()) return {};
+    if (!url.starts_with("postgresql://") && !url.starts_with("postgres://"))
+        return "must be empty (SQLite under storage.path) or a postgresql://USER@HOST:PORT/DB URL";
+    const std::string_view rest = std::string_view(url).substr(url.find("://") + 3);
+    const std::string_view authority = rest.substr(0, rest.find_first_of("/?"));
+    const std::size_t at = authority.rfind('@');
+    if ((at != std::string_view::npos && authority.substr(0, at).find(':') != std::string_view::npos) ||
+        url.find("password=") != std::string::npos)
+        return "must not carry a password: put it in database.password_file";
+    return {};
+}
+
+const Schema<DatabaseSettings>& database_schema() {
+    using K = Keys<DatabaseSettings>;
+    static const Schema<DatabaseSettings> schema = {
+        K::text("url", &DatabaseSettings::url,
+                "postgresql://USER@HOST:PORT/DB of the index; empty: SQLite under storage.path", database_url_problem),
+        K::text("password_file", &DatabaseSettings::password_file,
+                "file whose first line is the PostgreSQL password; empty: none or libpq's PGPASSFILE"),
+    };
+    return schema;
+}
+
+const Schema<NodeConfig>& node_schema() {
+    using K = Keys<NodeConfig>;
+    static const Schema<NodeConfig> schema = {
+        K::text("name", &NodeConfig::name, "this node's name in logs and metrics; empty: the host name"),
+    };
+    return schema;
+}
+
 const Schema<JobsConfig>& jobs_schema() {
     using K = Keys<JobsConfig>;
     static const Schema<JobsConfig> schema = {
@@ -343,6 +377,8 @@ const Schema<Config>& root_schema() {
         K::table("dicom", &Config::dicom, dicom_schema(), "the DICOM listener"),
         K::table("http", &Config::http, http_schema(), "the HTTP endpoint"),
         K::table("storage", &Config::storage, storage_schema(), "where instances are kept"),
+        K::table("database", &Config::database, database_schema(), "where the index is kept"),
+        K::table("node", &Config::node, node_schema(), "this daemon among the nodes"),
         K::table("jobs", &Config::jobs, jobs_schema(), "conversion jobs"),
         K::table("processing", &Config::processing, processing_schema(), "what each series gets"),
         // After dicom: a destination's TLS keys default to dicom.tls's (but require_client_certificate).

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "pipeline/base/tls_settings.hpp"
+#include "service/common/index_db.hpp"
 #include "service/common/log.hpp"
 #include "service/dimse/dicom_config.hpp"
 #include "service/forward/destination.hpp"
@@ -46,6 +47,13 @@ struct StorageConfig {
     std::uint64_t min_free_bytes = std::uint64_t(1) << 30;  // stores are refused below this
 
     bool operator==(const StorageConfig&) const = default;
+};
+
+// This daemon's name among the nodes of one database (logs, /metrics); empty: the host name.
+struct NodeConfig {
+    std::string name;
+
+    bool operator==(const NodeConfig&) const = default;
 };
 
 struct JobsConfig {
@@ -96,6 +104,8 @@ struct Config {
     DicomConfig dicom;
     HttpConfig http;
     StorageConfig storage;
+    DatabaseSettings database;  // the index: SQLite under storage.path unless database.url is set
+    NodeConfig node;
     JobsConfig jobs;
     ProcessingConfig processing;
     std::map<std::string, Destination> destinations;  // by name (the TOML table name)

@@ -54,6 +54,13 @@ std::string storage_unready_reason(const std::string& path, std::uint64_t min_fr
     return {};
 }
 
+std::string node_name(const NodeConfig& node) {
+    if (!node.name.empty()) return node.name;
+    char host[256] = {};
+    if (::gethostname(host, sizeof host - 1) != 0 || !host[0]) return "localhost";
+    return host;
+}
+
 Daemon::Daemon(Config config) : config_(std::move(config)), metrics_(registry_) {
     configure_log(config_.log.level, config_.log.format);
 }
@@ -63,12 +70,21 @@ Daemon::~Daemon() { stop(); }
 void Daemon::start() {
     if (started_) throw Error(ErrorCode::Internal, "daemon started twice");
     started_ = true;
+    const std::string node = node_name(config_.node);
     log_info("starting", {{"version", SCALESTAIN_VERSION},
+                          {"node", node},
+                          {"database", config_.database.url.empty() ? "sqlite" : config_.database.url},
                           {"ae_title", config_.dicom.ae_title},
                           {"dicom_port", config_.dicom.port},
                           {"storage", config_.storage.path},
                           {"workers", config_.jobs.workers},
                           {"destinations", config_.destinations.size()}});
+    metrics_.registry
+        .gauge_family("scalestain_node_info",
+                      "This node: its name (node.name) and its index database (sqlite, postgresql)",
+                      {"node", "database"})
+        .with({node, config_.database.url.empty() ? "sqlite" : "postgresql"})
+        .set(1);
     signals_ = std::make_unique<Signals>();
     configure_audit(config_.audit.path);
     open_storage();
@@ -83,17 +99,20 @@ void Daemon::open_storage() {
     // Before recovery: recovery deletes temp files and requeues running jobs, which only the store's one
     // daemon may do.
     store_lock_ = std::make_unique<StoreLock>(root);
-    store_ = std::make_unique<InstanceStore>(root, config_.storage.min_free_bytes);
+    // The index: SQLite under the root, or the PostgreSQL database of database.url. One that cannot be
+    // reached fails the start here, before anything is served.
+    const IndexLocation index(root, config_.database);
+    store_ = std::make_unique<InstanceStore>(index, config_.storage.min_free_bytes);
     const RecoveryReport recovered = store_->recover(read_instance_meta);
     for (const std::string& path : recovered.unindexable) log_warn("store_unindexable", {{"path", path}});
     for (const std::string& sop : recovered.missing) log_warn("store_file_missing", {{"sop", sop}});
-    catalog_ = std::make_unique<InstanceCatalog>(root);
-    queue_ = std::make_unique<JobQueue>(root, config_.jobs.max_attempts, config_.jobs.max_interruptions);
+    catalog_ = std::make_unique<InstanceCatalog>(index);
+    queue_ = std::make_unique<JobQueue>(index, config_.jobs.max_attempts, config_.jobs.max_interruptions);
     OutboxPolicy policy;
     policy.retry_initial = std::chrono::seconds(config_.outbox.retry_initial_seconds);
     policy.retry_max = std::chrono::seconds(config_.outbox.retry_max_seconds);
     policy.max_attempts = config_.outbox.max_attempts;
-    outbox_ = std::make_unique<Outbox>(root, policy);
+    outbox_ = std::make_unique<Outbox>(index, policy);
     const std::size_t jobs_requeued = queue_->recover_at_startup();
     const std::size_t sends_released = outbox_->recover_at_startup();
     log_info("store_recovered", {{"temp_files_removed", recovered.temp_files_removed},

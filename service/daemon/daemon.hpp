@@ -106,4 +106,7 @@ private:
 // free space than min_free_bytes. Thread-safe.
 std::string storage_unready_reason(const std::string& path, std::uint64_t min_free_bytes);
 
+// The node's name: node.name, or the host name when that is empty. Thread-safe.
+std::string node_name(const NodeConfig& node);
+
 }  // namespace scalestain

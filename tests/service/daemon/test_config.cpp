@@ -13,6 +13,7 @@
 #include "error_code.hpp"
 #include "pipeline/base/error.hpp"
 #include "service/daemon/config.hpp"
+#include "service/daemon/daemon.hpp"
 
 using namespace scalestain;
 
@@ -115,6 +116,27 @@ TEST_F(ConfigTest, DicomBindAndAssociationTimeout) {
     const Config c = load_config("", {"dicom.bind=127.0.0.1", "dicom.association_timeout_seconds=5"});
     EXPECT_EQ(c.dicom.bind, "127.0.0.1");
     EXPECT_EQ(c.dicom.association_timeout_seconds, 5);
+}
+
+TEST_F(ConfigTest, DatabaseUrlIsPostgresqlWithoutAPasswordAndNodeNameDefaultsToTheHost) {
+    const Config defaults = load_config("");
+    EXPECT_EQ(defaults.database, DatabaseSettings{});  // SQLite under storage.path
+    EXPECT_EQ(node_name(defaults.node), [] {
+        char host[256] = {};
+        ::gethostname(host, sizeof host - 1);
+        return std::string(host);
+    }());
+    const Config c = load_config("", {"database.url=postgresql://scalestain@db.example:5432/scalestain",
+                                      "database.password_file=/etc/scalestain/db-password", "node.name=node-a"});
+    EXPECT_EQ(c.database.url, "postgresql://scalestain@db.example:5432/scalestain");
+    EXPECT_EQ(c.database.password_file, "/etc/scalestain/db-password");
+    EXPECT_EQ(node_name(c.node), "node-a");
+    EXPECT_NE(error_of("", {"database.url=mysql://db/x"}).find("postgresql://"), std::string::npos);
+    for (const char* url : {"postgresql://u:secret@db/x", "postgres://db/x?user=u&password=secret"}) {
+        EXPECT_NE(error_of("", {std::string("database.url=") + url}).find("must not carry a password"),
+                  std::string::npos)
+            << url;
+    }
 }
 
 TEST_F(ConfigTest, TlsTablesNeedKeyAndCertificateTogether) {
