@@ -355,6 +355,57 @@ class Daemon(LoggedProcess):
         return db
 
 
+# --- PostgreSQL ------------------------------------------------------------------------------------------------
+
+PG_BIN = "/usr/lib/postgresql/15/bin"
+
+
+class PostgresServer:
+    """Debian's PostgreSQL 15 in a fresh folder under /tmp (short enough for a unix socket path), run as the
+    `postgres` user (tests run as root) and listening only on a unix socket in that folder, so the port
+    number cannot collide with another server. A server that cannot start fails the test; stop() ends it and
+    removes the folder (call it in a finally: pg_ctl's server is not one of the test's processes)."""
+
+    def __init__(self):
+        import pwd
+        import tempfile
+        self.folder = tempfile.mkdtemp(prefix="scalestain-pg-")
+        user = pwd.getpwnam("postgres")
+        os.chown(self.folder, user.pw_uid, user.pw_gid)
+        self.data = os.path.join(self.folder, "data")
+        self.port = 5432
+        self._as_postgres([f"{PG_BIN}/initdb", "-D", self.data, "-A", "trust", "-U", "postgres", "-E", "UTF8",
+                           "--locale=C", "--no-sync"])
+        self.start()
+
+    def _as_postgres(self, cmd, check=True):
+        return run(["runuser", "-u", "postgres", "--", *cmd], check=check)
+
+    def start(self):
+        self._as_postgres([f"{PG_BIN}/pg_ctl", "-D", self.data, "-l", os.path.join(self.folder, "server.log"), "-w",
+                           "-t", "60", "-o", f"-k {self.folder} -p {self.port} -c listen_addresses='' -c fsync=off",
+                           "start"])
+
+    def stop(self, remove=True):
+        self._as_postgres([f"{PG_BIN}/pg_ctl", "-D", self.data, "-m", "fast", "-w", "stop"], check=False)
+        if remove:
+            shutil.rmtree(self.folder, ignore_errors=True)
+
+    def url(self, database):
+        """The daemon's database.url of `database` on this server."""
+        return f"postgresql://postgres@/{database}?host={self.folder}&port={self.port}"
+
+    def create_database(self, name):
+        self._as_postgres([f"{PG_BIN}/createdb", "-h", self.folder, "-p", str(self.port), name])
+        return self.url(name)
+
+    def query(self, database, sql):
+        """The rows of `sql` (psql -At): one list of column texts per row."""
+        out = self._as_postgres([f"{PG_BIN}/psql", "-h", self.folder, "-p", str(self.port), "-d", database, "-At",
+                                 "-F", "\t", "-c", sql]).stdout
+        return [line.split("\t") for line in out.splitlines() if line]
+
+
 def read_job_row(daemon, series_uid):
     """The newest job of a series as the index holds it: {id, state, attempts, interruptions}."""
     with daemon.index() as db:
