@@ -12,6 +12,8 @@ packages=(
   libturbojpeg0-dev libjpeg62-turbo-dev libopenjp2-7-dev libpng-dev libopenjph-dev openjph-tools
   # DICOM, network, storage
   libdcmtk-dev dcmtk libssl-dev libboost-dev libboost-system-dev libsqlite3-dev sqlite3 libtomlplusplus-dev
+  # the PostgreSQL index (database.url): libpq, and the server the tests start in temporary folders
+  libpq-dev postgresql
   # the JSON the daemon writes (job API, DICOMweb)
   nlohmann-json3-dev
   # tests and benchmarks

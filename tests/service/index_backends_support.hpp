@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <memory>
+#include <ostream>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -97,6 +98,8 @@ private:
 };
 
 inline const char* to_string(Backend backend) { return backend == Backend::Sqlite ? "Sqlite" : "Postgres"; }
+// How GoogleTest prints a test's parameter.
+inline void PrintTo(Backend backend, std::ostream* out) { *out << to_string(backend); }
 
 class IndexBackendTest : public ::testing::TestWithParam<Backend> {
 protected:

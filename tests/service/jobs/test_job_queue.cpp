@@ -399,5 +399,19 @@ TEST_P(JobQueueTest, AResendOfASeriesWhoseJobFailedMakesItDueAgain) {
     EXPECT_FALSE(q.record_resend("1.2", t0 + 2min));  // its newest job is queued now
 }
 
+// An index from before schema version 5 kept a job's derived series in rowid order; the upgrade keeps it.
+TEST(JobQueueUpgrade, AJobsDerivedSeriesKeepTheirOrderAcrossTheSchemaUpgrade) {
+    test::TempDir dir;
+    {
+        Database db = open_index(index_path_for(dir.path()));
+        db.exec("ALTER TABLE job_derived_series DROP COLUMN position; UPDATE schema_version SET version = 4;");
+        db.exec("INSERT INTO jobs (id, series_instance_uid, state, created_at) VALUES (1, '1.1', 'done', 0)");
+        db.exec(
+            "INSERT INTO job_derived_series (job_id, series_instance_uid) VALUES (1, '1.9'), (1, '1.2'), (1, '1.5')");
+    }
+    JobQueue q(dir.path(), 3);
+    EXPECT_EQ(q.get(1).derived_series, (std::vector<std::string>{"1.9", "1.2", "1.5"}));
+}
+
 }  // namespace
 }  // namespace scalestain
