@@ -19,6 +19,7 @@ struct LogState {
     std::atomic<LogFormat> format{LogFormat::Logfmt};
     std::mutex mutex;  // guards sink and serialises writes
     std::function<void(std::string_view)> sink;
+    std::string node;  // guarded by mutex
 };
 
 LogState& state() {
@@ -135,8 +136,28 @@ void set_log_sink(std::function<void(std::string_view line)> sink) {
     state().sink = std::move(sink);
 }
 
+void set_log_node(std::string name) {
+    std::lock_guard lock(state().mutex);
+    state().node = std::move(name);
+}
+
 std::string format_log_event(LogLevel level, std::string_view event, LogFields fields) {
-    return format_log_line(state().format.load(), utc_timestamp(), level, event, fields);
+    const LogFormat format = state().format.load();
+    std::string line = format_log_line(format, utc_timestamp(), level, event, fields);
+    std::string node;
+    {
+        std::lock_guard lock(state().mutex);
+        node = state().node;
+    }
+    if (node.empty()) return line;
+    if (format == LogFormat::Json) {
+        line.pop_back();  // the closing brace
+        line += ",\"node\":" + json_quote(node) + "}";
+    } else {
+        line += " node=";
+        append_logfmt_value(line, node);
+    }
+    return line;
 }
 
 void log_event(LogLevel level, std::string_view event, LogFields fields) noexcept {

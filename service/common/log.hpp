@@ -56,6 +56,10 @@ std::string format_log_line(LogFormat format, std::string_view timestamp, LogLev
 // (the audit file).
 std::string format_log_event(LogLevel level, std::string_view event, LogFields fields);
 
+// Names this daemon's node in every line log_event and format_log_event write from now on (a last field,
+// node=NAME); empty, the default: no such field.
+void set_log_node(std::string name);
+
 // Sets the lowest level written and the format. Defaults: Info, Logfmt.
 void configure_log(LogLevel min_level, LogFormat format);
 // Whether events of `level` are written (to skip building costly fields).

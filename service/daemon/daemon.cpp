@@ -71,8 +71,8 @@ void Daemon::start() {
     if (started_) throw Error(ErrorCode::Internal, "daemon started twice");
     started_ = true;
     const std::string node = node_name(config_.node);
+    set_log_node(node);
     log_info("starting", {{"version", SCALESTAIN_VERSION},
-                          {"node", node},
                           {"database", config_.database.url.empty() ? "sqlite" : config_.database.url},
                           {"ae_title", config_.dicom.ae_title},
                           {"dicom_port", config_.dicom.port},

@@ -69,6 +69,20 @@ protected:
     std::vector<std::string> lines_;
 };
 
+TEST_F(LogSinkTest, TheNodeNameEndsEveryLineOnceSet) {
+    set_log_node("node-a");
+    log_info("first", {{"k", 1}});
+    configure_log(LogLevel::Info, LogFormat::Json);
+    log_info("second");
+    set_log_node("");
+    log_info("third");
+    std::lock_guard lock(mutex_);
+    ASSERT_EQ(lines_.size(), 3u);
+    EXPECT_TRUE(lines_[0].ends_with(" event=first k=1 node=node-a")) << lines_[0];
+    EXPECT_TRUE(lines_[1].ends_with(",\"event\":\"second\",\"node\":\"node-a\"}")) << lines_[1];
+    EXPECT_EQ(lines_[2].find("node"), std::string::npos) << lines_[2];
+}
+
 TEST_F(LogSinkTest, LevelFilterDropsLowerLevels) {
     configure_log(LogLevel::Warn, LogFormat::Logfmt);
     log_debug("d");
