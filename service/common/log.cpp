@@ -152,7 +152,7 @@ std::string format_log_event(LogLevel level, std::string_view event, LogFields f
     if (node.empty()) return line;
     if (format == LogFormat::Json) {
         line.pop_back();  // the closing brace
-        line += ",\"node\":" + json_quote(node) + "}";
+        line += ",\"node\":" + json_string(node) + "}";
     } else {
         line += " node=";
         append_logfmt_value(line, node);
