@@ -42,6 +42,14 @@ find_package(PkgConfig REQUIRED)
 # Every dependency comes from Debian's packages (deploy/install-deps.sh installs them).
 pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 pkg_check_modules(OPENJPEG REQUIRED IMPORTED_TARGET libopenjp2)
+# OpenJPH (HTJ2K): Debian's openjph.pc (0.9) is there but names neither the library nor its include folder, so
+# pkg-config only checks that it is installed and the library is found by name.
+pkg_check_modules(OPENJPH_PC REQUIRED openjph)
+find_library(OPENJPH_LIBRARY openjph REQUIRED)
+find_path(OPENJPH_INCLUDE_DIR openjph/ojph_codestream.h REQUIRED)
+add_library(OpenJPH::openjph UNKNOWN IMPORTED)
+set_target_properties(OpenJPH::openjph PROPERTIES IMPORTED_LOCATION ${OPENJPH_LIBRARY}
+  INTERFACE_INCLUDE_DIRECTORIES ${OPENJPH_INCLUDE_DIR})
 find_package(PNG REQUIRED)
 find_package(DCMTK REQUIRED CONFIG)
 

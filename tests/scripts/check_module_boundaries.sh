@@ -60,7 +60,7 @@ while IFS= read -r file; do
     header=$(sed -E 's/.*#include[[:space:]]*[<"]([^">]+)[">].*/\1/' <<<"$line")
     case $header in
       dcmtk/*) [[ $mod == dicom/* ]] || fail "$file:$lineno: DCMTK ($header) belongs in dicom/" ;;
-      turbojpeg.h | jpeglib.h | openjpeg.h | png.h)
+      turbojpeg.h | jpeglib.h | openjpeg.h | png.h | openjph/*)
         [[ $mod == pipeline/codecs ]] || fail "$file:$lineno: codec library ($header) belongs in pipeline/codecs/" ;;
       sqlite3.h) [[ $mod == service/common ]] || fail "$file:$lineno: SQLite belongs in service/common/" ;;
       boost/beast* | boost/asio*)
