@@ -81,7 +81,7 @@ FragmentIndex index_fragments(DcmPixelSequence& fragments, DcmItem& ds, int numb
         for (Uint32 i = 1; i < items; ++i) frames.push_back({i, 1});
         return index;
     }
-    const std::uint8_t second = encoding == PixelEncoding::Jpeg2000 ? 0x4F : 0xD8;
+    const std::uint8_t second = encoding == PixelEncoding::Jpeg2000 || encoding == PixelEncoding::Htj2k ? 0x4F : 0xD8;
     frames.clear();
     for (Uint32 i = 1; i < items; ++i) {
         DcmPixelItem* item = index.items[i];

@@ -17,6 +17,7 @@
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/read/fragment_index.hpp"
 #include "dicom/read/fragment_reader.hpp"
+#include "dicom/read/detail/encapsulated_fragments.hpp"
 #include "dicom/read/detail/frame_decode.hpp"
 #include "dicom/read/jpeg_colour_rule.hpp"
 #include "dicom/core/transfer_syntax.hpp"
@@ -54,9 +55,7 @@ std::unique_ptr<OpenInstance> open_instance(const WsiInstance& desc) {
         inst->pixel_data = static_cast<DcmPixelData*>(element);
         inst->encoding = transfer_syntax_kind(desc.transfer_syntax_uid);
         if (inst->encoding != PixelEncoding::Native) {
-            const E_TransferSyntax xfer = DcmXfer(desc.transfer_syntax_uid.c_str()).getXfer();
-            dcmtk::check(inst->pixel_data->getEncapsulatedRepresentation(xfer, nullptr, inst->fragments),
-                         "pixel data is not encapsulated as " + desc.transfer_syntax_uid);
+            inst->fragments = &encapsulated_fragments(*inst->pixel_data, desc.transfer_syntax_uid);
             inst->index = index_fragments(*inst->fragments, ds, desc.number_of_frames, inst->encoding, inst->cache);
             inst->reader = FragmentReader::open(desc.path, inst->index);
         }
@@ -135,6 +134,11 @@ struct FrameSource::State {
                 load_fragments(inst, frame);
                 fill_pixels(out, kBackground);  // in case the codestream is smaller than a tile
                 decode_j2k_frame(bytes, photometric, out);
+                return;
+            case PixelEncoding::Htj2k:
+                load_fragments(inst, frame);
+                fill_pixels(out, kBackground);  // in case the codestream is smaller than a tile
+                decode_htj2k_frame(bytes, photometric, out);
                 return;
             case PixelEncoding::JpegLs:
             case PixelEncoding::Rle: {

@@ -15,6 +15,7 @@
 
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/core/transfer_syntax.hpp"
+#include "dicom/read/detail/encapsulated_fragments.hpp"
 #include "dicom/read/detail/frame_decode.hpp"
 #include "dicom/read/fragment_index.hpp"
 #include "dicom/read/fragment_reader.hpp"
@@ -112,7 +113,7 @@ InstanceFrames::InstanceFrames(const std::string& path) : state_(std::make_uniqu
     const OFCondition loaded = s.file.loadFile(path.c_str(), EXS_Unknown, EGL_noChange, kMaxReadLength, ERM_autoDetect);
     if (loaded.bad()) throw Error(ErrorCode::Io, path + ": " + loaded.text());
     DcmDataset& ds = *s.file.getDataset();
-    s.transfer_syntax_uid = DcmXfer(ds.getOriginalXfer()).getXferID();
+    s.transfer_syntax_uid = loaded_transfer_syntax(s.file);
     s.rows = int(dcmtk::get_int(ds, DCM_Rows).value_or(0));
     s.columns = int(dcmtk::get_int(ds, DCM_Columns).value_or(0));
     s.samples = int(dcmtk::get_int(ds, DCM_SamplesPerPixel).value_or(1));
@@ -126,9 +127,13 @@ InstanceFrames::InstanceFrames(const std::string& path) : state_(std::make_uniqu
         throw Error(ErrorCode::CorruptData, path + ": no Pixel Data");
     s.pixel_data = static_cast<DcmPixelData*>(element);
     s.encoding = transfer_syntax_kind(s.transfer_syntax_uid);
-    if (DcmXfer(ds.getOriginalXfer()).isEncapsulated()) {
-        dcmtk::check(s.pixel_data->getEncapsulatedRepresentation(ds.getOriginalXfer(), nullptr, s.fragments),
-                     path + ": pixel data is not encapsulated as " + s.transfer_syntax_uid);
+    // DcmXfer knows no HTJ2K syntax (DCMTK 3.6.7): those are encapsulated too.
+    if (DcmXfer(s.transfer_syntax_uid.c_str()).isEncapsulated() || s.encoding == PixelEncoding::Htj2k) {
+        try {
+            s.fragments = &encapsulated_fragments(*s.pixel_data, s.transfer_syntax_uid);
+        } catch (const Error& e) {
+            throw Error(e.code(), path + ": " + e.what());
+        }
         // The codec's start markers only matter for JPEG and JPEG 2000; others need an offset table or one
         // fragment per frame.
         s.index = index_fragments(*s.fragments, ds, s.frames, s.encoding, s.cache);
@@ -175,6 +180,13 @@ std::vector<std::uint8_t> InstanceFrames::decoded_frame(int frame) {
             if (s.samples == 1) return s.image_bytes(decode_j2k_gray(bytes));
             RgbImage rgb(s.columns, s.rows);
             decode_j2k_frame(bytes, s.photometric, rgb.view());
+            return s.image_bytes(rgb);
+        }
+        case PixelEncoding::Htj2k: {
+            const std::vector<std::uint8_t> bytes = s.fragments_of(frame);
+            if (s.samples == 1) return s.image_bytes(decode_htj2k_gray_frame(bytes));
+            RgbImage rgb(s.columns, s.rows);
+            decode_htj2k_frame(bytes, s.photometric, rgb.view());
             return s.image_bytes(rgb);
         }
         case PixelEncoding::JpegLs:

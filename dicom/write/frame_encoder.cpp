@@ -16,6 +16,8 @@
 
 #include "dicom/core/dcmtk_util.hpp"
 #include "dicom/write/detail/wsi_dataset_common.hpp"
+#include "dicom/core/transfer_syntax.hpp"
+#include "pipeline/codecs/codec_htj2k.hpp"
 #include "pipeline/codecs/codec_j2k.hpp"
 #include "pipeline/codecs/codec_jpeg.hpp"
 #include "pipeline/codecs/codec_rle.hpp"
@@ -91,6 +93,21 @@ private:
     int precision_;
 };
 
+// HTJ2K needs no per-tile choice: its block coder is one pass per bit-plane group, as fast on sparse tiles as
+// on dense ones.
+class Htj2kLosslessEncoder final : public FrameEncoder {
+public:
+    explicit Htj2kLosslessEncoder(int precision) : precision_(precision) {}
+    void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override {
+        Htj2kEncodeOptions options;
+        options.precision = precision_;
+        out = encode_htj2k(tile, options);
+    }
+
+private:
+    int precision_;
+};
+
 class RleEncoder final : public FrameEncoder {
 public:
     void encode(ConstGrayView tile, std::vector<std::uint8_t>& out) override { encode_rle(tile, out); }
@@ -154,16 +171,18 @@ std::string_view to_string(FrameCodec codec) noexcept {
             return "jpeg";
         case FrameCodec::RleLossless:
             return "rle";
+        case FrameCodec::Htj2kLossless:
+            return "htj2k";
     }
     return "uncompressed";
 }
 
 FrameCodec frame_codec_from_string(std::string_view name) {
     for (FrameCodec c : {FrameCodec::Uncompressed, FrameCodec::Jpeg2000Lossless, FrameCodec::JpegLsLossless,
-                         FrameCodec::JpegBaseline, FrameCodec::RleLossless})
+                         FrameCodec::JpegBaseline, FrameCodec::RleLossless, FrameCodec::Htj2kLossless})
         if (to_string(c) == name) return c;
     throw Error(ErrorCode::InvalidArgument,
-                "unknown frame codec '" + std::string(name) + "' (known: uncompressed, j2k, jpegls, jpeg, rle)");
+                "unknown frame codec '" + std::string(name) + "' (known: uncompressed, j2k, jpegls, jpeg, rle, htj2k)");
 }
 
 std::string_view transfer_syntax_uid(FrameCodec codec) noexcept {
@@ -178,6 +197,8 @@ std::string_view transfer_syntax_uid(FrameCodec codec) noexcept {
             return UID_JPEGProcess1TransferSyntax;
         case FrameCodec::RleLossless:
             return UID_RLELosslessTransferSyntax;
+        case FrameCodec::Htj2kLossless:
+            return kHtj2kLosslessUid;
     }
     return UID_LittleEndianExplicitTransferSyntax;
 }
@@ -190,7 +211,8 @@ std::string_view lossy_method(FrameCodec codec) noexcept {
 }
 
 bool encodes_16_bits(FrameCodec codec) noexcept {
-    return codec == FrameCodec::Uncompressed || codec == FrameCodec::Jpeg2000Lossless;
+    return codec == FrameCodec::Uncompressed || codec == FrameCodec::Jpeg2000Lossless ||
+           codec == FrameCodec::Htj2kLossless;
 }
 
 std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality, int stored_bits) {
@@ -199,8 +221,9 @@ std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_qual
     if (stored_bits == 16) {
         if (codec == FrameCodec::Uncompressed) return std::make_unique<Uncompressed16Encoder>();
         if (codec == FrameCodec::Jpeg2000Lossless) return std::make_unique<Jpeg2000LosslessEncoder>(16);
-        throw Error(ErrorCode::Unsupported,
-                    "the " + std::string(to_string(codec)) + " codec stores 8 bits only (16: uncompressed, j2k)");
+        if (codec == FrameCodec::Htj2kLossless) return std::make_unique<Htj2kLosslessEncoder>(16);
+        throw Error(ErrorCode::Unsupported, "the " + std::string(to_string(codec)) +
+                                                " codec stores 8 bits only (16: uncompressed, j2k, htj2k)");
     }
     switch (codec) {
         case FrameCodec::Uncompressed:
@@ -216,6 +239,8 @@ std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_qual
             return std::make_unique<Jpeg2000LosslessEncoder>(8);
         case FrameCodec::RleLossless:
             return std::make_unique<RleEncoder>();
+        case FrameCodec::Htj2kLossless:
+            return std::make_unique<Htj2kLosslessEncoder>(8);
     }
     throw Error(ErrorCode::InvalidArgument, "unknown frame codec " + std::to_string(int(codec)));
 }

@@ -36,6 +36,7 @@ enum class FrameCodec {
     JpegLsLossless,    // JPEG-LS Lossless Image Compression
     JpegBaseline,      // JPEG Baseline (Process 1): lossy, at a chosen quality
     RleLossless,       // RLE Lossless (PS3.5 Annex G): PackBits, pipeline/codecs/codec_rle.hpp
+    Htj2kLossless,     // High-Throughput JPEG 2000 Lossless (1.2.840.10008.1.2.4.201): OpenJPH, codec_htj2k.hpp
 };
 
 // The codec of derived frames when none is chosen (see above).
@@ -43,7 +44,7 @@ inline constexpr FrameCodec kDefaultFrameCodec = FrameCodec::Jpeg2000Lossless;
 // The quality of JpegBaseline frames when none is chosen.
 inline constexpr int kDefaultJpegQuality = 90;
 
-// "uncompressed", "j2k", "jpegls", "jpeg", "rle": the names used by options and logs.
+// "uncompressed", "j2k", "jpegls", "jpeg", "rle", "htj2k": the names used by options and logs.
 std::string_view to_string(FrameCodec codec) noexcept;
 // The codec named `name` (as to_string, case-sensitive). Throws Error(InvalidArgument) listing the names.
 FrameCodec frame_codec_from_string(std::string_view name);
@@ -67,8 +68,8 @@ public:
 
 // An encoder for `codec`; `jpeg_quality` (1..100) is used by JpegBaseline only. `stored_bits` 16 stores each
 // 8-bit sample in a 16-bit word (Bits Allocated and Stored 16, as a Parametric Map's integer pixels must
-// be): little-endian words for Uncompressed, a codestream of precision 16 for Jpeg2000Lossless; the other
-// codecs store 8 bits only.
+// be): little-endian words for Uncompressed, a codestream of precision 16 for Jpeg2000Lossless and
+// Htj2kLossless; the other codecs store 8 bits only.
 // Throws Error(InvalidArgument) for a quality out of range, a value outside the enum or stored_bits other
 // than 8 or 16, Error(Unsupported) for 16 stored bits with a codec other than those two.
 std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality = kDefaultJpegQuality,

@@ -13,6 +13,7 @@
 #include "dicom/write/detail/series_spec_checks.hpp"
 #include "dicom/write/detail/source_dataset.hpp"
 #include "dicom/core/uid_generator.hpp"
+#include "pipeline/codecs/codec_htj2k.hpp"
 #include "pipeline/codecs/codec_j2k.hpp"
 #include "pipeline/codecs/codec_jpeg.hpp"
 #include "pipeline/base/error.hpp"
@@ -28,7 +29,7 @@ constexpr std::string_view kSeries = "source series";
 
 bool supported_codec(FrameCodec codec) {
     return codec == FrameCodec::Uncompressed || codec == FrameCodec::JpegBaseline ||
-           codec == FrameCodec::Jpeg2000Lossless;
+           codec == FrameCodec::Jpeg2000Lossless || codec == FrameCodec::Htj2kLossless;
 }
 
 std::uint64_t raw_tile_bytes(const SourceSeriesSpec& spec) {
@@ -131,6 +132,9 @@ void encode_source_frame(ConstRgbView tile, FrameCodec codec, int jpeg_quality, 
             out = encode_j2k(tile, options);
             return;
         }
+        case FrameCodec::Htj2kLossless:
+            out = encode_htj2k(tile);
+            return;
         default:
             throw Error(ErrorCode::Unsupported,
                         "RGB frames cannot be encoded with codec " + std::string(to_string(codec)));

@@ -69,7 +69,7 @@ struct SourceSeriesSpec {
     double pixel_spacing_mm = 0.00025;  // of the base level, square pixels (0.25 um: 40x)
     double origin_x_mm = 0.0;           // Total Pixel Matrix Origin, slide coordinates
     double origin_y_mm = 0.0;
-    FrameCodec codec = FrameCodec::JpegBaseline;  // Uncompressed, Jpeg2000Lossless or JpegBaseline
+    FrameCodec codec = FrameCodec::JpegBaseline;  // Uncompressed, Jpeg2000Lossless, Htj2kLossless or JpegBaseline
     int jpeg_quality = 90;
     bool sparse = false;  // TILED_SPARSE: frames may be skipped
     std::string container_identifier = "SLIDE-1";
@@ -100,8 +100,8 @@ LevelGeometry source_level_geometry(const SourceSeriesSpec& spec, int level);
 
 // Encodes one RGB tile (tile size, stride allowed) into the frame bytes of `codec`: raw interleaved RGB for
 // Uncompressed, a JFIF 4:2:0 JPEG at `jpeg_quality` (Photometric Interpretation YBR_FULL_422) for
-// JpegBaseline, a lossless J2K codestream with the reversible colour transform (YBR_RCT) for
-// Jpeg2000Lossless. Thread-safe. Throws Error(Unsupported) for another codec, Error(InvalidArgument) for
+// JpegBaseline, a lossless J2K (Jpeg2000Lossless) or HTJ2K (Htj2kLossless) codestream with the reversible
+// colour transform (YBR_RCT). Thread-safe. Throws Error(Unsupported) for another codec, Error(InvalidArgument) for
 // a quality outside 1..100, Error(Internal) when the codec library fails.
 void encode_source_frame(ConstRgbView tile, FrameCodec codec, int jpeg_quality, std::vector<std::uint8_t>& out);
 

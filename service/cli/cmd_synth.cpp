@@ -44,7 +44,7 @@ constexpr const char* kHelp =
     "  --counterstain-od R,G,B\n"
     "                   OD vector of the counterstain (default hematoxylin's 0.650,0.704,0.286)\n"
     "  --sparse         TILED_SPARSE: leave out tiles that are entirely glass (default TILED_FULL)\n"
-    "  --codec NAME     jpeg (baseline, 4:2:0, YBR_FULL_422), j2k (lossless) or uncompressed\n"
+    "  --codec NAME     jpeg (baseline, 4:2:0, YBR_FULL_422), j2k or htj2k (lossless) or uncompressed\n"
     "                   (default jpeg)\n"
     "  --quality Q      JPEG quality 1..100 (default 90)\n"
     "  --levels N       number of levels, base included (default: down to one tile)\n"
@@ -56,8 +56,9 @@ constexpr const char* kHelp =
 FrameCodec codec_named(const std::string& name) {
     if (name == "jpeg") return FrameCodec::JpegBaseline;
     if (name == "j2k") return FrameCodec::Jpeg2000Lossless;
+    if (name == "htj2k") return FrameCodec::Htj2kLossless;
     if (name == "uncompressed") return FrameCodec::Uncompressed;
-    throw Error(ErrorCode::InvalidArgument, "--codec must be jpeg, j2k or uncompressed, got '" + name + "'");
+    throw Error(ErrorCode::InvalidArgument, "--codec must be jpeg, j2k, htj2k or uncompressed, got '" + name + "'");
 }
 
 // "a,b,c" as `count` numbers; Throws Error(InvalidArgument) naming the option otherwise.

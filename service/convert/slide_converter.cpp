@@ -435,14 +435,13 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         out.series_instance_uid = writer.uids().series_instance_uid;
         WriterSink sink(writer, written, first_level, pool.size());
         // The Parametric Map carries the same levels, geometry and sources; only its folder, Series Number
-        // (300 above the pyramid's) and frames differ. JPEG 2000 unless the maps are written uncompressed.
+        // (300 above the pyramid's) and frames differ. The maps' codec when it stores 16 bits, else JPEG 2000.
         std::optional<DerivedSeriesWriter> map_writer;
         std::optional<WriterSink> map_sink;
         if (params.parametric_map) {
             DerivedSeriesSpec map = written;
             map.carrier = DerivedCarrier::ParametricMap;
-            map.codec =
-                params.codec == FrameCodec::Uncompressed ? FrameCodec::Uncompressed : FrameCodec::Jpeg2000Lossless;
+            map.codec = encodes_16_bits(params.codec) ? params.codec : FrameCodec::Jpeg2000Lossless;
             map.series_number = spec.series_number + 300;
             const std::filesystem::path map_folder =
                 folder.parent_path() / ("parametric-map-" + folder_safe(out.sensitivity_label));

@@ -1,5 +1,5 @@
 // Pixel conversions behind FrameSource: raw DICOM samples (RGB, YBR_FULL, YBR_FULL_422; interleaved or
-// colour-by-plane) and JPEG 2000 frames to 8-bit RGB. All functions are thread-safe.
+// colour-by-plane) and JPEG 2000 and HTJ2K frames to 8-bit RGB. All functions are thread-safe.
 #pragma once
 
 #include <cstddef>
@@ -31,6 +31,14 @@ Rgb8 ycbcr_to_rgb(std::uint8_t y, std::uint8_t cb, std::uint8_t cr) noexcept;
 // left as is; a larger one is cropped. Throws what decode_j2k_rgb (pipeline/codecs/codec_j2k.hpp) throws:
 // Error(CorruptData) for an undecodable stream, Error(Unsupported) for one with no usable component.
 void decode_j2k_frame(std::span<const std::uint8_t> codestream, std::string_view photometric, RgbView out);
+
+// decode_j2k_frame for the frames of the HTJ2K transfer syntaxes: HTJ2K codestreams are decoded by OpenJPH
+// (codec_htj2k.hpp), and ISO 15444-1 ones, which those syntaxes allow too, by OpenJPEG. Throws as the
+// decoder that decodes: Error(CorruptData) for an undecodable stream, Error(Unsupported) for a layout it
+// does not handle.
+void decode_htj2k_frame(std::span<const std::uint8_t> codestream, std::string_view photometric, RgbView out);
+// The same, to gray (the frames of 1-sample images).
+GrayImage decode_htj2k_gray_frame(std::span<const std::uint8_t> codestream);
 
 // Copies the overlap of src (placed at out's top-left) into out; the rest of out is left as is.
 void copy_overlap(ConstRgbView src, RgbView out);

@@ -1,6 +1,7 @@
 #include <optional>
 
 #include "dicom/read/detail/frame_decode.hpp"
+#include "pipeline/codecs/codec_htj2k.hpp"
 #include "pipeline/codecs/codec_j2k.hpp"
 
 namespace scalestain {
@@ -22,12 +23,10 @@ std::optional<bool> codestream_mct(std::span<const std::uint8_t> s) {
     return std::nullopt;
 }
 
-}  // namespace
-
-void decode_j2k_frame(std::span<const std::uint8_t> codestream, std::string_view photometric, RgbView out) {
-    RgbImage decoded = decode_j2k_rgb(codestream);
-    // With a component transform the decoder has produced RGB already (YBR_ICT / YBR_RCT). Without one,
-    // the components are what the header says: YCbCr for YBR_FULL, else RGB.
+// With a component transform the decoder has produced RGB already (YBR_ICT / YBR_RCT). Without one, the
+// components are what the header says: YCbCr for YBR_FULL, else RGB.
+void place_decoded(RgbImage decoded, std::span<const std::uint8_t> codestream, std::string_view photometric,
+                   RgbView out) {
     if ((photometric == "YBR_FULL" || photometric == "YBR_FULL_422") && codestream_mct(codestream) == false) {
         for (int y = 0; y < decoded.height(); ++y)
             for (int x = 0; x < decoded.width(); ++x) {
@@ -36,6 +35,22 @@ void decode_j2k_frame(std::span<const std::uint8_t> codestream, std::string_view
             }
     }
     copy_overlap(decoded.view(), out);
+}
+
+}  // namespace
+
+void decode_j2k_frame(std::span<const std::uint8_t> codestream, std::string_view photometric, RgbView out) {
+    place_decoded(decode_j2k_rgb(codestream), codestream, photometric, out);
+}
+
+void decode_htj2k_frame(std::span<const std::uint8_t> codestream, std::string_view photometric, RgbView out) {
+    // The COD marker, and so codestream_mct, is laid out alike in both parts.
+    place_decoded(is_htj2k_codestream(codestream) ? decode_htj2k_rgb(codestream) : decode_j2k_rgb(codestream),
+                  codestream, photometric, out);
+}
+
+GrayImage decode_htj2k_gray_frame(std::span<const std::uint8_t> codestream) {
+    return is_htj2k_codestream(codestream) ? decode_htj2k_gray(codestream) : decode_j2k_gray(codestream);
 }
 
 }  // namespace scalestain

@@ -83,7 +83,8 @@ const char* source_photometric(FrameCodec codec) noexcept {
         case FrameCodec::JpegBaseline:
             return "YBR_FULL_422";
         case FrameCodec::Jpeg2000Lossless:
-            return "YBR_RCT";
+        case FrameCodec::Htj2kLossless:
+            return "YBR_RCT";  // the reversible colour transform of the codestream
         default:
             return "RGB";
     }

@@ -13,6 +13,7 @@
 #include <dcmtk/dcmdata/dcvrov.h>
 #include <gtest/gtest.h>
 
+#include "dicom/read/instance_frames.hpp"
 #include "dicom/read/wsi_series_reader.hpp"
 #include "error_code.hpp"
 #include "slide_files.hpp"
@@ -101,6 +102,29 @@ TEST(FrameSource, Jpeg2000LosslessEqualsUncompressed) {
     EXPECT_EQ(source.read_tile(raw, 3, 2, a.view()), TileStatus::Decoded);
     EXPECT_EQ(source.read_tile(j2k, 3, 2, b.view()), TileStatus::Decoded);
     EXPECT_EQ(a, b);
+}
+
+// HTJ2K, unknown to DCMTK 3.6.7: a slide written by pydicom with frames coded by OpenJPH's ojph_compress
+// (tests/dicom/read/htj2k_slide.py) reads as its uncompressed original, through FrameSource and through
+// InstanceFrames, which names the file's transfer syntax.
+TEST(FrameSource, Htj2kSlideOfOtherToolsEqualsUncompressed) {
+    TempDir dir;
+    const std::string raw_path = data_file("w2d_raw.dicom");
+    const std::string script = std::string(SCALESTAIN_TEST_DATA) + "/../dicom/read/htj2k_slide.py";
+    ASSERT_TRUE(
+        run_tool("/usr/bin/python3 " + script + " " + raw_path + " " + dir.file("htj2k.dcm") + " " + dir.path()));
+    const WsiLevel raw = base_level({raw_path});
+    const WsiLevel htj2k = base_level({dir.file("htj2k.dcm")});
+    EXPECT_EQ(htj2k.transfer_syntax_uid, "1.2.840.10008.1.2.4.201");
+    int broken = -1;
+    EXPECT_EQ(compare(read_whole(raw), read_whole(htj2k, &broken)).max, 0);
+    EXPECT_EQ(broken, 0);
+
+    InstanceFrames frames(dir.file("htj2k.dcm"));
+    EXPECT_EQ(frames.transfer_syntax_uid(), "1.2.840.10008.1.2.4.201");
+    EXPECT_TRUE(frames.encapsulated());
+    InstanceFrames original(raw_path);
+    EXPECT_EQ(frames.decoded_frame(5), original.decoded_frame(5));
 }
 
 TEST(FrameSource, OtherTransferSyntaxesEqualUncompressed) {

@@ -1,6 +1,7 @@
 // Derived Scale Stain instances checked by tools that share no code with the writer: dciodvfy (dicom3tools)
 // for IOD conformance, pydicom for attributes and native and RLE frames, DCMTK's dcmdjpls / dcmdjpeg /
-// dcmdrle command-line decoders for JPEG-LS, JPEG and RLE frames, Pillow (OpenJPEG) for JPEG 2000 frames.
+// dcmdrle command-line decoders for JPEG-LS, JPEG and RLE frames, Pillow (OpenJPEG) for JPEG 2000 frames,
+// OpenJPH's ojph_expand for HTJ2K frames.
 // Expected frames are computed here from the tile formula, padded here.
 #include <gtest/gtest.h>
 
@@ -389,6 +390,44 @@ TEST_F(DerivedSeriesWriterTest, RleFramesAreLosslessAndIndexedByTheOffsetTable) 
     EXPECT_EQ(pydicom_max_difference(dir_ / "expected.raw", paths(written)), "maxdiff 0\n");
     EXPECT_EQ(pydicom_max_difference(dir_ / "expected.raw", decompress("/usr/bin/dcmdrle", written, dir_)),
               "maxdiff 0\n");
+    EXPECT_EQ(offset_table_errors(paths(written)), "");
+}
+
+// HTJ2K, which neither DCMTK 3.6.7 nor this dciodvfy knows: the file meta names its UID with a group length
+// that DCMTK reads back, OpenJPH's own ojph_expand decodes every frame (taken out by pydicom) to the tiles,
+// and dciodvfy finds nothing wrong with the instance once its meta names JPEG 2000 (the one difference).
+TEST_F(DerivedSeriesWriterTest, Htj2kFramesAreLosslessAndTheRestConforms) {
+    const DerivedSeriesSpec spec = camelyon_spec(dir_, FrameCodec::Htj2kLossless);
+    DerivedSeriesWriter writer(spec);
+    write_bytes(dir_ / "expected.raw", feed(writer, spec));
+    const std::vector<WrittenInstance> written = writer.finish();
+    ASSERT_EQ(written.size(), 2u);
+    const std::string text = test::run("/usr/bin/dcmdump -M +P 0002,0010 +P 0002,0000 " + written[0].path);
+    EXPECT_NE(text.find("[1.2.840.10008.1.2.4.201]"), std::string::npos) << text;
+    std::string command =
+        "/usr/bin/python3 -c 'import sys, subprocess, numpy as np, pydicom\n"
+        "from pydicom.encaps import generate_pixel_data_frame\n"
+        "want = np.fromfile(sys.argv[1], dtype=np.uint8).astype(int)\n"
+        "work = sys.argv[2]\n"
+        "frames = []\n"
+        "for f in sys.argv[3:]:\n"
+        "  d = pydicom.dcmread(f)\n"
+        "  assert d.file_meta.TransferSyntaxUID == \"1.2.840.10008.1.2.4.201\"\n"
+        "  for b in generate_pixel_data_frame(d.PixelData, int(d.NumberOfFrames)):\n"
+        "    open(work + \"/f.j2c\", \"wb\").write(b)\n"
+        "    subprocess.run([\"ojph_expand\", \"-i\", work + \"/f.j2c\", \"-o\", work + \"/f.pgm\"], check=True,\n"
+        "                   capture_output=True)\n"
+        "    pgm = open(work + \"/f.pgm\", \"rb\").read()\n"
+        "    frames.append(np.frombuffer(pgm[-int(d.Rows) * int(d.Columns):], dtype=np.uint8))\n"
+        "  d.file_meta.TransferSyntaxUID = \"1.2.840.10008.1.2.4.90\"\n"
+        "  d.save_as(f + \".as-j2k.dcm\")\n"
+        "got = np.concatenate(frames).astype(int)\n"
+        "print(\"size\", got.size, want.size) if got.size != want.size else "
+        "print(\"maxdiff\", int(np.abs(got - want).max()))' " +
+        (dir_ / "expected.raw").string() + " " + dir_.string();
+    for (const WrittenInstance& w : written) command += " " + w.path;
+    EXPECT_EQ(test::run(command), "maxdiff 0\n");
+    for (const WrittenInstance& w : written) EXPECT_EQ(test::dciodvfy_errors(w.path + ".as-j2k.dcm"), "") << w.path;
     EXPECT_EQ(offset_table_errors(paths(written)), "");
 }
 
