@@ -153,8 +153,6 @@ std::vector<std::string> default_storage_transfer_syntaxes() {
         "1.2.840.10008.1.2.4.51",  // JPEG Extended (Process 2 & 4)
         "1.2.840.10008.1.2.4.90",  // JPEG 2000 (lossless only)
         "1.2.840.10008.1.2.4.91",  // JPEG 2000
-        // HTJ2K Lossless, HTJ2K Lossless RPCL, HTJ2K: unknown to DCMTK 3.6.7, handled by their UIDs
-        "1.2.840.10008.1.2.4.201", "1.2.840.10008.1.2.4.202", "1.2.840.10008.1.2.4.203",
         "1.2.840.10008.1.2.4.80",  // JPEG-LS lossless
         "1.2.840.10008.1.2.4.81",  // JPEG-LS near-lossless
         "1.2.840.10008.1.2.5",     // RLE Lossless
