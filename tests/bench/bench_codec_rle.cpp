@@ -1,6 +1,6 @@
 // Lossless codecs of 256x256 importance tiles, in pixels per second, one core, with the encoded size
-// ("bytes", mean over the tiles): DICOM RLE encode and decode, native pixel data (a copy), JPEG 2000
-// lossless encode. Tiles: "real", the four 256x256 tiles of the H-DAB DAB map of tests/data/skimage_ihc.png
+// ("bytes", mean over the tiles): DICOM RLE encode and decode, native pixel data (a copy), JPEG 2000 and
+// HTJ2K lossless encode. Tiles: "real", the four 256x256 tiles of the H-DAB DAB map of tests/data/skimage_ihc.png
 // (scikit-image's IHC image); "sparse", a map that is 0 but for a few bright disks (a sparse stain at a
 // fine level); "noise", uniform random bytes (the worst case for run lengths).
 #include <benchmark/benchmark.h>
@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "pipeline/codecs/codec_htj2k.hpp"
 #include "pipeline/codecs/codec_j2k.hpp"
 #include "pipeline/codecs/codec_png.hpp"
 #include "pipeline/codecs/codec_rle.hpp"
@@ -124,6 +125,12 @@ void BM_J2kLosslessEncode(benchmark::State& state, Map map) {
 }
 BENCHMARK_CAPTURE(BM_J2kLosslessEncode, real, Map::Real);
 BENCHMARK_CAPTURE(BM_J2kLosslessEncode, sparse, Map::Sparse);
+
+void BM_Htj2kLosslessEncode(benchmark::State& state, Map map) {
+    run(state, map, [](ConstGrayView tile, std::vector<std::uint8_t>& out) { out = encode_htj2k(tile); });
+}
+BENCHMARK_CAPTURE(BM_Htj2kLosslessEncode, real, Map::Real);
+BENCHMARK_CAPTURE(BM_Htj2kLosslessEncode, sparse, Map::Sparse);
 
 }  // namespace
 }  // namespace scalestain

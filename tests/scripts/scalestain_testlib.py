@@ -1,5 +1,5 @@
 """Shared helpers of the `scalestain convert` script tests: running the CLI, reading DICOM WSI levels with
-pydicom (and pillow for JPEG / JPEG 2000 frames), and the reference computations the product is checked
+pydicom (and pillow for JPEG / JPEG 2000 frames, OpenJPH's ojph_expand for HTJ2K ones), and the reference computations the product is checked
 against (importance map, max-pool pyramid), written from the documented formulas, not from the product.
 
 Every test imports this module from its own folder and runs under Debian's /usr/bin/python3 (numpy, pydicom,
@@ -135,11 +135,42 @@ def frame_bytes(ds):
     return list(generate_pixel_data_frame(ds.PixelData, int(ds.get("NumberOfFrames", 1))))
 
 
+HTJ2K_SYNTAXES = ("1.2.840.10008.1.2.4.201", "1.2.840.10008.1.2.4.202", "1.2.840.10008.1.2.4.203")
+
+
+def decode_htj2k(codestream):
+    """One HTJ2K codestream decoded by OpenJPH's ojph_expand (Debian's openjph-tools) to an array of uint8:
+    (rows, columns) for one component, (rows, columns, 3) for three (the colour transform undone)."""
+    import tempfile
+    import numpy as np
+    expand = require_tool("ojph_expand", "openjph-tools")
+    with tempfile.TemporaryDirectory() as work:
+        j2c = os.path.join(work, "frame.j2c")
+        with open(j2c, "wb") as f:
+            f.write(codestream)
+        for suffix in (".pgm", ".ppm"):  # ojph_expand refuses the one that does not fit the components
+            out = os.path.join(work, "frame" + suffix)
+            if subprocess.run([expand, "-i", j2c, "-o", out], capture_output=True).returncode == 0:
+                break
+        else:
+            fail("ojph_expand cannot decode an HTJ2K frame")
+        with open(out, "rb") as f:
+            data = f.read()
+    magic, width, height, maxval = data.split(maxsplit=4)[:4]
+    channels = 3 if magic == b"P6" else 1
+    sample = np.dtype(">u2") if int(maxval) > 255 else np.dtype(np.uint8)
+    pixels = np.frombuffer(data[-int(width) * int(height) * channels * sample.itemsize:], dtype=sample)
+    return pixels.reshape((int(height), int(width), 3) if channels == 3 else (int(height), int(width)))
+
+
 def decode_frames(ds):
-    """All frames as an array (frames, rows, columns[, 3]) of uint8, RGB for colour images."""
+    """All frames as an array (frames, rows, columns[, 3]) of uint8, RGB for colour images: native and RLE by
+    pydicom, JPEG and JPEG 2000 by pillow, HTJ2K by OpenJPH's ojph_expand."""
     import numpy as np
     from PIL import Image
     syntax = str(ds.file_meta.TransferSyntaxUID)
+    if syntax in HTJ2K_SYNTAXES:
+        return np.stack([decode_htj2k(f).astype(np.uint8) for f in frame_bytes(ds)])
     jpeg_family = syntax.startswith("1.2.840.10008.1.2.4.5") or syntax in (
         "1.2.840.10008.1.2.4.90", "1.2.840.10008.1.2.4.91")
     if not jpeg_family:  # native or RLE: pydicom decodes these itself
