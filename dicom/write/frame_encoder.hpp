@@ -22,6 +22,7 @@ namespace scalestain {
 //   jpegls                12-18   29279 (44.7 %)            150-250     596 (0.9 %)
 //   j2k                   5-6.6   30732 (46.9 %)              27-39    2108 (3.2 %)
 //   j2k, all-zero tile   ~70000     104 (0.2 %)       (one codestream per tile size, made once)
+//   htj2k                    82   31006 (47.3 %)                287    2418 (3.7 %)   (j2k 12 / 62 in that run)
 //
 // (tests/bench/bench_codec_rle.cpp repeats the RLE, native and JPEG 2000 rows.) RLE is by far the fastest,
 // but the open WSI viewers do not decode it: Orthanc's WSI plugin answers its tiles with HTTP 500, and

@@ -1,5 +1,5 @@
-// Helpers shared by the codec tests: reading a file, finding the first compressed frame of a DICOM file, and
-// checking the code and message prefix of a thrown Error.
+// Helpers shared by the codec tests: random images, reading a file, finding the first compressed frame of a DICOM file,
+// and checking the code and message prefix of a thrown Error.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <random>
 #include <source_location>
 #include <span>
 #include <string>
@@ -18,6 +19,7 @@
 
 #include "error_code.hpp"
 #include "pipeline/base/error.hpp"
+#include "pipeline/image.hpp"
 
 namespace scalestain::codec_test {
 
@@ -31,6 +33,23 @@ inline std::filesystem::path shared_data(const char* name) {
     for (const auto& candidate : {own / name, own / "dicom" / file, own / file})
         if (std::filesystem::exists(candidate)) return candidate;
     return std::filesystem::path(SCALESTAIN_SHARED_DATA) / name;
+}
+
+// Images of uniformly random samples: the worst case for every codec, and no two alike across seeds.
+inline GrayImage random_gray(int w, int h, unsigned seed) {
+    std::mt19937 rng(seed);
+    GrayImage image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) image.at(x, y) = std::uint8_t(rng());
+    return image;
+}
+
+inline RgbImage random_rgb(int w, int h, unsigned seed) {
+    std::mt19937 rng(seed);
+    RgbImage image(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) image.at(x, y) = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
+    return image;
 }
 
 inline Bytes read_file(const std::filesystem::path& path) {

@@ -21,24 +21,10 @@ namespace scalestain {
 namespace {
 
 using codec_test::Bytes;
+using codec_test::random_gray;
+using codec_test::random_rgb;
 
 constexpr codec_test::ErrorsOf expect_error{"HTJ2K: "};
-
-GrayImage random_gray(int w, int h, unsigned seed) {
-    std::mt19937 rng(seed);
-    GrayImage image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) image.at(x, y) = std::uint8_t(rng());
-    return image;
-}
-
-RgbImage random_rgb(int w, int h, unsigned seed) {
-    std::mt19937 rng(seed);
-    RgbImage image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) image.at(x, y) = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
-    return image;
-}
 
 // A sparse map tile: 0 but for a bright disk, as most importance tiles look.
 GrayImage sparse_map(int w, int h) {

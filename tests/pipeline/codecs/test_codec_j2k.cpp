@@ -28,24 +28,10 @@ namespace scalestain {
 namespace {
 
 using codec_test::Bytes;
+using codec_test::random_gray;
+using codec_test::random_rgb;
 
 constexpr codec_test::ErrorsOf expect_error{"JPEG 2000: "};
-
-GrayImage random_gray(int w, int h, unsigned seed) {
-    std::mt19937 rng(seed);
-    GrayImage image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) image.at(x, y) = std::uint8_t(rng());
-    return image;
-}
-
-RgbImage random_rgb(int w, int h, unsigned seed) {
-    std::mt19937 rng(seed);
-    RgbImage image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) image.at(x, y) = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
-    return image;
-}
 
 // --- Codestreams with layouts the product's encoder never writes, made with OpenJPEG directly.
 

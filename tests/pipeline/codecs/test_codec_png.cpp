@@ -21,6 +21,8 @@ namespace scalestain {
 namespace {
 
 using codec_test::Bytes;
+using codec_test::random_gray;
+using codec_test::random_rgb;
 
 // --- A minimal PNG writer, independent of libpng: stored (uncompressed) deflate blocks, so the pixel bytes
 // in a test are exactly the ones the decoder sees.
@@ -87,22 +89,6 @@ Bytes make_png(int width, int height, int bit_depth, int colour_type, const std:
     put_chunk(png, "IDAT", zlib_stored(raw));
     put_chunk(png, "IEND", {});
     return png;
-}
-
-GrayImage random_gray(int w, int h, unsigned seed) {
-    std::mt19937 rng(seed);
-    GrayImage image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) image.at(x, y) = std::uint8_t(rng());
-    return image;
-}
-
-RgbImage random_rgb(int w, int h, unsigned seed) {
-    std::mt19937 rng(seed);
-    RgbImage image(w, h);
-    for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) image.at(x, y) = {std::uint8_t(rng()), std::uint8_t(rng()), std::uint8_t(rng())};
-    return image;
 }
 
 constexpr codec_test::ErrorsOf expect_error{"PNG: "};
