@@ -3,8 +3,11 @@
     the same pixels as those of `synth --codec j2k` with the same seed, decoded by pillow (OpenJPEG);
   - `convert --codec htj2k` of that HTJ2K source writes every derived instance in HTJ2K Lossless, and each
     pyramid passes the checks of test_convert_roundtrip (importance map of the source pixels as decoded by
-    ojph_expand, max-pool levels) and equals, level by level, the JPEG 2000 conversion of the JPEG 2000 source.
+    ojph_expand, max-pool levels) and equals, level by level, the JPEG 2000 conversion of the JPEG 2000 source;
+  - with --carrier parametric-map, the Parametric Maps are HTJ2K Lossless of 16 bits whose values equal the
+    WSI levels' pixels.
 """
+import glob
 import os
 import sys
 
@@ -54,7 +57,23 @@ def main():
         for i, (a, b) in enumerate(zip(derived, reference.get(folder, []))):
             fail.check(np.array_equal(lib.assemble(a)[0], lib.assemble(b)[0]),
                        f"{folder} level {i}: the HTJ2K map differs from the JPEG 2000 one")
-    print(f"{len(pyramids)} pyramids checked")
+    # The Parametric Map carrier in HTJ2K: 16-bit words (precision 16) equal to the WSI levels' pixels.
+    carrier = os.path.join(args.work, "derived-htj2k-parametric-map")
+    lib.convert(args.cli, [sources["htj2k"]], carrier, "--carrier", "parametric-map", codec="htj2k")
+    maps = 0
+    for folder, derived in lib.derived_pyramids(carrier).items():
+        pm_folders = glob.glob(os.path.join(carrier, "*", "parametric-map-" + folder[len("sensitivity-"):]))
+        files = lib.dicom_files(pm_folders[0]) if pm_folders else []
+        pm_levels = lib.group_levels(lib.read_instances(files))
+        fail.check(len(pm_levels) == len(derived), f"{folder}: {len(pm_levels)} map levels, {len(derived)} WSI")
+        for i, (pm, wsi) in enumerate(zip(pm_levels, derived)):
+            fail.check(str(pm[0].file_meta.TransferSyntaxUID) == HTJ2K_LOSSLESS and int(pm[0].BitsStored) == 16,
+                       f"{folder} map level {i}: {pm[0].file_meta.TransferSyntaxUID}, {pm[0].BitsStored} bits")
+            fail.check(np.array_equal(lib.assemble(pm)[0], lib.assemble(wsi)[0]),
+                       f"{folder} map level {i}: differs from the WSI level")
+            maps += 1
+    fail.check(maps > 0, "no Parametric Map level checked")
+    print(f"{len(pyramids)} pyramids and {maps} Parametric Map levels checked")
     fail.finish()
 
 

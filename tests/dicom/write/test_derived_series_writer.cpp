@@ -19,6 +19,7 @@
 #include <unistd.h>
 
 #include "dicom/write/derived_series_writer.hpp"
+#include "dicom/write/frame_encoder.hpp"
 #include "dicom/core/stain_metadata.hpp"
 #include "pipeline/base/error.hpp"
 #include "dciodvfy_support.hpp"
@@ -391,6 +392,18 @@ TEST_F(DerivedSeriesWriterTest, RleFramesAreLosslessAndIndexedByTheOffsetTable) 
     EXPECT_EQ(pydicom_max_difference(dir_ / "expected.raw", decompress("/usr/bin/dcmdrle", written, dir_)),
               "maxdiff 0\n");
     EXPECT_EQ(offset_table_errors(paths(written)), "");
+}
+
+TEST(FrameCodecNames, Htj2kIsNamedAndStoredInHtj2kLossless) {
+    EXPECT_EQ(frame_codec_from_string("htj2k"), FrameCodec::Htj2kLossless);
+    EXPECT_EQ(to_string(FrameCodec::Htj2kLossless), "htj2k");
+    EXPECT_EQ(transfer_syntax_uid(FrameCodec::Htj2kLossless), "1.2.840.10008.1.2.4.201");
+    EXPECT_TRUE(is_encapsulated(FrameCodec::Htj2kLossless));
+    EXPECT_FALSE(is_lossy(FrameCodec::Htj2kLossless));
+    EXPECT_TRUE(encodes_16_bits(FrameCodec::Htj2kLossless));
+    const test::ThrownError e = test::error_of([] { frame_codec_from_string("jph"); });
+    EXPECT_EQ(e.code, ErrorCode::InvalidArgument);
+    EXPECT_NE(e.message.find("htj2k"), std::string::npos) << e.message;
 }
 
 // HTJ2K, which neither DCMTK 3.6.7 nor this dciodvfy knows: the file meta names its UID with a group length
