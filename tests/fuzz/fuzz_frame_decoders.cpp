@@ -1,5 +1,5 @@
 // The frame decoders a stored slide's tiles go through, on arbitrary bytes: the first byte chooses the
-// decoder (JPEG, JPEG 2000 as a WSI frame, RLE, native samples), the rest is the frame. scalestain::Error
+// decoder (JPEG, JPEG 2000 or, with bit 3, HTJ2K as a WSI frame, RLE, native samples), the rest is the frame. scalestain::Error
 // is their answer to bad input; anything else is a finding.
 #include <span>
 
@@ -21,7 +21,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                 break;
             case 1: {
                 RgbImage tile(kTile, kTile);
-                decode_j2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
+                if (data[0] & 8)
+                    decode_htj2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
+                else
+                    decode_j2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
                 break;
             }
             case 2:
