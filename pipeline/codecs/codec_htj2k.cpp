@@ -161,6 +161,8 @@ DecodedImage decode_image(std::span<const std::uint8_t> bytes) {
         throw_corrupt(error_text(e));
     } catch (const std::bad_alloc&) {
         throw Error(ErrorCode::ResourceExhausted, "HTJ2K: out of memory while decoding");
+    } catch (const char* what) {  // OpenJPH 0.9 also throws bare strings on some damaged codestreams
+        throw_corrupt(what != nullptr ? what : "the decoder failed");
     }
     return image;
 }
