@@ -187,6 +187,11 @@ std::optional<InstanceProblem> validate(DcmFileFormat& file) {
     if (transfer_syntax.empty()) transfer_syntax = DcmXfer(ds.getOriginalXfer()).getXferID();
     if (transfer_syntax_kind(transfer_syntax) == PixelEncoding::Unsupported)
         return problem(InstanceFault::Unsupported, "Transfer Syntax UID (0002,0010)", transfer_syntax + " is not read");
+    // `scalestain convert` reads HTJ2K, but intake takes what peers send, and Debian 12's OpenJPH 0.9 ends the
+    // process on some damaged HTJ2K codestreams instead of reporting them (docs/conformance-statement.md 8.3).
+    if (transfer_syntax_kind(transfer_syntax) == PixelEncoding::Htj2k)
+        return problem(InstanceFault::Unsupported, "Transfer Syntax UID (0002,0010)",
+                       transfer_syntax + " (HTJ2K) is not taken in: its decoder is not safe on untrusted input");
 
     const auto rows = get_int(ds, DCM_Rows);
     const auto columns = get_int(ds, DCM_Columns);

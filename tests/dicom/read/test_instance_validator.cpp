@@ -17,6 +17,7 @@ namespace scalestain {
 namespace {
 
 using slide_files::data_file;
+using slide_files::TempDir;
 using slide_files::write_variant;
 
 struct Expected {
@@ -57,6 +58,17 @@ TEST(InstanceValidator, OtherSopClassesAreUnsupported) {
     for (const char* name : {"hd_seg_image_sm_dots_tiled_full.dcm", "hd_sm_annotations.dcm"})
         expect_refused(validate_instance_file(data_file(name)), InstanceFault::Unsupported,
                        "SOP Class UID (0008,0016)");
+}
+
+// HTJ2K files are read by `scalestain convert`, but not taken in from peers (their decoder aborts on some
+// damaged codestreams). The file: pydicom and ojph_compress (tests/dicom/read/htj2k_slide.py).
+TEST(InstanceValidator, Htj2kIsUnsupportedAtIntake) {
+    TempDir dir;
+    const std::string script = std::string(SCALESTAIN_TEST_DATA) + "/../dicom/read/htj2k_slide.py";
+    ASSERT_TRUE(slide_files::run_tool("/usr/bin/python3 " + script + " " + data_file("w2d_raw.dicom") + " " +
+                                      dir.file("htj2k.dcm") + " " + dir.path()));
+    expect_refused(validate_instance_file(dir.file("htj2k.dcm")), InstanceFault::Unsupported,
+                   "Transfer Syntax UID (0002,0010)");
 }
 
 TEST(InstanceValidator, FrameDimensions) {
