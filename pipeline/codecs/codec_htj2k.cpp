@@ -48,9 +48,12 @@ FILE* open_text_sink(cookie_write_function_t* write) {
     return file;
 }
 
-// Installs the streams once, before the first codestream is made; clears this thread's error text.
+// Installs the streams once, before the first codestream is made, and makes that first codestream: its
+// constructor fills OpenJPH's tables of transform functions, guarded by plain bools (a data race if two
+// threads made the first codestreams together). Clears this thread's error text.
 void prepare_messages() {
     static const bool installed = [] {
+        { const ojph::codestream first; }
         if (FILE* errors = open_text_sink(keep_error_text)) ojph::set_error_stream(errors);
         if (FILE* others = open_text_sink(drop_text)) {
             ojph::set_warning_stream(others);

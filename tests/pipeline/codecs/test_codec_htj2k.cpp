@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cstdint>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -11,6 +13,7 @@
 #include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "pipeline/base/error.hpp"
@@ -172,6 +175,23 @@ TEST(Htj2kDecode, OnePaddingZeroAfterTheEndMarkerIsAccepted) {
     Bytes bytes = encode_htj2k(image.view());
     bytes.push_back(0);  // the even-length padding of a DICOM fragment
     expect_equal(decode_htj2k_gray(bytes).view(), image.view());
+}
+
+TEST(Htj2kRoundTrip, ConcurrentCallsGiveTheSameBytes) {
+    const GrayImage image = random_gray(256, 256, 21);
+    const Bytes reference = encode_htj2k(image.view());
+    std::atomic<int> wrong{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t)
+        threads.emplace_back([&] {
+            for (int i = 0; i < 20; ++i) {
+                const Bytes bytes = encode_htj2k(image.view());
+                const GrayImage back = decode_htj2k_gray(bytes);
+                if (bytes != reference || std::memcmp(back.view().row(0), image.view().row(0), 256 * 256) != 0) ++wrong;
+            }
+        });
+    for (std::thread& t : threads) t.join();
+    EXPECT_EQ(wrong, 0);
 }
 
 // --- OpenJPH's own command-line tools as the independent decoder and encoder.
