@@ -1,6 +1,6 @@
 // The frame decoders a stored slide's tiles go through, on arbitrary bytes: the first byte chooses the
-// decoder (JPEG, JPEG 2000 or, with bit 3, HTJ2K as a WSI frame, RLE, native samples), the rest is the frame. scalestain::Error
-// is their answer to bad input; anything else is a finding.
+// decoder (JPEG, JPEG 2000 or, with bit 3, HTJ2K as a WSI frame, RLE, native samples), the rest is the frame.
+// scalestain::Error is their answer to bad input; anything else is a finding.
 #include <span>
 
 #include "dicom/read/detail/frame_decode.hpp"
@@ -21,10 +21,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                 break;
             case 1: {
                 RgbImage tile(kTile, kTile);
-                if (data[0] & 8)
-                    decode_htj2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
-                else
-                    decode_j2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
+                if (data[0] & 8) decode_htj2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
+                else decode_j2k_frame(frame, data[0] & 4 ? "YBR_FULL" : "RGB", tile.view());
                 break;
             }
             case 2:
