@@ -175,18 +175,13 @@ std::vector<std::uint8_t> InstanceFrames::decoded_frame(int frame) {
             options.components = jpeg_components_of(bytes, s.photometric);
             return s.image_bytes(jpeg.decode_rgb(bytes, options));
         }
-        case PixelEncoding::Jpeg2000: {
-            const std::vector<std::uint8_t> bytes = s.fragments_of(frame);
-            if (s.samples == 1) return s.image_bytes(decode_j2k_gray(bytes));
-            RgbImage rgb(s.columns, s.rows);
-            decode_j2k_frame(bytes, s.photometric, rgb.view());
-            return s.image_bytes(rgb);
-        }
+        case PixelEncoding::Jpeg2000:
         case PixelEncoding::Htj2k: {
+            const bool ht = s.encoding == PixelEncoding::Htj2k;
             const std::vector<std::uint8_t> bytes = s.fragments_of(frame);
-            if (s.samples == 1) return s.image_bytes(decode_htj2k_gray_frame(bytes));
+            if (s.samples == 1) return s.image_bytes(ht ? decode_htj2k_gray_frame(bytes) : decode_j2k_gray(bytes));
             RgbImage rgb(s.columns, s.rows);
-            decode_htj2k_frame(bytes, s.photometric, rgb.view());
+            (ht ? decode_htj2k_frame : decode_j2k_frame)(bytes, s.photometric, rgb.view());
             return s.image_bytes(rgb);
         }
         case PixelEncoding::JpegLs:
