@@ -85,6 +85,42 @@ bool ends_as_codestream(std::span<const std::uint8_t> b) {
 }
 
 // --- Decoding
+// OpenJPH 0.9 asserts, and so aborts the process, where a main header's COD and QCD disagree: a 9/7
+// wavelet without expounded quantisation, or fewer quantisation values than subbands. Such headers are
+// refused here first. (Its block decoder has more such asserts, on damaged code-blocks, which no cheap
+// check foresees: docs/conformance-statement.md, 8.3.)
+std::string main_header_problem(std::span<const std::uint8_t> b) {
+    int levels = -1, transform = -1, style = -1;
+    std::size_t steps = 0;
+    std::size_t at = 2;  // after SOC
+    while (true) {
+        if (at + 4 > b.size() || b[at] != 0xFF) return "the main header is cut short";
+        const std::uint8_t marker = b[at + 1];
+        if (marker == 0x90) break;  // SOT: the main header is over
+        const std::size_t length = std::size_t(b[at + 2]) << 8 | b[at + 3];
+        if (length < 2 || at + 2 + length > b.size()) return "a main header marker segment overruns the codestream";
+        if (marker ==
+            0x52) {  // COD: Lcod Scod, SGcod (progression, layers 2, MCT), SPcod (levels, xcb, ycb, style, wavelet)
+            if (length < 12) return "COD segment too short";
+            levels = b[at + 9];
+            transform = b[at + 13];
+        } else if (marker == 0x5C) {  // QCD: Lqcd Sqcd SPqcd...
+            if (length < 4) return "QCD segment too short";
+            style = b[at + 4] & 0x1F;
+            steps = style == 0 ? length - 3 : (length - 3) / 2;
+        }
+        at += 2 + length;
+    }
+    if (levels < 0 || style < 0) return "no COD or no QCD segment in the main header";
+    if (levels > 32) return "more than 32 decomposition levels";
+    if (transform != 0 && transform != 1) return "unknown wavelet transform " + std::to_string(transform);
+    if (transform == 1 ? style != 0 : style != 2)
+        return "quantisation style " + std::to_string(style) + " does not fit the " + (transform ? "5/3" : "9/7") +
+               " wavelet";
+    if (steps < std::size_t(3 * levels + 1))
+        return std::to_string(steps) + " quantisation values for " + std::to_string(3 * levels + 1) + " subbands";
+    return {};
+}
 
 // The decoded samples of every component, row after row, as 8-bit values.
 struct DecodedImage {
@@ -102,6 +138,7 @@ DecodedImage decode_image(std::span<const std::uint8_t> bytes) {
     prepare_messages();
     if (!starts_as_codestream(bytes)) throw_corrupt("not a JPEG 2000 codestream");
     if (!ends_as_codestream(bytes)) throw_corrupt("the codestream has no end (EOC) marker: truncated");
+    if (const std::string problem = main_header_problem(bytes); !problem.empty()) throw_corrupt(problem);
     DecodedImage image;
     try {
         ojph::mem_infile file;

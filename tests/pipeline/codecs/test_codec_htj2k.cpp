@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdint>
 #include <cstring>
@@ -109,6 +110,7 @@ TEST(Htj2kDecode, GrayIsReplicatedToRgbAndColourWeightedToGray) {
 
 // Bytes of the SIZ marker segment: Ssiz of the first component, the precision minus 1.
 constexpr std::size_t kFirstSsiz = 2 + 2 + 2 + 2 + 8 * 4 + 2;
+constexpr std::uint8_t kCod[] = {0xFF, 0x52};
 
 TEST(Htj2kEncode, SixteenBitPrecisionIsDeclaredAndScaledOnDecode) {
     GrayImage image(4, 4);
@@ -168,6 +170,22 @@ TEST(Htj2kDecode, OpenJphsMessageIsInTheErrorAndNotOnStderr) {
     EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
     EXPECT_EQ(e.code, ErrorCode::CorruptData);
     EXPECT_NE(e.message.find("Csiz"), std::string::npos) << e.message;
+}
+
+// COD and QCD that disagree (OpenJPH 0.9 would fail an assertion and abort): refused as corrupt.
+TEST(Htj2kDecode, MainHeaderWhoseWaveletAndQuantisationDisagreeIsCorrupt) {
+    Bytes bytes = encode_htj2k(random_gray(32, 32, 6).view());
+    // The wavelet byte of COD: marker 2, Lcod 2, Scod 1, SGcod 4, levels, xcb, ycb, style, then the wavelet.
+    const std::size_t cod =
+        std::size_t(std::search(bytes.begin(), bytes.end(), std::begin(kCod), std::end(kCod)) - bytes.begin());
+    ASSERT_LT(cod + 13, bytes.size());
+    ASSERT_EQ(bytes[cod + 13], 1);  // 5/3
+    Bytes irreversible = bytes;
+    irreversible[cod + 13] = 0;  // 9/7 with the 5/3's unquantised QCD
+    expect_error(ErrorCode::CorruptData, [&] { decode_htj2k_gray(irreversible); });
+    Bytes deeper = bytes;
+    deeper[cod + 9] = std::uint8_t(bytes[cod + 9] + 1);  // a level more than QCD has values for
+    expect_error(ErrorCode::CorruptData, [&] { decode_htj2k_gray(deeper); });
 }
 
 TEST(Htj2kDecode, OnePaddingZeroAfterTheEndMarkerIsAccepted) {
@@ -267,6 +285,25 @@ TEST(Htj2kIndependent, WeDecodeOjphCompressOutputExactly) {
     expect_equal(decode_htj2k_gray(codec_test::read_file(gray_j2c)).view(), gray.view());
     expect_equal(decode_htj2k_rgb(codec_test::read_file(rgb_j2c)).view(), rgb.view());
     for (const auto& p : {gray_pgm, gray_j2c, rgb_ppm, rgb_j2c}) std::filesystem::remove(p);
+}
+
+// The 9/7 wavelet (ojph_compress's default, lossy): the header check of the decoder lets it through, and
+// the pixels come back close.
+TEST(Htj2kIndependent, WeDecodeIrreversibleOjphCompressOutput) {
+    const RgbImage rgb = random_rgb(64, 48, 15);
+    const auto ppm = temp_path("lossy.ppm"), j2c = temp_path("lossy.j2c");
+    write_pnm(ppm, rgb.width(), rgb.height(), 3, reinterpret_cast<const std::uint8_t*>(rgb.view().row(0)));
+    ASSERT_EQ(run("ojph_compress -qstep 0.001 -i " + ppm.string() + " -o " + j2c.string()), 0);
+    const RgbImage back = decode_htj2k_rgb(codec_test::read_file(j2c));
+    ASSERT_EQ(back.width(), 64);
+    ASSERT_EQ(back.height(), 48);
+    long difference = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 64; ++x)
+            difference += std::abs(back.at(x, y).r - rgb.at(x, y).r) + std::abs(back.at(x, y).g - rgb.at(x, y).g) +
+                          std::abs(back.at(x, y).b - rgb.at(x, y).b);
+    EXPECT_LT(double(difference) / (64 * 48 * 3), 2.0);
+    for (const auto& p : {ppm, j2c}) std::filesystem::remove(p);
 }
 
 }  // namespace
