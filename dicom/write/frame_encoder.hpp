@@ -31,6 +31,9 @@ namespace scalestain {
 // lossless is the one lossless syntax every target decodes (Orthanc's WSI plugin, dicom-microscopy-viewer,
 // DCMTK with an add-on codec, GDCM, pydicom), hence the default; it costs little on sparse maps, whose empty
 // tiles are one cached codestream. RLE stays an option for archives that only store.
+// HTJ2K (Htj2kLossless) codes 7x (dense) to 5x (sparse) faster than JPEG 2000 for about 6-20 % more bytes,
+// but DCMTK 3.6.7 knows no HTJ2K transfer syntax (the writer names it itself, instance_file.hpp) and
+// cannot send it over DIMSE, and no viewer was tried with it: for `scalestain convert` only.
 enum class FrameCodec {
     Uncompressed,      // Explicit VR Little Endian, native pixel data
     Jpeg2000Lossless,  // JPEG 2000 Image Compression (Lossless Only)
