@@ -18,7 +18,9 @@
 namespace scalestain {
 
 // Writes `dataset` as a Part 10 file at `path` in the transfer syntax of `codec` (explicit lengths, no
-// group lengths) and returns the file's size. Throws Error(Io) naming the file when DCMTK cannot write it.
+// group lengths) and returns the file's size. A syntax DCMTK does not know (HTJ2K) is written as JPEG 2000
+// Lossless, which encodes a header alike, and the meta information's UID then replaced. Throws Error(Io)
+// naming the file when DCMTK cannot write it, Error(Internal) when the meta information cannot be patched.
 std::size_t write_instance_header(std::unique_ptr<DcmDataset> dataset, const std::string& path, FrameCodec codec);
 
 // Overwrites the kRatioPlaceholder (wsi_dataset_common.hpp) in the file at `path`, within its first
