@@ -19,6 +19,7 @@ struct LogState {
     std::atomic<LogFormat> format{LogFormat::Logfmt};
     std::mutex mutex;  // guards sink and serialises writes
     std::function<void(std::string_view)> sink;
+    std::string node;  // guarded by mutex
 };
 
 LogState& state() {
@@ -39,7 +40,7 @@ void append_logfmt_value(std::string& out, std::string_view value) {
         return;
     }
     // logfmt has no escaping rules of its own; JSON's are what logfmt parsers (Loki, lnav) accept.
-    out += json_quote(value);
+    out += json_string(value);
 }
 
 std::string utc_timestamp() {
@@ -95,13 +96,13 @@ std::string format_log_line(LogFormat format, std::string_view timestamp, LogLev
     std::string out;
     out.reserve(64 + fields.size() * 24);
     if (format == LogFormat::Json) {
-        out += "{\"ts\":" + json_quote(timestamp) + ",\"level\":" + json_quote(to_string(level)) +
-               ",\"event\":" + json_quote(event);
+        out += "{\"ts\":" + json_string(timestamp) + ",\"level\":" + json_string(to_string(level)) +
+               ",\"event\":" + json_string(event);
         for (const auto& f : fields) {
             out += ',';
-            out += json_quote(f.key());
+            out += json_string(f.key());
             out += ':';
-            out += f.bare() ? f.value() : json_quote(f.value());
+            out += f.bare() ? f.value() : json_string(f.value());
         }
         out += '}';
         return out;
@@ -135,8 +136,28 @@ void set_log_sink(std::function<void(std::string_view line)> sink) {
     state().sink = std::move(sink);
 }
 
+void set_log_node(std::string name) {
+    std::lock_guard lock(state().mutex);
+    state().node = std::move(name);
+}
+
 std::string format_log_event(LogLevel level, std::string_view event, LogFields fields) {
-    return format_log_line(state().format.load(), utc_timestamp(), level, event, fields);
+    const LogFormat format = state().format.load();
+    std::string line = format_log_line(format, utc_timestamp(), level, event, fields);
+    std::string node;
+    {
+        std::lock_guard lock(state().mutex);
+        node = state().node;
+    }
+    if (node.empty()) return line;
+    if (format == LogFormat::Json) {
+        line.pop_back();  // the closing brace
+        line += ",\"node\":" + json_quote(node) + "}";
+    } else {
+        line += " node=";
+        append_logfmt_value(line, node);
+    }
+    return line;
 }
 
 void log_event(LogLevel level, std::string_view event, LogFields fields) noexcept {

@@ -9,8 +9,12 @@
 #   - headers in a folder named detail/ are private to the module that holds that folder, and headers that
 #     include DCMTK are private to dicom/;
 #   - only dicom/ includes DCMTK; only pipeline/codecs/ includes the codec libraries; only service/common/ includes
-#     SQLite; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
-#     dicom/net/ and service/.
+#     SQLite and libpq; only service/http/ (and the daemon, for its signals) includes Boost.Asio/Beast; sockets only in
+#     dicom/net/ and service/;
+#   - nlohmann-json only in dicom/ and service/: pipeline/ computes pixels and writes no JSON documents. Every
+#     JSON text the daemon sends or logs is spelled by service/common/json_text.hpp (dicom/ hands out the DICOM
+#     JSON model as nlohmann::ordered_json values and never spells text); service/synth/ dumps its ground
+#     truth file (numbers and fixed names) itself.
 # Usage: check_module_boundaries.sh REPOSITORY_ROOT
 set -u
 root=${1:?usage: check_module_boundaries.sh REPOSITORY_ROOT}
@@ -23,7 +27,7 @@ declare -A allowed=(
   [dicom/core]="pipeline/base pipeline pipeline/codecs dicom/core"
   [dicom/read]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read"
   [dicom/write]="pipeline/base pipeline pipeline/codecs dicom/core dicom/write"
-  [dicom/net]="pipeline/base pipeline pipeline/codecs dicom/core dicom/net"
+  [dicom/net]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/net"
   [service/convert]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert"
   [service/synth]="pipeline/base pipeline pipeline/codecs dicom/core dicom/read dicom/write service/convert service/synth"
   [service/common]="pipeline/base pipeline pipeline/codecs service/common"
@@ -64,10 +68,12 @@ while IFS= read -r file; do
       dcmtk/*) [[ $mod == dicom/* ]] || fail "$file:$lineno: DCMTK ($header) belongs in dicom/" ;;
       turbojpeg.h | jpeglib.h | openjpeg.h | png.h | openjph/*)
         [[ $mod == pipeline/codecs ]] || fail "$file:$lineno: codec library ($header) belongs in pipeline/codecs/" ;;
-      sqlite3.h) [[ $mod == service/common ]] || fail "$file:$lineno: SQLite belongs in service/common/" ;;
+      sqlite3.h | libpq-fe.h)
+        [[ $mod == service/common ]] || fail "$file:$lineno: the database libraries ($header) belong in service/common/" ;;
       boost/beast* | boost/asio*)
         [[ $mod == service/http || $mod == service/daemon ]] ||
           fail "$file:$lineno: Boost.Asio/Beast ($header) belongs in service/http/ (and the daemon's signals)" ;;
+      nlohmann/*) [[ $mod == dicom/* || $mod == service/* ]] || fail "$file:$lineno: nlohmann-json ($header) is not for $mod" ;;
       sys/socket.h | netinet/* | arpa/inet.h)
         [[ $mod == dicom/net || $mod == service/* ]] || fail "$file:$lineno: sockets ($header) are not for $mod" ;;
     esac
