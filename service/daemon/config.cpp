@@ -26,6 +26,17 @@ GateKind gate_kind_from_string(std::string_view name) {
     return *kind;
 }
 
+// A frame codec the daemon can deliver. `scalestain convert --codec htj2k` writes HTJ2K, but DCMTK 3.6.7's
+// DIMSE layer refuses every message on an HTJ2K presentation context, so the daemon could not send its maps.
+FrameCodec daemon_codec_from_string(std::string_view name) {
+    const FrameCodec codec = frame_codec_from_string(name);
+    if (codec == FrameCodec::Htj2kLossless)
+        throw Error(ErrorCode::InvalidArgument,
+                    "htj2k is for `scalestain convert`: DCMTK 3.6.7 cannot send HTJ2K over DIMSE (use j2k, rle, "
+                    "jpegls, uncompressed or jpeg)");
+    return codec;
+}
+
 // The configuration schema: one Schema per TOML table, its keys in reading order (a check sees the keys
 // above it). To add a key: give its struct (config.hpp or the component's *_config.hpp) the field with its
 // default as member initialiser, add one entry here (Keys<T>::integer/number/boolean/text/strings/choice,
@@ -221,7 +232,7 @@ const Schema<ProcessingConfig>& processing_schema() {
             check_stain(s, "default_stain", c.defaults.stain, "default_channel", c.defaults.channel);
         }),
         K::choice(
-            "codec", [](auto& c) -> auto& { return c.defaults.codec; }, frame_codec_from_string,
+            "codec", [](auto& c) -> auto& { return c.defaults.codec; }, daemon_codec_from_string,
             [](FrameCodec f) { return to_string(f); }, "derived frames: j2k, rle, jpegls, uncompressed or jpeg"),
         K::integer(
             "jpeg_quality", [](auto& c) -> auto& { return c.defaults.jpeg_quality; }, 1, 100,

@@ -289,6 +289,14 @@ TEST_F(ConfigTest, StainCodecAndDestinationErrors) {
               "integer from 1 to 65535, got 0");
 }
 
+// `scalestain convert --codec htj2k` writes HTJ2K, but the daemon could not send it: DCMTK 3.6.7's DIMSE
+// layer refuses every message on an HTJ2K presentation context.
+TEST_F(ConfigTest, Htj2kIsACodecOfTheCliNotOfTheDaemon) {
+    const std::string codec = error_of("", {"processing.codec=htj2k"});
+    EXPECT_EQ(codec.rfind("--set processing.codec=htj2k: processing.codec: ", 0), 0u) << codec;
+    EXPECT_NE(codec.find("DIMSE"), std::string::npos) << codec;
+}
+
 TEST_F(ConfigTest, CarriersAddTheParametricMap) {
     EXPECT_FALSE(Config{}.processing.defaults.parametric_map);
     const Config c = load_config(write("[processing]\ncarriers = [\"parametric-map\"]\n"), {});
