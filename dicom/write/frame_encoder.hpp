@@ -22,6 +22,7 @@ namespace scalestain {
 //   jpegls                12-18   29279 (44.7 %)            150-250     596 (0.9 %)
 //   j2k                   5-6.6   30732 (46.9 %)              27-39    2108 (3.2 %)
 //   j2k, all-zero tile   ~70000     104 (0.2 %)       (one codestream per tile size, made once)
+//   htj2k                    82   31006 (47.3 %)                287    2418 (3.7 %)   (j2k 12 / 62 in that run)
 //
 // (tests/bench/bench_codec_rle.cpp repeats the RLE, native and JPEG 2000 rows.) RLE is by far the fastest,
 // but the open WSI viewers do not decode it: Orthanc's WSI plugin answers its tiles with HTTP 500, and
@@ -30,12 +31,16 @@ namespace scalestain {
 // lossless is the one lossless syntax every target decodes (Orthanc's WSI plugin, dicom-microscopy-viewer,
 // DCMTK with an add-on codec, GDCM, pydicom), hence the default; it costs little on sparse maps, whose empty
 // tiles are one cached codestream. RLE stays an option for archives that only store.
+// HTJ2K (Htj2kLossless) codes 7x (dense) to 5x (sparse) faster than JPEG 2000 for about 6-20 % more bytes,
+// but DCMTK 3.6.7 knows no HTJ2K transfer syntax (the writer names it itself, instance_file.hpp) and
+// cannot send it over DIMSE, and no viewer was tried with it: for `scalestain convert` only.
 enum class FrameCodec {
     Uncompressed,      // Explicit VR Little Endian, native pixel data
     Jpeg2000Lossless,  // JPEG 2000 Image Compression (Lossless Only)
     JpegLsLossless,    // JPEG-LS Lossless Image Compression
     JpegBaseline,      // JPEG Baseline (Process 1): lossy, at a chosen quality
     RleLossless,       // RLE Lossless (PS3.5 Annex G): PackBits, pipeline/codecs/codec_rle.hpp
+    Htj2kLossless,     // High-Throughput JPEG 2000 Lossless (1.2.840.10008.1.2.4.201): OpenJPH, codec_htj2k.hpp
 };
 
 // The codec of derived frames when none is chosen (see above).
@@ -43,7 +48,7 @@ inline constexpr FrameCodec kDefaultFrameCodec = FrameCodec::Jpeg2000Lossless;
 // The quality of JpegBaseline frames when none is chosen.
 inline constexpr int kDefaultJpegQuality = 90;
 
-// "uncompressed", "j2k", "jpegls", "jpeg", "rle": the names used by options and logs.
+// "uncompressed", "j2k", "jpegls", "jpeg", "rle", "htj2k": the names used by options and logs.
 std::string_view to_string(FrameCodec codec) noexcept;
 // The codec named `name` (as to_string, case-sensitive). Throws Error(InvalidArgument) listing the names.
 FrameCodec frame_codec_from_string(std::string_view name);
@@ -67,8 +72,8 @@ public:
 
 // An encoder for `codec`; `jpeg_quality` (1..100) is used by JpegBaseline only. `stored_bits` 16 stores each
 // 8-bit sample in a 16-bit word (Bits Allocated and Stored 16, as a Parametric Map's integer pixels must
-// be): little-endian words for Uncompressed, a codestream of precision 16 for Jpeg2000Lossless; the other
-// codecs store 8 bits only.
+// be): little-endian words for Uncompressed, a codestream of precision 16 for Jpeg2000Lossless and
+// Htj2kLossless; the other codecs store 8 bits only.
 // Throws Error(InvalidArgument) for a quality out of range, a value outside the enum or stored_bits other
 // than 8 or 16, Error(Unsupported) for 16 stored bits with a codec other than those two.
 std::unique_ptr<FrameEncoder> make_frame_encoder(FrameCodec codec, int jpeg_quality = kDefaultJpegQuality,

@@ -394,12 +394,11 @@ public:
           writer_(written_),
           sink_(writer_, written_, first_level_, pool.size()) {
         // The Parametric Map carries the same levels, geometry and sources; only its folder, Series Number
-        // (300 above the pyramid's) and frames differ. JPEG 2000 unless the maps are written uncompressed.
+        // (300 above the pyramid's) and frames differ. The maps' codec when it stores 16 bits, else JPEG 2000.
         if (params.parametric_map) {
             DerivedSeriesSpec map = written_;
             map.carrier = DerivedCarrier::ParametricMap;
-            map.codec =
-                params.codec == FrameCodec::Uncompressed ? FrameCodec::Uncompressed : FrameCodec::Jpeg2000Lossless;
+            map.codec = encodes_16_bits(params.codec) ? params.codec : FrameCodec::Jpeg2000Lossless;
             map.series_number = pyramid.spec.series_number + 300;
             map.output_directory =
                 created_folder(folder_.parent_path() / ("parametric-map-" + folder_safe(pyramid.label))).string();
