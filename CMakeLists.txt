@@ -76,8 +76,8 @@ add_subdirectory(dicom)
 add_subdirectory(service)
 
 # Installing (cmake --install) and the Debian package (cmake --build build --target package).
-include(cmake/install.cmake)
-include(cmake/packaging.cmake)
+include(deploy/cmake/install.cmake)
+include(deploy/cmake/packaging.cmake)
 
 if(SCALESTAIN_BUILD_TESTS)
   enable_testing()

@@ -28,7 +28,7 @@ packages=(
   curl jq prometheus systemd
   # the HTTPS tests' certificate authority (openssl req / x509)
   openssl
-  # the Debian package (cmake/packaging.cmake): dpkg-shlibdeps (dpkg-dev) and file for CPack's Depends,
+  # the Debian package (deploy/cmake/packaging.cmake): dpkg-shlibdeps (dpkg-dev) and file for CPack's Depends,
   # lintian for its check (tests/integration/test_package_deb.py)
   dpkg-dev file lintian
 )

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Builds the Debian package build/scalestain_VERSION-1_ARCH.deb (cmake/packaging.cmake): the dependencies
+# Builds the Debian package build/scalestain_VERSION-1_ARCH.deb (deploy/cmake/packaging.cmake): the dependencies
 # and the viewer bundle (deploy/install-deps.sh), then only the two programs, then CPack. Install it with
 # `apt-get install ./build/scalestain_*.deb`. (`cmake --build build --target package` does the same after
 # building every target, the tests included.)

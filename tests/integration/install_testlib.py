@@ -1,5 +1,5 @@
 """Helpers of the install and package tests: the build tree the tested programs come from, and a DESTDIR
-install of it (cmake --install, as cmake/install.cmake describes)."""
+install of it (cmake --install, as deploy/cmake/install.cmake describes)."""
 import os
 
 import daemon_testlib as lib

@@ -1,4 +1,4 @@
-"""The Debian package CPack builds (cmake/packaging.cmake), checked with dpkg-deb and lintian; never
+"""The Debian package CPack builds (deploy/cmake/packaging.cmake), checked with dpkg-deb and lintian; never
 installed on this machine.
 
 - Built afresh into the test's folder by `cpack -G DEB` on the build tree (the programs are already built,
@@ -8,7 +8,7 @@ installed on this machine.
   folder and enables the unit without starting it), conffiles listing /etc/scalestain/scalestaind.toml.
 - dpkg-deb -c: the programs in /usr/bin, the unit in /lib/systemd/system, the configuration in /etc, the
   viewer, the Prometheus rules and the docs under /usr/share; the packed unit runs /usr/bin/scalestaind.
-- lintian: no error, and no warning but those cmake/packaging.cmake explains.
+- lintian: no error, and no warning but those deploy/cmake/packaging.cmake explains.
 """
 import glob
 import os
@@ -29,7 +29,7 @@ EXPECTED = ["./usr/bin/scalestain", "./usr/bin/scalestaind", "./lib/systemd/syst
             "./usr/share/doc/scalestain/docs/conformance-statement.md", "./usr/share/doc/scalestain/copyright",
             "./usr/share/doc/scalestain/changelog.Debian.gz",
             "./usr/share/doc/scalestain/changelog.gz"]
-# The warnings cmake/packaging.cmake explains (no man pages; not an upload to Debian's archive).
+# The warnings deploy/cmake/packaging.cmake explains (no man pages; not an upload to Debian's archive).
 ACCEPTED_WARNINGS = {"no-manual-page", "initial-upload-closes-no-bugs"}
 
 

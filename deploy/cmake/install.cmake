@@ -1,9 +1,9 @@
-# Install rules: `cmake --install build --prefix /usr` (what the Debian package does, cmake/packaging.cmake)
+# Install rules: `cmake --install build --prefix /usr` (what the Debian package does, deploy/cmake/packaging.cmake)
 # puts the programs in /usr/bin, the viewer bundle in /usr/share/scalestain/viewer, the Prometheus rules in
 # /usr/share/scalestain/prometheus, the docs in /usr/share/doc/scalestain, the systemd unit in
 # /lib/systemd/system and the configuration in /etc/scalestain/scalestaind.toml (always /etc: it is where the
 # unit and the daemon's default --config look). The unit and the configuration name installed paths, so they
-# are rendered from deploy/ at install time with the prefix the install uses (cmake/render_deploy_files.cmake).
+# are rendered from deploy/ at install time with the prefix the install uses (deploy/cmake/render_deploy_files.cmake).
 include(GNUInstallDirs)
 
 # The viewer bundle is built by deploy/install-deps.sh (viewer_npm: npm ci and npm run build in

@@ -1,4 +1,4 @@
-# The Debian package, built by CPack from the install rules (cmake/install.cmake):
+# The Debian package, built by CPack from the install rules (deploy/cmake/install.cmake):
 #   cmake --build build --target package      (builds everything first), or
 #   bash deploy/package.sh                    (only the programs, then cpack)
 # gives build/scalestain_VERSION-1_ARCH.deb. Its Depends come from dpkg-shlibdeps (dpkg-dev) on the two

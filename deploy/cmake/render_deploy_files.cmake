@@ -1,4 +1,4 @@
-# Runs at install time (from cmake/install.cmake's install(CODE)): writes deploy/scalestaind.service and
+# Runs at install time (from deploy/cmake/install.cmake's install(CODE)): writes deploy/scalestaind.service and
 # deploy/scalestaind.toml with the paths of this install and installs them. deploy/ keeps the /usr/local
 # paths of a manual install (the unit's header says how); CMAKE_INSTALL_PREFIX here is the install's own
 # (`cmake --install --prefix`, or /usr when CPack builds the package), not the configure-time one.
