@@ -130,27 +130,21 @@ def body(args, procs):
     daemon = lib.Daemon(args, procs, lib.fresh_dir(os.path.join(work, "storage")))
     log_tail = lambda: "; daemon log:\n" + daemon.log(20)  # noqa: E731
 
-    # context ID -> (abstract syntax, syntax, expected result, expected accepted syntax)
-    contexts, expected = {}, {}
-    next_id = iter(range(1, 256, 2))
+    # Every (abstract syntax, proposed syntaxes, expected answer, preference test?) to propose. One association
+    # carries at most 128 presentation contexts (odd IDs 1-255), so they are proposed in as many associations
+    # as needed.
+    cases = []
     # Every syntax the statement names anywhere, for every class: a syntax one class accepts is a
     # candidate the others must refuse unless their row lists it.
     every_syntax = list(dict.fromkeys([ts for syntaxes in accepted.values() for ts in syntaxes] + refused))
     for sop_class, syntaxes in accepted.items():
         for ts in every_syntax:
-            pc_id = next(next_id)
-            contexts[pc_id] = (sop_class, [ts])
-            expected[pc_id] = (ul.ACCEPTANCE, ts) if ts in syntaxes else (ul.TRANSFER_SYNTAXES_NOT_SUPPORTED, None)
+            cases.append((sop_class, [ts], (ul.ACCEPTANCE, ts) if ts in syntaxes
+                          else (ul.TRANSFER_SYNTAXES_NOT_SUPPORTED, None), False))
     for sop_class in UNLISTED_SOP_CLASSES:
-        pc_id = next(next_id)
-        contexts[pc_id] = (sop_class, [list(accepted.values())[0][0]])
-        expected[pc_id] = (ul.ABSTRACT_SYNTAX_NOT_SUPPORTED, None)
-    preference = {}
+        cases.append((sop_class, [list(accepted.values())[0][0]], (ul.ABSTRACT_SYNTAX_NOT_SUPPORTED, None), False))
     for sop_class, syntaxes in accepted.items():
-        pc_id = next(next_id)
-        contexts[pc_id] = (sop_class, list(reversed(syntaxes)))
-        expected[pc_id] = (ul.ACCEPTANCE, syntaxes[0])
-        preference[pc_id] = sop_class
+        cases.append((sop_class, list(reversed(syntaxes)), (ul.ACCEPTANCE, syntaxes[0]), True))
     storage_class = next(s for s, syntaxes in accepted.items() if len(syntaxes) > 2)
 
     def associate(contexts, roles=()):
@@ -162,18 +156,21 @@ def body(args, procs):
             lib.fail(f"the association was rejected: {answer}" + log_tail())
         return answer
 
-    answer = associate(contexts)
     wrong = []
-    for pc_id, (sop_class, syntaxes) in contexts.items():
-        got = answer["contexts"].get(pc_id)
-        if got != expected[pc_id]:
-            what = "in preference order test" if pc_id in preference else ""
-            wrong.append(f"{sop_class} with {syntaxes} {what}: answered {got}, statement says {expected[pc_id]}")
+    for first in range(0, len(cases), 128):
+        batch = cases[first:first + 128]
+        contexts = {2 * i + 1: (sop_class, syntaxes) for i, (sop_class, syntaxes, _, _) in enumerate(batch)}
+        answer = associate(contexts)
+        for i, (sop_class, syntaxes, expected, preference) in enumerate(batch):
+            got = answer["contexts"].get(2 * i + 1)
+            if got != expected:
+                what = "in preference order test" if preference else ""
+                wrong.append(f"{sop_class} with {syntaxes} {what}: answered {got}, statement says {expected}")
     if wrong:
-        lib.fail(f"{len(wrong)} of {len(contexts)} presentation contexts differ from the statement:\n  "
+        lib.fail(f"{len(wrong)} of {len(cases)} presentation contexts differ from the statement:\n  "
                  + "\n  ".join(wrong))
-    print(f"{len(contexts)} presentation contexts answered as the statement says "
-          f"({sum(1 for r, _ in expected.values() if r == ul.ACCEPTANCE)} accepted)")
+    print(f"{len(cases)} presentation contexts in {(len(cases) + 127) // 128} associations answered as the "
+          f"statement says ({sum(1 for _, _, (r, _), _ in cases if r == ul.ACCEPTANCE)} accepted)")
 
     # A C-GET peer asks for the SCP role for itself; the node then sends, so the peer's order decides.
     reversed_syntaxes = list(reversed(accepted[storage_class]))
