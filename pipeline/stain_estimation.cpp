@@ -238,3 +238,40 @@ GateFloorEstimate estimate_gate_floor(ConstRgbView sample, const StainMatrix& ma
 }
 
 }  // namespace scalestain
+
+namespace scalestain {
+
+SlideStain estimate_slide_stain(ConstRgbView sample, const StainMatrix& preset, std::size_t channel,
+                                const ImportanceGate& gate, const ImportanceRange& range, bool estimate_vectors,
+                                bool estimate_floor) {
+    SlideStain out{preset, gate, VectorSource::Preset, {0.0, 0.0}, false, {}, {}};
+    if (estimate_vectors) {
+        StainEstimate e = estimate_stain_vectors(sample, preset);
+        out.vector_source = e.source;
+        out.angles_degrees = e.angles_degrees;
+        const std::array<std::string, 3>& names = preset.channel_names();
+        if (e.source == VectorSource::Estimated)
+            out.vector_note = "stain vectors estimated from " + std::to_string(e.tissue_pixels) +
+                              " tissue pixels: " + names[0] + " " + decimal(e.angles_degrees[0]) + " degrees, " +
+                              names[1] + " " + decimal(e.angles_degrees[1]) + " degrees from the preset's";
+        else out.vector_note = "stain vectors of the preset kept: " + e.fallback_reason;
+        out.matrix = std::move(e.matrix);
+    }
+    if (estimate_floor && gate.kind == GateKind::Median) {
+        if (channel < std::size_t(out.matrix.given_count()) && out.matrix.given_count() >= 2) {
+            const GateFloorEstimate f =
+                estimate_gate_floor(sample, out.matrix, channel, gate.od_floor, range.od_background);
+            out.floor_estimated = f.estimated;
+            out.gate.od_floor = f.floor;
+            out.floor_note = f.estimated ? "gate floor " + decimal(f.floor, 3) + " estimated from " +
+                                               std::to_string(f.pixels) + " counterstained pixels (median " +
+                                               decimal(f.median, 3) + ", sigma " + decimal(f.sigma, 3) + ")"
+                                         : "gate floor " + decimal(f.floor, 3) + " kept: " + f.fallback_reason;
+        } else {
+            out.floor_note = "gate floor " + decimal(gate.od_floor, 3) + " kept: the target is no given stain";
+        }
+    }
+    return out;
+}
+
+}  // namespace scalestain

@@ -34,7 +34,9 @@
 #include <string>
 #include <string_view>
 
+#include "pipeline/deconvolver.hpp"
 #include "pipeline/image.hpp"
+#include "pipeline/importance_gate.hpp"
 #include "pipeline/stain_matrix.hpp"
 
 namespace scalestain {
@@ -102,5 +104,28 @@ struct GateFloorEstimate {
 // that is not a given stain, or a matrix with one given stain.
 GateFloorEstimate estimate_gate_floor(ConstRgbView sample, const StainMatrix& matrix, std::size_t target,
                                       double fallback, double od_background, const GateFloorOptions& options = {});
+
+}  // namespace scalestain
+
+namespace scalestain {
+
+// What a map is computed with once the slide's own estimates are taken where asked: the vectors and the
+// median gate's floor, each with where it came from and, for a fallback, why.
+struct SlideStain {
+    StainMatrix matrix;
+    ImportanceGate gate;  // the floor estimated, or as given
+    VectorSource vector_source = VectorSource::Preset;
+    std::array<double, 2> angles_degrees{};  // of the two given stains' vectors to the preset's
+    bool floor_estimated = false;
+    std::string vector_note;  // a fallback's reason, or what was estimated; empty when not asked
+    std::string floor_note;
+};
+
+// The vectors of `preset` estimated on `sample` when estimate_vectors (estimate_stain_vectors), then the floor
+// of `gate` from the target channel `channel` of the vectors used when estimate_floor and the gate is the
+// median gate (estimate_gate_floor, below range.od_background). Never throws for what the sample holds.
+SlideStain estimate_slide_stain(ConstRgbView sample, const StainMatrix& preset, std::size_t channel,
+                                const ImportanceGate& gate, const ImportanceRange& range, bool estimate_vectors,
+                                bool estimate_floor);
 
 }  // namespace scalestain

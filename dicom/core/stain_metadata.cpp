@@ -35,6 +35,9 @@ enum Element : Uint16 {
     kGateKind = 0x0C,
     kGateSize = 0x0D,
     kOdStrong = 0x0E,
+    kVectorSource = 0x0F,
+    kAnglesToPreset = 0x10,
+    kFloorSource = 0x11,
 };
 
 const Uint16 kGroup = Uint16(kStainPrivateGroup);
@@ -201,6 +204,15 @@ void validate_stain_metadata(const StainMetadata& m) {
         if (!(m.od_background < m.od_strong && m.od_strong < m.od_full))
             throw Error(ErrorCode::InvalidArgument, "stain metadata: od_strong must lie within the OD range");
     }
+    if (m.vector_source.empty() != m.floor_source.empty())
+        throw Error(ErrorCode::InvalidArgument, "stain metadata: vector and floor sources go together");
+    if (!m.vector_source.empty()) {
+        if (m.vector_source != "preset" && m.vector_source != "estimated")
+            throw Error(ErrorCode::InvalidArgument, "stain metadata: vector source must be preset or estimated");
+        if (m.floor_source != "fixed" && m.floor_source != "estimated")
+            throw Error(ErrorCode::InvalidArgument, "stain metadata: floor source must be fixed or estimated");
+        for (double a : m.angles_to_preset) require_finite(a, "angle to the preset");
+    }
 }
 
 void put_stain_metadata(DcmItem& item, const StainMetadata& m) {
@@ -234,6 +246,11 @@ void put_stain_metadata(DcmItem& item, const StainMetadata& m) {
         check_internal(item.putAndInsertUint16(private_tag(block, kGateSize, EVR_US), Uint16(m.gate_size)),
                        "writing stain metadata");
         put_doubles(kOdStrong, {m.od_strong});
+    }
+    if (!m.vector_source.empty()) {
+        put_text(kVectorSource, m.vector_source);
+        put_doubles(kAnglesToPreset, {m.angles_to_preset[0], m.angles_to_preset[1]});
+        put_text(kFloorSource, m.floor_source);
     }
 }
 
@@ -271,6 +288,16 @@ StainMetadata get_stain_metadata(DcmItem& item) {
         m.gate_kind = *parsed;
         m.gate_size = get_u16(item, block, kGateSize, "gate size");
         m.od_strong = get_doubles(item, block, kOdStrong, "od_strong", 1)[0];
+    }
+    // Instances of conversions without an estimate (and those before estimates existed) carry none.
+    if (item.tagExists(DcmTagKey(kGroup, Uint16((block << 8) | kVectorSource)))) {
+        m.vector_source = get_text(item, block, kVectorSource, "vector source");
+        const std::vector<double> angles = get_doubles(item, block, kAnglesToPreset, "angles to the preset", 2);
+        m.angles_to_preset = {angles[0], angles[1]};
+        m.floor_source = get_text(item, block, kFloorSource, "floor source");
+        if ((m.vector_source != "preset" && m.vector_source != "estimated") ||
+            (m.floor_source != "fixed" && m.floor_source != "estimated"))
+            corrupt("unknown vector or floor source " + m.vector_source + ", " + m.floor_source);
     }
     return m;
 }

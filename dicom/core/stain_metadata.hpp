@@ -16,6 +16,10 @@
 //   (0099,xx0C) LO  spatial gate of the start level's map: "median" (absent: "none", no gate)
 //   (0099,xx0D) US  gate neighbourhood side, pixels (median only)
 //   (0099,xx0E) FD  OD at or above which a pixel is kept whatever its neighbourhood (median only)
+//   (0099,xx0F) LO  where the OD vectors came from: "preset" or "estimated" (from the slide); absent when
+//                   no estimate was asked for
+//   (0099,xx10) FD  angles in degrees of the two given stains' vectors to the preset's, VM 2 (with xx0F)
+//   (0099,xx11) LO  where the gate's floor (xx05) came from: "fixed" or "estimated" (with xx0F)
 //
 // The stain is also recorded where the standard has room for it: a Staining step in the Specimen
 // Preparation Sequence, with the stains that CID 8112 codes and the others as text.
@@ -51,6 +55,11 @@ struct StainMetadata {
     GateKind gate_kind = GateKind::None;
     int gate_size = 0;
     double od_strong = 0.0;
+    // Where the vectors and the floor came from (pipeline/stain_estimation.hpp): "preset" / "estimated" and
+    // "fixed" / "estimated"; both empty when the conversion asked for no estimate (then not written).
+    std::string vector_source;
+    std::array<double, 2> angles_to_preset{};
+    std::string floor_source;
 
     friend bool operator==(const StainMetadata&, const StainMetadata&) = default;
 };

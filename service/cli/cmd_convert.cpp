@@ -167,6 +167,8 @@ int run_convert(const Args& args) {
     const StainMapping check = stain_mapping_from(cl);  // validates stain, channel, range and gate before any work
     params.range = check.range;
     params.gate = check.gate;
+    params.estimate_vectors = check.estimate_vectors;
+    params.estimate_floor = check.estimate_floor;
     if (const auto codec = cl.value("codec")) params.codec = frame_codec_from_string(*codec);
     params.jpeg_quality = int(cl.integer_or("jpeg-quality", params.jpeg_quality, 1, 100));
     params.omit_start_level = !cl.flag("keep-start-level");

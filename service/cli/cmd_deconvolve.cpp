@@ -23,10 +23,11 @@ int run_deconvolve(const Args& args) {
         return 0;
     }
     cl.expect_positionals(2, "scalestain deconvolve --stain NAME --channel NAME IN OUT.png");
-    const StainMapping mapping = stain_mapping_from(cl);
+    stain_mapping_from(cl);  // the options checked before the image is read
     const std::string& in = cl.positionals()[0];
     const std::string& out = cl.positionals()[1];
     const RgbImage image = decode_rgb(read_file(in));
+    const StainMapping mapping = stain_mapping_from(cl, image.view());  // estimated from the image where asked
     const GrayImage map = mapping.map(image.view());
     write_file_atomic(out, encode_png(map.view()));
     return 0;

@@ -40,10 +40,16 @@ void print_stain(const StainMetadata& m) {
         std::printf(", gate median %dx%d: kept where the median reaches %g or the pixel %g", m.gate_size, m.gate_size,
                     m.od_background, m.od_strong);
     else std::printf(", gate none");
+    if (!m.floor_source.empty()) std::printf(" (floor %s)", m.floor_source.c_str());
     std::printf(", software %s\n", m.software_version.c_str());
-    for (std::size_t c = 0; c < 3; ++c)
-        std::printf("    %-16s od %.4f %.4f %.4f\n", m.channel_names[c].c_str(), m.od_vectors[c][0], m.od_vectors[c][1],
+    if (!m.vector_source.empty()) std::printf("    vectors: %s\n", m.vector_source.c_str());
+    for (std::size_t c = 0; c < 3; ++c) {
+        std::printf("    %-16s od %.4f %.4f %.4f", m.channel_names[c].c_str(), m.od_vectors[c][0], m.od_vectors[c][1],
                     m.od_vectors[c][2]);
+        if (!m.vector_source.empty() && c < 2)
+            std::printf("  %s, %.1f degrees from the preset's", m.vector_source.c_str(), m.angles_to_preset[c]);
+        std::printf("\n");
+    }
 }
 
 // The Scale Stain block of `path`; nullopt for a file without one (a source slide). A block that is there

@@ -29,11 +29,12 @@ int run_pyramid(const Args& args) {
         return 0;
     }
     cl.expect_positionals(2, "scalestain pyramid --stain NAME --channel NAME IN OUTDIR");
-    const StainMapping mapping = stain_mapping_from(cl);
+    stain_mapping_from(cl);  // the options checked before the image is read
     const std::string& in = cl.positionals()[0];
     const std::filesystem::path out_dir = cl.positionals()[1];
 
     const RgbImage image = decode_rgb(read_file(in));
+    const StainMapping mapping = stain_mapping_from(cl, image.view());  // estimated from the image where asked
     std::error_code ec;
     std::filesystem::create_directories(out_dir, ec);
     if (ec) throw Error(ErrorCode::Io, "cannot create " + out_dir.string() + ": " + ec.message());

@@ -22,6 +22,8 @@ struct StainMapping {
     ImportanceRange range;    // as given: od_background is the cut-off without a gate, the strong level with one
     ImportanceGate gate;
     GateLevels levels;
+    bool estimate_vectors = false;  // --estimate-vectors
+    bool estimate_floor = false;    // --gate-floor auto
 
     // The gated importance map of a whole image (what a conversion's start level holds).
     GrayImage map(ConstRgbView in) const { return apply_gate(deconvolver.run(in).view(), levels); }
@@ -30,5 +32,8 @@ struct StainMapping {
 // Builds the mapping the options ask for (--stain and --channel are required). Throws Error (NotFound for
 // an unknown preset or channel, InvalidArgument for bad vectors, ranges or gate parameters).
 StainMapping stain_mapping_from(const CommandLine& cl);
+// The same with the estimates the options ask for (--estimate-vectors, --gate-floor auto) taken from `sample`
+// (pipeline/stain_estimation.hpp), each estimate's outcome printed to stderr as a note.
+StainMapping stain_mapping_from(const CommandLine& cl, ConstRgbView sample);
 
 }  // namespace scalestain::cli

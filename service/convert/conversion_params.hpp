@@ -23,6 +23,11 @@ struct ConversionParams {
     // linearly from the gate's floor.
     ImportanceRange range{};
     ImportanceGate gate{};
+    // Estimate the stain vectors from the slide (Macenko; pipeline/stain_estimation.hpp), falling back to
+    // the preset's with a note; and the median gate's floor from the slide's counterstained pixels instead of
+    // gate.od_floor. Both off by default; a sample of a low level is read before the conversion.
+    bool estimate_vectors = false;
+    bool estimate_floor = false;
     FrameCodec codec = kDefaultFrameCodec;   // of the derived frames (frame_encoder.hpp)
     int jpeg_quality = kDefaultJpegQuality;  // 1..100, for FrameCodec::JpegBaseline only
     // Leave each pyramid's start level out of its derived series (the paper's storage saving, on by

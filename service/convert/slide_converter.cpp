@@ -14,6 +14,7 @@
 #include <utility>
 
 #include "service/convert/detail/writer_sink.hpp"
+#include "service/convert/stain_sample.hpp"
 #include "dicom/read/frame_source.hpp"
 #include "dicom/core/uid_generator.hpp"
 #include "pipeline/base/error.hpp"
@@ -316,9 +317,11 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
                                 const ConversionOptions& options) {
     const auto t0 = std::chrono::steady_clock::now();
 
-    const StainMatrix matrix = stain_matrix_from_spec(params.stain);
-    const GateLevels gate = gate_levels(params.gate, params.range);
-    const Deconvolver deconvolver(matrix, params.channel, gated_range(params.gate, params.range));
+    // The vectors and the gate's floor: the slide's own estimates where params ask for them.
+    const SlideStain slide = slide_stain(series, params, options.on_note);
+    const StainMatrix& matrix = slide.matrix;
+    const GateLevels gate = gate_levels(slide.gate, params.range);
+    const Deconvolver deconvolver(matrix, params.channel, gated_range(slide.gate, params.range));
     const std::string preset = preset_name(params.stain);
 
     NoteSink note(options.on_note);
@@ -410,6 +413,7 @@ ConversionResult convert_series(const WsiSeries& series, const ConversionParams&
         spec.stain.od_background = deconvolver.range().od_background;
         spec.stain.od_full = params.range.od_full;
         spec.stain.gate_kind = params.gate.kind;
+        record_estimates(spec.stain, slide, params);
         if (params.gate.kind != GateKind::None) {
             spec.stain.gate_size = params.gate.size;
             spec.stain.od_strong = params.range.od_background;
