@@ -132,7 +132,8 @@ StainEstimate estimate_stain_vectors(std::span<const Vec3> od, const StainMatrix
     // Mean and covariance of the tissue pixels' OD, one pass; the ODs are kept for the angles.
     std::vector<Vec3> tissue;
     for (const Vec3& v : od)
-        if (v[0] + v[1] + v[2] > options.od_threshold) tissue.push_back(v);
+        if (v[0] > options.od_threshold && v[1] > options.od_threshold && v[2] > options.od_threshold)
+            tissue.push_back(v);
     const std::size_t n = tissue.size();
     if (n < std::max<std::size_t>(options.min_pixels, 3))
         return fallback(preset,
@@ -250,10 +251,14 @@ SlideStain estimate_slide_stain(ConstRgbView sample, const StainMatrix& preset, 
         out.vector_source = e.source;
         out.angles_degrees = e.angles_degrees;
         const std::array<std::string, 3>& names = preset.channel_names();
+        const auto vector_text = [&](std::size_t s) {
+            const Vec3& v = e.matrix.rows()[s];
+            return names[s] + " " + decimal(v[0], 4) + "," + decimal(v[1], 4) + "," + decimal(v[2], 4) + " (" +
+                   decimal(e.angles_degrees[s]) + " degrees from the preset's)";
+        };
         if (e.source == VectorSource::Estimated)
             out.vector_note = "stain vectors estimated from " + std::to_string(e.tissue_pixels) +
-                              " tissue pixels: " + names[0] + " " + decimal(e.angles_degrees[0]) + " degrees, " +
-                              names[1] + " " + decimal(e.angles_degrees[1]) + " degrees from the preset's";
+                              " tissue pixels: " + vector_text(0) + ", " + vector_text(1);
         else out.vector_note = "stain vectors of the preset kept: " + e.fallback_reason;
         out.matrix = std::move(e.matrix);
     }

@@ -3,8 +3,8 @@
 // (service/convert/stain_sample.hpp reads one from a low level of the slide before a conversion).
 //
 // Vectors: Macenko et al. 2009 ("A method for normalizing histology slides for quantitative analysis",
-// ISBI 2009, 1107-1110). The optical densities of the tissue pixels (OD summed over R, G, B above
-// od_threshold: glass and the faintest pixels carry mostly noise in their direction) span, to first order,
+// ISBI 2009, 1107-1110). The optical densities of the tissue pixels (OD above od_threshold in each of
+// R, G and B: glass and the faintest pixels carry mostly noise in their direction) span, to first order,
 // the plane of the two stains. Its basis are the two eigenvectors of their covariance with the largest
 // eigenvalues; each pixel's direction in that plane is an angle, and the robust extremes of the angles (the
 // percentile-th and (100 - percentile)-th percentiles) are the two pure stains. They are given the preset's
@@ -50,7 +50,10 @@ enum class VectorSource {
 std::string_view vector_source_name(VectorSource source) noexcept;
 
 struct StainEstimateOptions {
-    double od_threshold = 0.15;     // a pixel is tissue when its OD summed over R, G, B exceeds this
+    // A pixel is tissue when its OD exceeds this in each of R, G and B (Macenko's beta). A threshold on the
+    // sum kept pale pixels whose direction JPEG noise turns: on the forward-model images of
+    // tests/scripts/test_stain_estimation.py the hematoxylin estimate overshot by 4-9 degrees, 1.4-1.6 here.
+    double od_threshold = 0.15;
     double percentile = 1.0;        // robust extremes: the 1st and 99th percentiles of the angles
     std::size_t min_pixels = 2000;  // fewer tissue pixels: too little tissue
     // Angle between the two extremes below which one stain is taken to be absent. The H-DAB preset's two
@@ -82,10 +85,12 @@ StainEstimate estimate_stain_vectors(std::span<const Vec3> od, const StainMatrix
 struct GateFloorOptions {
     double counterstain_od = 0.15;  // counterstain concentration of a pixel counted
     double dominance = 0.5;         // the target's concentration below this times the counterstain's
-    double k = 3.0;                 // sigmas above the median
+    // Sigmas above the median. 3 put the floor at 0.15 on the low level of the Ki-67 scan and lost a quarter
+    // of its faint nuclei; 2 meets the targets on every input of tests/scripts/test_stain_estimation.py.
+    double k = 2.0;
     double min_floor = 0.05;
-    double max_floor = 0.15;        // and below the caller's od_background
-    std::size_t min_pixels = 2000;  // fewer counted pixels: no estimate
+    double max_floor = 0.15;       // and below the caller's od_background
+    std::size_t min_pixels = 500;  // fewer counted pixels: no estimate
     std::size_t max_pixels = 1u << 20;
 };
 

@@ -33,7 +33,7 @@ std::string stain_options_help() {
         "  --gate-size N          side of the median's neighbourhood, odd, 3..9 (default %d)\n"
         "  --gate-floor C|auto    the median gate's floor, below --od-background (default %g); auto: from\n"
         "                         the slide's noise, the target stain's concentration where the counterstain\n"
-        "                         dominates (its median plus three sigmas, within 0.05..0.15; the default\n"
+        "                         dominates (its median plus two sigmas, within 0.05..0.15; the default\n"
         "                         when too few such pixels)\n"
         "  --estimate-vectors     estimate the two stains' vectors from the slide (Macenko et al. 2009)\n"
         "                         instead of the preset's; the preset's are kept, with a note saying why,\n"

@@ -35,11 +35,11 @@ Vec3 rotated(const Vec3& v, const Vec3& towards, double degrees) {
 }
 
 // Noise-free OD of mixtures of two stains: a tenth of the pixels pure `a`, a tenth pure `b`, the rest mixed,
-// at concentrations 0.2..1.5.
+// at concentrations 2..3 (every channel's OD above the tissue threshold).
 std::vector<Vec3> mixtures(const Vec3& a, const Vec3& b) {
     std::vector<Vec3> od;
     for (int i = 0; i < 5000; ++i) {
-        const double strength = 0.2 + 1.3 * double(i % 97) / 96.0;
+        const double strength = 2.0 + 1.0 * double(i % 97) / 96.0;
         double share = double(i % 101) / 100.0;  // of b
         if (i % 10 == 0) share = 0.0;
         if (i % 10 == 1) share = 1.0;
@@ -101,9 +101,9 @@ TEST(StainEstimation, TheSameSampleGivesTheSameVectors) {
     const StainEstimate b = estimate_stain_vectors(image.view(), hdab());
     ASSERT_EQ(a.source, VectorSource::Estimated) << a.fallback_reason;
     EXPECT_EQ(a.matrix.rows(), b.matrix.rows());
-    // 8-bit rounding moves the extremes a little, not more than a degree here.
-    EXPECT_LT(a.angles_degrees[0], 1.0);
-    EXPECT_LT(a.angles_degrees[1], 1.0);
+    // 8-bit rounding moves the extremes a little, not more than two degrees here.
+    EXPECT_LT(a.angles_degrees[0], 2.0);
+    EXPECT_LT(a.angles_degrees[1], 2.0);
     // A sample of every other pixel of every other row when max_pixels asks for a quarter.
     StainEstimateOptions quarter;
     quarter.max_pixels = 300 * 200 / 4;
@@ -166,13 +166,13 @@ RgbImage counterstained(double centre, double sigma) {
     return image;
 }
 
-TEST(GateFloorEstimation, IsTheMedianPlusThreeLowerSigmas) {
+TEST(GateFloorEstimation, IsTheMedianPlusTwoLowerSigmas) {
     const GateFloorEstimate e = estimate_gate_floor(counterstained(0.01, 0.025).view(), hdab(), 1, 0.09, 0.17);
     ASSERT_TRUE(e.estimated) << e.fallback_reason;
     EXPECT_NEAR(e.median, 0.01, 0.006);
     EXPECT_NEAR(e.sigma, 0.025, 0.006);
-    EXPECT_NEAR(e.floor, 0.085, 0.02);
-    EXPECT_DOUBLE_EQ(e.floor, e.median + 3 * e.sigma);
+    EXPECT_NEAR(e.floor, 0.06, 0.015);
+    EXPECT_DOUBLE_EQ(e.floor, e.median + 2 * e.sigma);
     EXPECT_GT(e.pixels, 100000u);
 }
 

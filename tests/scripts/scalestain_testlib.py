@@ -431,6 +431,70 @@ def check_derived_pyramid(fail, name, levels, sources):
                f"{name}: levels {[m.shape for m in maps]} do not stop at the first fitting one {tile_w}x{tile_h} tile")
     return maps[0] if holds_start else None
 
+# --- the fidelity measures of the importance map (tests/scripts/test_importance_gate.py) -------------------
+# Objects are the connected regions of the 5x5 median of a reference DAB OD at >= OBJECT_OD with >=
+# MIN_OBJECT_PX px; faint when their mean OD is below STRONG_OD; kept when at least half their pixels are
+# non-zero in the map. The far field is every pixel more than FAR_PX from any object; the overview is the
+# 1/OVERVIEW level (block maxima: what max-subsampling gives).
+
+OBJECT_OD = 0.10
+STRONG_OD = 0.22
+MIN_OBJECT_PX = 80
+FAR_PX = 8
+OVERVIEW = 16
+# The targets every input must meet (tests/scripts/test_importance_gate.py, test_stain_estimation.py).
+MIN_FAINT_KEPT, MIN_STRONG_KEPT, MAX_FAR, MAX_OVERVIEW_RATIO = 0.80, 0.95, 0.01, 2.0
+
+def reference_od(rgb):
+    import skimage.color
+    return 6.0 * skimage.color.rgb2hed(rgb)[..., 2]
+
+
+def objects_of(od):
+    import numpy as np
+    from scipy import ndimage
+    labels, n = ndimage.label(ndimage.median_filter(od, size=5) >= OBJECT_OD)
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)
+    keep = np.nonzero(sizes >= MIN_OBJECT_PX)[0]
+    keep = keep[keep > 0]
+    means = ndimage.mean(od, labels, keep)
+    return labels, keep, np.asarray(means)
+
+
+def block_max(a, block):
+    import numpy as np
+    h, w = -(-a.shape[0] // block) * block, -(-a.shape[1] // block) * block
+    padded = np.zeros((h, w), a.dtype)
+    padded[:a.shape[0], :a.shape[1]] = a
+    return padded.reshape(h // block, block, w // block, block).max(axis=(1, 3))
+
+
+def measure(name, importance, od):
+    """The four measures of `importance` (uint8 map) against the reference OD."""
+    import numpy as np
+    from scipy import ndimage
+    labels, ids, means = objects_of(od)
+    nonzero = importance > 0
+    kept_share = ndimage.mean(nonzero, labels, ids) if len(ids) else np.zeros(0)
+    kept = np.asarray(kept_share) >= 0.5
+    faint, strong = means < STRONG_OD, means >= STRONG_OD
+    in_objects = np.isin(labels, ids)
+    far = ndimage.distance_transform_edt(~in_objects) > FAR_PX
+    m = {
+        "faint": int(faint.sum()), "faint_kept": int((kept & faint).sum()),
+        "strong": int(strong.sum()), "strong_kept": int((kept & strong).sum()),
+        "far": float(nonzero[far].mean()),
+        "overview": float((block_max(importance, OVERVIEW) > 0).mean()),
+        "objects_overview": float(block_max(in_objects.astype(np.uint8), OVERVIEW).mean()),
+    }
+    m["faint_share"] = m["faint_kept"] / max(m["faint"], 1)
+    m["strong_share"] = m["strong_kept"] / max(m["strong"], 1)
+    print(f"{name}: faint {m['faint_kept']}/{m['faint']}, strong {m['strong_kept']}/{m['strong']}, far field "
+          f"{100 * m['far']:.2f} % non-zero, 1/{OVERVIEW} overview {100 * m['overview']:.1f} % non-zero "
+          f"(objects {100 * m['objects_overview']:.1f} %, {m['overview'] / max(m['objects_overview'], 1e-9):.2f}x)")
+    return m
+
+
 BLEND_STEPS = 1000  # pipeline/blend.hpp kBlendSteps
 
 

@@ -31,67 +31,14 @@ sys.dont_write_bytecode = True  # no __pycache__ in the source tree
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import scalestain_testlib as lib  # noqa: E402
 
-OBJECT_OD = 0.10
-STRONG_OD = 0.22
-MIN_OBJECT_PX = 80
-FAR_PX = 8
-OVERVIEW = 16
-MIN_STRONG_KEPT, MAX_OVERVIEW_RATIO = 0.95, 2.0
+# The measures and their definitions are scalestain_testlib's (shared with test_stain_estimation.py).
+reference_od, measure = lib.reference_od, lib.measure
+MIN_STRONG_KEPT, MAX_OVERVIEW_RATIO = lib.MIN_STRONG_KEPT, lib.MAX_OVERVIEW_RATIO
 # Per image: the least faint share kept, the most far-field share non-zero, the least faint objects to judge by.
 LIMITS = {
     "Ki-67 qupath_OS-2-ndpi": {"faint": 0.80, "far": 0.01, "faint_objects": 50},
     "skimage_ihc.png": {"faint": 1.0, "far": 0.04, "faint_objects": 3},
 }
-
-
-def reference_od(rgb):
-    import skimage.color
-    return 6.0 * skimage.color.rgb2hed(rgb)[..., 2]
-
-
-def objects_of(od):
-    import numpy as np
-    from scipy import ndimage
-    labels, n = ndimage.label(ndimage.median_filter(od, size=5) >= OBJECT_OD)
-    sizes = np.bincount(labels.ravel(), minlength=n + 1)
-    keep = np.nonzero(sizes >= MIN_OBJECT_PX)[0]
-    keep = keep[keep > 0]
-    means = ndimage.mean(od, labels, keep)
-    return labels, keep, np.asarray(means)
-
-
-def block_max(a, block):
-    import numpy as np
-    h, w = -(-a.shape[0] // block) * block, -(-a.shape[1] // block) * block
-    padded = np.zeros((h, w), a.dtype)
-    padded[:a.shape[0], :a.shape[1]] = a
-    return padded.reshape(h // block, block, w // block, block).max(axis=(1, 3))
-
-
-def measure(name, importance, od):
-    """The four measures of `importance` (uint8 map) against the reference OD."""
-    import numpy as np
-    from scipy import ndimage
-    labels, ids, means = objects_of(od)
-    nonzero = importance > 0
-    kept_share = ndimage.mean(nonzero, labels, ids) if len(ids) else np.zeros(0)
-    kept = np.asarray(kept_share) >= 0.5
-    faint, strong = means < STRONG_OD, means >= STRONG_OD
-    in_objects = np.isin(labels, ids)
-    far = ndimage.distance_transform_edt(~in_objects) > FAR_PX
-    m = {
-        "faint": int(faint.sum()), "faint_kept": int((kept & faint).sum()),
-        "strong": int(strong.sum()), "strong_kept": int((kept & strong).sum()),
-        "far": float(nonzero[far].mean()),
-        "overview": float((block_max(importance, OVERVIEW) > 0).mean()),
-        "objects_overview": float(block_max(in_objects.astype(np.uint8), OVERVIEW).mean()),
-    }
-    m["faint_share"] = m["faint_kept"] / max(m["faint"], 1)
-    m["strong_share"] = m["strong_kept"] / max(m["strong"], 1)
-    print(f"{name}: faint {m['faint_kept']}/{m['faint']}, strong {m['strong_kept']}/{m['strong']}, far field "
-          f"{100 * m['far']:.2f} % non-zero, 1/{OVERVIEW} overview {100 * m['overview']:.1f} % non-zero "
-          f"(objects {100 * m['objects_overview']:.1f} %, {m['overview'] / max(m['objects_overview'], 1e-9):.2f}x)")
-    return m
 
 
 def check_image(fail, name, mapper, od, floor):
