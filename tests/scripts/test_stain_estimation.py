@@ -225,6 +225,40 @@ def check_real(fail, name, mapper, od, tables):
     tables.append("\n".join(lines))
 
 
+def check_recorded(fail, args, folder):
+    """A conversion with both estimates records the vectors and the floor it used, and where they came from,
+    in the private block (dicom/PRIVATE_TAGS.md), and `scalestain info` prints them; one without records no
+    source."""
+    import numpy as np
+    import pydicom
+    out = os.path.join(args.work, "recorded")
+    stderr = lib.convert(args.cli, [folder], out, *ESTIMATED).stderr
+    vectors, floor = estimated_vectors(stderr), estimated_floor(stderr)
+    angles = [float(a) for a in re.findall(r"\(([\d.]+) degrees from the preset's\)", stderr)]
+    if not fail.check(vectors is not None and floor is not None and len(angles) == 2,
+                      f"no estimate noted: {stderr.strip()[-400:]}"):
+        return
+    derived = [f for f in lib.dicom_files(out) if os.sep + "sensitivity-" in f]
+    block = lib.private_block(pydicom.dcmread(derived[0], stop_before_pixels=True))
+    fail.check(block.get(0x0F) == "estimated" and block.get(0x11) == "estimated",
+               f"sources recorded: {block.get(0x0F)}, {block.get(0x11)}")
+    rows = np.asarray(lib.as_list(block[0x03]), float).reshape(3, 3)
+    fail.check(np.allclose(rows[0], vectors[0], atol=6e-5) and np.allclose(rows[1], vectors[1], atol=6e-5),
+               f"recorded vectors {rows[:2].tolist()} are not the estimated {vectors}")
+    fail.check(abs(float(block[0x05]) - floor) < 6e-4, f"recorded floor {block[0x05]}, estimated {floor}")
+    fail.check(np.allclose(lib.as_list(block[0x10]), angles, atol=0.06),
+               f"recorded angles {block.get(0x10)}, noted {angles}")
+    info = lib.run_cli(args.cli, "info", out).stdout
+    fail.check("vectors: estimated" in info and "degrees from the preset's" in info and "(floor estimated)" in info,
+               f"scalestain info does not print the estimates:\n{info}")
+    plain = os.path.join(args.work, "plain")
+    lib.convert(args.cli, [folder], plain)
+    derived = [f for f in lib.dicom_files(plain) if os.sep + "sensitivity-" in f]
+    block = lib.private_block(pydicom.dcmread(derived[0], stop_before_pixels=True))
+    fail.check(0x0F not in block and 0x10 not in block and 0x11 not in block,
+               "a conversion without an estimate records a source")
+
+
 def main():
     table_only = "--table" in sys.argv
     if table_only:
@@ -265,6 +299,7 @@ def main():
     base = lib.assemble(lib.source_levels([folder])[0])[0]
     check_real(fail, "Ki-67 qupath_OS-2-ndpi", slide_mapper(folder, os.path.join(args.work, "ki67-map"),
                                                             base.shape[:2]), lib.reference_od(base), tables)
+    check_recorded(fail, args, folder)
 
     slide = lib.fresh_dir(os.path.join(args.work, "synth"))
     lib.run_cli(args.cli, "synth", "--out", slide, "--width", "2048", "--height", "1024", "--seed", "5",

@@ -362,6 +362,21 @@ TEST_F(DerivedSeriesWriterTest, StainMetadataReadsBackFromTheFile) {
     EXPECT_EQ(read_stain_metadata(second[0].path), no_magnification);
 }
 
+TEST_F(DerivedSeriesWriterTest, EstimateSourcesReadBackFromTheFile) {
+    DerivedSeriesSpec spec = camelyon_spec(dir_, FrameCodec::Uncompressed);
+    spec.stain.vector_source = "estimated";
+    spec.stain.angles_to_preset = {8.25, 12.5};
+    spec.stain.floor_source = "estimated";
+    const std::vector<WrittenInstance> written = write_checked(spec);
+    EXPECT_EQ(read_stain_metadata(written[0].path), spec.stain);
+    // The sources go together, and are named.
+    DerivedSeriesSpec lone = spec;
+    lone.stain.floor_source.clear();
+    EXPECT_EQ(test::code_of([&] { validate_stain_metadata(lone.stain); }), ErrorCode::InvalidArgument);
+    lone.stain.floor_source = "guessed";
+    EXPECT_EQ(test::code_of([&] { validate_stain_metadata(lone.stain); }), ErrorCode::InvalidArgument);
+}
+
 TEST_F(DerivedSeriesWriterTest, ReadingStainMetadataFailsWithoutTheBlock) {
     EXPECT_EQ(test::code_of([&] { read_stain_metadata(kData + "w2d_raw.dicom"); }), ErrorCode::NotFound);
     EXPECT_EQ(test::code_of([&] { read_stain_metadata((dir_ / "missing.dcm").string()); }), ErrorCode::NotFound);
