@@ -227,8 +227,8 @@ def check_real(fail, name, mapper, od, tables):
 
 def check_recorded(fail, args, folder):
     """A conversion with both estimates records the vectors and the floor it used, and where they came from,
-    in the private block (dicom/PRIVATE_TAGS.md), and `scalestain info` prints them; one without records no
-    source."""
+    in the private block (dicom/PRIVATE_TAGS.md), and `scalestain info` prints them; the same files for any
+    thread count; one without records no source."""
     import numpy as np
     import pydicom
     out = os.path.join(args.work, "recorded")
@@ -251,6 +251,13 @@ def check_recorded(fail, args, folder):
     info = lib.run_cli(args.cli, "info", out).stdout
     fail.check("vectors: estimated" in info and "degrees from the preset's" in info and "(floor estimated)" in info,
                f"scalestain info does not print the estimates:\n{info}")
+    # The estimate reads a fixed sample: --threads 1 and 2 give byte-identical files.
+    trees = []
+    for threads in ("1", "2"):
+        tree = os.path.join(args.work, f"threads-{threads}")
+        lib.convert(args.cli, [folder], tree, *ESTIMATED, "--threads", threads, "--content-datetime", "20240229123456")
+        trees.append({os.path.relpath(p, tree): open(p, "rb").read() for p in lib.dicom_files(tree)})
+    fail.check(trees[0] and trees[0] == trees[1], "--threads 1 and 2 give different files with the estimates")
     plain = os.path.join(args.work, "plain")
     lib.convert(args.cli, [folder], plain)
     derived = [f for f in lib.dicom_files(plain) if os.sep + "sensitivity-" in f]
