@@ -196,7 +196,8 @@ StainEstimate estimate_stain_vectors(std::span<const Vec3> od, const StainMatrix
             return fallback(preset,
                             "the estimated " + names[std::size_t(s)] + " vector lies " +
                                 decimal(angles_to_preset[std::size_t(s)]) + " degrees from the preset's, over " +
-                                decimal(options.max_angle_degrees),
+                                decimal(options.max_angle_degrees) + ": the slide looks unlike this stain (an H&E " +
+                                "slide under an H-DAB rule puts eosin there)",
                             n, spread);
     try {
         StainMatrix matrix({StainVector{names[0], first}, StainVector{names[1], second}}, kDefaultThirdVector);

@@ -140,6 +140,15 @@ TEST(StainEstimation, FallsBackWhenAVectorIsFarFromThePreset) {
     EXPECT_EQ(estimate_stain_vectors(mixtures(red_h, d), hdab(), loose).source, VectorSource::Estimated);
 }
 
+TEST(StainEstimation, SaysWhenTheSlideLooksUnlikeTheStain) {
+    // An H&E slide converted as H-DAB: the second stain found is eosin, 48 degrees from DAB.
+    const StainMatrix he = preset_stain_matrix("H-E");
+    const StainEstimate e = estimate_stain_vectors(mixtures(he.rows()[0], he.rows()[1]), hdab());
+    EXPECT_EQ(e.source, VectorSource::Preset);
+    EXPECT_NE(e.fallback_reason.find("dab vector lies"), std::string::npos) << e.fallback_reason;
+    EXPECT_NE(e.fallback_reason.find("looks unlike this stain"), std::string::npos) << e.fallback_reason;
+}
+
 TEST(StainEstimation, FallsBackForThreeStains) {
     const StainMatrix hed = preset_stain_matrix("H-E-DAB");
     const StainEstimate e = estimate_stain_vectors(mixtures(hed.rows()[0], hed.rows()[2]), hed);
