@@ -3,10 +3,12 @@
 #             series (and the blended preview) out
 #   synth/    synthetic IHC slides with their ground truth, written as a scanner would (`scalestain synth`,
 #             tests and benchmarks; the daemon does not link it)
-#   common/   errors to statuses, logging, metrics, JSON text, SQLite and the index database
+#   common/   errors to statuses, logging, metrics, JSON text (nlohmann-json), the database interface (SQLite,
+#             PostgreSQL) and the index schema
 #   store/    the durable instance store, its layout on disk, recovery and the catalog of what it holds
 #   jobs/     intake (store, then schedule), the job queue, the scheduler, processing rules, the workers
 #   forward/  the outbox and the forwarder that sends derived series to the destinations
+#   publish/  a conversion's result into the store and the outbox, withdrawing the series it replaces
 #   dimse/    the daemon's answers to DICOM traffic: C-STORE into the intake, C-FIND/C-MOVE/C-GET from the
 #             catalog
 #   http/     the HTTP(S) server, its access gate and its routes (health, job API)
@@ -17,17 +19,20 @@ find_package(SQLite3 REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(OpenSSL REQUIRED)
 pkg_check_modules(TOMLPLUSPLUS REQUIRED IMPORTED_TARGET tomlplusplus)
+pkg_check_modules(LIBPQ REQUIRED IMPORTED_TARGET libpq)
 
 scalestain_module(scalestain_convert service/convert PUBLIC scalestain_dicom)
-scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert)
+scalestain_module(scalestain_synth service/synth PUBLIC scalestain_convert nlohmann_json::nlohmann_json)
 scalestain_module(scalestain_service_common service/common
-  PUBLIC scalestain_pipeline Threads::Threads PRIVATE SQLite::SQLite3)
+  PUBLIC scalestain_pipeline nlohmann_json::nlohmann_json Threads::Threads PRIVATE SQLite::SQLite3 PkgConfig::LIBPQ)
 scalestain_module(scalestain_service_store service/store
   PUBLIC scalestain_service_common scalestain_dicom_core)
 scalestain_module(scalestain_service_forward service/forward
   PUBLIC scalestain_service_common scalestain_dicom_net)
-scalestain_module(scalestain_service_jobs service/jobs
+scalestain_module(scalestain_service_publish service/publish
   PUBLIC scalestain_service_store scalestain_service_forward scalestain_convert)
+scalestain_module(scalestain_service_jobs service/jobs
+  PUBLIC scalestain_service_store scalestain_service_forward scalestain_service_publish scalestain_convert)
 scalestain_module(scalestain_service_dimse service/dimse
   PUBLIC scalestain_service_jobs scalestain_dicom_net)
 # HTTPS: Asio's SSL layer over OpenSSL's libssl.

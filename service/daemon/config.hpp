@@ -1,5 +1,6 @@
 // The daemon's configuration: a TOML file (deploy/scalestaind.toml documents every key) plus `--set
-// KEY=VALUE` overrides. Every key has a default, so no file at all is a valid configuration. Components
+// KEY=VALUE` overrides. Every key has a default (its member initialiser here), so no file at all is a valid
+// configuration; the keys are declared once, in config.cpp's schema. Components
 // take the plain values they need in their constructors, never this struct, so they stay testable alone.
 #pragma once
 
@@ -10,6 +11,7 @@
 #include <vector>
 
 #include "pipeline/base/tls_settings.hpp"
+#include "service/common/index_db.hpp"
 #include "service/common/log.hpp"
 #include "service/dimse/dicom_config.hpp"
 #include "service/forward/destination.hpp"
@@ -45,6 +47,13 @@ struct StorageConfig {
     std::uint64_t min_free_bytes = std::uint64_t(1) << 30;  // stores are refused below this
 
     bool operator==(const StorageConfig&) const = default;
+};
+
+// This daemon's name among the nodes of one database (logs, /metrics); empty: the host name.
+struct NodeConfig {
+    std::string name;
+
+    bool operator==(const NodeConfig&) const = default;
 };
 
 struct JobsConfig {
@@ -95,6 +104,8 @@ struct Config {
     DicomConfig dicom;
     HttpConfig http;
     StorageConfig storage;
+    DatabaseSettings database;  // the index: SQLite under storage.path unless database.url is set
+    NodeConfig node;
     JobsConfig jobs;
     ProcessingConfig processing;
     std::map<std::string, Destination> destinations;  // by name (the TOML table name)
@@ -116,5 +127,21 @@ Config load_config(const std::string& path, const std::vector<std::string>& over
 
 // The configuration as a TOML document that load_config reads back to an equal Config (--print-config).
 std::string to_toml(const Config& config);
+
+// One key of the configuration schema (service/daemon/config.cpp). "destinations.NAME.host" is a key of each
+// named table, "processing.rules[].stain" one of each array entry.
+struct ConfigKey {
+    std::string path;
+    std::string type;          // "integer", "string", "table", ...
+    std::string default_toml;  // the default as TOML ("11112", "\"H-DAB\"", "[]"); empty: none (a table)
+    std::string allowed;       // "0..65535", ">= 1"; empty: the description says
+    std::string description;
+    bool build_default = false;  // the default depends on the build (a folder of the source tree)
+};
+
+// Every key, in the order of the schema, tables before their keys.
+std::vector<ConfigKey> config_keys();
+// config_keys() as text (--print-schema): one key a line, KEY TYPE DEFAULT ALLOWED DESCRIPTION tab-separated.
+std::string config_schema_text();
 
 }  // namespace scalestain

@@ -22,7 +22,7 @@ HttpResponse get(const HttpRouter& router, const std::string& target) { return r
 // The rows the catalog writes for a received series: its study and the series in it.
 void index_series(const std::string& storage, const std::string& study, const std::string& series) {
     Database db = open_index(index_path_for(storage));
-    db.prepare("INSERT OR IGNORE INTO studies (study_instance_uid) VALUES (?)").bind(1, study).run();
+    db.prepare("INSERT INTO studies (study_instance_uid) VALUES (?) ON CONFLICT DO NOTHING").bind(1, study).run();
     db.prepare(
           "INSERT INTO series (series_instance_uid, study_instance_uid, modality, origin) VALUES (?, ?, 'SM', "
           "'received')")
@@ -60,7 +60,8 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
         ",\"started_at_ms\":" + std::to_string(to_index_time(*done.started_at)) +
         ",\"finished_at_ms\":" + std::to_string(to_index_time(*done.finished_at)) +
         ",\"viewer_url\":\"/viewer/?study=1.2&series=1.2.3\"}";
-    EXPECT_EQ(r.body, expected);
+    // The same keys in the same order with the same values (a number's spelling, 1 or 1.0, may differ).
+    EXPECT_EQ(nlohmann::ordered_json::parse(r.body), nlohmann::ordered_json::parse(expected)) << r.body;
 }
 
 TEST_F(JobRoutesTest, OnlyADoneJobThatDerivedSeriesLinksToTheViewer) {
