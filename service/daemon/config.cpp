@@ -266,6 +266,12 @@ const Schema<ProcessingConfig>& processing_schema() {
             "gate_floor", [](auto& c) -> auto& { return c.defaults.gate.od_floor; }, 0.0, 10.0,
             "median concentration that keeps a pixel"),
         K::checks([](const Section& s, ProcessingConfig& c) { check_gate(s, c.defaults.gate, c.defaults.range); }),
+        K::boolean(
+            "estimate_vectors", [](auto& c) -> auto& { return c.defaults.estimate_vectors; },
+            "estimate the stain vectors from each slide (Macenko), the preset's on fallback"),
+        K::boolean(
+            "estimate_floor", [](auto& c) -> auto& { return c.defaults.estimate_floor; },
+            "the median gate's floor from each slide's noise instead of gate_floor"),
         K::table_array(
             "rules", &ProcessingConfig::rules, rule_schema(), "rules, first match wins",
             std::function<void(const Section&, ProcessingRule&, const ProcessingConfig&)>(

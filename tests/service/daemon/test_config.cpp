@@ -349,6 +349,18 @@ TEST_F(ConfigTest, RulesCanSetTheImportanceRange) {
                                   "od_background, od_full or a gate, not both");
 }
 
+TEST_F(ConfigTest, EstimateKeysReachTheConversionDefaults) {
+    const Config plain = load_config(write("[processing]\n"));
+    EXPECT_FALSE(plain.processing.defaults.estimate_vectors);
+    EXPECT_FALSE(plain.processing.defaults.estimate_floor);
+    const Config c = load_config(write("[processing]\nestimate_vectors = true\nestimate_floor = true\n"));
+    EXPECT_TRUE(c.processing.defaults.estimate_vectors);
+    EXPECT_TRUE(c.processing.defaults.estimate_floor);
+    EXPECT_EQ(load_config(write(to_toml(c))), c);
+    EXPECT_NE(error_of(write("[processing]\nestimate_vectors = 1\n")).find("processing.estimate_vectors"),
+              std::string::npos);
+}
+
 TEST_F(ConfigTest, GateKeysAndPerRuleOverrides) {
     const auto path = write(
         "[processing]\ngate_floor = 0.05\ngate_size = 5\n\n[[processing.rules]]\ncoded_stain = \"AEC\"\n"
