@@ -146,6 +146,12 @@ ALTER TABLE job_derived_series ADD COLUMN position INTEGER NOT NULL DEFAULT 0;
      R"sql(
 UPDATE job_derived_series SET position = rowid;
 )sql"},
+    // 5 -> 6: a job's estimates from the slide (1/0), from a processing rule that sets them; NULL: the
+    // workers' default.
+    {R"sql(
+ALTER TABLE jobs ADD COLUMN estimate_vectors INTEGER;
+ALTER TABLE jobs ADD COLUMN estimate_floor INTEGER;
+)sql"},
 }};
 
 // SQLite's column types as PostgreSQL's: 64-bit integers (times are milliseconds), an integer primary key

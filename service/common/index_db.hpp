@@ -11,7 +11,7 @@
 
 namespace scalestain {
 
-inline constexpr int kIndexSchemaVersion = 5;
+inline constexpr int kIndexSchemaVersion = 6;
 
 // The daemon's `database` settings.
 struct DatabaseSettings {

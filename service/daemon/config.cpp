@@ -205,6 +205,8 @@ const Schema<ProcessingRule>& rule_schema() {
         K::choice("gate", &ProcessingRule::gate, gate_kind_from_string, gate_kind_name, "action: gate instead"),
         K::integer("gate_size", &ProcessingRule::gate_size, 3, 9, "action: gate_size instead"),
         K::number("gate_floor", &ProcessingRule::gate_floor, 0.0, 10.0, "action: gate_floor instead"),
+        K::boolean("estimate_vectors", &ProcessingRule::estimate_vectors, "action: estimate_vectors instead"),
+        K::boolean("estimate_floor", &ProcessingRule::estimate_floor, "action: estimate_floor instead"),
     };
     return schema;
 }

@@ -103,7 +103,7 @@ void check_backoff(const Section& s, const std::string& prefix, int initial, int
 
 void check_rule(const Section& s, const ProcessingRule& r, const ConversionParams& defaults) {
     const bool has_range = r.od_background || r.od_full;
-    const bool has_action = !r.stain.empty() || !r.channel.empty() || has_range || r.sets_gate();
+    const bool has_action = !r.stain.empty() || !r.channel.empty() || has_range || r.sets_gate() || r.sets_estimates();
     if (r.skip && has_action)
         fail(s.origin(), s.key("skip"), s.node("skip"),
              "a rule either skips or sets stain, channel, od_background, od_full or a gate, not both");

@@ -229,7 +229,9 @@ struct Keys {
         k.read = [name, ref](const Section& s, T& t) {
             if (s.node(name)) std::invoke(ref, t) = s.boolean(name, false);
         };
-        k.write = [name, ref](const T& t, toml::table& out) { out.insert(name, bool(std::invoke(ref, t))); };
+        k.write = [name, ref](const T& t, toml::table& out) {
+            if (const auto* v = detail::value_of(std::invoke(ref, t))) out.insert(name, bool(*v));
+        };
         return k;
     }
 

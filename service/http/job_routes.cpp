@@ -69,6 +69,9 @@ nlohmann::ordered_json job_object(const Job& job, const std::vector<DeliverySumm
                                                 {"size", job.plan.gate->size},
                                                 {"floor", job.plan.gate->od_floor}}
                                  : ordered_json();
+    // The rule's estimates from the slide, null when the job takes the workers' processing.estimate_*.
+    plan["estimate_vectors"] = job.plan.estimate_vectors ? ordered_json(*job.plan.estimate_vectors) : ordered_json();
+    plan["estimate_floor"] = job.plan.estimate_floor ? ordered_json(*job.plan.estimate_floor) : ordered_json();
     const std::string viewer = job_viewer_url(job, base_path);
     ordered_json out = {{"id", job.id},
                         {"state", to_string(job.state)},

@@ -23,6 +23,17 @@ void bind_range(Statement& statement, int first, const std::optional<ImportanceR
     }
 }
 
+// Binds an optional flag to parameter `index`: NULL when unset.
+void bind_flag(Statement& statement, int index, const std::optional<bool>& flag) {
+    if (flag) statement.bind(index, std::int64_t(*flag));
+    else statement.bind_null(index);
+}
+
+std::optional<bool> flag_column(Statement& row, int index) {
+    if (row.column_is_null(index)) return std::nullopt;
+    return row.column_int64(index) != 0;
+}
+
 // Binds a plan's gate to parameters `first` .. `first + 2`: NULLs when unset.
 void bind_gate(Statement& statement, int first, const std::optional<ImportanceGate>& gate) {
     if (gate) {
@@ -84,6 +95,7 @@ Job JobQueue::load(std::int64_t id) {
     Statement row = db_.prepare(
         "SELECT id, series_instance_uid, state, attempts, progress, error, created_at, started_at, finished_at,"
         " stain, channel, rule, od_background, od_full, interruptions, gate, gate_size, gate_floor,"
+        " estimate_vectors, estimate_floor,"
         " coalesce((SELECT s.study_instance_uid FROM series s WHERE s.series_instance_uid = jobs.series_instance_uid),"
         " '') FROM jobs WHERE id = ?");
     row.bind(1, id);
@@ -107,7 +119,9 @@ Job JobQueue::load(std::int64_t id) {
         if (!kind) throw Error(ErrorCode::CorruptData, "job " + std::to_string(id) + " has an unknown gate");
         job.plan.gate = ImportanceGate{*kind, int(row.column_int64(16)), row.column_double(17)};
     }
-    job.study_instance_uid = row.column_text(18);
+    job.plan.estimate_vectors = flag_column(row, 18);
+    job.plan.estimate_floor = flag_column(row, 19);
+    job.study_instance_uid = row.column_text(20);
     Statement derived =
         db_.prepare("SELECT series_instance_uid FROM job_derived_series WHERE job_id = ? ORDER BY position");
     derived.bind(1, id);
@@ -121,22 +135,28 @@ std::int64_t JobQueue::enqueue_or_requeue(const std::string& series_instance_uid
     std::int64_t id = 0;
     if (auto queued = queued_job_of(series_instance_uid)) {
         id = *queued;
-        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty() || plan.range || plan.gate) {
+        if (!plan.stain.empty() || !plan.channel.empty() || !plan.rule.empty() || plan.range || plan.gate ||
+            plan.estimate_vectors || plan.estimate_floor) {
             Statement update = db_.prepare(
                 "UPDATE jobs SET stain = ?, channel = ?, rule = ?, od_background = ?, od_full = ?, gate = ?,"
-                " gate_size = ?, gate_floor = ? WHERE id = ?");
+                " gate_size = ?, gate_floor = ?, estimate_vectors = ?, estimate_floor = ? WHERE id = ?");
             update.bind(1, plan.stain).bind(2, plan.channel).bind(3, plan.rule);
             bind_range(update, 4, plan.range);
             bind_gate(update, 6, plan.gate);
-            update.bind(9, id).run();
+            bind_flag(update, 9, plan.estimate_vectors);
+            bind_flag(update, 10, plan.estimate_floor);
+            update.bind(11, id).run();
         }
     } else {
         Statement insert = db_.prepare(
             "INSERT INTO jobs (series_instance_uid, state, created_at, stain, channel, rule, od_background, od_full,"
-            " gate, gate_size, gate_floor) VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id");
+            " gate, gate_size, gate_floor, estimate_vectors, estimate_floor)"
+            " VALUES (?, 'queued', ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?) RETURNING id");
         insert.bind(1, series_instance_uid).bind(2, now()).bind(3, plan.stain).bind(4, plan.channel).bind(5, plan.rule);
         bind_range(insert, 6, plan.range);
         bind_gate(insert, 8, plan.gate);
+        bind_flag(insert, 11, plan.estimate_vectors);
+        bind_flag(insert, 12, plan.estimate_floor);
         insert.step();
         id = insert.column_int64(0);
         insert.reset();  // finishes the statement

@@ -47,6 +47,8 @@ struct JobPlan {
     std::string rule;
     std::optional<ImportanceRange> range;  // the rule's importance mapping; unset: the workers' default
     std::optional<ImportanceGate> gate;    // the rule's spatial gate; unset: the workers' default
+    std::optional<bool> estimate_vectors;  // the rule's estimates from the slide; unset: the workers' default
+    std::optional<bool> estimate_floor;
 };
 
 struct Job {

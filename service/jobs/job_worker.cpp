@@ -62,6 +62,8 @@ ConversionParams planned(const ConversionParams& defaults, const JobPlan& plan) 
     if (!plan.channel.empty()) p.channel = plan.channel;
     if (plan.range) p.range = *plan.range;
     if (plan.gate) p.gate = *plan.gate;
+    if (plan.estimate_vectors) p.estimate_vectors = *plan.estimate_vectors;
+    if (plan.estimate_floor) p.estimate_floor = *plan.estimate_floor;
     return p;
 }
 

@@ -28,8 +28,13 @@ struct ProcessingRule {
     std::optional<GateKind> gate;
     std::optional<int> gate_size;
     std::optional<double> gate_floor;
+    // The slide's own estimates (processing.estimate_vectors / estimate_floor) for this rule's slides; unset:
+    // the default's.
+    std::optional<bool> estimate_vectors;
+    std::optional<bool> estimate_floor;
 
     bool sets_gate() const { return gate || gate_size || gate_floor; }
+    bool sets_estimates() const { return estimate_vectors || estimate_floor; }
 
     // A copy of `defaults` with what this (not skipping) rule sets in place of theirs.
     ConversionParams applied_to(const ConversionParams& defaults) const {
@@ -39,6 +44,8 @@ struct ProcessingRule {
         p.range = {od_background.value_or(defaults.range.od_background), od_full.value_or(defaults.range.od_full)};
         p.gate = {gate.value_or(defaults.gate.kind), gate_size.value_or(defaults.gate.size),
                   gate_floor.value_or(defaults.gate.od_floor)};
+        p.estimate_vectors = estimate_vectors.value_or(defaults.estimate_vectors);
+        p.estimate_floor = estimate_floor.value_or(defaults.estimate_floor);
         return p;
     }
 

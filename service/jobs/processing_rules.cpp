@@ -97,6 +97,8 @@ ProcessingDecision ProcessingRules::decide(const SeriesFacts& facts) const {
             d.channel = params.channel;
             if (rule.od_background || rule.od_full) d.range = params.range;
             if (rule.sets_gate()) d.gate = params.gate;
+            d.estimate_vectors = rule.estimate_vectors;
+            d.estimate_floor = rule.estimate_floor;
         }
         return d;
     }

@@ -36,6 +36,9 @@ struct ProcessingDecision {
     // Set when the deciding rule sets gate, gate_size or gate_floor (the others from processing.*); unset:
     // the workers' processing.gate*.
     std::optional<ImportanceGate> gate;
+    // Set when the deciding rule sets estimate_vectors / estimate_floor; unset: the workers' processing.*.
+    std::optional<bool> estimate_vectors;
+    std::optional<bool> estimate_floor;
     // Who decided, for logs and the job record: "processing.rules[N]" (N from 0, as in the TOML array),
     // "processing.skip_he", or "" for the defaults.
     std::string rule;

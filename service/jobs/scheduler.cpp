@@ -78,7 +78,8 @@ std::size_t Scheduler::run_once(WallTime now) {
             log_info("series_skipped", {{"series", series}, {"rule", rule}, {"instances", instances.size()}});
         } else {
             const std::int64_t id = queue_.enqueue_or_requeue(
-                series, JobPlan{decision.stain, decision.channel, decision.rule, decision.range, decision.gate});
+                series, JobPlan{decision.stain, decision.channel, decision.rule, decision.range, decision.gate,
+                                decision.estimate_vectors, decision.estimate_floor});
             log_info("job_queued", {{"job", id},
                                     {"series", series},
                                     {"stain", decision.stain},

@@ -359,6 +359,14 @@ TEST_F(ConfigTest, EstimateKeysReachTheConversionDefaults) {
     EXPECT_EQ(load_config(write(to_toml(c))), c);
     EXPECT_NE(error_of(write("[processing]\nestimate_vectors = 1\n")).find("processing.estimate_vectors"),
               std::string::npos);
+    // A rule may set them alone (an action of its own), each unset one the default's.
+    const Config rules =
+        load_config(write("[processing]\nestimate_floor = true\n\n[[processing.rules]]\n"
+                          "coded_stain = \"AEC\"\nestimate_vectors = true\n"));
+    const ConversionParams p = rules.processing.rules[0].applied_to(rules.processing.defaults);
+    EXPECT_TRUE(p.estimate_vectors);
+    EXPECT_TRUE(p.estimate_floor);
+    EXPECT_EQ(load_config(write(to_toml(rules))), rules);
 }
 
 TEST_F(ConfigTest, GateKeysAndPerRuleOverrides) {

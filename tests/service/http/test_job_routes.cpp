@@ -54,7 +54,8 @@ TEST_F(JobRoutesTest, OneJobAsJson) {
         ",\"state\":\"done\",\"series\":\"1.2.3\",\"study\":\"1.2\",\"attempts\":1,\"interruptions\":0,\"progress\":1,"
         "\"error\":\"\","
         "\"derived_series\":[\"1.2.9\"],\"plan\":{\"stain\":\"H-DAB\",\"channel\":\"dab\","
-        "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null,\"gate\":null},"
+        "\"rule\":\"processing.rules[1]\",\"od_background\":null,\"od_full\":null,\"gate\":null,"
+        "\"estimate_vectors\":null,\"estimate_floor\":null},"
         "\"created_at_ms\":" +
         std::to_string(to_index_time(done.created_at)) +
         ",\"started_at_ms\":" + std::to_string(to_index_time(*done.started_at)) +
@@ -112,7 +113,8 @@ TEST_F(JobRoutesTest, APlanWithARulesRangeShowsIt) {
     const std::int64_t id =
         queue.enqueue_or_requeue("1.2.4", {"H-DAB", "dab", "processing.rules[0]", ImportanceRange{0.08, 1.5}});
     const std::string json = job_json(queue.get(id));
-    EXPECT_NE(json.find("\"rule\":\"processing.rules[0]\",\"od_background\":0.08,\"od_full\":1.5,\"gate\":null}"),
+    EXPECT_NE(json.find("\"rule\":\"processing.rules[0]\",\"od_background\":0.08,\"od_full\":1.5,\"gate\":null,"
+                        "\"estimate_vectors\":null,\"estimate_floor\":null}"),
               std::string::npos)
         << json;
     // A rule's gate is kept in the queue's database and shown.
@@ -120,7 +122,8 @@ TEST_F(JobRoutesTest, APlanWithARulesRangeShowsIt) {
         "1.2.5", {"H-DAB", "dab", "processing.rules[1]", std::nullopt, ImportanceGate{GateKind::Median, 5, 0.04}});
     EXPECT_EQ(queue.get(gated).plan.gate, (ImportanceGate{GateKind::Median, 5, 0.04}));
     const std::string gated_json = job_json(queue.get(gated));
-    EXPECT_NE(gated_json.find("\"od_full\":null,\"gate\":{\"kind\":\"median\",\"size\":5,\"floor\":0.04}}"),
+    EXPECT_NE(gated_json.find("\"od_full\":null,\"gate\":{\"kind\":\"median\",\"size\":5,\"floor\":0.04},"
+                              "\"estimate_vectors\":null"),
               std::string::npos)
         << gated_json;
 }

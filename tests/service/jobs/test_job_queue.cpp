@@ -404,7 +404,10 @@ TEST(JobQueueUpgrade, AJobsDerivedSeriesKeepTheirOrderAcrossTheSchemaUpgrade) {
     test::TempDir dir;
     {
         Database db = open_index(index_path_for(dir.path()));
-        db.exec("ALTER TABLE job_derived_series DROP COLUMN position; UPDATE schema_version SET version = 4;");
+        // A version-4 index: without the columns of migrations 4 -> 5 and 5 -> 6.
+        db.exec(
+            "ALTER TABLE job_derived_series DROP COLUMN position; ALTER TABLE jobs DROP COLUMN estimate_vectors;"
+            " ALTER TABLE jobs DROP COLUMN estimate_floor; UPDATE schema_version SET version = 4;");
         db.exec("INSERT INTO jobs (id, series_instance_uid, state, created_at) VALUES (1, '1.1', 'done', 0)");
         db.exec(
             "INSERT INTO job_derived_series (job_id, series_instance_uid) VALUES (1, '1.9'), (1, '1.2'), (1, '1.5')");

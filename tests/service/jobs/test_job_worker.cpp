@@ -164,6 +164,25 @@ TEST_F(JobWorkerTest, ARulesImportanceRangeWinsOverTheWorkersDefault) {
     }
 }
 
+TEST_F(JobWorkerTest, ARulesEstimatesReachTheConversionAndItsMetadata) {
+    receive("w2d_raw.dicom");
+    const std::int64_t id = queue.enqueue_or_requeue(
+        kSeries, JobPlan{"H-DAB", "dab", "processing.rules[0]", std::nullopt, std::nullopt, true, true});
+    EXPECT_EQ(queue.get(id).plan.estimate_vectors, std::optional<bool>(true));  // read back from the index
+    EXPECT_EQ(queue.get(id).plan.estimate_floor, std::optional<bool>(true));
+    JobWorkers workers(store, catalog, queue, outbox, metrics, options());
+    const std::optional<Job> job = workers.run_one();
+    ASSERT_TRUE(job.has_value());
+    ASSERT_EQ(job->state, JobState::Done) << job->error;
+    ASSERT_EQ(job->derived_series.size(), 1u);
+    for (const StoredInstance& inst : catalog.instances_of_series(job->derived_series.front())) {
+        const StainMetadata m = read_stain_metadata(inst.path);
+        // Estimated or fallen back to the preset, the conversion recorded where the vectors and floor came from.
+        EXPECT_FALSE(m.vector_source.empty()) << inst.path;
+        EXPECT_FALSE(m.floor_source.empty()) << inst.path;
+    }
+}
+
 TEST_F(JobWorkerTest, TheBackgroundThreadsRunQueuedJobs) {
     receive("w2d_raw.dicom");
     const std::int64_t id = queue.enqueue_or_requeue(kSeries);
