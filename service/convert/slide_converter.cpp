@@ -262,8 +262,9 @@ std::string folder_safe(std::string s) {
     return s;
 }
 
-// Part 1 of a conversion, its plan: what it decides from the series and the parameters before any pixel is
-// read (the stain, the gate, the start levels and their tile size, the preview's pyramid), apart from the
+// Part 1 of a conversion, its plan: what it decides from the series and the parameters before the start
+// levels are read (the stain, the gate, the start levels and their tile size, the preview's pyramid; with
+// estimates asked for, a low-level sample gives the vectors and the floor), apart from the
 // pixel work so that a bad stain, a series without a level to start from or a preview label it lacks is
 // refused before any file is written. The series' lenient-reading notes are passed on here, after the stain
 // is parsed and before the start levels are planned.
