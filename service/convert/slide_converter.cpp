@@ -14,6 +14,7 @@
 #include <utility>
 
 #include "service/convert/detail/writer_sink.hpp"
+#include "service/convert/stain_sample.hpp"
 #include "dicom/read/frame_source.hpp"
 #include "dicom/core/uid_generator.hpp"
 #include "pipeline/base/error.hpp"
@@ -261,17 +262,19 @@ std::string folder_safe(std::string s) {
     return s;
 }
 
-// Part 1 of a conversion, its plan: what it decides from the series and the parameters before any pixel is
-// read (the stain, the gate, the start levels and their tile size, the preview's pyramid), apart from the
+// Part 1 of a conversion, its plan: what it decides from the series and the parameters before the start
+// levels are read (the stain, the gate, the start levels and their tile size, the preview's pyramid; with
+// estimates asked for, a low-level sample gives the vectors and the floor), apart from the
 // pixel work so that a bad stain, a series without a level to start from or a preview label it lacks is
 // refused before any file is written. The series' lenient-reading notes are passed on here, after the stain
 // is parsed and before the start levels are planned.
 struct ConversionPlan {
     ConversionPlan(const WsiSeries& series, const ConversionParams& params, const ConversionOptions& options,
                    NoteSink& note)
-        : matrix(stain_matrix_from_spec(params.stain)),
-          gate(gate_levels(params.gate, params.range)),
-          deconvolver(matrix, params.channel, gated_range(params.gate, params.range)),
+        : slide(slide_stain(series, params, [&note](const std::string& n) { note(n); })),
+          matrix(slide.matrix),
+          gate(gate_levels(slide.gate, params.range)),
+          deconvolver(matrix, params.channel, gated_range(slide.gate, params.range)),
           preset(preset_name(params.stain)) {
         for (const std::string& n : series.notes) note(n);
         for (const WsiLevel& level : series.levels)
@@ -280,6 +283,9 @@ struct ConversionPlan {
         if (options.preview) preview = resolve_preview(series, levels.plan, *options.preview);
     }
 
+    // The vectors and the gate's floor: the slide's own estimates where params ask for them (read from a
+    // sample of a low level before anything else).
+    SlideStain slide;
     StainMatrix matrix;
     GateLevels gate;
     Deconvolver deconvolver;
@@ -348,6 +354,7 @@ PyramidPlan plan_pyramid(const WsiSeries& series, const StartLevelPlan& start, c
     spec.stain.od_background = plan.deconvolver.range().od_background;
     spec.stain.od_full = params.range.od_full;
     spec.stain.gate_kind = params.gate.kind;
+    record_estimates(spec.stain, plan.slide, params);
     if (params.gate.kind != GateKind::None) {
         spec.stain.gate_size = params.gate.size;
         spec.stain.od_strong = params.range.od_background;

@@ -216,6 +216,8 @@ const Schema<ProcessingRule>& rule_schema() {
         K::choice("gate", &ProcessingRule::gate, gate_kind_from_string, gate_kind_name, "action: gate instead"),
         K::integer("gate_size", &ProcessingRule::gate_size, 3, 9, "action: gate_size instead"),
         K::number("gate_floor", &ProcessingRule::gate_floor, 0.0, 10.0, "action: gate_floor instead"),
+        K::boolean("estimate_vectors", &ProcessingRule::estimate_vectors, "action: estimate_vectors instead"),
+        K::boolean("estimate_floor", &ProcessingRule::estimate_floor, "action: estimate_floor instead"),
     };
     return schema;
 }
@@ -277,6 +279,12 @@ const Schema<ProcessingConfig>& processing_schema() {
             "gate_floor", [](auto& c) -> auto& { return c.defaults.gate.od_floor; }, 0.0, 10.0,
             "median concentration that keeps a pixel"),
         K::checks([](const Section& s, ProcessingConfig& c) { check_gate(s, c.defaults.gate, c.defaults.range); }),
+        K::boolean(
+            "estimate_vectors", [](auto& c) -> auto& { return c.defaults.estimate_vectors; },
+            "estimate the stain vectors from each slide (Macenko), the preset's on fallback"),
+        K::boolean(
+            "estimate_floor", [](auto& c) -> auto& { return c.defaults.estimate_floor; },
+            "the median gate's floor from each slide's noise instead of gate_floor"),
         K::table_array(
             "rules", &ProcessingConfig::rules, rule_schema(), "rules, first match wins",
             std::function<void(const Section&, ProcessingRule&, const ProcessingConfig&)>(
