@@ -87,6 +87,8 @@ def check_config_file(args):
                     region = entry_pattern(region) if kind_of(region) == "tables by name" else (
                         f"{region}.{part}" if region else part)
                 region = entry_pattern(region) if kind_of(region) == "array of tables" else region
+                # A commented example entry ("# [destinations.pacs]") states its table's key.
+                found.add(region.removesuffix(".NAME").removesuffix("[]"))
             elif (m := COMMENTED_KEY.match(line.strip())) and ("NAME" in region or "[]" in region):
                 key = f"{region}.{m.group(1)}"
                 if key not in schema:

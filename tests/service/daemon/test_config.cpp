@@ -530,8 +530,8 @@ TEST_F(ConfigTest, EveryTableRefusesUnknownKeysListingTheSchemasKeys) {
 TEST_F(ConfigTest, TheShippedExampleLoads) {
     const Config c = load_config(std::string(SCALESTAIN_TEST_DATA) + "/../../deploy/scalestaind.toml");
     EXPECT_EQ(c.dicom.port, 11112);
-    ASSERT_EQ(c.destinations.count("pacs"), 1u);
-    EXPECT_EQ(c.destinations.at("pacs").ae_title, "PACS");
+    // A fresh install sends nothing anywhere until its archive is named: the example destination is commented.
+    EXPECT_TRUE(c.destinations.empty());
     ASSERT_EQ(c.processing.rules.size(), 3u);
     EXPECT_EQ(c.processing.rules[1].od_background, 0.08);
     EXPECT_EQ(c.http.max_frames_per_request, HttpConfig{}.max_frames_per_request);
