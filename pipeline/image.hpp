@@ -17,6 +17,12 @@ struct Rgb8 {
 };
 static_assert(sizeof(Rgb8) == 3, "Rgb8 must be packed: buffers are handed to codecs as bytes");
 
+// The luminance of an 8-bit RGB pixel (ITU-R BT.601 weights, rounded): how the codecs read a colour frame
+// where a gray one is asked for.
+constexpr std::uint8_t luminance(std::uint8_t r, std::uint8_t g, std::uint8_t b) {
+    return std::uint8_t((299 * r + 587 * g + 114 * b + 500) / 1000);
+}
+
 // A rectangle of pixels of type T (const T for a read-only view). `stride` counts pixels, not bytes,
 // from the start of one row to the start of the next; it is at least `width`.
 template <typename T>

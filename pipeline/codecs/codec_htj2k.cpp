@@ -311,8 +311,7 @@ GrayImage decode_htj2k_gray(std::span<const std::uint8_t> bytes) {
         }
         const std::uint8_t* g = image.row(1, y);
         const std::uint8_t* b = image.row(2, y);
-        for (int x = 0; x < image.width; ++x)
-            out[x] = std::uint8_t((299 * r[x] + 587 * g[x] + 114 * b[x] + 500) / 1000);
+        for (int x = 0; x < image.width; ++x) out[x] = luminance(r[x], g[x], b[x]);
     }
     return gray;
 }

@@ -474,7 +474,7 @@ GrayImage decode_j2k_gray(std::span<const std::uint8_t> bytes) {
         for (int y = 0; y < rgb.height(); ++y)
             for (int x = 0; x < rgb.width(); ++x) {
                 const Rgb8 p = rgb.at(x, y);
-                gray.at(x, y) = std::uint8_t((299 * p.r + 587 * p.g + 114 * p.b + 500) / 1000);
+                gray.at(x, y) = luminance(p.r, p.g, p.b);
             }
         return gray;
     }
